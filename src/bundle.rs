@@ -1,0 +1,430 @@
+//! The principal bundle Q -> S = Q/G of a robot: which coordinates the symmetry group moves, the
+//! shape coordinates, the group action, the reference trivialization q = g · q0(s) induced by a
+//! link, and the actuated forces F. Built from a [`Model`] and a [`Problem`], with every
+//! inconsistency between them reported as an [`Error`].
+
+use crate::error::{Error, Result, known_names};
+use crate::lie::{Group, Planar};
+use crate::model::urdf::FREE_FLYER_JOINTS;
+use crate::model::{JointKind, Model};
+use crate::problem::{ActuatorKind, FreeFlyerKind, Problem, Symmetry, SymmetryKind};
+use crate::real::Real;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use num_dual::Dual64;
+
+/// The domain of the (one-dimensional) shape coordinate.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum ShapeDomain {
+    /// A continuous joint: S^1 = [0, 2 pi) periodic (rad).
+    Circle,
+    /// A joint with limits: [lower, upper] (rad or m).
+    Interval { lower: f64, upper: f64 },
+}
+
+/// One input of an actuator.
+#[derive(Clone, Debug)]
+pub enum Input {
+    /// Force along `dir` (link frame) at `point` (link frame).
+    Force { link: usize, point: Vector3<f64>, dir: Vector3<f64> },
+    /// Torque about `axis` (link frame).
+    Torque { link: usize, axis: Vector3<f64> },
+    /// Effort on a coordinate.
+    Joint { coord: usize },
+}
+
+/// A named actuator and the inputs it contributes.
+#[derive(Clone, Debug)]
+pub struct Actuator {
+    pub name: String,
+    pub inputs: Vec<Input>,
+}
+
+/// The bundle structure of one robot (immutable).
+#[derive(Clone, Debug)]
+pub struct Bundle {
+    pub model: Model,
+    pub group: Group,
+    pub gravity: Vector3<f64>,
+    /// Coordinates moved by G (the leading base joints), in chain order.
+    pub sym_coords: Vec<usize>,
+    /// The shape coordinate.
+    pub shape_coord: usize,
+    pub domain: ShapeDomain,
+    /// Link whose frame is moved by the symmetry coordinates (child of the last symmetry joint).
+    pub sym_frame: usize,
+    /// Pose of the symmetry frame when all symmetry coordinates are zero, and the world (x, z)
+    /// displacement per unit of each prismatic symmetry coordinate.
+    sym_origin: Planar<f64>,
+    sym_axes: Vec<[f64; 2]>,
+    sym_revolute: Option<usize>,
+    pub actuators: Vec<Actuator>,
+}
+
+/// Planar pose (angle about +y, (x, z)) of a 3-D pose.
+pub fn planar_pose<T: Real>(r: &Matrix3<T>, p: &Vector3<T>) -> Planar<T> {
+    Planar { angle: r[(0, 2)].atan2(r[(0, 0)]), t: [p.x, p.z] }
+}
+
+impl Bundle {
+    pub fn new(model: Model, problem: &Problem) -> Result<Bundle> {
+        let joint_names = || known_names(model.joints.iter().filter(|j| j.kind != JointKind::Fixed).map(|j| j.name.as_str()));
+        let coord_named = |name: &str, what: &str| -> Result<usize> {
+            match model.joint_index(name) {
+                None => Err(Error::UnknownName { kind: "joint", name: name.into(), hint: format!(" in {what}{}", joint_names()) }),
+                Some(j) => model.joints[j].coord.ok_or_else(|| Error::Problem(format!("joint '{name}' in {what} is fixed: it has no motion"))),
+            }
+        };
+        // Base coordinates and symmetry coordinates.
+        let (base, sym): (Vec<usize>, Vec<usize>) = match (&problem.base.joints, problem.base.free_flyer, &problem.symmetry) {
+            (Some(joints), None, Symmetry::Joints(symj)) => {
+                let base: Vec<usize> = joints.iter().map(|n| coord_named(n, "base.joints")).collect::<Result<_>>()?;
+                let mut sym = Vec::new();
+                for n in symj {
+                    if !joints.contains(n) {
+                        model.joint_index(n).ok_or_else(|| Error::UnknownName { kind: "joint", name: n.clone(), hint: format!(" in symmetry{}", joint_names()) })?;
+                        return Err(Error::Problem(format!("symmetry joint '{n}' is missing from base.joints (the group moves the base)")));
+                    }
+                    sym.push(coord_named(n, "symmetry")?);
+                }
+                (base, sym)
+            }
+            (Some(_), None, Symmetry::Kind(k)) => {
+                return Err(Error::Problem(format!("symmetry: {k:?} is for a free-flyer base; with base joints list the symmetry joints, e.g. [base_x, base_z]").to_lowercase()));
+            }
+            (None, Some(FreeFlyerKind::Planar), Symmetry::Kind(k)) => {
+                let base: Vec<usize> = FREE_FLYER_JOINTS.iter().map(|n| coord_named(n, "free_flyer")).collect::<Result<_>>()?;
+                let sym = match k {
+                    SymmetryKind::Translation => base[..2].to_vec(),
+                    SymmetryKind::Rigid => base.clone(),
+                };
+                (base, sym)
+            }
+            (None, Some(FreeFlyerKind::Planar), Symmetry::Joints(_)) => {
+                return Err(Error::Problem("with a free-flyer base, symmetry is `translation` or `rigid`".into()));
+            }
+            (None, Some(FreeFlyerKind::Spatial), Symmetry::Kind(SymmetryKind::Translation)) => {
+                return Err(Error::Unsupported(
+                    "a spatial free-flyer with translation symmetry has SO(3) in its shape space, which this version cannot mesh (it meshes one-dimensional shape spaces)".into(),
+                ));
+            }
+            (None, Some(FreeFlyerKind::Spatial), _) => {
+                return Err(Error::Unsupported("spatial free-flyers (SE(3) symmetry) are not supported by this version: it solves planar robots (x–z plane)".into()));
+            }
+            _ => return Err(Error::Problem("base needs exactly one of joints or free_flyer".into())),
+        };
+        if sym.is_empty() {
+            return Err(Error::Problem("symmetry is empty: list the base joints whose motions form G".into()));
+        }
+        // Base joints must form a chain from the root, symmetry joints leading.
+        let root = 0usize;
+        let mut expect_parent = root;
+        for (i, &c) in base.iter().enumerate() {
+            let j = &model.joints[model.coords[c]];
+            if j.parent != expect_parent {
+                let mut p = j.parent;
+                let mut ok = false;
+                // allow fixed joints in between
+                while let Some(pj) = model.links[p].parent_joint {
+                    if model.joints[pj].kind != JointKind::Fixed {
+                        break;
+                    }
+                    p = model.joints[pj].parent;
+                    if p == expect_parent {
+                        ok = true;
+                        break;
+                    }
+                }
+                if !ok {
+                    return Err(Error::Problem(format!(
+                        "base joint '{}' does not continue the base chain from the root link '{}' (base joints must be listed root first)",
+                        j.name, model.links[root].name
+                    )));
+                }
+            }
+            if i < sym.len() && base[i] != sym[i] {
+                return Err(Error::Problem("symmetry joints must be the first base joints from the root, in chain order".into()));
+            }
+            expect_parent = j.child;
+        }
+        if !model.is_planar() {
+            return Err(Error::Unsupported("the robot is not planar (joint axes / offsets leave the x–z plane): this version solves planar robots".into()));
+        }
+        // Classify the group.
+        let kin = model.kinematics(&vec![0.0; model.nq()]);
+        let sym_frame = model.joints[model.coords[*sym.last().unwrap_or(&0)]].child;
+        let mut sym_axes = Vec::new();
+        let mut sym_revolute = None;
+        for (i, &c) in sym.iter().enumerate() {
+            match model.coord_kind(c) {
+                JointKind::Prismatic => {
+                    if sym_revolute.is_some() {
+                        return Err(Error::Unsupported("a rotation symmetry joint must come after the translation joints".into()));
+                    }
+                    let a = kin.axis[c];
+                    sym_axes.push([a.x, a.z]);
+                }
+                _ => {
+                    if i + 1 != sym.len() || sym_revolute.is_some() {
+                        return Err(Error::Unsupported("the rotation symmetry joint must be the last symmetry joint".into()));
+                    }
+                    sym_revolute = Some(c);
+                }
+            }
+        }
+        let group = match (sym_axes.len(), sym_revolute) {
+            (1, None) => {
+                let a = sym_axes[0];
+                let n = (a[0] * a[0] + a[1] * a[1]).sqrt();
+                Group::Translation1 { axis: [a[0] / n, a[1] / n] }
+            }
+            (2, r) => {
+                let det = sym_axes[0][0] * sym_axes[1][1] - sym_axes[0][1] * sym_axes[1][0];
+                if det.abs() < 1e-9 {
+                    return Err(Error::Problem("the two translation symmetry joints are parallel".into()));
+                }
+                if r.is_some() { Group::Se2 } else { Group::Translation2 }
+            }
+            (n, r) => {
+                return Err(Error::Unsupported(format!(
+                    "symmetry of {n} translation(s){}: planar groups are R^1, R^2 (two translations) and SE(2) (two translations then a rotation about y)",
+                    if r.is_some() { " and a rotation" } else { "" }
+                )));
+            }
+        };
+        let shape: Vec<usize> = (0..model.nq()).filter(|c| !sym.contains(c)).collect();
+        if shape.len() != 1 {
+            let names: Vec<&str> = shape.iter().map(|&c| model.coord_name(c)).collect();
+            return Err(Error::Unsupported(format!(
+                "the shape space has dimension {} ({}): this version meshes one-dimensional shape spaces",
+                shape.len(),
+                if names.is_empty() { "none".to_string() } else { names.join(", ") }
+            )));
+        }
+        let shape_coord = shape[0];
+        let sj = &model.joints[model.coords[shape_coord]];
+        let domain = match (sj.kind, sj.limits) {
+            (JointKind::Continuous, _) => ShapeDomain::Circle,
+            (_, Some((lower, upper))) => ShapeDomain::Interval { lower, upper },
+            _ => return Err(Error::Model(format!("shape joint '{}' has no limits", sj.name))),
+        };
+        let sym_origin = planar_pose(&kin.rot[sym_frame], &kin.pos[sym_frame]);
+        let gravity = Vector3::from(problem.gravity);
+        // Actuators.
+        let link_named = |name: &str, what: &str| -> Result<usize> {
+            model.link_index(name).ok_or_else(|| Error::UnknownName {
+                kind: "link",
+                name: name.into(),
+                hint: format!(" in actuator '{what}'{}", known_names(model.links.iter().filter(|l| !l.name.starts_with("free_flyer_link")).map(|l| l.name.as_str()))),
+            })
+        };
+        let vec3 = |v: &[f64; 3], what: &str| -> Result<Vector3<f64>> {
+            let x = Vector3::from(*v);
+            if x.iter().any(|e| !e.is_finite()) || x.norm() < 1e-12 {
+                return Err(Error::Problem(format!("{what}: direction {v:?} must be finite and nonzero")));
+            }
+            Ok(x / x.norm())
+        };
+        let mut actuators = Vec::new();
+        for a in &problem.actuators {
+            let inputs = match a.kind()? {
+                ActuatorKind::Force(f) => {
+                    let link = link_named(&f.link, &a.name)?;
+                    if f.point.iter().any(|x| !x.is_finite()) || f.directions.is_empty() {
+                        return Err(Error::Problem(format!("actuator '{}': point must be finite and directions non-empty", a.name)));
+                    }
+                    f.directions
+                        .iter()
+                        .map(|d| Ok(Input::Force { link, point: Vector3::from(f.point), dir: vec3(d, &a.name)? }))
+                        .collect::<Result<Vec<_>>>()?
+                }
+                ActuatorKind::Torque(t) => {
+                    let link = link_named(&t.link, &a.name)?;
+                    if t.axes.is_empty() {
+                        return Err(Error::Problem(format!("actuator '{}': axes must be non-empty", a.name)));
+                    }
+                    t.axes.iter().map(|d| Ok(Input::Torque { link, axis: vec3(d, &a.name)? })).collect::<Result<Vec<_>>>()?
+                }
+                ActuatorKind::Joint(j) => vec![Input::Joint { coord: coord_named(j, &format!("actuator '{}'", a.name))? }],
+            };
+            actuators.push(Actuator { name: a.name.clone(), inputs });
+        }
+        let b = Bundle { model, group, gravity, sym_coords: sym, shape_coord, domain, sym_frame, sym_origin, sym_axes, sym_revolute, actuators };
+        b.check_actuation()?;
+        b.check_inertia()?;
+        Ok(b)
+    }
+
+    pub fn nq(&self) -> usize {
+        self.model.nq()
+    }
+
+    pub fn shape_name(&self) -> &str {
+        self.model.coord_name(self.shape_coord)
+    }
+
+    /// Number of actuator inputs.
+    pub fn n_inputs(&self) -> usize {
+        self.actuators.iter().map(|a| a.inputs.len()).sum()
+    }
+
+    /// A few sample shapes spread over S.
+    pub fn sample_shapes(&self, n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|i| match self.domain {
+                ShapeDomain::Circle => (i as f64 + 0.37) * std::f64::consts::TAU / n as f64,
+                ShapeDomain::Interval { lower, upper } => lower + (upper - lower) * (i as f64 + 0.5) / n as f64,
+            })
+            .collect()
+    }
+
+    fn check_actuation(&self) -> Result<()> {
+        let dim_g = self.group.dim();
+        let mut rank = 0;
+        for s in self.sample_shapes(5) {
+            let q = self.configuration(s, &Planar::identity());
+            let f = self.input_matrix(&q);
+            let sv = f.clone().svd(false, false).singular_values;
+            let smax = sv.max();
+            rank = rank.max(sv.iter().filter(|x| **x > 1e-9 * smax.max(1e-300)).count());
+        }
+        if rank != dim_g {
+            let names: Vec<String> = self.actuators.iter().map(|a| format!("{} ({} input{})", a.name, a.inputs.len(), if a.inputs.len() == 1 { "" } else { "s" })).collect();
+            return Err(Error::RankMismatch {
+                rank_f: rank,
+                dim_g,
+                detail: format!(
+                    "actuators: {}; G = {} from {}; geometric flat outputs need exactly dim G independent inputs (directions out of the x–z plane contribute nothing to a planar robot)",
+                    names.join(", "),
+                    self.group.name(),
+                    self.sym_coords.iter().map(|&c| self.model.coord_name(c)).collect::<Vec<_>>().join(", ")
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    fn check_inertia(&self) -> Result<()> {
+        for s in self.sample_shapes(3) {
+            let q = self.configuration(s, &Planar::identity());
+            let kin = self.model.kinematics(&q);
+            let m = self.model.mass_matrix(&kin);
+            let scale = m.diagonal().max().max(1e-300);
+            let ev = m.clone().symmetric_eigen();
+            let (imin, vmin) = ev.eigenvalues.iter().enumerate().fold((0, f64::INFINITY), |a, (i, v)| if *v < a.1 { (i, *v) } else { a });
+            if vmin <= 1e-10 * scale {
+                let v = ev.eigenvectors.column(imin);
+                let (c, _) = v.iter().enumerate().fold((0, 0.0), |a, (i, x)| if x.abs() > a.1 { (i, x.abs()) } else { a });
+                return Err(Error::Inertia {
+                    link: "(model)".into(),
+                    why: format!("the mass matrix is singular (zero or non-positive-definite inertia): moving joint '{}' costs no kinetic energy", self.model.coord_name(c)),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Planar pose of the symmetry frame as a function of the symmetry coordinates.
+    fn sym_pose<T: Real>(&self, q: &[T]) -> Planar<T> {
+        let mut p = self.sym_origin.cast::<T>();
+        for (k, &c) in self.sym_coords.iter().enumerate().take(self.sym_axes.len()) {
+            p.t[0] += q[c] * T::c(self.sym_axes[k][0]);
+            p.t[1] += q[c] * T::c(self.sym_axes[k][1]);
+        }
+        if let Some(c) = self.sym_revolute {
+            p.angle += q[c] * T::c(self.model.joints[self.model.coords[c]].axis.y);
+        }
+        p
+    }
+
+    /// Symmetry coordinates that put the symmetry frame at `pose` (inverse of `sym_pose`).
+    fn set_sym_pose<T: Real>(&self, q: &mut [T], pose: &Planar<T>) {
+        let d = [pose.t[0] - T::c(self.sym_origin.t[0]), pose.t[1] - T::c(self.sym_origin.t[1])];
+        match self.sym_axes.len() {
+            1 => {
+                let a = self.sym_axes[0];
+                let n2 = a[0] * a[0] + a[1] * a[1];
+                q[self.sym_coords[0]] = (d[0] * T::c(a[0]) + d[1] * T::c(a[1])) / T::c(n2);
+            }
+            _ => {
+                let (a, b) = (self.sym_axes[0], self.sym_axes[1]);
+                let det = a[0] * b[1] - a[1] * b[0];
+                q[self.sym_coords[0]] = (d[0] * T::c(b[1]) - d[1] * T::c(b[0])) / T::c(det);
+                q[self.sym_coords[1]] = (d[1] * T::c(a[0]) - d[0] * T::c(a[1])) / T::c(det);
+            }
+        }
+        if let Some(c) = self.sym_revolute {
+            q[c] = (pose.angle - T::c(self.sym_origin.angle)) / T::c(self.model.joints[self.model.coords[c]].axis.y);
+        }
+    }
+
+    /// The left action of G on configurations: h · q.
+    pub fn act<T: Real>(&self, h: &Planar<T>, q: &[T]) -> Vec<T> {
+        let mut out = q.to_vec();
+        let p = h.compose(&self.sym_pose(q));
+        self.set_sym_pose(&mut out, &p);
+        out
+    }
+
+    /// Group component of link `link` at configuration `q`: the trivialization that link induces.
+    pub fn link_group_component<T: Real>(&self, q: &[T], link: usize) -> Planar<T> {
+        let (r, p) = self.model.link_pose(q, link);
+        self.group.project(&planar_pose(&r, &p))
+    }
+
+    /// Configuration with shape `s` whose reference-link group component is `g`: q = g · q0(s).
+    pub fn configuration_at<T: Real>(&self, s: T, g: &Planar<T>, reference: usize) -> Vec<T> {
+        let mut q = vec![T::zero(); self.nq()];
+        q[self.shape_coord] = s;
+        let g1 = self.link_group_component(&q, reference);
+        self.act(&g.compose(&g1.inverse()), &q)
+    }
+
+    /// Configuration in the trivialization of the symmetry frame itself.
+    pub fn configuration<T: Real>(&self, s: T, g: &Planar<T>) -> Vec<T> {
+        self.configuration_at(s, g, self.sym_frame)
+    }
+
+    /// Generalized forces of all inputs, as columns (nq x inputs).
+    pub fn input_matrix<T: Real>(&self, q: &[T]) -> DMatrix<T> {
+        let kin = self.model.kinematics(q);
+        let n = self.n_inputs();
+        let mut f = DMatrix::zeros(self.nq(), n);
+        let mut k = 0;
+        for a in &self.actuators {
+            for inp in &a.inputs {
+                match inp {
+                    Input::Force { link, point, dir } => {
+                        let j = self.model.point_jacobian(&kin, *link, point);
+                        let d = kin.rot[*link] * dir.map(T::c);
+                        f.set_column(k, &(j.transpose() * d));
+                    }
+                    Input::Torque { link, axis } => {
+                        let j = self.model.angular_jacobian(&kin, *link);
+                        let d = kin.rot[*link] * axis.map(T::c);
+                        f.set_column(k, &(j.transpose() * d));
+                    }
+                    Input::Joint { coord } => f[(*coord, k)] = T::one(),
+                }
+                k += 1;
+            }
+        }
+        f
+    }
+
+    /// Infinitesimal generators of the Lie algebra basis at q (nq x dim G), by dual numbers.
+    pub fn generators(&self, q: &[f64]) -> DMatrix<f64> {
+        let dim = self.group.dim();
+        let qd: Vec<Dual64> = q.iter().map(|x| Dual64::from_re(*x)).collect();
+        let mut out = DMatrix::zeros(self.nq(), dim);
+        for k in 0..dim {
+            let xi: Vec<Dual64> = (0..dim).map(|i| Dual64::new(0.0, if i == k { 1.0 } else { 0.0 })).collect();
+            let h = self.group.exp(&xi);
+            let moved = self.act(&h, &qd);
+            for (i, v) in moved.iter().enumerate() {
+                out[(i, k)] = v.eps;
+            }
+        }
+        out
+    }
+}

@@ -1,0 +1,22 @@
+//! geoflat: automatic identification of geometric flat outputs (Welde & Kumar) from a URDF.
+//!
+//! Pipeline, one module each: [`model`] (URDF -> multibody tree, dynamics) -> [`bundle`] (symmetry,
+//! shape space, reference trivialization, actuation) -> [`geometry`] (metric blocks, locked inertia,
+//! connection, underactuation distribution) -> [`fem`] (Hermite elements, quadrature) -> [`qp`]
+//! (one lexicographic QP) -> [`section`] (re-linearization, candidates, gauge, verdict) -> [`map`]
+//! (the flat-output map and its evaluation). The command line is a thin shell in `main.rs`.
+
+pub mod bundle;
+pub mod error;
+pub mod fem;
+pub mod geometry;
+pub mod lie;
+pub mod map;
+pub mod model;
+pub mod plot;
+pub mod problem;
+pub mod qp;
+pub mod real;
+pub mod section;
+
+pub use error::{Error, Result};

@@ -1,0 +1,209 @@
+//! The `geoflat` command line: a thin shell around the library.
+
+use clap::{Parser, Subcommand};
+use geoflat::error::Error;
+use geoflat::map::{ConfigurationInput, FlatOutputMap, build_bundle};
+use geoflat::problem::Problem;
+use geoflat::section::{Progress, Solver};
+use std::io::{BufRead, Write};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "geoflat", version, about = "Find a robot's geometric flat output from its URDF (Welde & Kumar), verify it, and evaluate it")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve for a geometric flat output and write the flat-output map.
+    Solve {
+        urdf: String,
+        problem: String,
+        /// Finite elements (overrides the problem file).
+        #[arg(long)]
+        elements: Option<usize>,
+        /// Gauss points per element (overrides the problem file).
+        #[arg(long)]
+        quadrature: Option<usize>,
+        /// Reference link or `auto` (overrides the problem file).
+        #[arg(long)]
+        reference_link: Option<String>,
+        /// Where to write the map (default: none).
+        #[arg(long)]
+        out: Option<String>,
+        /// Print one JSON object instead of the human summary.
+        #[arg(long)]
+        json: bool,
+        /// No progress output on stderr.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Evaluate a map: JSON configurations on stdin, one per line; flat-output poses on stdout.
+    Eval { map: String },
+    /// Draw the section and the flat-output frame over S as SVG.
+    Plot {
+        map: String,
+        #[arg(long, default_value = "flat_output.svg")]
+        out: String,
+    },
+    /// Print the model's mass matrix (composite rigid body algorithm) for configurations on stdin
+    /// (JSON lines `{"q": [...]}` in the order of `coordinates`), for cross-checks.
+    MassMatrix {
+        urdf: String,
+        /// Attach a planar free-flyer (virtual joints free_flyer_x/z/pitch) to the URDF root.
+        #[arg(long)]
+        planar_free_flyer: bool,
+    },
+}
+
+fn read(path: &str) -> Result<String, Error> {
+    std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.into(), source: e })
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("geoflat: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), Error> {
+    match cli.command {
+        Command::Solve { urdf, problem, elements, quadrature, reference_link, out, json, quiet } => {
+            let urdf_text = read(&urdf)?;
+            let mut pr = Problem::parse(&read(&problem)?)?;
+            if let Some(m) = elements {
+                pr.solver.elements = m;
+            }
+            if let Some(p) = quadrature {
+                pr.solver.quadrature = p;
+            }
+            if let Some(r) = reference_link {
+                pr.solver.reference_link = r;
+            }
+            let pr = Problem::parse(&serde_yaml::to_string(&pr).map_err(|e| Error::Problem(e.to_string()))?)?;
+            let bundle = build_bundle(&urdf_text, &pr)?;
+            let solver = Solver::new(&bundle, &pr.solver)?;
+            let mut report = |p: Progress| {
+                if quiet {
+                    return;
+                }
+                match p {
+                    Progress::Geometry { reference, points } => eprintln!("geometry in the trivialization of '{reference}' ({points} quadrature points)"),
+                    Progress::Iteration { reference, winding, iteration, step, constraint_residual } => {
+                        eprintln!("  {reference} (winding {winding:+}) iteration {iteration}: step {step:.2e}, C/∫√G = {constraint_residual:.3e}")
+                    }
+                    Progress::Candidate { reference, winding, verdict, constraint_residual, cost } => {
+                        eprintln!("  -> {reference} (winding {winding:+}): {verdict:?}, C/∫√G = {constraint_residual:.3e}, J = {cost:.6}")
+                    }
+                }
+            };
+            let section = solver.solve(&mut report)?;
+            let map = FlatOutputMap::new(&bundle, &pr, &urdf_text, section);
+            if let Some(path) = &out {
+                std::fs::write(path, map.to_json()).map_err(|e| Error::Io { path: path.clone(), source: e })?;
+            }
+            let s = &map.section;
+            let v = &s.verdict;
+            if json {
+                let o = serde_json::json!({
+                    "verdict": v.verdict,
+                    "reason": v.reason,
+                    "constraint_residual": v.constraint_residual,
+                    "cost": v.cost,
+                    "rank_delta": v.rank_delta,
+                    "rank_delta_max": v.rank_delta_max,
+                    "rank_changes": v.rank_changes,
+                    "min_regularity": v.min_regularity,
+                    "min_regularity_at": v.min_regularity_at,
+                    "reference_link": s.reference_link,
+                    "winding": s.winding,
+                    "iterations": v.iterations,
+                    "converged": v.converged,
+                    "group": bundle.group.name(),
+                    "shape_joint": bundle.shape_name(),
+                    "elements": s.mesh.elements,
+                    "quadrature": s.quadrature,
+                    "gauge": s.gauge,
+                    "elapsed_ms": s.timings_ms.total,
+                    "timings_ms": s.timings_ms,
+                    "candidates": s.candidates,
+                    "map": out,
+                });
+                println!("{o}");
+            } else {
+                println!("robot            {} ({} coordinates; G = {}, shape {} on {:?})", bundle.model.name, bundle.nq(), bundle.group.name(), bundle.shape_name(), bundle.domain);
+                println!("verdict          {:?}: {}", v.verdict, v.reason);
+                println!("C/∫√G            {:.3e}   (0 = orthogonal to Δ)", v.constraint_residual);
+                println!("cost J           {:.6}", v.cost);
+                println!("rank Δ           {}{}", v.rank_delta, if v.rank_delta != v.rank_delta_max { format!("..{}", v.rank_delta_max) } else { String::new() });
+                if !v.rank_changes.is_empty() {
+                    println!("rank Δ changes   near s = {}", v.rank_changes.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", "));
+                }
+                println!("regularity       min {:.4} at s = {:.4}", v.min_regularity, v.min_regularity_at);
+                println!("reference link   {} (initial map winding {:+}), {} candidates tried", s.reference_link, s.winding, s.candidates.len());
+                println!("mesh             {} elements x {} Gauss points, {} iterations{}", s.mesh.elements, s.quadrature, v.iterations, if v.converged { "" } else { " (not converged)" });
+                println!("gauge h          angle {:.6} rad, t = ({:.6}, {:.6}) m", s.gauge.angle, s.gauge.t[0], s.gauge.t[1]);
+                println!("time             {:.1} ms", s.timings_ms.total);
+                if let Some(p) = &out {
+                    println!("map              {p}");
+                }
+            }
+            Ok(())
+        }
+        Command::Eval { map } => {
+            let m = FlatOutputMap::from_json(&read(&map)?)?;
+            let ev = m.evaluator()?;
+            let stdin = std::io::stdin();
+            let stdout = std::io::stdout();
+            let mut out = std::io::BufWriter::new(stdout.lock());
+            for line in stdin.lock().lines() {
+                let line = line.map_err(|e| Error::Io { path: "stdin".into(), source: e })?;
+                if line.trim().is_empty() {
+                    continue;
+                }
+                let answer = match serde_json::from_str::<ConfigurationInput>(&line) {
+                    Err(e) => serde_json::json!({"error": format!("bad configuration: {e}")}),
+                    Ok(c) => match ev.evaluate(&c) {
+                        Ok(p) => serde_json::to_value(p).unwrap_or_default(),
+                        Err(e) => serde_json::json!({"error": e.to_string()}),
+                    },
+                };
+                let _ = writeln!(out, "{answer}");
+            }
+            Ok(())
+        }
+        Command::Plot { map, out } => {
+            let m = FlatOutputMap::from_json(&read(&map)?)?;
+            let ev = m.evaluator()?;
+            let title = format!("{}: geometric flat output ({:?}, C/∫√G = {:.1e})", m.robot, m.section.verdict.verdict, m.section.verdict.constraint_residual);
+            std::fs::write(&out, geoflat::plot::svg(&ev, &title)).map_err(|e| Error::Io { path: out.clone(), source: e })?;
+            eprintln!("wrote {out}");
+            Ok(())
+        }
+        Command::MassMatrix { urdf, planar_free_flyer } => {
+            let model = geoflat::model::urdf::parse(&read(&urdf)?, planar_free_flyer.then_some(geoflat::model::urdf::FreeFlyer::Planar))?;
+            let names: Vec<&str> = (0..model.nq()).map(|c| model.coord_name(c)).collect();
+            println!("{}", serde_json::json!({"coordinates": names}));
+            for line in std::io::stdin().lock().lines() {
+                let line = line.map_err(|e| Error::Io { path: "stdin".into(), source: e })?;
+                let v: serde_json::Value = serde_json::from_str(&line).map_err(|e| Error::Input(e.to_string()))?;
+                let q: Vec<f64> = serde_json::from_value(v["q"].clone()).map_err(|e| Error::Input(e.to_string()))?;
+                if q.len() != model.nq() || q.iter().any(|x| !x.is_finite()) {
+                    return Err(Error::Input(format!("q must have {} finite entries", model.nq())));
+                }
+                let kin = model.kinematics(&q);
+                let m = model.mass_matrix(&kin);
+                let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| m.row(i).iter().cloned().collect()).collect();
+                println!("{}", serde_json::json!({"M": rows}));
+            }
+            Ok(())
+        }
+    }
+}

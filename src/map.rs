@@ -1,0 +1,271 @@
+//! The flat-output map: everything needed to evaluate y(q) (the robot, the problem, the mesh and
+//! coefficients of the section, the gauge) with the verdict and timings, as versioned JSON; and its
+//! evaluation, including derivatives along a motion.
+//!
+//! Evaluation: y(q) = g_ref(q) · φ(s)⁻¹ · h, with g_ref the reference link's group component. As a
+//! world pose: position (x, 0, z), orientation the rotation about +y by the output angle (identity
+//! for a translation group), quaternion order [qx, qy, qz, qw].
+
+use crate::bundle::Bundle;
+use crate::error::{Error, Result};
+use crate::lie::{Group, Planar};
+use crate::model::urdf::{FREE_FLYER_JOINTS, FreeFlyer, parse};
+use crate::problem::{FreeFlyerKind, Problem};
+use crate::real::Real;
+use crate::section::{Section, transition};
+use num_dual::Dual2_64;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+pub const MAP_FORMAT: &str = "geoflat.flat_output_map";
+pub const MAP_VERSION: u32 = 1;
+
+/// The serialized map.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FlatOutputMap {
+    pub format: String,
+    pub version: u32,
+    pub robot: String,
+    pub group: Group,
+    pub shape_joint: String,
+    /// Generalized coordinates (joint names, free-flyer virtual joints included), in model order.
+    pub coordinates: Vec<String>,
+    pub section: Section,
+    pub problem: Problem,
+    pub urdf: String,
+}
+
+/// Build the model and bundle of a robot from URDF text and a problem.
+pub fn build_bundle(urdf: &str, problem: &Problem) -> Result<Bundle> {
+    let ff = match problem.base.free_flyer {
+        Some(FreeFlyerKind::Planar) => Some(FreeFlyer::Planar),
+        Some(FreeFlyerKind::Spatial) if matches!(problem.symmetry, crate::problem::Symmetry::Kind(crate::problem::SymmetryKind::Translation)) => {
+            return Err(Error::Unsupported(
+                "a spatial free-flyer with translation symmetry has SO(3) in its shape space, which this version cannot mesh (it meshes one-dimensional shape spaces)".into(),
+            ));
+        }
+        Some(FreeFlyerKind::Spatial) => {
+            return Err(Error::Unsupported("spatial free-flyers (SE(3) symmetry) are not supported by this version: it solves planar robots (x–z plane)".into()));
+        }
+        None => None,
+    };
+    Bundle::new(parse(urdf, ff)?, problem)
+}
+
+impl FlatOutputMap {
+    pub fn new(bundle: &Bundle, problem: &Problem, urdf: &str, section: Section) -> FlatOutputMap {
+        FlatOutputMap {
+            format: MAP_FORMAT.into(),
+            version: MAP_VERSION,
+            robot: bundle.model.name.clone(),
+            group: bundle.group,
+            shape_joint: bundle.shape_name().to_string(),
+            coordinates: (0..bundle.nq()).map(|c| bundle.model.coord_name(c).to_string()).collect(),
+            section,
+            problem: problem.clone(),
+            urdf: urdf.to_string(),
+        }
+    }
+
+    pub fn from_json(text: &str) -> Result<FlatOutputMap> {
+        let m: FlatOutputMap = serde_json::from_str(text).map_err(|e| Error::Map(e.to_string()))?;
+        if m.format != MAP_FORMAT {
+            return Err(Error::Map(format!("format is '{}', expected '{MAP_FORMAT}'", m.format)));
+        }
+        if m.version != MAP_VERSION {
+            return Err(Error::Map(format!("version {} is not supported (this geoflat reads version {MAP_VERSION})", m.version)));
+        }
+        Ok(m)
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+
+    /// An evaluator (rebuilds the model from the embedded URDF and problem).
+    pub fn evaluator(&self) -> Result<Evaluator> {
+        let bundle = build_bundle(&self.urdf, &self.problem)?;
+        let reference = bundle
+            .model
+            .link_index(&self.section.reference_link)
+            .ok_or_else(|| Error::Map(format!("reference link '{}' is not in the embedded URDF", self.section.reference_link)))?;
+        let expect = bundle.mesh_dofs(&self.section);
+        if self.section.coefficients.len() != expect {
+            return Err(Error::Map(format!("{} coefficients, expected {expect}", self.section.coefficients.len())));
+        }
+        Ok(Evaluator { bundle, reference, section: self.section.clone() })
+    }
+}
+
+impl Bundle {
+    fn mesh_dofs(&self, s: &Section) -> usize {
+        s.mesh.scalar_dofs() * self.group.dim()
+    }
+}
+
+/// A configuration as users write it: base pose (free-flyer) and joint positions by name.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigurationInput {
+    #[serde(default)]
+    pub base: Option<PoseInput>,
+    #[serde(default)]
+    pub joints: BTreeMap<String, f64>,
+    /// Optional joint velocities (and base velocity as free_flyer_* entries) for derivatives.
+    #[serde(default)]
+    pub joint_velocities: Option<BTreeMap<String, f64>>,
+    #[serde(default)]
+    pub joint_accelerations: Option<BTreeMap<String, f64>>,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseInput {
+    pub position: [f64; 3],
+    /// [qx, qy, qz, qw]
+    pub orientation: [f64; 4],
+}
+
+/// The flat output as a world pose, with time derivatives of (x, z, angle) when asked.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FlatOutputPose {
+    pub position: [f64; 3],
+    pub orientation: [f64; 4],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub acceleration: Option<[f64; 3]>,
+}
+
+/// Evaluates a flat-output map.
+#[derive(Clone, Debug)]
+pub struct Evaluator {
+    pub bundle: Bundle,
+    pub reference: usize,
+    pub section: Section,
+}
+
+impl Evaluator {
+    /// y(q) as a planar group element (world frame).
+    pub fn flat_output<T: Real>(&self, q: &[T]) -> Planar<T> {
+        let b = &self.bundle;
+        let g = b.link_group_component(q, self.reference);
+        let s = q[b.shape_coord];
+        let phi = transition(&b.group, &self.section.mesh, &self.section.coefficients, self.section.winding, s);
+        g.compose(&phi.inverse()).compose(&self.section.gauge.cast::<T>())
+    }
+
+    /// The configuration that puts the flat output at `y` with shape `s`: q = y h⁻¹ φ(s) · q0(s).
+    pub fn configuration<T: Real>(&self, s: T, y: &Planar<T>) -> Vec<T> {
+        let b = &self.bundle;
+        let phi = transition(&b.group, &self.section.mesh, &self.section.coefficients, self.section.winding, s);
+        let g = y.compose(&self.section.gauge.cast::<T>().inverse()).compose(&phi);
+        b.configuration_at(s, &g, self.reference)
+    }
+
+    /// World pose of the flat output.
+    pub fn pose(&self, y: &Planar<f64>) -> ([f64; 3], [f64; 4]) {
+        let a = if self.bundle.group.has_rotation() { y.angle } else { 0.0 };
+        ([y.t[0], 0.0, y.t[1]], [0.0, (0.5 * a).sin(), 0.0, (0.5 * a).cos()])
+    }
+
+    /// y, dy/dt, d²y/dt² of (x, z, angle) along q(t) = q + q̇ t + q̈ t²/2 at t = 0.
+    pub fn along_motion(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        let qt: Vec<Dual2_64> = (0..q.len()).map(|i| Dual2_64::new(q[i], qd[i], qdd[i])).collect();
+        let y = self.flat_output(&qt);
+        let parts = [y.t[0], y.t[1], y.angle];
+        let mut v = [[0.0; 3]; 3];
+        for k in 0..3 {
+            v[0][k] = parts[k].re;
+            v[1][k] = parts[k].v1;
+            v[2][k] = parts[k].v2;
+        }
+        if !self.bundle.group.has_rotation() {
+            for row in v.iter_mut() {
+                row[2] = 0.0;
+            }
+        }
+        (v[0], v[1], v[2])
+    }
+
+    /// Generalized coordinates from a user configuration; every message names what is wrong.
+    pub fn coordinates(&self, c: &ConfigurationInput) -> Result<Vec<f64>> {
+        let b = &self.bundle;
+        let m = &b.model;
+        let free_flyer = m.joints.iter().any(|j| j.is_virtual);
+        let mut q = vec![f64::NAN; m.nq()];
+        for (name, v) in &c.joints {
+            let Some(ci) = m.coord_of_joint(name) else {
+                return Err(Error::UnknownName {
+                    kind: "joint",
+                    name: name.clone(),
+                    hint: crate::error::known_names((0..m.nq()).map(|i| m.coord_name(i)).filter(|n| !FREE_FLYER_JOINTS.contains(n))),
+                });
+            };
+            if m.joints[m.coords[ci]].is_virtual {
+                return Err(Error::Input(format!("'{name}' is the free-flyer's: give the base pose in `base`")));
+            }
+            if !v.is_finite() {
+                return Err(Error::Input(format!("joint '{name}' = {v} is not finite")));
+            }
+            q[ci] = *v;
+        }
+        if free_flyer {
+            let Some(p) = c.base else {
+                return Err(Error::Input("this robot has a free-flyer base: `base` {position, orientation} is required".into()));
+            };
+            if p.position.iter().chain(p.orientation.iter()).any(|x| !x.is_finite()) {
+                return Err(Error::Input("base pose is not finite".into()));
+            }
+            let [x, y, z, w] = p.orientation;
+            let n = (x * x + y * y + z * z + w * w).sqrt();
+            if n < 1e-9 {
+                return Err(Error::Input("base orientation quaternion has zero norm".into()));
+            }
+            let (x, y, z, w) = (x / n, y / n, z / n, w / n);
+            // R[0][2] and R[0][0] of the rotation matrix: planar angle about +y.
+            let r02 = 2.0 * (x * z + w * y);
+            let r00 = 1.0 - 2.0 * (y * y + z * z);
+            let pitch = r02.atan2(r00);
+            for (k, v) in [p.position[0], p.position[2], pitch].into_iter().enumerate() {
+                q[m.coord_of_joint(FREE_FLYER_JOINTS[k]).unwrap_or(k)] = v;
+            }
+        } else if c.base.is_some() {
+            return Err(Error::Input("this robot's base is made of joints: give them in `joints`, not `base`".into()));
+        }
+        let missing: Vec<&str> = (0..m.nq()).filter(|&i| q[i].is_nan()).map(|i| m.coord_name(i)).collect();
+        if !missing.is_empty() {
+            return Err(Error::Input(format!("missing joint position(s): {}", missing.join(", "))));
+        }
+        Ok(q)
+    }
+
+    /// A coordinate-rate vector from names (free-flyer rates as free_flyer_x/z/pitch entries).
+    pub fn rates(&self, r: &BTreeMap<String, f64>) -> Result<Vec<f64>> {
+        let m = &self.bundle.model;
+        let mut v = vec![0.0; m.nq()];
+        for (name, x) in r {
+            let ci = m.coord_of_joint(name).ok_or_else(|| Error::UnknownName { kind: "joint", name: name.clone(), hint: String::new() })?;
+            if !x.is_finite() {
+                return Err(Error::Input(format!("rate of '{name}' = {x} is not finite")));
+            }
+            v[ci] = *x;
+        }
+        Ok(v)
+    }
+
+    /// Evaluate one user configuration.
+    pub fn evaluate(&self, c: &ConfigurationInput) -> Result<FlatOutputPose> {
+        let q = self.coordinates(c)?;
+        if c.joint_velocities.is_none() && c.joint_accelerations.is_none() {
+            let y = self.flat_output(&q);
+            let (position, orientation) = self.pose(&y);
+            return Ok(FlatOutputPose { position, orientation, velocity: None, acceleration: None });
+        }
+        let qd = self.rates(c.joint_velocities.as_ref().unwrap_or(&BTreeMap::new()))?;
+        let qdd = self.rates(c.joint_accelerations.as_ref().unwrap_or(&BTreeMap::new()))?;
+        let (y, yd, ydd) = self.along_motion(&q, &qd, &qdd);
+        let (position, orientation) = self.pose(&Planar { angle: y[2], t: [y[0], y[1]] });
+        Ok(FlatOutputPose { position, orientation, velocity: Some(yd), acceleration: Some(ydd) })
+    }
+}

@@ -1,0 +1,56 @@
+//! The scalar abstraction: every kinematic and dynamic function is generic over `T: Real`, so that
+//! forward-mode automatic differentiation (num-dual) gives exact derivatives of the same code.
+
+use nalgebra::RealField;
+use num_dual::{Dual2, Dual64};
+
+/// A real scalar: `f64` or a num-dual dual number. `re()` is the value without derivative parts.
+pub trait Real: RealField + Copy {
+    /// The value part (derivative parts dropped).
+    fn re(&self) -> f64;
+    /// A constant.
+    #[inline]
+    fn c(x: f64) -> Self {
+        nalgebra::convert(x)
+    }
+}
+
+impl Real for f64 {
+    #[inline]
+    fn re(&self) -> f64 {
+        *self
+    }
+}
+
+impl Real for Dual64 {
+    #[inline]
+    fn re(&self) -> f64 {
+        self.re
+    }
+}
+
+impl Real for Dual2<f64> {
+    #[inline]
+    fn re(&self) -> f64 {
+        self.re
+    }
+}
+
+
+/// `x` as a dual number with unit derivative.
+#[inline]
+pub fn variable(x: f64) -> Dual64 {
+    Dual64::new(x, 1.0)
+}
+
+/// Wrap an angle to (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut r = a % two_pi;
+    if r > std::f64::consts::PI {
+        r -= two_pi;
+    } else if r <= -std::f64::consts::PI {
+        r += two_pi;
+    }
+    r
+}

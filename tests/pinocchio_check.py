@@ -1,0 +1,69 @@
+"""Cross-check geoflat's mass matrix (CRBA) against Pinocchio on the shipped URDFs and on random
+trees, at random configurations. Usage: python pinocchio_check.py GEOFLAT_BINARY WORKDIR."""
+import json, subprocess, sys, os
+import numpy as np
+import pinocchio as pin
+
+geoflat, work = sys.argv[1], sys.argv[2]
+rng = np.random.default_rng(1)
+
+def random_tree(n):
+    links = ['<link name="world"/>']
+    joints = []
+    for i in range(n):
+        m = rng.uniform(0.1, 2.0)
+        a = rng.uniform(0.01, 0.2, 3)
+        ixx, iyy, izz = a[1] + a[2], a[0] + a[2], a[0] + a[1]  # physical principal moments
+        links.append(f'<link name="l{i}"><inertial><origin xyz="{" ".join(map(str, rng.uniform(-.3, .3, 3)))}" rpy="{" ".join(map(str, rng.uniform(-1, 1, 3)))}"/>'
+                     f'<mass value="{m}"/><inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial></link>')
+        parent = "world" if i == 0 else f"l{rng.integers(0, i)}"
+        kind = rng.choice(["revolute", "prismatic", "continuous"])
+        axis = rng.normal(size=3); axis /= np.linalg.norm(axis)
+        lim = '<limit lower="-3" upper="3" effort="1" velocity="1"/>' if kind != "continuous" else ""
+        joints.append(f'<joint name="j{i}" type="{kind}"><parent link="{parent}"/><child link="l{i}"/>'
+                      f'<origin xyz="{" ".join(map(str, rng.uniform(-.5, .5, 3)))}" rpy="{" ".join(map(str, rng.uniform(-1, 1, 3)))}"/>'
+                      f'<axis xyz="{" ".join(map(str, axis))}"/>{lim}</joint>')
+    return '<robot name="random">' + "".join(links) + "".join(joints) + "</robot>"
+
+def check(path, trials=10):
+    model = pin.buildModelFromUrdf(path)
+    data = model.createData()
+    qs = [rng.uniform(-2, 2, 64) for _ in range(trials)]
+    proc = subprocess.run([geoflat, "mass-matrix", path], input="\n".join(json.dumps({"q": []}) for _ in []), capture_output=True, text=True)
+    names = json.loads(proc.stdout.splitlines()[0])["coordinates"]
+    lines = []
+    pin_ms = []
+    for q in qs:
+        ours = q[:len(names)]
+        lines.append(json.dumps({"q": list(ours)}))
+        qp = pin.neutral(model)
+        for k, name in enumerate(names):
+            j = model.joints[model.getJointId(name)]
+            if j.nq == 2:  # continuous: (cos, sin)
+                qp[j.idx_q], qp[j.idx_q + 1] = np.cos(ours[k]), np.sin(ours[k])
+            else:
+                qp[j.idx_q] = ours[k]
+        M = pin.crba(model, data, qp)
+        M = np.triu(M) + np.triu(M, 1).T
+        perm = [model.joints[model.getJointId(n)].idx_v for n in names]
+        pin_ms.append(M[np.ix_(perm, perm)])
+    proc = subprocess.run([geoflat, "mass-matrix", path], input="\n".join(lines) + "\n", capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"geoflat mass-matrix failed on {path}: {proc.stderr}")
+    out = [json.loads(l)["M"] for l in proc.stdout.splitlines()[1:]]
+    worst = 0.0
+    for a, b in zip(out, pin_ms):
+        a = np.array(a)
+        worst = max(worst, np.abs(a - b).max() / np.abs(b).max())
+    print(f"{os.path.basename(path)}: {len(names)} coordinates, max relative difference {worst:.2e}")
+    if worst > 1e-10:
+        raise SystemExit(f"mass matrix differs from Pinocchio on {path}: {worst:.3e}")
+
+root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+for f in ["planar_rocket.urdf", "cartpole.urdf"]:
+    check(os.path.join(root, "robots", f))
+for t in range(5):
+    p = os.path.join(work, f"random_{t}.urdf")
+    open(p, "w").write(random_tree(int(rng.integers(3, 9))))
+    check(p)
+print("ok")
