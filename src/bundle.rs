@@ -6,6 +6,7 @@
 use crate::error::{Error, Result, known_names};
 use crate::lie::{Group, Planar};
 use crate::model::urdf::FREE_FLYER_JOINTS;
+use crate::model::planar::{PlanarFrames, rotate};
 use crate::model::{JointKind, Model};
 use crate::problem::{ActuatorKind, FreeFlyerKind, Problem, Symmetry, SymmetryKind};
 use crate::real::Real;
@@ -268,6 +269,12 @@ impl Bundle {
         self.actuators.iter().map(|a| a.inputs.len()).sum()
     }
 
+    /// Actuator names and their input counts, in the order of the input vector u (and of the
+    /// columns of [`Bundle::input_matrix`]).
+    pub fn input_layout(&self) -> Vec<(&str, usize)> {
+        self.actuators.iter().map(|a| (a.name.as_str(), a.inputs.len())).collect()
+    }
+
     /// A few sample shapes spread over S.
     pub fn sample_shapes(&self, n: usize) -> Vec<f64> {
         (0..n)
@@ -368,8 +375,7 @@ impl Bundle {
 
     /// Group component of link `link` at configuration `q`: the trivialization that link induces.
     pub fn link_group_component<T: Real>(&self, q: &[T], link: usize) -> Planar<T> {
-        let (r, p) = self.model.link_pose(q, link);
-        self.group.project(&planar_pose(&r, &p))
+        self.group.project(&self.model.planar_link_pose(q, link))
     }
 
     /// Configuration with shape `s` whose reference-link group component is `g`: q = g · q0(s).
@@ -403,6 +409,36 @@ impl Bundle {
                         let j = self.model.angular_jacobian(&kin, *link);
                         let d = kin.rot[*link] * axis.map(T::c);
                         f.set_column(k, &(j.transpose() * d));
+                    }
+                    Input::Joint { coord } => f[(*coord, k)] = T::one(),
+                }
+                k += 1;
+            }
+        }
+        f
+    }
+
+    /// The generalized forces of all inputs from planar frames (same columns as
+    /// [`Bundle::input_matrix`]; the robot is planar, so out-of-plane components contribute nothing).
+    pub fn planar_input_matrix<T: Real>(&self, fr: &PlanarFrames<T>) -> DMatrix<T> {
+        let m = &self.model;
+        let mut f = DMatrix::zeros(self.nq(), self.n_inputs());
+        let mut k = 0;
+        for a in &self.actuators {
+            for inp in &a.inputs {
+                match inp {
+                    Input::Force { link, point, dir } => {
+                        let p = m.planar_point(fr, *link, point);
+                        let d = rotate(fr.angle[*link], [T::c(dir.x), T::c(dir.z)]);
+                        for &c in &m.support[*link] {
+                            let v = m.planar_point_velocity(fr, c, &p);
+                            f[(c, k)] = v[0] * d[0] + v[1] * d[1];
+                        }
+                    }
+                    Input::Torque { link, axis } => {
+                        for &c in &m.support[*link] {
+                            f[(c, k)] = T::c(fr.joint_axis[c].angle_rate() * axis.y);
+                        }
                     }
                     Input::Joint { coord } => f[(*coord, k)] = T::one(),
                 }

@@ -4,19 +4,27 @@
 //! shape space, reference trivialization, actuation) -> [`geometry`] (metric blocks, locked inertia,
 //! connection, underactuation distribution) -> [`fem`] (Hermite elements, quadrature) -> [`qp`]
 //! (one lexicographic QP) -> [`section`] (re-linearization, candidates, gauge, verdict) -> [`map`]
-//! (the flat-output map and its evaluation). The command line is a thin shell in `main.rs`.
+//! (the flat-output map and its evaluation) -> [`lift`] (flat-output trajectory -> motion and
+//! feed-forward inputs, on Taylor jets [`jet`]), with [`simulate`] (RK4 on the equations of motion)
+//! to check a lift, [`spline`] (C⁴ fits of timed poses) and [`plan`] (the JSON shell of the lift).
+//! The command line is a thin shell in `main.rs`.
 
 pub mod bundle;
 pub mod error;
 pub mod fem;
 pub mod geometry;
+pub mod jet;
 pub mod lie;
+pub mod lift;
 pub mod map;
 pub mod model;
+pub mod plan;
 pub mod plot;
 pub mod problem;
 pub mod qp;
 pub mod real;
 pub mod section;
+pub mod simulate;
+pub mod spline;
 
 pub use error::{Error, Result};

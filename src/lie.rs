@@ -19,7 +19,7 @@ impl<T: Real> Planar<T> {
     }
     /// R(angle) applied to (x, z).
     pub fn rotate(&self, v: [T; 2]) -> [T; 2] {
-        let (s, c) = (self.angle.sin(), self.angle.cos());
+        let (s, c) = self.angle.sin_cos();
         [c * v[0] + s * v[1], -s * v[0] + c * v[1]]
     }
     pub fn compose(&self, o: &Planar<T>) -> Planar<T> {

@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use geoflat::error::Error;
 use geoflat::map::{ConfigurationInput, FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
+use geoflat::lift::{LiftOptions, Lifter};
 use geoflat::section::{Progress, Solver};
 use std::io::{BufRead, Write};
 use std::process::ExitCode;
@@ -42,6 +43,21 @@ enum Command {
     },
     /// Evaluate a map: JSON configurations on stdin, one per line; flat-output poses on stdout.
     Eval { map: String },
+    /// Lift a flat-output trajectory (JSON `{"samples": [...]}` on stdin) to configurations, rates and
+    /// feed-forward inputs (JSON `{"samples": [...]}` on stdout).
+    Lift {
+        map: String,
+        /// Joint positions (inline JSON object, or a file holding one) whose shape joint picks the
+        /// branch of the first sample; default: the root nearest the shape joint's zero.
+        #[arg(long)]
+        seed: Option<String>,
+        /// Smallest regularity |∂e/∂s| for a sample to be flagged ok.
+        #[arg(long, default_value_t = 1e-3)]
+        min_regularity: f64,
+        /// No summary on stderr.
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Draw the section and the flat-output frame over S as SVG.
     Plot {
         map: String,
@@ -49,7 +65,8 @@ enum Command {
         out: String,
     },
     /// Print the model's mass matrix (composite rigid body algorithm) for configurations on stdin
-    /// (JSON lines `{"q": [...]}` in the order of `coordinates`), for cross-checks.
+    /// (JSON lines `{"q": [...]}` in the order of `coordinates`), for cross-checks. With `"qd"` and
+    /// `"qdd"` also the inverse dynamics `"tau"` (recursive Newton–Euler, gravity −9.81 m/s² along z).
     MassMatrix {
         urdf: String,
         /// Attach a planar free-flyer (virtual joints free_flyer_x/z/pitch) to the URDF root.
@@ -179,6 +196,38 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             Ok(())
         }
+        Command::Lift { map, seed, min_regularity, quiet } => {
+            let m = FlatOutputMap::from_json(&read(&map)?)?;
+            let ev = m.evaluator()?;
+            if !(min_regularity.is_finite() && min_regularity >= 0.0) {
+                return Err(Error::Input(format!("--min-regularity {min_regularity} must be a non-negative number")));
+            }
+            let lifter = Lifter::new(&ev, LiftOptions::default().min_regularity(min_regularity))?;
+            let seed = match seed {
+                None => None,
+                Some(text) => {
+                    let text = if text.trim_start().starts_with('{') { text } else { read(&text)? };
+                    let joints: std::collections::BTreeMap<String, f64> =
+                        serde_json::from_str(&text).map_err(|e| Error::Input(format!("--seed must be a JSON object of joint positions: {e}")))?;
+                    Some(ev.shape_seed(&joints)?)
+                }
+            };
+            if m.section.verdict.verdict == geoflat::section::VerdictKind::Approximate && !quiet {
+                eprintln!("geoflat: warning: this map is an approximate flat output (C/∫√G = {:.1e}): lifted inputs only approximately realise the plan", m.section.verdict.constraint_residual);
+            }
+            let mut text = String::new();
+            std::io::Read::read_to_string(&mut std::io::stdin().lock(), &mut text).map_err(|e| Error::Io { path: "stdin".into(), source: e })?;
+            let request: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Input(format!("the lift request is not JSON: {e}")))?;
+            let plan = geoflat::plan::parse_plan(&request, &ev.bundle.group).map_err(Error::Input)?;
+            let lifted = geoflat::plan::lift_plan(&lifter, plan, seed);
+            let ok = lifted.iter().filter(|(_, r)| r.as_ref().is_ok_and(|s| s.ok)).count();
+            let samples: Vec<serde_json::Value> = lifted.iter().map(|(t, r)| geoflat::plan::lifted_json(&ev.bundle, *t, r)).collect();
+            println!("{}", serde_json::json!({"samples": samples}));
+            if !quiet {
+                eprintln!("lifted {} samples: {ok} ok, {} flagged", lifted.len(), lifted.len() - ok);
+            }
+            Ok(())
+        }
         Command::Plot { map, out } => {
             let m = FlatOutputMap::from_json(&read(&map)?)?;
             let ev = m.evaluator()?;
@@ -201,7 +250,23 @@ fn run(cli: Cli) -> Result<(), Error> {
                 let kin = model.kinematics(&q);
                 let m = model.mass_matrix(&kin);
                 let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| m.row(i).iter().cloned().collect()).collect();
-                println!("{}", serde_json::json!({"M": rows}));
+                let rates = |key: &str| -> Result<Option<Vec<f64>>, Error> {
+                    if v[key].is_null() {
+                        return Ok(None);
+                    }
+                    let r: Vec<f64> = serde_json::from_value(v[key].clone()).map_err(|e| Error::Input(format!("{key}: {e}")))?;
+                    if r.len() != model.nq() || r.iter().any(|x| !x.is_finite()) {
+                        return Err(Error::Input(format!("{key} must have {} finite entries", model.nq())));
+                    }
+                    Ok(Some(r))
+                };
+                match (rates("qd")?, rates("qdd")?) {
+                    (Some(qd), Some(qdd)) => {
+                        let tau = model.inverse_dynamics(&kin, &qd, &qdd, &nalgebra::Vector3::new(0.0, 0.0, -9.81));
+                        println!("{}", serde_json::json!({"M": rows, "tau": tau.as_slice()}));
+                    }
+                    _ => println!("{}", serde_json::json!({"M": rows})),
+                }
             }
             Ok(())
         }

@@ -254,6 +254,23 @@ impl Evaluator {
         Ok(v)
     }
 
+    /// The shape joint's value from joint positions by name (a lift seed); every name must be known.
+    pub fn shape_seed(&self, joints: &BTreeMap<String, f64>) -> Result<f64> {
+        let b = &self.bundle;
+        let m = &b.model;
+        for name in joints.keys() {
+            if m.coord_of_joint(name).is_none() {
+                return Err(Error::UnknownName { kind: "joint", name: name.clone(), hint: crate::error::known_names((0..m.nq()).map(|i| m.coord_name(i))) });
+            }
+        }
+        let shape = b.shape_name();
+        match joints.get(shape) {
+            Some(v) if v.is_finite() => Ok(*v),
+            Some(v) => Err(Error::Input(format!("seed {shape} = {v} is not finite"))),
+            None => Err(Error::Input(format!("the seed must give the shape joint '{shape}'"))),
+        }
+    }
+
     /// Evaluate one user configuration.
     pub fn evaluate(&self, c: &ConfigurationInput) -> Result<FlatOutputPose> {
         let q = self.coordinates(c)?;

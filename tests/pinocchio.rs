@@ -1,4 +1,4 @@
-//! Mass matrix equals Pinocchio's to 1e-10 relative (shipped URDFs and random trees). Needs a
+//! Mass matrix (CRBA) and inverse dynamics (RNEA) equal Pinocchio's to 1e-10 relative (shipped URDFs and random trees). Needs a
 //! Python with `pin` (GEOFLAT_PYTHON, set by .ci/test); without one the test fails unless
 //! GEOFLAT_SKIP_PINOCCHIO=1 says to skip it.
 use std::process::Command;

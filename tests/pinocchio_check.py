@@ -1,4 +1,4 @@
-"""Cross-check geoflat's mass matrix (CRBA) against Pinocchio on the shipped URDFs and on random
+"""Cross-check geoflat's mass matrix (CRBA) and inverse dynamics (RNEA) against Pinocchio on the shipped URDFs and on random
 trees, at random configurations. Usage: python pinocchio_check.py GEOFLAT_BINARY WORKDIR."""
 import json, subprocess, sys, os
 import numpy as np
@@ -33,9 +33,12 @@ def check(path, trials=10):
     names = json.loads(proc.stdout.splitlines()[0])["coordinates"]
     lines = []
     pin_ms = []
+    pin_taus = []
     for q in qs:
         ours = q[:len(names)]
-        lines.append(json.dumps({"q": list(ours)}))
+        qd = rng.uniform(-2, 2, len(names))
+        qdd = rng.uniform(-2, 2, len(names))
+        lines.append(json.dumps({"q": list(ours), "qd": list(qd), "qdd": list(qdd)}))
         qp = pin.neutral(model)
         for k, name in enumerate(names):
             j = model.joints[model.getJointId(name)]
@@ -47,17 +50,24 @@ def check(path, trials=10):
         M = np.triu(M) + np.triu(M, 1).T
         perm = [model.joints[model.getJointId(n)].idx_v for n in names]
         pin_ms.append(M[np.ix_(perm, perm)])
+        v = np.zeros(model.nv); a = np.zeros(model.nv)
+        v[perm] = qd; a[perm] = qdd
+        pin_taus.append(pin.rnea(model, data, qp, v, a)[perm])
     proc = subprocess.run([geoflat, "mass-matrix", path], input="\n".join(lines) + "\n", capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"geoflat mass-matrix failed on {path}: {proc.stderr}")
-    out = [json.loads(l)["M"] for l in proc.stdout.splitlines()[1:]]
-    worst = 0.0
-    for a, b in zip(out, pin_ms):
-        a = np.array(a)
+    rows = [json.loads(l) for l in proc.stdout.splitlines()[1:]]
+    worst = worst_tau = 0.0
+    for r, b, t in zip(rows, pin_ms, pin_taus):
+        a = np.array(r["M"])
         worst = max(worst, np.abs(a - b).max() / np.abs(b).max())
-    print(f"{os.path.basename(path)}: {len(names)} coordinates, max relative difference {worst:.2e}")
+        tau = np.array(r["tau"])
+        worst_tau = max(worst_tau, np.abs(tau - t).max() / max(np.abs(t).max(), 1e-12))
+    print(f"{os.path.basename(path)}: {len(names)} coordinates, max relative difference M {worst:.2e}, tau {worst_tau:.2e}")
     if worst > 1e-10:
         raise SystemExit(f"mass matrix differs from Pinocchio on {path}: {worst:.3e}")
+    if worst_tau > 1e-10:
+        raise SystemExit(f"inverse dynamics differs from Pinocchio on {path}: {worst_tau:.3e}")
 
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 for f in ["planar_rocket.urdf", "cartpole.urdf"]:

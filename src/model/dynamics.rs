@@ -210,3 +210,74 @@ impl Model {
         -(self.momentum_jacobian(kin).transpose() * castv::<T>(g))
     }
 }
+
+/// Motion cross product v ×ₘ w of spatial vectors (angular first).
+fn cross_motion<T: Real>(v: &Vector6<T>, w: &Vector6<T>) -> Vector6<T> {
+    let (a, b) = (v.fixed_rows::<3>(0).into_owned(), v.fixed_rows::<3>(3).into_owned());
+    let (c, d) = (w.fixed_rows::<3>(0).into_owned(), w.fixed_rows::<3>(3).into_owned());
+    let top = a.cross(&c);
+    let bottom = a.cross(&d) + b.cross(&c);
+    Vector6::new(top.x, top.y, top.z, bottom.x, bottom.y, bottom.z)
+}
+
+/// Force cross product v ×* f of a spatial velocity and a spatial force (moment first).
+fn cross_force<T: Real>(v: &Vector6<T>, f: &Vector6<T>) -> Vector6<T> {
+    let (a, b) = (v.fixed_rows::<3>(0).into_owned(), v.fixed_rows::<3>(3).into_owned());
+    let (n, l) = (f.fixed_rows::<3>(0).into_owned(), f.fixed_rows::<3>(3).into_owned());
+    let top = a.cross(&n) + b.cross(&l);
+    let bottom = a.cross(&l);
+    Vector6::new(top.x, top.y, top.z, bottom.x, bottom.y, bottom.z)
+}
+
+impl Model {
+    /// Inverse dynamics by the recursive Newton–Euler algorithm (world frame at the origin):
+    /// τ = M(q) q̈ + c(q, q̇) + ∂P/∂q, the generalized forces that produce `qdd` at (q, `qd`) under
+    /// gravity `g` (world, m/s²). Units: N for prismatic, N m for revolute coordinates.
+    pub fn inverse_dynamics<T: Real>(&self, kin: &Kinematics<T>, qd: &[T], qdd: &[T], g: &Vector3<f64>) -> DVector<T> {
+        let nl = self.links.len();
+        let mut v = vec![Vector6::<T>::zeros(); nl];
+        let mut a = vec![Vector6::<T>::zeros(); nl];
+        let mut f = vec![Vector6::<T>::zeros(); nl];
+        // Gravity as an upward acceleration of the world.
+        a[0] = Vector6::new(T::zero(), T::zero(), T::zero(), T::c(-g.x), T::c(-g.y), T::c(-g.z));
+        for li in 1..nl {
+            let Some(ji) = self.links[li].parent_joint else {
+                a[li] = a[0];
+                continue;
+            };
+            let j = &self.joints[ji];
+            let (mut vi, mut ai) = (v[j.parent], a[j.parent]);
+            if let Some(c) = j.coord {
+                let s = self.motion_subspace(kin, c);
+                let vj = s * qd[c];
+                vi += vj;
+                ai += s * qdd[c] + cross_motion(&vi, &vj);
+            }
+            let inertia = self.spatial_inertia(kin, li);
+            f[li] = inertia * ai + cross_force(&vi, &(inertia * vi));
+            v[li] = vi;
+            a[li] = ai;
+        }
+        let mut tau = DVector::zeros(self.nq());
+        for li in (1..nl).rev() {
+            let Some(ji) = self.links[li].parent_joint else { continue };
+            let j = &self.joints[ji];
+            if let Some(c) = j.coord {
+                tau[c] = self.motion_subspace(kin, c).dot(&f[li]);
+            }
+            let fl = f[li];
+            f[j.parent] += fl;
+        }
+        tau
+    }
+
+    /// Forward dynamics q̈ = M⁻¹ (τ − c(q, q̇) − ∂P/∂q) for applied generalized forces `tau`.
+    /// None when M is not positive definite at q.
+    pub fn forward_dynamics<T: Real>(&self, kin: &Kinematics<T>, qd: &[T], tau: &DVector<T>, g: &Vector3<f64>) -> Option<DVector<T>> {
+        let zero = vec![T::zero(); self.nq()];
+        let bias = self.inverse_dynamics(kin, qd, &zero, g);
+        let m = self.mass_matrix(kin);
+        let chol = m.cholesky()?;
+        Some(chol.solve(&(tau - bias)))
+    }
+}

@@ -9,6 +9,7 @@
 //! +y) between a virtual `world` link and the URDF root.
 
 mod dynamics;
+pub mod planar;
 pub mod urdf;
 
 pub use dynamics::Kinematics;

@@ -1,0 +1,433 @@
+//! The lift: a flat-output trajectory y(t) ∈ G -> the configuration trajectory q(t), its rates and
+//! the feed-forward inputs u(t) (the paper's "locally unique dynamically feasible lift").
+//!
+//! In the trivialization q = Q(s, y) induced by the flat output (y = g · φ(s)⁻¹ · h), the
+//! unactuated equations of motion N(q)ᵀ (M q̈ + c + ∂P) = 0 (N spanning ker Fᵀ) do not involve ṡ
+//! and s̈: at each time they are dim S = 1 equation in the shape s alone, given y, ẏ, ÿ. Their
+//! first and second time derivatives (which bring in the jerk and snap) are affine in ṡ and s̈ with
+//! the same coefficient ∂e/∂s, which gives ṡ, s̈ (the implicit-function theorem). All of it is one
+//! computation on Taylor jets in time: s(t) and y(t) as jets, q(t) = Q(s(t), y(t)), q̇ and q̈ by
+//! differentiating the jet, and the residual e(t) by the recursive Newton–Euler algorithm on jets.
+//! The inputs follow from the actuated equations: u = argmin |F u − τ|.
+//!
+//! Conventions: y is given by the world coordinates (x, z, angle) of the flat output and their time
+//! derivatives (angle about +y; ignored for translation groups); q, q̇, q̈ in model order; u in
+//! [`Bundle::input_layout`] order. The residual e = Nᵀτ / (|N| |τ|) is dimensionless; the
+//! regularity is |∂e/∂s| (per rad or per m of shape).
+
+use crate::bundle::{Bundle, ShapeDomain};
+use crate::error::{Error, Result};
+use crate::jet::Jet;
+use crate::lie::{Group, Planar};
+use crate::map::Evaluator;
+use crate::model::JointKind;
+use crate::model::planar::kernel_vector;
+use crate::real::Real;
+use crate::section::VerdictKind;
+use std::f64::consts::TAU;
+
+/// Taylor jet of order 4 (value to snap).
+pub type Jet4 = Jet<5>;
+
+/// One flat-output sample: time (s) and the order-4 Taylor jets in time of the flat output's world
+/// coordinates (x, z, angle).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlatSample {
+    pub t: f64,
+    pub y: [Jet4; 3],
+}
+
+impl FlatSample {
+    /// A sample from derivatives: `d[k]` = k-th time derivative of (x, z, angle), k = 0..=4.
+    pub fn from_derivatives(t: f64, d: &[[f64; 3]; 5]) -> FlatSample {
+        let y = std::array::from_fn(|i| Jet4::from_derivatives(&[d[0][i], d[1][i], d[2][i], d[3][i], d[4][i]]));
+        FlatSample { t, y }
+    }
+}
+
+/// Settings of the lift (builder-style setters; defaults in [`LiftOptions::default`]).
+#[derive(Clone, Debug)]
+pub struct LiftOptions {
+    /// Largest |e| (dimensionless) accepted at a solution.
+    pub tolerance: f64,
+    /// Smallest regularity |∂e/∂s| for a sample to count as regular.
+    pub min_regularity: f64,
+    /// Newton iterations per sample.
+    pub max_iterations: usize,
+    /// Points of the global search over S.
+    pub scan_points: usize,
+}
+
+impl Default for LiftOptions {
+    fn default() -> Self {
+        LiftOptions { tolerance: 1e-8, min_regularity: 1e-3, max_iterations: 25, scan_points: 72 }
+    }
+}
+
+impl LiftOptions {
+    pub fn tolerance(mut self, v: f64) -> Self {
+        self.tolerance = v;
+        self
+    }
+    pub fn min_regularity(mut self, v: f64) -> Self {
+        self.min_regularity = v;
+        self
+    }
+}
+
+/// The motion at one lifted sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LiftedState {
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+    /// Feed-forward inputs, in [`Bundle::input_layout`] order.
+    pub inputs: Vec<f64>,
+    /// |F u − τ| / |τ| of the actuated equations.
+    pub input_residual: f64,
+    /// (s, ṡ, s̈).
+    pub shape: [f64; 3],
+}
+
+/// One sample of a lifted trajectory. `ok` is false when the sample could not be lifted, or was
+/// lifted but is near-singular or unconverged; `message` says which.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LiftedSample {
+    pub t: f64,
+    pub state: Option<LiftedState>,
+    /// |e| at the returned shape.
+    pub residual: Option<f64>,
+    pub regularity: Option<f64>,
+    pub ok: bool,
+    pub message: Option<String>,
+}
+
+impl LiftedSample {
+    fn failed(t: f64, message: String) -> LiftedSample {
+        LiftedSample { t, state: None, residual: None, regularity: None, ok: false, message: Some(message) }
+    }
+}
+
+/// Solution of the per-sample equations.
+struct Solved {
+    shape: [f64; 3],
+    residual: f64,
+    regularity: f64,
+    /// ∂e/∂s along the motion (the Newton Jacobian), reused by the next sample.
+    slope: Jet<3>,
+    converged: bool,
+    q: Vec<Jet4>,
+    tau: Vec<f64>,
+}
+
+/// Lifts flat-output samples of one map (immutable).
+pub struct Lifter<'a> {
+    ev: &'a Evaluator,
+    options: LiftOptions,
+    /// Floor for |τ| in the normalization (a millionth of the weight).
+    force_floor: f64,
+}
+
+impl<'a> Lifter<'a> {
+    /// A lifter for a map; refuses a map without a geometric flat output.
+    pub fn new(ev: &'a Evaluator, options: LiftOptions) -> Result<Lifter<'a>> {
+        let v = &ev.section.verdict;
+        if v.verdict == VerdictKind::None {
+            return Err(Error::Input(format!("this map has no geometric flat output (verdict none: {}), so there is nothing to lift", v.reason)));
+        }
+        let b = &ev.bundle;
+        let weight = b.model.total_mass() * b.gravity.norm();
+        Ok(Lifter { ev, options, force_floor: (1e-6 * weight).max(1e-12) })
+    }
+
+    pub fn bundle(&self) -> &Bundle {
+        &self.ev.bundle
+    }
+
+    /// The flat output as a planar element from world coordinates (translation groups drop the
+    /// angle; a one-dimensional translation projects onto its axis).
+    fn flat_element<T: Real>(&self, y: &[T; 3]) -> Planar<T> {
+        match self.ev.bundle.group {
+            Group::Se2 => Planar { angle: y[2], t: [y[0], y[1]] },
+            Group::Translation2 => Planar { angle: T::zero(), t: [y[0], y[1]] },
+            Group::Translation1 { axis } => {
+                let a = [T::c(axis[0]), T::c(axis[1])];
+                let d = y[0] * a[0] + y[1] * a[1];
+                Planar { angle: T::zero(), t: [d * a[0], d * a[1]] }
+            }
+        }
+    }
+
+    /// The normalized unactuated residual e(t) as a jet, for the shape jet s(t) = s0 + s1 t +
+    /// s2 t²/2 and flat-output jets `y`; also q(t), and τ and the normalization at t = 0.
+    /// Coefficients k ≤ N − 3 of e are exact.
+    fn residual<const N: usize>(&self, s: &[f64; 3], y: &[Jet<N>; 3]) -> (Jet<N>, Vec<Jet<N>>, Vec<f64>) {
+        let b = &self.ev.bundle;
+        let mut c = [0.0; N];
+        c[0] = s[0];
+        if N > 1 {
+            c[1] = s[1];
+        }
+        if N > 2 {
+            c[2] = 0.5 * s[2];
+        }
+        let q = self.ev.configuration(Jet::new(c), &self.flat_element(y));
+        let frames = b.model.planar_frames(&q);
+        let tau = b.model.inverse_dynamics_along(&frames, &b.gravity);
+        let n = kernel_vector(&b.planar_input_matrix(&frames));
+        let tau_re: Vec<f64> = tau.iter().map(|x| x.re()).collect();
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let n_re: Vec<f64> = n.iter().map(|x| x.re()).collect();
+        let scale = norm(&n_re).max(1e-300) * norm(&tau_re).max(self.force_floor);
+        let e = n.iter().zip(&tau).fold(Jet::constant(0.0), |acc, (a, b)| acc + *a * *b) / Jet::constant(scale);
+        (e, q, tau_re)
+    }
+
+    /// e at (s, ṡ = 0, s̈ = 0) for the value of y, ẏ, ÿ (the static-shape residual of the scan).
+    fn residual0(&self, s: f64, y: &[Jet4; 3]) -> f64 {
+        self.residual::<3>(&[s, 0.0, 0.0], &truncate(y)).0.c[0]
+    }
+
+    /// Newton on the shape jet s(t) = s0 + s1 t + s2 t²/2 from `guess` (s0, s1, s2): e(t) ≡ 0 to
+    /// second order in t. To first order δe(t) = d(t) δs(t) with d(t) = ∂e/∂s along the motion
+    /// (a lower-triangular Toeplitz Jacobian), so the Newton step is the jet quotient e / d; d
+    /// comes from a forward difference of the exact residual jet.
+    fn solve(&self, y: &[Jet4; 3], guess: [f64; 3], hint: Option<Jet<3>>) -> Solved {
+        let mut s = guess;
+        let (mut e, mut q, mut tau) = self.residual::<5>(&s, y);
+        let mut d = hint.unwrap_or(Jet::<3>::constant(0.0));
+        let mut converged = false;
+        for it in 0..self.options.max_iterations {
+            if !e.c.iter().all(|x| x.is_finite()) {
+                break;
+            }
+            if (it == 0 && hint.is_none()) || it % 4 == 3 {
+                // The Jacobian, refreshed every few iterations (a chord method in between).
+                let h = 1e-7 * (1.0 + s[0].abs());
+                let (eh, _, _) = self.residual::<5>(&[s[0] + h, s[1], s[2]], y);
+                d = Jet::new(std::array::from_fn(|k| (eh.c[k] - e.c[k]) / h));
+            }
+            if d.c[0].is_nan() || d.c[0].abs() < 1e-12 {
+                break;
+            }
+            let step = Jet::<3>::new([e.c[0], e.c[1], e.c[2]]) / d;
+            let step = [step.c[0], step.c[1], 2.0 * step.c[2]];
+            // The step is the remaining error of the current iterate: accept it when small.
+            if step[0].abs() <= 1e-10 && step[1].abs() <= 1e-8 * (1.0 + s[1].abs()) && step[2].abs() <= 1e-6 * (1.0 + s[2].abs()) {
+                converged = true;
+                break;
+            }
+            s = [s[0] - step[0].clamp(-0.5, 0.5), s[1] - step[1], s[2] - step[2]];
+            (e, q, tau) = self.residual::<5>(&s, y);
+        }
+        Solved { shape: s, residual: e.c[0].abs(), regularity: d.c[0].abs(), slope: d, converged, q, tau }
+    }
+
+    /// Roots of the static-shape residual over S (global search), each refined by bisection.
+    pub fn roots(&self, sample: &FlatSample) -> Vec<f64> {
+        let b = &self.ev.bundle;
+        let n = self.options.scan_points.max(8);
+        let (lo, hi, periodic) = match b.domain {
+            ShapeDomain::Circle => (-std::f64::consts::PI, std::f64::consts::PI, true),
+            ShapeDomain::Interval { lower, upper } => (lower, upper, false),
+        };
+        let grid: Vec<f64> = (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).collect();
+        let vals: Vec<f64> = grid.iter().map(|&s| self.residual0(s, &sample.y)).collect();
+        let mut roots = Vec::new();
+        for i in 0..n {
+            let (a, fa, c, fc) = (grid[i], vals[i], grid[i + 1], vals[i + 1]);
+            if !(fa.is_finite() && fc.is_finite()) || fa.signum() == fc.signum() {
+                if fa == 0.0 {
+                    roots.push(a);
+                }
+                continue;
+            }
+            let (mut a, mut fa, mut c) = (a, fa, c);
+            for _ in 0..60 {
+                let m = 0.5 * (a + c);
+                let fm = self.residual0(m, &sample.y);
+                if fm.signum() == fa.signum() {
+                    a = m;
+                    fa = fm;
+                } else {
+                    c = m;
+                }
+                if c - a < 1e-12 {
+                    break;
+                }
+            }
+            roots.push(0.5 * (a + c));
+        }
+        if !periodic && vals[n] == 0.0 {
+            roots.push(grid[n]);
+        }
+        roots
+    }
+
+    /// The root of the global search nearest `near` (circular distance on S¹), unwrapped to be
+    /// nearest it.
+    fn nearest_root(&self, sample: &FlatSample, near: f64) -> Option<f64> {
+        let circle = matches!(self.ev.bundle.domain, ShapeDomain::Circle);
+        self.roots(sample)
+            .into_iter()
+            .map(|r| if circle { r + TAU * ((near - r) / TAU).round() } else { r })
+            .min_by(|a, b| (a - near).abs().total_cmp(&(b - near).abs()))
+    }
+
+    /// Lift one sample from a guess of (s, ṡ, s̈); `global` first replaces the guess of s by the
+    /// nearest root of the global search.
+    pub fn lift_sample(&self, sample: &FlatSample, guess: [f64; 3], global: bool) -> LiftedSample {
+        self.lift_one(sample, guess, global, None).0
+    }
+
+    /// As [`Lifter::lift_sample`], with a predicted Newton Jacobian; also returns the Jacobian.
+    fn lift_one(&self, sample: &FlatSample, guess: [f64; 3], global: bool, hint: Option<Jet<3>>) -> (LiftedSample, Option<Jet<3>>) {
+        let t = sample.t;
+        if !t.is_finite() || sample.y.iter().any(|j| j.c.iter().any(|x| !x.is_finite())) {
+            return (LiftedSample::failed(t, "the sample is not finite (NaN or infinite time, pose or derivative)".into()), None);
+        }
+        let mut guess = guess;
+        if global {
+            match self.nearest_root(sample, guess[0]) {
+                Some(r) => guess = [r, 0.0, 0.0],
+                None => return (self.no_root(sample), None),
+            }
+        }
+        let mut sol = self.solve(&sample.y, guess, if global { None } else { hint });
+        if !global && (!sol.converged || (sol.shape[0] - guess[0]).abs() > 0.5) {
+            // Continuation lost the branch: restart from the global search near the guess.
+            match self.nearest_root(sample, guess[0]) {
+                Some(r) => sol = self.solve(&sample.y, [r, guess[1], guess[2]], None),
+                None => return (self.no_root(sample), None),
+            }
+        }
+        let slope = sol.slope;
+        (self.finish(t, sol), Some(slope))
+    }
+
+    fn no_root(&self, sample: &FlatSample) -> LiftedSample {
+        LiftedSample::failed(
+            sample.t,
+            format!(
+                "no shape satisfies the unactuated equations for this flat-output acceleration: the plan cannot be realised by the actuators ({} = any value)",
+                self.ev.bundle.shape_name()
+            ),
+        )
+    }
+
+    fn finish(&self, t: f64, sol: Solved) -> LiftedSample {
+        let b = &self.ev.bundle;
+        let q: Vec<f64> = sol.q.iter().map(|x| x.c[0]).collect();
+        let qd: Vec<f64> = sol.q.iter().map(|x| x.c[1]).collect();
+        let qdd: Vec<f64> = sol.q.iter().map(|x| 2.0 * x.c[2]).collect();
+        let f = b.input_matrix(&q);
+        let tau = nalgebra::DVector::from_column_slice(&sol.tau);
+        let (inputs, input_residual) = match f.clone().svd(true, true).solve(&tau, 1e-12) {
+            Ok(u) => {
+                let r = (&f * &u - &tau).norm() / tau.norm().max(self.force_floor);
+                (u.as_slice().to_vec(), r)
+            }
+            Err(_) => (vec![f64::NAN; b.n_inputs()], f64::NAN),
+        };
+        let regular = sol.regularity >= self.options.min_regularity;
+        let within = sol.residual <= self.options.tolerance;
+        let message = if !regular {
+            Some(format!(
+                "near-singular lift: regularity {:.2e} < {:.0e}, the unactuated equations barely depend on the shape here (e.g. free fall: no force to orient the robot), so {} is not determined",
+                sol.regularity,
+                self.options.min_regularity,
+                b.shape_name()
+            ))
+        } else if !sol.converged || !within {
+            Some(format!("the lift did not converge (residual {:.2e}, tolerance {:.0e})", sol.residual, self.options.tolerance))
+        } else {
+            None
+        };
+        LiftedSample {
+            t,
+            state: Some(LiftedState { q, qd, qdd, inputs, input_residual, shape: sol.shape }),
+            residual: Some(sol.residual),
+            regularity: Some(sol.regularity),
+            ok: message.is_none(),
+            message,
+        }
+    }
+
+    /// Lift a trajectory. The first sample comes from the global search over S, taking the root
+    /// nearest `seed` (the shape joint's value; default 0); later samples continue from the last
+    /// good one by Taylor extrapolation, falling back to the global search near the prediction when
+    /// Newton loses the branch. Samples whose time does
+    /// not increase are refused (flagged) and skipped; continuous coordinates are unwrapped so the
+    /// output is continuous.
+    pub fn lift(&self, samples: &[FlatSample], seed: Option<f64>) -> Vec<LiftedSample> {
+        let mut out = Vec::with_capacity(samples.len());
+        let mut last: Option<(f64, [f64; 3], Vec<f64>)> = None;
+        let mut last_t = f64::NEG_INFINITY;
+        let mut jerk_from: Option<(f64, f64)> = None;
+        let mut slope: Option<Jet<3>> = None;
+        for sample in samples {
+            if sample.t.is_finite() && sample.t <= last_t {
+                out.push(LiftedSample::failed(
+                    sample.t,
+                    format!("t = {} is not after the previous sample's t = {last_t}: samples must be in increasing time; this one was skipped", sample.t),
+                ));
+                continue;
+            }
+            let lifted = match &last {
+                Some((t0, s, _)) => {
+                    // Taylor prediction, with the jerk of s from the last two good samples.
+                    let dt = sample.t - t0;
+                    let s3 = match jerk_from {
+                        Some((t1, s2_prev)) if *t0 > t1 && dt < 4.0 * (*t0 - t1) => (s[2] - s2_prev) / (*t0 - t1),
+                        _ => 0.0,
+                    };
+                    let guess = [s[0] + s[1] * dt + 0.5 * s[2] * dt * dt + s3 * dt.powi(3) / 6.0, s[1] + s[2] * dt + 0.5 * s3 * dt * dt, s[2] + s3 * dt];
+                    // The Jacobian jet moved to the new time.
+                    let hint = slope.map(|d: Jet<3>| Jet::new([d.c[0] + d.c[1] * dt + d.c[2] * dt * dt, d.c[1] + 2.0 * d.c[2] * dt, d.c[2]]));
+                    self.lift_one(sample, guess, false, hint)
+                }
+                None => self.lift_one(sample, [seed.unwrap_or(0.0), 0.0, 0.0], true, None),
+            };
+            let (lifted, d) = lifted;
+            let mut lifted = lifted;
+            if sample.t.is_finite() {
+                last_t = sample.t;
+            }
+            if let Some(st) = lifted.state.as_mut() {
+                if let Some((_, _, q_prev)) = &last {
+                    self.unwrap_continuous(&mut st.q, q_prev);
+                }
+                if lifted.ok {
+                    slope = d;
+                    jerk_from = last.as_ref().map(|(t, s, _)| (*t, s[2]));
+                    last = Some((sample.t, st.shape, st.q.clone()));
+                } else {
+                    jerk_from = None;
+                }
+            }
+            out.push(lifted);
+        }
+        out
+    }
+
+    /// Shift continuous coordinates (and the free-flyer's pitch) by whole turns to be nearest the
+    /// previous sample's values.
+    fn unwrap_continuous(&self, q: &mut [f64], prev: &[f64]) {
+        let m = &self.ev.bundle.model;
+        for c in 0..q.len() {
+            if m.coord_kind(c) == JointKind::Continuous {
+                q[c] += TAU * ((prev[c] - q[c]) / TAU).round();
+            }
+        }
+    }
+}
+
+fn truncate<const N: usize, const M: usize>(y: &[Jet<N>; 3]) -> [Jet<M>; 3] {
+    std::array::from_fn(|i| {
+        let mut c = [0.0; M];
+        for (k, v) in c.iter_mut().enumerate() {
+            *v = if k < N { y[i].c[k] } else { 0.0 };
+        }
+        Jet::new(c)
+    })
+}

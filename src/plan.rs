@@ -1,0 +1,205 @@
+//! Flat-output plans as users write them (JSON: timed world poses with optional time derivatives)
+//! to [`FlatSample`]s, and lifted samples back to named JSON. Shared by the command line and the
+//! ROS node; one bad sample gives that sample an error and never stops the rest.
+//!
+//! Input sample: `{"t": s, "pose": {"position": [x, y, z], "orientation": [qx, qy, qz, qw]},
+//! "velocity": [...], "acceleration": [...], "jerk": [...], "snap": [...]}`. Derivatives are world
+//! time derivatives of (x, z, angle about +y) for SE(2) — 3 numbers — and of (x, z) for a translation
+//! group — 2 numbers. Orientation is required for SE(2) and must be a rotation about +y; it is
+//! ignored for translation groups. Missing derivatives come from a C⁴ quintic spline through the
+//! timed poses (x, z and the unwrapped angle).
+
+use crate::bundle::Bundle;
+use crate::lie::Group;
+use crate::lift::{FlatSample, LiftedSample, Lifter};
+use crate::model::urdf::FREE_FLYER_JOINTS;
+use crate::spline::QuinticSpline;
+use serde_json::{Map, Value, json};
+
+const DERIVATIVES: [&str; 4] = ["velocity", "acceleration", "jerk", "snap"];
+
+/// A parsed sample: time, (x, z, angle) and whichever derivatives were given.
+#[derive(Clone, Debug)]
+pub struct PlanSample {
+    pub t: f64,
+    pub pose: [f64; 3],
+    pub derivatives: [Option<[f64; 3]>; 4],
+}
+
+fn numbers(v: &Value, what: &str, n: usize) -> Result<Vec<f64>, String> {
+    let a = v.as_array().ok_or_else(|| format!("`{what}` must be an array of {n} numbers"))?;
+    if a.len() != n {
+        return Err(format!("`{what}` has {} numbers, expected {n}", a.len()));
+    }
+    a.iter()
+        .map(|x| match x.as_f64() {
+            Some(f) if f.is_finite() => Ok(f),
+            _ => Err(format!("`{what}` contains {x}, which is not a finite number")),
+        })
+        .collect()
+}
+
+/// Angle about +y of a quaternion [qx, qy, qz, qw] that must be a rotation about +y.
+pub fn planar_angle(q: &[f64]) -> Result<f64, String> {
+    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if n < 1e-9 {
+        return Err("orientation quaternion has zero norm".into());
+    }
+    let (x, y, z, w) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
+    if x.abs() > 1e-6 || z.abs() > 1e-6 {
+        return Err(format!("orientation [{}, {}, {}, {}] is not a rotation about +y (planar robots move in the x–z plane)", q[0], q[1], q[2], q[3]));
+    }
+    Ok(2.0 * y.atan2(w))
+}
+
+/// Parse one sample (a JSON object) for group `group`.
+pub fn parse_sample(v: &Value, group: &Group) -> Result<PlanSample, String> {
+    let o = v.as_object().ok_or("a sample must be a JSON object")?;
+    for k in o.keys() {
+        if !["t", "pose"].contains(&k.as_str()) && !DERIVATIVES.contains(&k.as_str()) {
+            return Err(format!("unknown field `{k}` (known: t, pose, velocity, acceleration, jerk, snap)"));
+        }
+    }
+    let t = o.get("t").and_then(Value::as_f64).ok_or("`t` (a number, seconds) is required")?;
+    if !t.is_finite() {
+        return Err(format!("t = {t} is not finite"));
+    }
+    let pose = o.get("pose").and_then(Value::as_object).ok_or("`pose` {position, orientation} is required")?;
+    let p = numbers(pose.get("position").ok_or("`pose.position` [x, y, z] is required")?, "pose.position", 3)?;
+    let rot = group.has_rotation();
+    let angle = match pose.get("orientation") {
+        Some(q) => {
+            let q = numbers(q, "pose.orientation", 4)?;
+            if rot { planar_angle(&q)? } else { 0.0 }
+        }
+        None if rot => return Err("`pose.orientation` [qx, qy, qz, qw] is required for an SE(2) flat output".into()),
+        None => 0.0,
+    };
+    let width = if rot { 3 } else { 2 };
+    let mut derivatives = [None; 4];
+    for (k, name) in DERIVATIVES.iter().enumerate() {
+        if let Some(d) = o.get(*name) {
+            let d = numbers(d, name, width).map_err(|e| if rot { format!("{e} ([ẋ, ż, θ̇]-style: x, z, angle)") } else { format!("{e} ([ẋ, ż]-style: x, z)") })?;
+            derivatives[k] = Some([d[0], d[1], if rot { d[2] } else { 0.0 }]);
+        }
+    }
+    Ok(PlanSample { t, pose: [p[0], p[2], angle], derivatives })
+}
+
+/// Parse a request `{"samples": [...]}` into per-sample results, angles unwrapped along the valid
+/// samples, and samples whose time does not increase refused.
+pub fn parse_plan(request: &Value, group: &Group) -> Result<Vec<Result<PlanSample, String>>, String> {
+    let samples = request.get("samples").and_then(Value::as_array).ok_or("the request must be a JSON object with an array `samples`")?;
+    let mut out = Vec::with_capacity(samples.len());
+    let mut last: Option<(f64, f64)> = None;
+    for v in samples {
+        let parsed = parse_sample(v, group).and_then(|mut s| {
+            if let Some((t0, a0)) = last {
+                if s.t <= t0 {
+                    return Err(format!("t = {} is not after the previous sample's t = {t0}: samples must be in increasing time; this one was skipped", s.t));
+                }
+                s.pose[2] += std::f64::consts::TAU * ((a0 - s.pose[2]) / std::f64::consts::TAU).round();
+            }
+            Ok(s)
+        });
+        if let Ok(s) = &parsed {
+            last = Some((s.t, s.pose[2]));
+        }
+        out.push(parsed);
+    }
+    Ok(out)
+}
+
+/// Flat samples with every derivative: given ones as they are, missing ones from a quintic spline
+/// through the valid samples' poses.
+pub fn complete(plan: Vec<Result<PlanSample, String>>) -> Vec<Result<FlatSample, String>> {
+    let valid: Vec<&PlanSample> = plan.iter().filter_map(|p| p.as_ref().ok()).collect();
+    let needs_spline = valid.iter().any(|s| s.derivatives.iter().any(Option::is_none));
+    let spline = if needs_spline {
+        let times: Vec<f64> = valid.iter().map(|s| s.t).collect();
+        let values: Vec<Vec<f64>> = (0..3).map(|c| valid.iter().map(|s| s.pose[c]).collect()).collect();
+        Some(QuinticSpline::interpolate(&times, &values).map_err(|e| format!("derivatives are missing and {e}")))
+    } else {
+        None
+    };
+    plan.into_iter()
+        .map(|p| {
+            let s = p?;
+            let mut d = [[0.0; 3]; 5];
+            d[0] = s.pose;
+            let fit = match (&spline, s.derivatives.iter().any(Option::is_none)) {
+                (Some(Ok(sp)), true) => Some(sp.derivatives(s.t)),
+                (Some(Err(e)), true) => return Err(e.clone()),
+                _ => None,
+            };
+            for k in 0..4 {
+                d[k + 1] = match (s.derivatives[k], &fit) {
+                    (Some(v), _) => v,
+                    (None, Some(f)) => [f[0][k + 1], f[1][k + 1], f[2][k + 1]],
+                    (None, None) => [0.0; 3],
+                };
+            }
+            Ok(FlatSample::from_derivatives(s.t, &d))
+        })
+        .collect()
+}
+
+/// Lift a parsed request; results in request order.
+pub fn lift_plan(lifter: &Lifter, plan: Vec<Result<PlanSample, String>>, seed: Option<f64>) -> Vec<(f64, Result<LiftedSample, String>)> {
+    let times: Vec<f64> = plan.iter().map(|p| p.as_ref().map_or(f64::NAN, |s| s.t)).collect();
+    let samples = complete(plan);
+    let valid: Vec<FlatSample> = samples.iter().filter_map(|s| s.as_ref().ok().copied()).collect();
+    let mut lifted = lifter.lift(&valid, seed).into_iter();
+    samples
+        .into_iter()
+        .zip(times)
+        .map(|(s, t)| match s {
+            Ok(_) => (t, lifted.next().ok_or_else(|| "internal: lift result missing".to_string())),
+            Err(e) => (t, Err(e)),
+        })
+        .collect()
+}
+
+/// A lifted sample as named JSON (see the README for the fields).
+pub fn lifted_json(bundle: &Bundle, t: f64, r: &Result<LiftedSample, String>) -> Value {
+    let s = match r {
+        Err(e) => return json!({"t": if t.is_finite() { json!(t) } else { Value::Null }, "ok": false, "error": e}),
+        Ok(s) => s,
+    };
+    let mut o = Map::new();
+    o.insert("t".into(), json!(s.t));
+    if let Some(st) = &s.state {
+        let m = &bundle.model;
+        let free_flyer = m.joints.iter().any(|j| j.is_virtual);
+        let named = |v: &[f64]| -> Map<String, Value> {
+            (0..m.nq()).filter(|&c| !m.joints[m.coords[c]].is_virtual).map(|c| (m.coord_name(c).to_string(), json!(v[c]))).collect()
+        };
+        if free_flyer {
+            let idx: Vec<usize> = FREE_FLYER_JOINTS.iter().filter_map(|n| m.coord_of_joint(n)).collect();
+            if idx.len() == 3 {
+                let a = st.q[idx[2]];
+                o.insert("base".into(), json!({"position": [st.q[idx[0]], 0.0, st.q[idx[1]]], "orientation": [0.0, (0.5 * a).sin(), 0.0, (0.5 * a).cos()]}));
+                o.insert("base_velocity".into(), json!(idx.iter().map(|&i| st.qd[i]).collect::<Vec<_>>()));
+                o.insert("base_acceleration".into(), json!(idx.iter().map(|&i| st.qdd[i]).collect::<Vec<_>>()));
+            }
+        }
+        o.insert("joints".into(), Value::Object(named(&st.q)));
+        o.insert("joint_velocities".into(), Value::Object(named(&st.qd)));
+        o.insert("joint_accelerations".into(), Value::Object(named(&st.qdd)));
+        let mut inputs = Map::new();
+        let mut k = 0;
+        for (name, count) in bundle.input_layout() {
+            inputs.insert(name.to_string(), json!(st.inputs[k..k + count]));
+            k += count;
+        }
+        o.insert("inputs".into(), Value::Object(inputs));
+        o.insert("input_residual".into(), json!(st.input_residual));
+    }
+    o.insert("residual".into(), json!(s.residual));
+    o.insert("regularity".into(), json!(s.regularity));
+    o.insert("ok".into(), json!(s.ok));
+    if let Some(msg) = &s.message {
+        o.insert("message".into(), json!(msg));
+    }
+    Value::Object(o)
+}
