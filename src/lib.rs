@@ -23,6 +23,7 @@ pub mod plot;
 pub mod problem;
 pub mod qp;
 pub mod real;
+pub mod ros;
 pub mod section;
 pub mod simulate;
 pub mod spline;

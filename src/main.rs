@@ -58,6 +58,17 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Run the ROS 2 node (also `geoflat --ros-args ...`): robot_description in, the flat-output map
+    /// and the services out. ROS arguments after `--ros-args` (`-r`, `-p`, `--params-file`).
+    Node {
+        /// Publish this URDF on /robot_description (latched) and solve it, for use without
+        /// robot_state_publisher.
+        #[arg(long)]
+        urdf: Option<String>,
+        /// Problem file (the `problem_file` / `problem` parameters take precedence).
+        #[arg(long)]
+        problem: Option<String>,
+    },
     /// Draw the section and the flat-output frame over S as SVG.
     Plot {
         map: String,
@@ -80,13 +91,36 @@ fn read(path: &str) -> Result<String, Error> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match run(cli) {
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let (mut app, ros) = geoflat::ros::args::split_args(&argv);
+    if app.is_empty() && argv.iter().any(|a| a == "--ros-args") {
+        app.push("node".into());
+    }
+    let cli = Cli::parse_from(std::iter::once("geoflat".to_string()).chain(app));
+    let result = match cli.command {
+        Command::Node { urdf, problem } => geoflat::ros::args::parse_ros_args(&ros)
+            .map_err(|e| Error::Input(format!("--ros-args: {e}")))
+            .and_then(|ros| geoflat::ros::node::run(geoflat::ros::node::NodeSettings { urdf_file: urdf, problem_file: problem, ros })),
+        command if !ros.is_empty() => Err(Error::Input(format!("--ros-args are only for `geoflat node`, not for this command ({})", command_name(&command)))),
+        command => run(Cli { command }),
+    };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("geoflat: error: {e}");
             ExitCode::from(2)
         }
+    }
+}
+
+fn command_name(c: &Command) -> &'static str {
+    match c {
+        Command::Solve { .. } => "solve",
+        Command::Eval { .. } => "eval",
+        Command::Lift { .. } => "lift",
+        Command::Node { .. } => "node",
+        Command::Plot { .. } => "plot",
+        Command::MassMatrix { .. } => "mass-matrix",
     }
 }
 
@@ -228,6 +262,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             Ok(())
         }
+        Command::Node { .. } => Err(Error::Input("internal: the node is started from main".into())),
         Command::Plot { map, out } => {
             let m = FlatOutputMap::from_json(&read(&map)?)?;
             let ev = m.evaluator()?;

@@ -86,14 +86,19 @@ pub fn parse_sample(v: &Value, group: &Group) -> Result<PlanSample, String> {
     Ok(PlanSample { t, pose: [p[0], p[2], angle], derivatives })
 }
 
-/// Parse a request `{"samples": [...]}` into per-sample results, angles unwrapped along the valid
-/// samples, and samples whose time does not increase refused.
+/// Parse a request `{"samples": [...]}` into per-sample results (see [`sequence`]).
 pub fn parse_plan(request: &Value, group: &Group) -> Result<Vec<Result<PlanSample, String>>, String> {
     let samples = request.get("samples").and_then(Value::as_array).ok_or("the request must be a JSON object with an array `samples`")?;
+    Ok(sequence(samples.iter().map(|v| parse_sample(v, group)).collect()))
+}
+
+/// Put parsed samples in sequence: angles unwrapped along the valid samples, and samples whose
+/// time does not increase refused.
+pub fn sequence(samples: Vec<Result<PlanSample, String>>) -> Vec<Result<PlanSample, String>> {
     let mut out = Vec::with_capacity(samples.len());
     let mut last: Option<(f64, f64)> = None;
-    for v in samples {
-        let parsed = parse_sample(v, group).and_then(|mut s| {
+    for parsed in samples {
+        let parsed = parsed.and_then(|mut s| {
             if let Some((t0, a0)) = last {
                 if s.t <= t0 {
                     return Err(format!("t = {} is not after the previous sample's t = {t0}: samples must be in increasing time; this one was skipped", s.t));
@@ -107,7 +112,7 @@ pub fn parse_plan(request: &Value, group: &Group) -> Result<Vec<Result<PlanSampl
         }
         out.push(parsed);
     }
-    Ok(out)
+    out
 }
 
 /// Flat samples with every derivative: given ones as they are, missing ones from a quintic spline

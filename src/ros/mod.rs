@@ -1,0 +1,7 @@
+//! The ROS 2 shell: `--ros-args` ([`args`]), message types ([`msgs`]), what the node answers
+//! ([`service`], pure functions of one map snapshot) and the node itself ([`node`], DDS wiring).
+
+pub mod args;
+pub mod msgs;
+pub mod node;
+pub mod service;

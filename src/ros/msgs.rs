@@ -1,0 +1,243 @@
+//! ROS 2 message types as serde structs (CDR field order = declaration order), matching the standard
+//! definitions (ROS 2 Jazzy) and `msg/` (geoflat_msgs) field for field.
+
+use ros2_client::Message;
+use serde::{Deserialize, Serialize};
+
+macro_rules! messages {
+    ($($t:ident),* $(,)?) => { $(impl Message for $t {})* };
+}
+
+/// builtin_interfaces/Time and Duration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Time {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+impl Time {
+    pub fn from_secs(t: f64) -> Time {
+        if !t.is_finite() {
+            return Time::default();
+        }
+        let sec = t.floor();
+        let nanosec = ((t - sec) * 1e9).round().min(999_999_999.0) as u32;
+        Time { sec: sec.clamp(i32::MIN as f64, i32::MAX as f64) as i32, nanosec }
+    }
+    pub fn secs(&self) -> f64 {
+        self.sec as f64 + self.nanosec as f64 * 1e-9
+    }
+    pub fn now() -> Time {
+        let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+        Time { sec: d.as_secs() as i32, nanosec: d.subsec_nanos() }
+    }
+}
+
+pub type Duration = Time;
+
+/// std_msgs/Header.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// std_msgs/String.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StringMsg {
+    pub data: String,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+pub type Vector3 = Point;
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+    }
+}
+
+impl Quaternion {
+    /// Rotation by `angle` about +y.
+    pub fn about_y(angle: f64) -> Quaternion {
+        Quaternion { x: 0.0, y: (0.5 * angle).sin(), z: 0.0, w: (0.5 * angle).cos() }
+    }
+    pub fn to_array(&self) -> [f64; 4] {
+        [self.x, self.y, self.z, self.w]
+    }
+}
+
+/// geometry_msgs/Pose.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Point,
+    pub orientation: Quaternion,
+}
+
+/// geometry_msgs/Twist.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    pub linear: Vector3,
+    pub angular: Vector3,
+}
+
+impl Twist {
+    /// Planar rates (x, z, angle about +y) as a world-frame twist.
+    pub fn planar(v: [f64; 3]) -> Twist {
+        Twist { linear: Vector3 { x: v[0], y: 0.0, z: v[1] }, angular: Vector3 { x: 0.0, y: v[2], z: 0.0 } }
+    }
+    pub fn to_planar(&self) -> [f64; 3] {
+        [self.linear.x, self.linear.z, self.angular.y]
+    }
+    pub fn is_finite(&self) -> bool {
+        [self.linear.x, self.linear.y, self.linear.z, self.angular.x, self.angular.y, self.angular.z].iter().all(|v| v.is_finite())
+    }
+}
+
+/// geometry_msgs/Transform.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+
+/// sensor_msgs/JointState.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+
+/// trajectory_msgs/JointTrajectoryPoint.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointTrajectoryPoint {
+    pub positions: Vec<f64>,
+    pub velocities: Vec<f64>,
+    pub accelerations: Vec<f64>,
+    pub effort: Vec<f64>,
+    pub time_from_start: Duration,
+}
+
+/// trajectory_msgs/JointTrajectory.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointTrajectory {
+    pub header: Header,
+    pub joint_names: Vec<String>,
+    pub points: Vec<JointTrajectoryPoint>,
+}
+
+/// trajectory_msgs/MultiDOFJointTrajectoryPoint.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MultiDofJointTrajectoryPoint {
+    pub transforms: Vec<Transform>,
+    pub velocities: Vec<Twist>,
+    pub accelerations: Vec<Twist>,
+    pub time_from_start: Duration,
+}
+
+/// trajectory_msgs/MultiDOFJointTrajectory.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MultiDofJointTrajectory {
+    pub header: Header,
+    pub joint_names: Vec<String>,
+    pub points: Vec<MultiDofJointTrajectoryPoint>,
+}
+
+/// geoflat_msgs/FlatOutputMap.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FlatOutputMapMsg {
+    pub header: Header,
+    pub robot: String,
+    pub generation: u32,
+    pub verdict: String,
+    pub reason: String,
+    pub constraint_residual: f64,
+    pub cost: f64,
+    pub min_regularity: f64,
+    pub group: String,
+    pub shape_joints: Vec<String>,
+    pub coordinates: Vec<String>,
+    pub reference_link: String,
+    pub winding: i32,
+    pub elements: u32,
+    pub coefficients: Vec<f64>,
+    pub map_json: String,
+}
+
+/// geoflat_msgs/LiftPoint.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LiftPoint {
+    pub ok: bool,
+    pub message: String,
+    pub residual: f64,
+    pub regularity: f64,
+    pub input_residual: f64,
+    pub inputs: Vec<f64>,
+}
+
+/// geoflat_msgs/srv/ToFlatOutput request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ToFlatOutputRequest {
+    pub configurations: Vec<JointState>,
+    pub base_poses: Vec<Pose>,
+}
+
+/// geoflat_msgs/srv/ToFlatOutput response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ToFlatOutputResponse {
+    pub success: bool,
+    pub message: String,
+    pub robot: String,
+    pub generation: u32,
+    pub frame_id: String,
+    pub flat_outputs: Vec<Pose>,
+}
+
+/// geoflat_msgs/srv/LiftTrajectory request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LiftTrajectoryRequest {
+    pub trajectory: MultiDofJointTrajectory,
+    pub jerks: Vec<Twist>,
+    pub snaps: Vec<Twist>,
+    pub seed: JointState,
+}
+
+/// geoflat_msgs/srv/LiftTrajectory response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LiftTrajectoryResponse {
+    pub success: bool,
+    pub message: String,
+    pub robot: String,
+    pub generation: u32,
+    pub input_names: Vec<String>,
+    pub joint_trajectory: JointTrajectory,
+    pub base_trajectory: MultiDofJointTrajectory,
+    pub points: Vec<LiftPoint>,
+}
+
+messages!(
+    StringMsg,
+    JointState,
+    FlatOutputMapMsg,
+    ToFlatOutputRequest,
+    ToFlatOutputResponse,
+    LiftTrajectoryRequest,
+    LiftTrajectoryResponse
+);

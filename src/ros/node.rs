@@ -1,0 +1,313 @@
+//! The ROS 2 node: `/robot_description` in, `~/flat_output_map`, `~/status` and the services out,
+//! over ros2-client (RustDDS). A thin shell: solving is the library's, answers are
+//! [`super::service`]'s, and this file only wires DDS, threads and signals.
+//!
+//! Threads: the DDS executor (subscription, services, status) and one solver thread. A new URDF is
+//! solved on the solver thread while the previous map keeps serving; the finished map replaces it
+//! in one pointer swap, and every request works on the snapshot it took when it arrived.
+//! Services use the Cyclone service mapping (`rq/<name>Request`, `rr/<name>Reply`, 16-byte request
+//! header), what rmw_cyclonedds speaks; ros2-client's parameter services are not started (they are
+//! tied to another mapping), parameters come from `--ros-args` only.
+
+use super::args::{ParamValue, RosArgs};
+use super::msgs::*;
+use super::service::Served;
+use crate::error::{Error, Result};
+use crate::map::{FlatOutputMap, build_bundle};
+use crate::problem::Problem;
+use crate::section::{Progress, Solver};
+use futures::StreamExt;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping, ServiceTypeName};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, RwLock, mpsc};
+
+/// Node settings from the command line (`geoflat node ...`) and `--ros-args`.
+#[derive(Clone, Debug, Default)]
+pub struct NodeSettings {
+    /// Publish (latched) and use this URDF instead of waiting for robot_state_publisher.
+    pub urdf_file: Option<String>,
+    /// Problem file (overridden by the `problem` / `problem_file` parameters).
+    pub problem_file: Option<String>,
+    pub ros: RosArgs,
+}
+
+const DEFAULT_NODE: &str = "geoflat";
+
+fn latched() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
+fn service_qos() -> QosProfile {
+    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+}
+
+fn dds_err(what: &str, e: impl std::fmt::Debug) -> Error {
+    Error::Input(format!("ROS 2: cannot create {what}: {e:?}"))
+}
+
+/// Where the problem comes from, read at start-up (a bad one is reported in the status).
+fn load_problem(s: &NodeSettings, node: &str) -> std::result::Result<Problem, String> {
+    let text = match (s.ros.param(node, "problem"), s.ros.param(node, "problem_file")) {
+        (Some(ParamValue::String(yaml)), _) => yaml.clone(),
+        (Some(other), _) => return Err(format!("parameter `problem` must be the problem YAML as a string, got {other:?}")),
+        (None, Some(ParamValue::String(path))) => std::fs::read_to_string(path).map_err(|e| format!("cannot read problem_file {path}: {e}"))?,
+        (None, Some(other)) => return Err(format!("parameter `problem_file` must be a path, got {other:?}")),
+        (None, None) => match &s.problem_file {
+            Some(path) => std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?,
+            None => return Err("no problem: set `-p problem_file:=PROBLEM.yaml` (or `-p problem:=<yaml>`, or `--problem FILE`)".into()),
+        },
+    };
+    let mut p = Problem::parse(&text).map_err(|e| e.to_string())?;
+    if let Some(v) = s.ros.param(node, "elements") {
+        match v {
+            ParamValue::Integer(m) if *m >= 1 && *m <= 512 => p.solver.elements = *m as usize,
+            other => return Err(format!("parameter `elements` must be an integer in 1..=512, got {other:?}")),
+        }
+    }
+    Ok(p)
+}
+
+/// Run the node until SIGINT / SIGTERM.
+pub fn run(settings: NodeSettings) -> Result<()> {
+    let ros = &settings.ros;
+    let node_name = ros.node_name_or(DEFAULT_NODE);
+    let namespace = ros.namespace_or("/");
+    let resolve = |n: &str| -> Result<Name> {
+        let fq = ros.resolve_name(n, &node_name, &namespace).map_err(|e| Error::Input(e.to_string()))?;
+        Name::parse(&fq).map_err(|e| Error::Input(format!("name '{fq}': {e:?}")))
+    };
+    let frame_id = match ros.param(&node_name, "world_frame") {
+        None => "world".to_string(),
+        Some(ParamValue::String(f)) => f.clone(),
+        Some(other) => return Err(Error::Input(format!("parameter `world_frame` must be a string, got {other:?}"))),
+    };
+    let domain = match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => 0,
+        Ok(v) if v.trim().is_empty() => 0,
+        Ok(v) => v.trim().parse::<u16>().ok().filter(|d| *d <= 232).ok_or_else(|| Error::Input(format!("ROS_DOMAIN_ID='{v}' is not a domain id (0..=232)")))?,
+    };
+    let urdf_from_file = match &settings.urdf_file {
+        Some(path) => Some(std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.clone(), source: e })?),
+        None => None,
+    };
+    let problem = load_problem(&settings, &node_name);
+
+    let shutdown = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(|e| Error::Input(format!("cannot install signal handler: {e}")))?;
+    }
+
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| dds_err("the DDS context", e))?;
+    let mut node = context
+        .new_node(NodeName::new(&namespace, &node_name).map_err(|e| Error::Input(format!("node name: {e:?}")))?, NodeOptions::new().enable_rosout(true).start_parameter_services(false))
+        .map_err(|e| dds_err("the node", e))?;
+
+    let desc_name = resolve("/robot_description")?;
+    let string_type = MessageTypeName::new("std_msgs", "String");
+    let desc_topic = node.create_topic(&desc_name, string_type.clone(), &latched()).map_err(|e| dds_err("/robot_description", e))?;
+    let desc_sub = node.create_subscription::<StringMsg>(&desc_topic, Some(latched())).map_err(|e| dds_err("the robot_description subscription", e))?;
+    let desc_pub = match urdf_from_file {
+        Some(_) => Some(node.create_publisher::<StringMsg>(&desc_topic, Some(latched())).map_err(|e| dds_err("the robot_description publisher", e))?),
+        None => None,
+    };
+    let map_topic = node.create_topic(&resolve("~/flat_output_map")?, MessageTypeName::new("geoflat_msgs", "FlatOutputMap"), &latched()).map_err(|e| dds_err("~/flat_output_map", e))?;
+    let map_pub: Publisher<FlatOutputMapMsg> = node.create_publisher(&map_topic, Some(latched())).map_err(|e| dds_err("the map publisher", e))?;
+    let status_topic = node.create_topic(&resolve("~/status")?, string_type, &latched()).map_err(|e| dds_err("~/status", e))?;
+    let status_pub: Publisher<StringMsg> = node.create_publisher(&status_topic, Some(latched())).map_err(|e| dds_err("the status publisher", e))?;
+    let flat_srv = node
+        .create_server::<ToFlatOutputRequest, ToFlatOutputResponse>(
+            ServiceMapping::Cyclone,
+            &resolve("~/to_flat_output")?,
+            &ServiceTypeName::new("geoflat_msgs", "ToFlatOutput"),
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(|e| dds_err("~/to_flat_output", e))?;
+    let lift_srv = node
+        .create_server::<LiftTrajectoryRequest, LiftTrajectoryResponse>(
+            ServiceMapping::Cyclone,
+            &resolve("~/lift_trajectory")?,
+            &ServiceTypeName::new("geoflat_msgs", "LiftTrajectory"),
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(|e| dds_err("~/lift_trajectory", e))?;
+
+    let fq_node = if namespace == "/" { format!("/{node_name}") } else { format!("{namespace}/{node_name}") };
+    let status_pub = Arc::new(status_pub);
+    let map_pub = Arc::new(map_pub);
+    let status = {
+        let p = Arc::clone(&status_pub);
+        let fq = fq_node.clone();
+        move |text: String| {
+            eprintln!("[{fq}] {text}");
+            let _ = p.publish(StringMsg { data: text });
+        }
+    };
+    let served: Arc<RwLock<Option<Arc<Served>>>> = Arc::new(RwLock::new(None));
+
+    // The solver thread: takes the newest URDF, solves it, swaps the map in.
+    let (jobs, job_rx) = mpsc::channel::<String>();
+    {
+        let served = Arc::clone(&served);
+        let map_pub = Arc::clone(&map_pub);
+        let status = status.clone();
+        let problem = problem.clone();
+        let frame_id = frame_id.clone();
+        let desc = desc_name.to_string();
+        std::thread::Builder::new()
+            .name("geoflat-solver".into())
+            .spawn(move || solver_thread(job_rx, problem, frame_id, desc, served, map_pub, status))
+            .map_err(|e| Error::Input(format!("cannot start the solver thread: {e}")))?;
+    }
+
+    match &problem {
+        Ok(_) => status(format!("waiting for {desc_name} (std_msgs/String, transient_local)")),
+        Err(e) => status(format!("failed: {e}")),
+    }
+    if let (Some(p), Some(text)) = (&desc_pub, &urdf_from_file) {
+        let _ = p.publish(StringMsg { data: text.clone() });
+        let _ = jobs.send(text.clone());
+    }
+
+    let last_urdf: Mutex<Option<String>> = Mutex::new(urdf_from_file);
+    let executor = smol::LocalExecutor::new();
+    executor.spawn(node.spinner().map_err(|e| dds_err("the spinner", e))?.spin()).detach();
+    let descriptions = desc_sub.async_stream().for_each(|r| {
+        let jobs = jobs.clone();
+        let last = &last_urdf;
+        async move {
+            match r {
+                Ok((msg, _)) => {
+                    let mut l = last.lock().unwrap_or_else(|p| p.into_inner());
+                    if l.as_deref() != Some(msg.data.as_str()) {
+                        *l = Some(msg.data.clone());
+                        let _ = jobs.send(msg.data);
+                    }
+                }
+                Err(e) => eprintln!("[geoflat] robot_description: cannot read a message: {e:?}"),
+            }
+        }
+    });
+    executor.spawn(descriptions).detach();
+    let flat_loop = flat_srv.receive_request_stream().for_each(|r| async {
+        match r {
+            Ok((id, req)) => {
+                let snapshot = served.read().map(|g| g.clone()).unwrap_or(None);
+                let resp = match snapshot {
+                    Some(s) => s.to_flat_output(&req),
+                    None => ToFlatOutputResponse { message: "no map yet: waiting for /robot_description to be solved".into(), ..Default::default() },
+                };
+                if let Err(e) = flat_srv.async_send_response(id, resp).await {
+                    eprintln!("[geoflat] to_flat_output: cannot send the response: {e:?}");
+                }
+            }
+            Err(e) => eprintln!("[geoflat] to_flat_output: unreadable request: {e:?}"),
+        }
+    });
+    executor.spawn(flat_loop).detach();
+    let lift_loop = lift_srv.receive_request_stream().for_each(|r| async {
+        match r {
+            Ok((id, req)) => {
+                let snapshot = served.read().map(|g| g.clone()).unwrap_or(None);
+                let resp = match snapshot {
+                    Some(s) => s.lift_trajectory(&req),
+                    None => LiftTrajectoryResponse { message: "no map yet: waiting for /robot_description to be solved".into(), ..Default::default() },
+                };
+                if let Err(e) = lift_srv.async_send_response(id, resp).await {
+                    eprintln!("[geoflat] lift_trajectory: cannot send the response: {e:?}");
+                }
+            }
+            Err(e) => eprintln!("[geoflat] lift_trajectory: unreadable request: {e:?}"),
+        }
+    });
+    executor.spawn(lift_loop).detach();
+
+    smol::block_on(executor.run(async {
+        while !shutdown.load(Ordering::Relaxed) {
+            smol::Timer::after(std::time::Duration::from_millis(50)).await;
+        }
+    }));
+    status("shutting down".into());
+    drop(executor);
+    Ok(())
+}
+
+fn solver_thread(
+    jobs: mpsc::Receiver<String>,
+    problem: std::result::Result<Problem, String>,
+    frame_id: String,
+    desc: String,
+    served: Arc<RwLock<Option<Arc<Served>>>>,
+    map_pub: Arc<Publisher<FlatOutputMapMsg>>,
+    status: impl Fn(String),
+) {
+    let mut generation = 0u32;
+    while let Ok(mut urdf) = jobs.recv() {
+        // Only the newest description matters.
+        while let Ok(newer) = jobs.try_recv() {
+            urdf = newer;
+        }
+        let problem = match &problem {
+            Ok(p) => p,
+            Err(e) => {
+                status(format!("failed: received {desc}, but {e}"));
+                continue;
+            }
+        };
+        let serving = served.read().ok().and_then(|g| g.as_ref().map(|s| s.map.robot.clone()));
+        let keep = |what: String| match &serving {
+            Some(r) => format!("failed: {what}; still serving '{r}'"),
+            None => format!("failed: {what}"),
+        };
+        let bundle = match build_bundle(&urdf, problem) {
+            Ok(b) => b,
+            Err(e) => {
+                status(keep(format!("the new robot_description cannot be used: {e}")));
+                continue;
+            }
+        };
+        let robot = bundle.model.name.clone();
+        status(format!("solving '{robot}' ({} elements)", problem.solver.elements));
+        let solver = match Solver::new(&bundle, &problem.solver) {
+            Ok(s) => s,
+            Err(e) => {
+                status(keep(format!("'{robot}': {e}")));
+                continue;
+            }
+        };
+        let mut last_report = std::time::Instant::now();
+        let section = solver.solve(&mut |p| {
+            if last_report.elapsed().as_millis() >= 500 {
+                last_report = std::time::Instant::now();
+                if let Progress::Candidate { reference, winding, .. } = &p {
+                    status(format!("solving '{robot}': candidate {reference} (winding {winding}) done"));
+                }
+            }
+        });
+        let section = match section {
+            Ok(s) => s,
+            Err(e) => {
+                status(keep(format!("solving '{robot}' failed: {e}")));
+                continue;
+            }
+        };
+        generation += 1;
+        let map = FlatOutputMap::new(&bundle, problem, &urdf, section);
+        let s = Arc::new(Served::new(generation, map, &frame_id));
+        let msg = s.map_msg();
+        if let Ok(mut g) = served.write() {
+            *g = Some(Arc::clone(&s));
+        }
+        let _ = map_pub.publish(msg.clone());
+        let v = &s.map.section.verdict;
+        status(match msg.verdict.as_str() {
+            "none" => format!("serving '{robot}' (generation {generation}): no geometric flat output ({}); services refuse", v.reason),
+            verdict => format!("serving '{robot}' (generation {generation}): {verdict}, C/∫√G = {:.1e}, solved in {:.0} ms", v.constraint_residual, s.map.section.timings_ms.total),
+        });
+    }
+}

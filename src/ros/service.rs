@@ -1,0 +1,235 @@
+//! What the node serves, as pure functions of one map snapshot: the FlatOutputMap message and the
+//! answers of `~/to_flat_output` and `~/lift_trajectory` (no DDS here, so they are testable alone).
+//! Every answer is computed from one [`Served`] snapshot, so it never mixes two robots.
+
+use super::msgs::*;
+use crate::lift::{LiftOptions, Lifter};
+use crate::map::{ConfigurationInput, Evaluator, FlatOutputMap, PoseInput};
+use crate::model::urdf::FREE_FLYER_JOINTS;
+use crate::plan::{PlanSample, lift_plan, planar_angle, sequence};
+use crate::section::VerdictKind;
+use std::collections::BTreeMap;
+
+/// One solved robot, immutable once built.
+pub struct Served {
+    pub generation: u32,
+    pub map: FlatOutputMap,
+    pub frame_id: String,
+    pub stamp: Time,
+    evaluator: Result<Evaluator, String>,
+}
+
+impl Served {
+    pub fn new(generation: u32, map: FlatOutputMap, frame_id: &str) -> Served {
+        let evaluator = if map.section.verdict.verdict == VerdictKind::None {
+            Err(format!("robot '{}' has no geometric flat output (verdict none: {})", map.robot, map.section.verdict.reason))
+        } else {
+            map.evaluator().map_err(|e| e.to_string())
+        };
+        Served { generation, map, frame_id: frame_id.to_string(), stamp: Time::now(), evaluator }
+    }
+
+    /// The latched map message.
+    pub fn map_msg(&self) -> FlatOutputMapMsg {
+        let m = &self.map;
+        let v = &m.section.verdict;
+        FlatOutputMapMsg {
+            header: Header { stamp: self.stamp, frame_id: self.frame_id.clone() },
+            robot: m.robot.clone(),
+            generation: self.generation,
+            verdict: match v.verdict {
+                VerdictKind::Flat => "flat",
+                VerdictKind::Approximate => "approximate",
+                VerdictKind::None => "none",
+            }
+            .into(),
+            reason: v.reason.clone(),
+            constraint_residual: v.constraint_residual,
+            cost: v.cost,
+            min_regularity: v.min_regularity,
+            group: m.group.name().into(),
+            shape_joints: vec![m.shape_joint.clone()],
+            coordinates: m.coordinates.clone(),
+            reference_link: m.section.reference_link.clone(),
+            winding: m.section.winding,
+            elements: m.section.mesh.elements as u32,
+            coefficients: m.section.coefficients.clone(),
+            map_json: m.to_json(),
+        }
+    }
+
+    fn is_free_flyer(ev: &Evaluator) -> bool {
+        ev.bundle.model.joints.iter().any(|j| j.is_virtual)
+    }
+
+    /// Configurations -> flat outputs; any bad configuration refuses the request.
+    pub fn to_flat_output(&self, req: &ToFlatOutputRequest) -> ToFlatOutputResponse {
+        let mut resp = ToFlatOutputResponse { robot: self.map.robot.clone(), generation: self.generation, frame_id: self.frame_id.clone(), ..Default::default() };
+        match self.flat_outputs(req) {
+            Ok(p) => {
+                resp.success = true;
+                resp.message = format!("{} flat output(s) of '{}'", p.len(), self.map.robot);
+                resp.flat_outputs = p;
+            }
+            Err(e) => resp.message = e,
+        }
+        resp
+    }
+
+    fn flat_outputs(&self, req: &ToFlatOutputRequest) -> Result<Vec<Pose>, String> {
+        let ev = self.evaluator.as_ref().map_err(Clone::clone)?;
+        let ff = Self::is_free_flyer(ev);
+        let n = req.configurations.len();
+        if ff && req.base_poses.len() != n {
+            return Err(format!("this robot has a free-flyer base: base_poses needs one pose per configuration ({n}), got {}", req.base_poses.len()));
+        }
+        if !ff && !req.base_poses.is_empty() {
+            return Err("this robot's base is made of joints: give them in the configurations; base_poses must be empty".into());
+        }
+        let mut out = Vec::with_capacity(n);
+        for (i, js) in req.configurations.iter().enumerate() {
+            let joints = named(&js.name, &js.position).map_err(|e| format!("configuration {i}: {e}"))?;
+            let base = if ff {
+                let p = &req.base_poses[i];
+                let o = p.orientation.to_array();
+                planar_angle(&o).map_err(|e| format!("configuration {i}: base pose: {e}"))?;
+                Some(PoseInput { position: [p.position.x, p.position.y, p.position.z], orientation: o })
+            } else {
+                None
+            };
+            let c = ConfigurationInput { base, joints, joint_velocities: None, joint_accelerations: None };
+            let q = ev.coordinates(&c).map_err(|e| format!("configuration {i}: {e}"))?;
+            let y = ev.flat_output(&q);
+            let (position, orientation) = ev.pose(&y);
+            out.push(Pose {
+                position: Point { x: position[0], y: position[1], z: position[2] },
+                orientation: Quaternion { x: orientation[0], y: orientation[1], z: orientation[2], w: orientation[3] },
+            });
+        }
+        Ok(out)
+    }
+
+    /// A flat-output trajectory -> the lifted motion and feed-forward inputs. Request-level
+    /// problems refuse the request; point-level problems flag that point only.
+    pub fn lift_trajectory(&self, req: &LiftTrajectoryRequest) -> LiftTrajectoryResponse {
+        let mut resp = LiftTrajectoryResponse { robot: self.map.robot.clone(), generation: self.generation, ..Default::default() };
+        match self.lift(req, &mut resp) {
+            Ok(()) => resp.success = true,
+            Err(e) => resp.message = e,
+        }
+        resp
+    }
+
+    fn lift(&self, req: &LiftTrajectoryRequest, resp: &mut LiftTrajectoryResponse) -> Result<(), String> {
+        let ev = self.evaluator.as_ref().map_err(Clone::clone)?;
+        let lifter = Lifter::new(ev, LiftOptions::default()).map_err(|e| e.to_string())?;
+        let pts = &req.trajectory.points;
+        for (what, v) in [("jerks", req.jerks.len()), ("snaps", req.snaps.len())] {
+            if v != 0 && v != pts.len() {
+                return Err(format!("{what} has {v} entries: give one per trajectory point ({}) or none", pts.len()));
+            }
+        }
+        let seed = if req.seed.name.is_empty() {
+            None
+        } else {
+            Some(ev.shape_seed(&named(&req.seed.name, &req.seed.position).map_err(|e| format!("seed: {e}"))?).map_err(|e| format!("seed: {e}"))?)
+        };
+        let rot = ev.bundle.group.has_rotation();
+        let samples: Vec<Result<PlanSample, String>> = pts
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let tr = p.transforms.first().ok_or_else(|| format!("point {k} has no transform"))?;
+                let v = tr.translation;
+                if ![v.x, v.y, v.z].iter().all(|x| x.is_finite()) {
+                    return Err(format!("point {k}: translation is not finite"));
+                }
+                let angle = if rot { planar_angle(&tr.rotation.to_array()).map_err(|e| format!("point {k}: {e}"))? } else { 0.0 };
+                let mut derivatives = [None; 4];
+                let given = [p.velocities.first(), p.accelerations.first(), req.jerks.get(k), req.snaps.get(k)];
+                for (i, d) in given.iter().enumerate() {
+                    if let Some(tw) = d {
+                        if !tw.is_finite() {
+                            return Err(format!("point {k}: {} is not finite", ["velocity", "acceleration", "jerk", "snap"][i]));
+                        }
+                        let mut v = tw.to_planar();
+                        if !rot {
+                            v[2] = 0.0;
+                        }
+                        derivatives[i] = Some(v);
+                    }
+                }
+                Ok(PlanSample { t: p.time_from_start.secs(), pose: [v.x, v.z, angle], derivatives })
+            })
+            .collect();
+        let lifted = lift_plan(&lifter, sequence(samples), seed);
+        let b = &ev.bundle;
+        let m = &b.model;
+        let joints: Vec<usize> = (0..m.nq()).filter(|&c| !m.joints[m.coords[c]].is_virtual).collect();
+        resp.input_names = b.input_layout().iter().flat_map(|(name, n)| (0..*n).map(move |i| format!("{name}[{i}]"))).collect();
+        resp.joint_trajectory.header = Header { stamp: req.trajectory.header.stamp, frame_id: self.frame_id.clone() };
+        resp.joint_trajectory.joint_names = joints.iter().map(|&c| m.coord_name(c).to_string()).collect();
+        let ff: Vec<usize> = if Self::is_free_flyer(ev) { FREE_FLYER_JOINTS.iter().filter_map(|n| m.coord_of_joint(n)).collect() } else { Vec::new() };
+        if ff.len() == 3 {
+            resp.base_trajectory.header = resp.joint_trajectory.header.clone();
+            resp.base_trajectory.joint_names = vec![m.links[m.joints[m.coords[ff[2]]].child].name.clone()];
+        }
+        let mut ok = 0;
+        for (p, (_, r)) in pts.iter().zip(&lifted) {
+            let mut jp = JointTrajectoryPoint { time_from_start: p.time_from_start, ..Default::default() };
+            let mut bp = MultiDofJointTrajectoryPoint { time_from_start: p.time_from_start, ..Default::default() };
+            let lp = match r {
+                Err(e) => LiftPoint { ok: false, message: e.clone(), residual: f64::NAN, regularity: f64::NAN, input_residual: f64::NAN, inputs: Vec::new() },
+                Ok(s) => {
+                    let (inputs, input_residual) = match &s.state {
+                        Some(st) => {
+                            jp.positions = joints.iter().map(|&c| st.q[c]).collect();
+                            jp.velocities = joints.iter().map(|&c| st.qd[c]).collect();
+                            jp.accelerations = joints.iter().map(|&c| st.qdd[c]).collect();
+                            if ff.len() == 3 {
+                                let a = st.q[ff[2]];
+                                bp.transforms = vec![Transform { translation: Vector3 { x: st.q[ff[0]], y: 0.0, z: st.q[ff[1]] }, rotation: Quaternion::about_y(a) }];
+                                bp.velocities = vec![Twist::planar([st.qd[ff[0]], st.qd[ff[1]], st.qd[ff[2]]])];
+                                bp.accelerations = vec![Twist::planar([st.qdd[ff[0]], st.qdd[ff[1]], st.qdd[ff[2]]])];
+                            }
+                            (st.inputs.clone(), st.input_residual)
+                        }
+                        None => (Vec::new(), f64::NAN),
+                    };
+                    if s.ok {
+                        ok += 1;
+                    }
+                    LiftPoint {
+                        ok: s.ok,
+                        message: s.message.clone().unwrap_or_default(),
+                        residual: s.residual.unwrap_or(f64::NAN),
+                        regularity: s.regularity.unwrap_or(f64::NAN),
+                        input_residual,
+                        inputs,
+                    }
+                }
+            };
+            resp.joint_trajectory.points.push(jp);
+            if ff.len() == 3 {
+                resp.base_trajectory.points.push(bp);
+            }
+            resp.points.push(lp);
+        }
+        resp.message = format!("lifted {} point(s) of '{}': {ok} ok, {} flagged", pts.len(), self.map.robot, pts.len() - ok);
+        Ok(())
+    }
+}
+
+/// Joint positions by name from parallel arrays; lengths must agree, names must be unique.
+fn named(names: &[String], positions: &[f64]) -> Result<BTreeMap<String, f64>, String> {
+    if names.len() != positions.len() {
+        return Err(format!("{} joint names but {} positions", names.len(), positions.len()));
+    }
+    let mut out = BTreeMap::new();
+    for (n, p) in names.iter().zip(positions) {
+        if out.insert(n.clone(), *p).is_some() {
+            return Err(format!("joint '{n}' is given twice"));
+        }
+    }
+    Ok(out)
+}

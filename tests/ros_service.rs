@@ -1,0 +1,133 @@
+//! The node's answers as pure functions of a map snapshot (the DDS side is tested against Cyclone
+//! DDS in tests/ros_node.rs): agreement with the library, refusals with messages.
+mod common;
+use common::*;
+use geoflat::lift::{FlatSample, LiftOptions, Lifter};
+use geoflat::ros::msgs::*;
+use geoflat::ros::service::Served;
+
+fn shipped(name: &str) -> (String, String) {
+    (std::fs::read_to_string(format!("robots/{name}.urdf")).unwrap(), std::fs::read_to_string(format!("robots/{name}.yaml")).unwrap())
+}
+
+fn am() -> Served {
+    let (u, p) = shipped("planar_aerial_manipulator");
+    let (map, _) = solve(&u, &p);
+    Served::new(3, map, "world")
+}
+
+fn config(names: &[&str], pos: &[f64]) -> JointState {
+    JointState { name: names.iter().map(|s| s.to_string()).collect(), position: pos.to_vec(), ..Default::default() }
+}
+
+fn base(x: f64, z: f64, a: f64) -> Pose {
+    Pose { position: Point { x, y: 0.0, z }, orientation: Quaternion::about_y(a) }
+}
+
+#[test]
+fn to_flat_output_agrees_with_the_evaluator_and_refuses_bad_configurations() {
+    let s = am();
+    let ev = s.map.evaluator().unwrap();
+    let mut rng = Lcg(4);
+    let mut req = ToFlatOutputRequest::default();
+    for _ in 0..100 {
+        req.configurations.push(config(&["arm_joint"], &[3.0 * rng.next()]));
+        req.base_poses.push(base(rng.next(), rng.next(), 3.0 * rng.next()));
+    }
+    let r = s.to_flat_output(&req);
+    assert!(r.success, "{}", r.message);
+    assert_eq!((r.robot.as_str(), r.generation, r.frame_id.as_str()), ("planar_aerial_manipulator", 3, "world"));
+    for (i, p) in r.flat_outputs.iter().enumerate() {
+        let b = req.base_poses[i];
+        let a = 2.0 * b.orientation.y.atan2(b.orientation.w);
+        let y = ev.flat_output(&[b.position.x, b.position.z, a, req.configurations[i].position[0]]);
+        assert!((p.position.x - y.t[0]).abs() < 1e-12 && (p.position.z - y.t[1]).abs() < 1e-12);
+        assert!((2.0 * p.orientation.y.atan2(p.orientation.w) - y.angle).abs() < 1e-9 || (geoflat::real::wrap_angle(2.0 * p.orientation.y.atan2(p.orientation.w) - y.angle)).abs() < 1e-9);
+    }
+    let refuse = |req: &ToFlatOutputRequest, needle: &str| {
+        let r = s.to_flat_output(req);
+        assert!(!r.success && r.message.contains(needle), "expected '{needle}': {}", r.message);
+    };
+    let one = |c: JointState, b: Vec<Pose>| ToFlatOutputRequest { configurations: vec![c], base_poses: b };
+    refuse(&one(config(&["elbow"], &[0.1]), vec![base(0.0, 0.0, 0.0)]), "unknown joint 'elbow'");
+    refuse(&one(config(&[], &[]), vec![base(0.0, 0.0, 0.0)]), "missing joint position(s): arm_joint");
+    refuse(&one(config(&["arm_joint"], &[0.1, 0.2]), vec![base(0.0, 0.0, 0.0)]), "1 joint names but 2 positions");
+    refuse(&one(config(&["arm_joint"], &[f64::NAN]), vec![base(0.0, 0.0, 0.0)]), "not finite");
+    refuse(&one(config(&["arm_joint"], &[0.1]), vec![]), "base_poses needs one pose per configuration");
+    let mut tilted = base(0.0, 0.0, 0.0);
+    tilted.orientation = Quaternion { x: 0.2, y: 0.0, z: 0.0, w: 1.0 };
+    refuse(&one(config(&["arm_joint"], &[0.1]), vec![tilted]), "not a rotation about +y");
+}
+
+#[test]
+fn lift_agrees_with_the_library_and_flags_bad_points() {
+    let s = am();
+    let ev = s.map.evaluator().unwrap();
+    let mut req = LiftTrajectoryRequest::default();
+    let mut samples = Vec::new();
+    for k in 0..40 {
+        let t = k as f64 * 0.05;
+        let d = [[0.3 * t, 1.0 + 0.1 * t.sin(), 0.2 * t.sin()], [0.3, 0.1 * t.cos(), 0.2 * t.cos()], [0.0, -0.1 * t.sin(), -0.2 * t.sin()], [0.0, -0.1 * t.cos(), -0.2 * t.cos()], [0.0, 0.1 * t.sin(), 0.2 * t.sin()]];
+        samples.push(FlatSample::from_derivatives(t, &d));
+        req.trajectory.points.push(MultiDofJointTrajectoryPoint {
+            transforms: vec![Transform { translation: Vector3 { x: d[0][0], y: 0.0, z: d[0][1] }, rotation: Quaternion::about_y(d[0][2]) }],
+            velocities: vec![Twist::planar(d[1])],
+            accelerations: vec![Twist::planar(d[2])],
+            time_from_start: Time::from_secs(t),
+        });
+        req.jerks.push(Twist::planar(d[3]));
+        req.snaps.push(Twist::planar(d[4]));
+    }
+    let r = s.lift_trajectory(&req);
+    assert!(r.success, "{}", r.message);
+    assert_eq!(r.input_names, ["thrust[0]", "body_torque[0]", "arm[0]"]);
+    assert_eq!(r.joint_trajectory.joint_names, ["arm_joint"]);
+    let lib = Lifter::new(&ev, LiftOptions::default()).unwrap().lift(&samples, None);
+    for (k, l) in lib.iter().enumerate() {
+        let st = l.state.as_ref().unwrap();
+        assert!(r.points[k].ok && l.ok);
+        assert!((r.joint_trajectory.points[k].positions[0] - st.q[3]).abs() < 1e-12);
+        assert!((r.joint_trajectory.points[k].accelerations[0] - st.qdd[3]).abs() < 1e-9);
+        assert!((r.base_trajectory.points[k].transforms[0].translation.x - st.q[0]).abs() < 1e-12);
+        for (a, b) in r.points[k].inputs.iter().zip(&st.inputs) {
+            assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()));
+        }
+    }
+    // Point-level problems flag the point; request-level ones refuse.
+    let mut bad = req.clone();
+    bad.trajectory.points[5].transforms[0].translation.x = f64::NAN;
+    bad.trajectory.points[9].time_from_start = Time::from_secs(0.1);
+    bad.trajectory.points[12].velocities[0].linear.z = f64::INFINITY;
+    let r = s.lift_trajectory(&bad);
+    assert!(r.success);
+    for (k, p) in r.points.iter().enumerate() {
+        match k {
+            5 => assert!(!p.ok && p.message.contains("not finite"), "{}", p.message),
+            9 => assert!(!p.ok && p.message.contains("increasing time"), "{}", p.message),
+            12 => assert!(!p.ok && p.message.contains("velocity is not finite"), "{}", p.message),
+            _ => assert!(p.ok, "{k}: {}", p.message),
+        }
+    }
+    let mut bad = req.clone();
+    bad.jerks.pop();
+    let r = s.lift_trajectory(&bad);
+    assert!(!r.success && r.message.contains("jerks has 39 entries"), "{}", r.message);
+    let mut bad = req.clone();
+    bad.seed = config(&["wrist"], &[0.0]);
+    let r = s.lift_trajectory(&bad);
+    assert!(!r.success && r.message.contains("unknown joint 'wrist'"), "{}", r.message);
+}
+
+#[test]
+fn a_robot_without_a_flat_output_is_published_and_refused() {
+    let (u, p) = shipped("cartpole");
+    let (map, _) = solve(&u, &p);
+    let s = Served::new(1, map, "world");
+    let m = s.map_msg();
+    assert_eq!(m.verdict, "none");
+    assert!(!m.reason.is_empty());
+    let r = s.to_flat_output(&ToFlatOutputRequest { configurations: vec![config(&["base_x", "pole_joint"], &[0.0, 0.1])], base_poses: vec![] });
+    assert!(!r.success && r.message.contains("no geometric flat output"), "{}", r.message);
+    let r = s.lift_trajectory(&LiftTrajectoryRequest::default());
+    assert!(!r.success && r.message.contains("no geometric flat output"), "{}", r.message);
+}
