@@ -62,6 +62,17 @@ pub struct Bundle {
     pub actuators: Vec<Actuator>,
 }
 
+/// Why a spatial free-flyer cannot be solved by this version.
+pub fn spatial_unsupported(problem: &Problem) -> Error {
+    if matches!(problem.symmetry, Symmetry::Kind(SymmetryKind::Translation)) {
+        Error::Unsupported(
+            "a spatial free-flyer with translation symmetry has SO(3) in its shape space, which this version cannot mesh (it meshes one-dimensional shape spaces)".into(),
+        )
+    } else {
+        Error::Unsupported("spatial free-flyers (SE(3) symmetry) are not supported by this version: it solves planar robots (x–z plane)".into())
+    }
+}
+
 /// Planar pose (angle about +y, (x, z)) of a 3-D pose.
 pub fn planar_pose<T: Real>(r: &Matrix3<T>, p: &Vector3<T>) -> Planar<T> {
     Planar { angle: r[(0, 2)].atan2(r[(0, 0)]), t: [p.x, p.z] }
@@ -104,14 +115,7 @@ impl Bundle {
             (None, Some(FreeFlyerKind::Planar), Symmetry::Joints(_)) => {
                 return Err(Error::Problem("with a free-flyer base, symmetry is `translation` or `rigid`".into()));
             }
-            (None, Some(FreeFlyerKind::Spatial), Symmetry::Kind(SymmetryKind::Translation)) => {
-                return Err(Error::Unsupported(
-                    "a spatial free-flyer with translation symmetry has SO(3) in its shape space, which this version cannot mesh (it meshes one-dimensional shape spaces)".into(),
-                ));
-            }
-            (None, Some(FreeFlyerKind::Spatial), _) => {
-                return Err(Error::Unsupported("spatial free-flyers (SE(3) symmetry) are not supported by this version: it solves planar robots (x–z plane)".into()));
-            }
+            (None, Some(FreeFlyerKind::Spatial), _) => return Err(spatial_unsupported(problem)),
             _ => return Err(Error::Problem("base needs exactly one of joints or free_flyer".into())),
         };
         if sym.is_empty() {
@@ -267,6 +271,33 @@ impl Bundle {
     /// Number of actuator inputs.
     pub fn n_inputs(&self) -> usize {
         self.actuators.iter().map(|a| a.inputs.len()).sum()
+    }
+
+    /// Whether a (URDF) link is carried rigidly by the group action: the symmetry frame or below it.
+    pub fn is_rigidly_moved(&self, link: usize) -> bool {
+        let mut cur = link;
+        loop {
+            if cur == self.sym_frame {
+                return !self.model.links[link].parent_joint.map(|j| self.model.joints[j].is_virtual && link != self.sym_frame_root()).unwrap_or(false)
+                    && !self.model.links[link].name.starts_with("free_flyer_link");
+            }
+            match self.model.links[cur].parent_joint {
+                Some(j) => cur = self.model.joints[j].parent,
+                None => return false,
+            }
+        }
+    }
+
+    /// The root frame that the free-flyer's virtual joints carry (a real link).
+    pub fn sym_frame_root(&self) -> usize {
+        self.model
+            .links
+            .iter()
+            .enumerate()
+            .rev()
+            .find(|(_, l)| l.parent_joint.map(|j| self.model.joints[j].is_virtual).unwrap_or(false))
+            .map(|(i, _)| i)
+            .unwrap_or(0)
     }
 
     /// Actuator names and their input counts, in the order of the input vector u (and of the

@@ -228,7 +228,12 @@ impl<'a> Lifter<'a> {
         let b = &self.ev.bundle;
         let n = self.options.scan_points.max(8);
         let (lo, hi, periodic) = match b.domain {
-            ShapeDomain::Circle => (-std::f64::consts::PI, std::f64::consts::PI, true),
+            // Offset from ±π and 0 by an irrational fraction of a step, so that symmetric roots
+            // (e.g. exactly upside down) never sit on a grid point.
+            ShapeDomain::Circle => {
+                let off = (0.5f64.sqrt() - 0.5) * TAU / n as f64;
+                (-std::f64::consts::PI + off, std::f64::consts::PI + off, true)
+            }
             ShapeDomain::Interval { lower, upper } => (lower, upper, false),
         };
         let grid: Vec<f64> = (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).collect();

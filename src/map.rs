@@ -39,14 +39,7 @@ pub struct FlatOutputMap {
 pub fn build_bundle(urdf: &str, problem: &Problem) -> Result<Bundle> {
     let ff = match problem.base.free_flyer {
         Some(FreeFlyerKind::Planar) => Some(FreeFlyer::Planar),
-        Some(FreeFlyerKind::Spatial) if matches!(problem.symmetry, crate::problem::Symmetry::Kind(crate::problem::SymmetryKind::Translation)) => {
-            return Err(Error::Unsupported(
-                "a spatial free-flyer with translation symmetry has SO(3) in its shape space, which this version cannot mesh (it meshes one-dimensional shape spaces)".into(),
-            ));
-        }
-        Some(FreeFlyerKind::Spatial) => {
-            return Err(Error::Unsupported("spatial free-flyers (SE(3) symmetry) are not supported by this version: it solves planar robots (x–z plane)".into()));
-        }
+        Some(FreeFlyerKind::Spatial) => return Err(crate::bundle::spatial_unsupported(problem)),
         None => None,
     };
     Bundle::new(parse(urdf, ff)?, problem)
@@ -124,6 +117,19 @@ pub struct PoseInput {
     pub position: [f64; 3],
     /// [qx, qy, qz, qw]
     pub orientation: [f64; 4],
+}
+
+/// Angle about +y of a quaternion [qx, qy, qz, qw] that must be a rotation about +y (planar robots).
+pub fn planar_angle(q: &[f64]) -> std::result::Result<f64, String> {
+    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if !(n >= 1e-9) || q.len() != 4 {
+        return Err("orientation quaternion has zero norm".into());
+    }
+    let (x, y, z, w) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
+    if x.abs() > 1e-6 || z.abs() > 1e-6 {
+        return Err(format!("orientation [{}, {}, {}, {}] is not a rotation about +y (planar robots move in the x–z plane)", q[0], q[1], q[2], q[3]));
+    }
+    Ok(2.0 * y.atan2(w))
 }
 
 /// The flat output as a world pose, with time derivatives of (x, z, angle) when asked.
@@ -217,16 +223,7 @@ impl Evaluator {
             if p.position.iter().chain(p.orientation.iter()).any(|x| !x.is_finite()) {
                 return Err(Error::Input("base pose is not finite".into()));
             }
-            let [x, y, z, w] = p.orientation;
-            let n = (x * x + y * y + z * z + w * w).sqrt();
-            if n < 1e-9 {
-                return Err(Error::Input("base orientation quaternion has zero norm".into()));
-            }
-            let (x, y, z, w) = (x / n, y / n, z / n, w / n);
-            // R[0][2] and R[0][0] of the rotation matrix: planar angle about +y.
-            let r02 = 2.0 * (x * z + w * y);
-            let r00 = 1.0 - 2.0 * (y * y + z * z);
-            let pitch = r02.atan2(r00);
+            let pitch = planar_angle(&p.orientation).map_err(|e| Error::Input(format!("base pose: {e}")))?;
             for (k, v) in [p.position[0], p.position[2], pitch].into_iter().enumerate() {
                 q[m.coord_of_joint(FREE_FLYER_JOINTS[k]).unwrap_or(k)] = v;
             }

@@ -12,6 +12,7 @@
 use crate::bundle::Bundle;
 use crate::lie::Group;
 use crate::lift::{FlatSample, LiftedSample, Lifter};
+pub use crate::map::planar_angle;
 use crate::model::urdf::FREE_FLYER_JOINTS;
 use crate::spline::QuinticSpline;
 use serde_json::{Map, Value, json};
@@ -37,19 +38,6 @@ fn numbers(v: &Value, what: &str, n: usize) -> Result<Vec<f64>, String> {
             _ => Err(format!("`{what}` contains {x}, which is not a finite number")),
         })
         .collect()
-}
-
-/// Angle about +y of a quaternion [qx, qy, qz, qw] that must be a rotation about +y.
-pub fn planar_angle(q: &[f64]) -> Result<f64, String> {
-    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if n < 1e-9 {
-        return Err("orientation quaternion has zero norm".into());
-    }
-    let (x, y, z, w) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
-    if x.abs() > 1e-6 || z.abs() > 1e-6 {
-        return Err(format!("orientation [{}, {}, {}, {}] is not a rotation about +y (planar robots move in the x–z plane)", q[0], q[1], q[2], q[3]));
-    }
-    Ok(2.0 * y.atan2(w))
 }
 
 /// Parse one sample (a JSON object) for group `group`.

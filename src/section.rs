@@ -621,32 +621,3 @@ impl<'a> Solver<'a> {
         Ok(group.project(&Planar { angle, t }))
     }
 }
-
-impl Bundle {
-    /// Whether a (URDF) link is carried rigidly by the group action: the symmetry frame or below it.
-    pub fn is_rigidly_moved(&self, link: usize) -> bool {
-        let mut cur = link;
-        loop {
-            if cur == self.sym_frame {
-                return !self.model.links[link].parent_joint.map(|j| self.model.joints[j].is_virtual && link != self.sym_frame_root()).unwrap_or(false)
-                    && !self.model.links[link].name.starts_with("free_flyer_link");
-            }
-            match self.model.links[cur].parent_joint {
-                Some(j) => cur = self.model.joints[j].parent,
-                None => return false,
-            }
-        }
-    }
-
-    /// The root frame that the free-flyer's virtual joints carry (a real link).
-    pub fn sym_frame_root(&self) -> usize {
-        self.model
-            .links
-            .iter()
-            .enumerate()
-            .rev()
-            .find(|(_, l)| l.parent_joint.map(|j| self.model.joints[j].is_virtual).unwrap_or(false))
-            .map(|(i, _)| i)
-            .unwrap_or(0)
-    }
-}

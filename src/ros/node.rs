@@ -34,6 +34,12 @@ pub struct NodeSettings {
 
 const DEFAULT_NODE: &str = "geoflat";
 
+/// What the DDS side publishes for the other threads.
+enum Outgoing {
+    Status(String),
+    Map(FlatOutputMapMsg),
+}
+
 fn latched() -> QosProfile {
     QosProfile::publisher_default()
         .reliability_reliable(WhenFull::DEFAULT)
@@ -73,6 +79,8 @@ fn load_problem(s: &NodeSettings, node: &str) -> std::result::Result<Problem, St
 
 /// Run the node until SIGINT / SIGTERM.
 pub fn run(settings: NodeSettings) -> Result<()> {
+    // RustDDS logs through `log`; RUST_LOG selects, default warnings without RustDDS's chatter.
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error")).try_init();
     let ros = &settings.ros;
     let node_name = ros.node_name_or(DEFAULT_NODE);
     let namespace = ros.namespace_or("/");
@@ -115,9 +123,10 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         None => None,
     };
     let map_topic = node.create_topic(&resolve("~/flat_output_map")?, MessageTypeName::new("geoflat_msgs", "FlatOutputMap"), &latched()).map_err(|e| dds_err("~/flat_output_map", e))?;
-    let map_pub: Publisher<FlatOutputMapMsg> = node.create_publisher(&map_topic, Some(latched())).map_err(|e| dds_err("the map publisher", e))?;
+
     let status_topic = node.create_topic(&resolve("~/status")?, string_type, &latched()).map_err(|e| dds_err("~/status", e))?;
-    let status_pub: Publisher<StringMsg> = node.create_publisher(&status_topic, Some(latched())).map_err(|e| dds_err("the status publisher", e))?;
+    let mut status_pub: Publisher<StringMsg> = node.create_publisher(&status_topic, Some(latched())).map_err(|e| dds_err("the status publisher", e))?;
+    let mut map_pub: Option<Publisher<FlatOutputMapMsg>> = None;
     let flat_srv = node
         .create_server::<ToFlatOutputRequest, ToFlatOutputResponse>(
             ServiceMapping::Cyclone,
@@ -138,30 +147,38 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         .map_err(|e| dds_err("~/lift_trajectory", e))?;
 
     let fq_node = if namespace == "/" { format!("/{node_name}") } else { format!("{namespace}/{node_name}") };
-    let status_pub = Arc::new(status_pub);
-    let map_pub = Arc::new(map_pub);
+    // Map and status go out through one task that owns the publishers: each new message gets a
+    // new writer, because RustDDS replays a writer's whole (lazily trimmed) history to late
+    // transient_local joiners, and a late joiner must get the current map only.
+    let (outgoing, outgoing_rx) = smol::channel::unbounded::<Outgoing>();
+    let last_status = Arc::new(RwLock::new(String::new()));
     let status = {
-        let p = Arc::clone(&status_pub);
+        let tx = outgoing.clone();
+        let last = Arc::clone(&last_status);
         let fq = fq_node.clone();
         move |text: String| {
             eprintln!("[{fq}] {text}");
-            let _ = p.publish(StringMsg { data: text });
+            if let Ok(mut l) = last.write() {
+                l.clone_from(&text);
+            }
+            let _ = tx.send_blocking(Outgoing::Status(text));
         }
     };
     let served: Arc<RwLock<Option<Arc<Served>>>> = Arc::new(RwLock::new(None));
+    let no_map = |last: &RwLock<String>| format!("no map yet ({})", last.read().map(|l| l.clone()).unwrap_or_default());
 
     // The solver thread: takes the newest URDF, solves it, swaps the map in.
     let (jobs, job_rx) = mpsc::channel::<String>();
     {
         let served = Arc::clone(&served);
-        let map_pub = Arc::clone(&map_pub);
+        let outgoing = outgoing.clone();
         let status = status.clone();
         let problem = problem.clone();
         let frame_id = frame_id.clone();
         let desc = desc_name.to_string();
         std::thread::Builder::new()
             .name("geoflat-solver".into())
-            .spawn(move || solver_thread(job_rx, problem, frame_id, desc, served, map_pub, status))
+            .spawn(move || solver_thread(job_rx, problem, frame_id, desc, served, outgoing, status))
             .map_err(|e| Error::Input(format!("cannot start the solver thread: {e}")))?;
     }
 
@@ -177,6 +194,27 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let last_urdf: Mutex<Option<String>> = Mutex::new(urdf_from_file);
     let executor = smol::LocalExecutor::new();
     executor.spawn(node.spinner().map_err(|e| dds_err("the spinner", e))?.spin()).detach();
+    let publishing = async {
+        while let Ok(out) = outgoing_rx.recv().await {
+            match out {
+                Outgoing::Status(text) => match node.create_publisher::<StringMsg>(&status_topic, Some(latched())) {
+                    Ok(p) => {
+                        let _ = p.publish(StringMsg { data: text });
+                        status_pub = p;
+                    }
+                    Err(e) => eprintln!("[geoflat] cannot publish the status: {e:?}"),
+                },
+                Outgoing::Map(msg) => match node.create_publisher::<FlatOutputMapMsg>(&map_topic, Some(latched())) {
+                    Ok(p) => {
+                        let _ = p.publish(msg);
+                        map_pub = Some(p);
+                    }
+                    Err(e) => eprintln!("[geoflat] cannot publish the map: {e:?}"),
+                },
+            }
+        }
+    };
+    executor.spawn(publishing).detach();
     let descriptions = desc_sub.async_stream().for_each(|r| {
         let jobs = jobs.clone();
         let last = &last_urdf;
@@ -200,7 +238,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
                 let snapshot = served.read().map(|g| g.clone()).unwrap_or(None);
                 let resp = match snapshot {
                     Some(s) => s.to_flat_output(&req),
-                    None => ToFlatOutputResponse { message: "no map yet: waiting for /robot_description to be solved".into(), ..Default::default() },
+                    None => ToFlatOutputResponse { message: no_map(&last_status), ..Default::default() },
                 };
                 if let Err(e) = flat_srv.async_send_response(id, resp).await {
                     eprintln!("[geoflat] to_flat_output: cannot send the response: {e:?}");
@@ -216,7 +254,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
                 let snapshot = served.read().map(|g| g.clone()).unwrap_or(None);
                 let resp = match snapshot {
                     Some(s) => s.lift_trajectory(&req),
-                    None => LiftTrajectoryResponse { message: "no map yet: waiting for /robot_description to be solved".into(), ..Default::default() },
+                    None => LiftTrajectoryResponse { message: no_map(&last_status), ..Default::default() },
                 };
                 if let Err(e) = lift_srv.async_send_response(id, resp).await {
                     eprintln!("[geoflat] lift_trajectory: cannot send the response: {e:?}");
@@ -243,7 +281,7 @@ fn solver_thread(
     frame_id: String,
     desc: String,
     served: Arc<RwLock<Option<Arc<Served>>>>,
-    map_pub: Arc<Publisher<FlatOutputMapMsg>>,
+    outgoing: smol::channel::Sender<Outgoing>,
     status: impl Fn(String),
 ) {
     let mut generation = 0u32;
@@ -303,7 +341,7 @@ fn solver_thread(
         if let Ok(mut g) = served.write() {
             *g = Some(Arc::clone(&s));
         }
-        let _ = map_pub.publish(msg.clone());
+        let _ = outgoing.send_blocking(Outgoing::Map(msg.clone()));
         let v = &s.map.section.verdict;
         status(match msg.verdict.as_str() {
             "none" => format!("serving '{robot}' (generation {generation}): no geometric flat output ({}); services refuse", v.reason),

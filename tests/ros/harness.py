@@ -1,0 +1,256 @@
+#!/usr/bin/env python3
+"""Independent DDS test harness for `geoflat node` (Cyclone DDS Python as the ROS 2 peer).
+
+    bash tests/ros/run_in_netns.sh .venv/bin/python tests/ros/harness.py \
+        --geoflat target/release/geoflat --repo . all          # or: a b c ... | bench | selftest
+
+Every DDS participant (this process and the node it starts) must live in a private network
+namespace: run through tests/ros/run_in_netns.sh; the harness refuses to start otherwise.
+
+Scenarios (one line per check, `ok` / `FAIL`; exit 1 if any check failed):
+  a  robot_description latched before the node starts; late-joining map subscriber; status
+  b  100-configuration ToFlatOutput batches vs `geoflat eval` (aerial manipulator, rocket), 1e-12
+  c  LiftTrajectory vs `geoflat lift` (derivatives given; timed poses only), 1e-9
+  d  swap of two URDFs under continuous calls: every answer is one map's, never a mix
+  d     ... then unsolvable URDFs: status failed, the old map keeps serving
+  e  bad requests, no map yet, joint-base refusals, cart-pole (verdict none, the node's own --urdf)
+  f  SIGTERM / SIGINT: exit code 0 within 3 s (serving, waiting, just started; `geoflat --ros-args`)
+  g  parameters: `problem` text from a --params-file, world_frame; a missing problem_file
+  bench     1000 ToFlatOutput calls with a 100-configuration batch: median / p99 round trip
+  selftest  the client against an in-process Python server stand-in (no node; debugging only)
+"""
+import os
+import random
+import struct
+import sys
+import threading
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+import scenarios as S  # noqa: E402  (no DDS import in there)
+
+S.ensure_isolated()
+
+from cyclonedds.core import InstanceState, Policy, Qos, ReadCondition, SampleState, ViewState, WaitSet  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
+from cyclonedds._clayer import ddspy_take, ddspy_write  # noqa: E402
+
+import ros_types as rt  # noqa: E402
+from scenarios import qy  # noqa: E402
+
+DOMAIN = int(os.environ.get("ROS_DOMAIN_ID", "42"))
+ANY = SampleState.Any | ViewState.Any | InstanceState.Any
+
+# --------------------------------------------------------------------------------------------------
+# DDS plumbing
+
+
+def latched_qos(depth=1):
+    return Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)),
+        Policy.Durability.TransientLocal,
+        Policy.History.KeepLast(depth),
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
+
+
+def service_qos():
+    # rmw_qos_profile_services_default is reliable, volatile, keep last 10; keep all is safe on our side.
+    return Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)),
+        Policy.Durability.Volatile,
+        Policy.History.KeepAll,
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
+
+
+class Dds:
+    """One participant; close() deletes it (and with it every writer's latched data)."""
+
+    def __init__(self):
+        self.dp = DomainParticipant(DOMAIN)
+        self.topics = {}
+
+    def topic(self, name, typ):
+        key = (name, typ.__idl_typename__)
+        if key not in self.topics:
+            self.topics[key] = Topic(self.dp, name, typ)
+        return self.topics[key]
+
+    def latched_writer(self, topic, typ):
+        return DataWriter(self.dp, self.topic("rt" + topic, typ), qos=latched_qos(1))
+
+    def sub(self, topic, typ, depth=20):
+        return Sub(self, "rt" + topic, typ, depth)
+
+    def client(self, service, srv):
+        req_t, resp_t = rt.REGISTRY.services[f"geoflat_msgs/{srv}"]
+        return Client(self, service, req_t, resp_t)
+
+    def close(self):
+        dp, self.dp = self.dp, None
+        self.topics = {}
+        if dp is not None:
+            dp.__del__()  # dds_delete on the participant: its endpoints go away now, not at GC
+
+
+class Sub:
+    """A reader that keeps everything it received (`seen`) and can wait for a sample."""
+
+    def __init__(self, dds, dds_topic, typ, depth):
+        self.reader = DataReader(dds.dp, dds.topic(dds_topic, typ), qos=latched_qos(depth))
+        self.ws = WaitSet(dds.dp)
+        self.rc = ReadCondition(self.reader, ANY)
+        self.ws.attach(self.rc)
+        self.seen = []
+
+    def poll(self, timeout_s=0.0):
+        if timeout_s > 0:
+            self.ws.wait(duration(seconds=timeout_s))
+        new = [s for s in self.reader.take(N=1000) if getattr(s, "sample_info", None) is not None and s.sample_info.valid_data]
+        self.seen.extend(new)
+        return new
+
+    def wait_for(self, pred, timeout_s):
+        for s in self.seen:
+            if pred(s):
+                return s
+        end = time.monotonic() + timeout_s
+        while True:
+            left = end - time.monotonic()
+            for s in self.poll(max(0.0, min(left, 0.2))):
+                if pred(s):
+                    return s
+            if left <= 0:
+                return None
+
+    def matched(self):
+        return len(self.reader.get_matched_publications())
+
+
+class Client:
+    """A ROS 2 service client over the Cyclone service mapping: request header (guid, seq) first,
+    replies matched on it."""
+
+    def __init__(self, dds, service, req_t, resp_t):
+        self.service = service
+        self.req_t, self.resp_t = req_t, resp_t
+        self.writer = DataWriter(dds.dp, dds.topic(f"rq{service}Request", req_t), qos=service_qos())
+        self.reader = DataReader(dds.dp, dds.topic(f"rr{service}Reply", resp_t), qos=service_qos())
+        self.ws = WaitSet(dds.dp)
+        self.rc = ReadCondition(self.reader, ANY)
+        self.ws.attach(self.rc)
+        self.guid = random.getrandbits(63) | 1
+        self.seq = 0
+        self.foreign = 0  # replies for other clients / old requests (ignored)
+
+    def describe(self):
+        return (f"request writer matched {len(self.writer.get_matched_subscriptions())} reader(s), "
+                f"reply reader matched {len(self.reader.get_matched_publications())} writer(s)")
+
+    def wait_matched(self, timeout_s=10.0):
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if self.writer.get_matched_subscriptions() and self.reader.get_matched_publications():
+                return True
+            time.sleep(0.02)
+        return False
+
+    def call_raw(self, template, timeout_s=10.0):
+        """A call with a pre-serialized request (`template`: req.serialize(use_version_2=False)):
+        only the header is patched and only the reply's header parsed, so the round trip measures
+        the node and DDS rather than Python's CDR codec. Returns the reply's bytes or None."""
+        self.seq += 1
+        buf = bytearray(template)
+        buf += b"\0" * (-len(buf) % 4)
+        struct.pack_into("<Qq" if buf[1] == 1 else ">Qq", buf, 4, self.guid, self.seq)
+        ddspy_write(self.writer._ref, bytes(buf))
+        end = time.monotonic() + timeout_s
+        while True:
+            ret = ddspy_take(self.reader._ref, ANY, 100)
+            if isinstance(ret, int):
+                raise RuntimeError(f"dds take failed: {ret}")
+            for data, info in ret:
+                if not info.valid_data:
+                    continue
+                g, q = struct.unpack_from("<Qq" if data[1] == 1 else ">Qq", data, 4)
+                if g == self.guid and q == self.seq:
+                    return data
+                self.foreign += 1
+            left = end - time.monotonic()
+            if left <= 0:
+                return None
+            self.ws.wait(duration(seconds=min(left, 0.5)))
+
+    def call(self, req, timeout_s=10.0):
+        """Send req, return the matching response or None on timeout."""
+        self.seq += 1
+        req.guid, req.seq = self.guid, self.seq
+        self.writer.write(req)
+        end = time.monotonic() + timeout_s
+        while True:
+            for s in self.reader.take(N=100):
+                if getattr(s, "sample_info", None) is None or not s.sample_info.valid_data:
+                    continue
+                if s.guid == self.guid and s.seq == self.seq:
+                    return s
+                self.foreign += 1
+            left = end - time.monotonic()
+            if left <= 0:
+                return None
+            self.ws.wait(duration(seconds=min(left, 0.5)))
+
+
+class Transport:
+    name = "Cyclone DDS Python"
+
+    def open(self):
+        return Dds()
+
+
+def scenario_selftest(h):
+    """The client and the types against an in-process Python server stand-in (debugging only)."""
+    d = h.open()
+    req_r = DataReader(d.dp, d.topic("rq/standin/to_flat_outputRequest", rt.ToFlatOutput_Request), qos=service_qos())
+    rep_w = DataWriter(d.dp, d.topic("rr/standin/to_flat_outputReply", rt.ToFlatOutput_Response), qos=service_qos())
+    stop = threading.Event()
+
+    def server():
+        while not stop.is_set():
+            for s in req_r.take(N=10):
+                if not s.sample_info.valid_data:
+                    continue
+                out = [rt.Pose(position=rt.Point(x=sum(c.position), y=0.0, z=float(len(c.name))), orientation=qy(0.1)) for c in s.configurations]
+                rep_w.write(rt.ToFlatOutput_Response(guid=s.guid, seq=s.seq, success=True, message="", robot="standin", generation=1,
+                                                     frame_id="world", flat_outputs=out))
+            time.sleep(0.001)
+
+    th = threading.Thread(target=server, daemon=True)
+    th.start()
+    c = d.client("/standin/to_flat_output", "ToFlatOutput")
+    h.require(c.wait_matched(5), "stand-in matched")
+    for k in range(5):
+        confs = [rt.JointState(name=["a", "b"], position=[k, 0.5])]
+        r = c.call(rt.ToFlatOutput_Request(configurations=confs), 5)
+        h.check(r is not None and r.seq == c.seq and abs(r.flat_outputs[0].position.x - (k + 0.5)) < 1e-15, f"stand-in call {k}")
+    stop.set()
+    th.join()
+    # the latched topic between two participants
+    d2 = Dds()
+    w = d2.latched_writer("/standin_latched", rt.String)
+    w.write(rt.String(data="hello"))
+    time.sleep(0.2)
+    s = d.sub("/standin_latched", rt.String)
+    got = s.wait_for(lambda m: True, 5)
+    h.check(got is not None and got.data == "hello", "latched sample reaches a late subscriber")
+    d2.close()
+
+
+if __name__ == "__main__":
+    sys.exit(S.run(Transport(), rt, extra={"selftest": scenario_selftest}, description=__doc__))

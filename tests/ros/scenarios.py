@@ -1,0 +1,1206 @@
+"""The scenarios of the geoflat node tests, independent of the DDS binding.
+
+Used by harness.py (Cyclone DDS Python, the independent peer; what CI runs) and test_rclpy.py (rclpy on
+a machine with ROS 2 and geoflat_msgs). No DDS import here: a *transport* supplies the plumbing and
+`M` the message classes (constructed with keyword arguments only, so that both the Cyclone IDL
+dataclasses of ros_types.py and rclpy's generated classes fit):
+
+  transport.open() -> session with
+    latched_writer(topic, type) -> .write(msg)                        reliable, transient_local, depth 1
+    sub(topic, type, depth=20) -> .poll(timeout_s), .wait_for(pred, timeout_s), .seen   (same QoS)
+    client(service, "ToFlatOutput" | "LiftTrajectory") -> .wait_matched(timeout_s), .call(req, timeout_s)
+                                                           (response or None), .describe()
+    close()
+  M: Time Duration Header String Point Quaternion Pose Vector3 Twist Transform JointState
+     JointTrajectoryPoint JointTrajectory MultiDOFJointTrajectoryPoint MultiDOFJointTrajectory
+     FlatOutputMap LiftPoint ToFlatOutput_Request ToFlatOutput_Response LiftTrajectory_Request
+     LiftTrajectory_Response
+"""
+import argparse
+import json
+import math
+import os
+import random
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import traceback
+
+M = None  # the message classes; set by the entry point (harness.py, test_rclpy.py)
+
+
+def ensure_isolated():
+    """Refuse to create a DDS participant outside a private network namespace with only `lo`."""
+    me = os.path.basename(sys.argv[0] or "harness")
+    if os.environ.get("GEOFLAT_IN_NETNS") != "1":
+        sys.exit(f"{me}: refusing to start DDS outside the test namespace: run it through tests/ros/run_in_netns.sh")
+    try:
+        out = subprocess.run(["ip", "-o", "link", "show"], capture_output=True, text=True, check=True).stdout
+    except Exception as e:  # noqa: BLE001
+        sys.exit(f"{me}: cannot list network interfaces ({e}); refusing to start DDS")
+    names = [ln.split(":")[1].strip().split("@")[0] for ln in out.splitlines() if ln.strip()]
+    if names != ["lo"]:
+        sys.exit(f"{me}: refusing to start DDS: interfaces {names} (expected only lo): not in a private namespace")
+    if "CYCLONEDDS_URI" not in os.environ or os.environ.get("ROS_DOMAIN_ID") != "42":
+        sys.exit(f"{me}: CYCLONEDDS_URI / ROS_DOMAIN_ID=42 not set: run it through tests/ros/run_in_netns.sh")
+
+
+def _die_with_parent():
+    """In the child before exec: SIGKILL it if the harness dies (no orphaned nodes)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except Exception:  # noqa: BLE001
+        pass
+
+
+def node_fqn(ns, name):
+    return f"{ns.rstrip('/')}/{name}"
+
+
+# --------------------------------------------------------------------------------------------------
+# The node process
+
+
+class Node:
+    def __init__(self, h, name="geoflat", ns="/", problem_file=None, urdf=None, problem_flag=None,
+                 extra_params=(), subcommand=True, remap=True, world_frame="world", extra_ros_args=()):
+        self.h = h
+        self.name, self.ns = name, ns
+        self.fqn = node_fqn(ns, name)
+        args = [h.geoflat]
+        if subcommand:
+            args.append("node")
+        if urdf:
+            args += ["--urdf", urdf]
+        if problem_flag:
+            args += ["--problem", problem_flag]
+        args.append("--ros-args")
+        if remap:
+            args += ["-r", f"__node:={name}", "-r", f"__ns:={ns}"]
+        if problem_file:
+            args += ["-p", f"problem_file:={problem_file}"]
+        if world_frame is not None:
+            args += ["-p", f"world_frame:={world_frame}"]
+        for p in extra_params:
+            args += ["-p", p]
+        args += list(extra_ros_args)
+        self.args = args
+        self.log_path = os.path.join(h.tmp, f"node-{name}-{len(h.nodes)}.log")
+        self.log = open(self.log_path, "wb")
+        self.proc = subprocess.Popen(args, cwd=h.repo, stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                     preexec_fn=_die_with_parent)
+        self.started = time.monotonic()
+        h.nodes.append(self)
+
+    def alive(self):
+        return self.proc.poll() is None
+
+    def stop(self, sig=signal.SIGTERM, timeout_s=3.0):
+        """(exit code or None if it had to be killed, seconds to exit)."""
+        if self.proc.poll() is not None:
+            return self.proc.returncode, 0.0
+        t0 = time.monotonic()
+        self.proc.send_signal(sig)
+        try:
+            rc = self.proc.wait(timeout_s)
+            return rc, time.monotonic() - t0
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            return None, time.monotonic() - t0
+
+    def tail(self, n=25):
+        self.log.flush()
+        try:
+            with open(self.log_path, "rb") as f:
+                lines = f.read().decode("utf-8", "replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join("      | " + ln for ln in lines[-n:])
+
+    def log_text(self):
+        self.log.flush()
+        with open(self.log_path, "rb") as f:
+            return f.read().decode("utf-8", "replace")
+
+
+# --------------------------------------------------------------------------------------------------
+# Checks and the CLI reference
+
+
+class Failed(Exception):
+    pass
+
+
+def close(a, b, tol):
+    if a is None or b is None:
+        return a is None and b is None
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return abs(a - b) <= tol * max(1.0, abs(b))
+
+
+def quat_close(q, ref, tol):
+    """q and -q are the same rotation."""
+    return all(close(x, y, tol) for x, y in zip(q, ref)) or all(close(-x, y, tol) for x, y in zip(q, ref))
+
+
+def qy(a):
+    return M.Quaternion(x=0.0, y=math.sin(a / 2), z=0.0, w=math.cos(a / 2))
+
+
+def finite_or_none(x):
+    return x if math.isfinite(x) else None
+
+
+class Harness:
+    def __init__(self, transport, geoflat, repo, verbose=False):
+        self.transport = transport
+        self.geoflat = os.path.abspath(geoflat)
+        self.repo = os.path.abspath(repo)
+        self.verbose = verbose
+        self.tmp = tempfile.mkdtemp(prefix="geoflat-ros-")
+        self.nodes = []
+        self.failures = []
+        self.scenario = "-"
+        self.dds = None
+
+    # ---- reporting
+    def check(self, cond, what, detail=""):
+        cond = bool(cond)
+        line = f"{'ok  ' if cond else 'FAIL'} [{self.scenario}] {what}"
+        if detail and (not cond or self.verbose):
+            line += f" -- {detail}"
+        print(line, flush=True)
+        if not cond:
+            self.failures.append(f"[{self.scenario}] {what}" + (f" -- {detail}" if detail else ""))
+        return cond
+
+    def require(self, cond, what, detail=""):
+        if not self.check(cond, what, detail):
+            raise Failed(what)
+
+    def info(self, msg):
+        print(f"     [{self.scenario}] {msg}", flush=True)
+
+    # ---- files and CLI
+    def path(self, rel):
+        return os.path.join(self.repo, rel)
+
+    def read(self, rel):
+        with open(self.path(rel)) as f:
+            return f.read()
+
+    def write_tmp(self, name, text):
+        p = os.path.join(self.tmp, name)
+        with open(p, "w") as f:
+            f.write(text)
+        return p
+
+    def cli(self, args, stdin):
+        r = subprocess.run([self.geoflat] + args, input=stdin, capture_output=True, text=True, cwd=self.repo, timeout=60)
+        return r.returncode, r.stdout, r.stderr
+
+    def cli_eval(self, map_json, lines):
+        mp = self.write_tmp(f"map-{abs(hash(map_json)) % 10**8}.json", map_json)
+        code, out, err = self.cli(["eval", mp], "".join(json.dumps(ln) + "\n" for ln in lines))
+        if code != 0:
+            raise Failed(f"geoflat eval exited {code}: {err.strip()}")
+        return [json.loads(x) for x in out.splitlines() if x.strip()]
+
+    def cli_lift(self, map_json, request, seed=None):
+        mp = self.write_tmp(f"map-{abs(hash(map_json)) % 10**8}.json", map_json)
+        args = ["lift", mp, "-q"] + (["--seed", json.dumps(seed)] if seed else [])
+        code, out, err = self.cli(args, json.dumps(request))
+        return code, (json.loads(out) if code == 0 and out.strip() else None), err
+
+    # ---- DDS session per scenario
+    def open(self):
+        self.dds = self.transport.open()
+        return self.dds
+
+    def teardown(self, check_exit=True):
+        for n in list(self.nodes):
+            if n.alive():
+                rc, dt = n.stop(signal.SIGTERM, 3.0)
+                if check_exit:
+                    self.check(rc == 0, f"node {n.fqn} exits with code 0 on SIGTERM at teardown", f"rc={rc} after {dt:.2f} s")
+            text = n.log_text()
+            if "panicked" in text:
+                self.check(False, f"node {n.fqn} log has no panic", n.tail(40))
+            n.log.close()
+            self.nodes.remove(n)
+        if self.dds is not None:
+            self.dds.close()
+            self.dds = None
+
+    # ---- node helpers
+    def wait_status(self, status_sub, pred, timeout_s, node, what):
+        s = status_sub.wait_for(lambda m: pred(m.data), timeout_s)
+        seen = [m.data for m in status_sub.seen]
+        if s is None:
+            alive = node.alive()
+            self.require(False, what, f"statuses seen {seen}; node alive={alive}\n{node.tail()}")
+        return s.data
+
+    def wait_map(self, map_sub, pred, timeout_s, node, what):
+        m = map_sub.wait_for(pred, timeout_s)
+        if m is None:
+            seen = [(x.robot, x.generation, x.verdict) for x in map_sub.seen]
+            self.require(False, what, f"maps seen {seen}; node alive={node.alive()}\n{node.tail()}")
+        return m
+
+    def serving_node(self, urdf_text, problem_file, name, ns="/harness", map_depth=10, extra_params=()):
+        """Publish URDF latched, start a node, wait for 'serving' and the map; returns (node, status, map sub, map)."""
+        d = self.dds
+        desc = d.latched_writer("/robot_description", M.String)
+        desc.write(M.String(data=urdf_text))
+        node = Node(self, name=name, ns=ns, problem_file=problem_file, extra_params=extra_params)
+        status = d.sub(node.fqn + "/status", M.String)
+        maps = d.sub(node.fqn + "/flat_output_map", M.FlatOutputMap, depth=map_depth)
+        self.wait_status(status, lambda s: s.startswith("serving"), 30, node, f"{node.fqn} status reaches 'serving ...'")
+        m = self.wait_map(maps, lambda m: True, 10, node, f"{node.fqn} publishes a map")
+        return node, desc, status, maps, m
+
+    def clients(self, node):
+        d = self.dds
+        tfo = d.client(node.fqn + "/to_flat_output", "ToFlatOutput")
+        lift = d.client(node.fqn + "/lift_trajectory", "LiftTrajectory")
+        self.require(tfo.wait_matched(15), f"{node.fqn}/to_flat_output request writer and reply reader matched",
+                     f"{tfo.describe()}\n{node.tail()}")
+        self.require(lift.wait_matched(15), f"{node.fqn}/lift_trajectory request writer and reply reader matched",
+                     f"{lift.describe()}\n{node.tail()}")
+        return tfo, lift
+
+    def call(self, client, req, what, timeout_s=10.0):
+        t0 = time.perf_counter()
+        r = client.call(req, timeout_s)
+        dt = time.perf_counter() - t0
+        if r is None:
+            alive = [n.alive() for n in self.nodes]
+            self.require(False, f"{what}: a reply within {timeout_s} s", f"no reply (node alive={alive})\n" + "\n".join(n.tail() for n in self.nodes))
+        return r, dt
+
+
+# --------------------------------------------------------------------------------------------------
+# Requests and their CLI equivalents
+
+AM = "robots/planar_aerial_manipulator"
+ROCKET = "robots/planar_rocket"
+CARTPOLE = "robots/cartpole"
+
+
+def heavy_am_urdf(text):
+    """A second, different aerial manipulator: heavier, longer arm, another robot name."""
+    t = text.replace('<robot name="planar_aerial_manipulator">', '<robot name="planar_aerial_manipulator_heavy">')
+    t = t.replace('<mass value="0.3"/>', '<mass value="0.6"/>')
+    t = t.replace('<origin xyz="0 0 -0.25" rpy="0 0 0"/>', '<origin xyz="0 0 -0.35" rpy="0 0 0"/>')
+    assert t.count("planar_aerial_manipulator_heavy") == 1 and '<mass value="0.6"/>' in t and "-0.35" in t, "URDF edit failed"
+    return t
+
+
+def random_configs(rng, kind, n):
+    """(ROS JointStates, base Poses, eval JSON lines)."""
+    confs, poses, lines = [], [], []
+    for _ in range(n):
+        if kind == "am":
+            psi = rng.uniform(-math.pi, math.pi)
+            x, z, a = rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-math.pi, math.pi)
+            q = qy(a)
+            js = M.JointState(name=["arm_joint"], position=[psi])
+            pose = M.Pose(position=M.Point(x=x, y=0.0, z=z), orientation=q)
+            confs.append(js)
+            poses.append(pose)
+            lines.append({"base": {"position": [x, 0.0, z], "orientation": [q.x, q.y, q.z, q.w]}, "joints": {"arm_joint": psi}})
+        elif kind == "rocket":
+            j = {"base_x": rng.uniform(-5, 5), "base_z": rng.uniform(-5, 5), "base_pitch": rng.uniform(-math.pi, math.pi)}
+            names = list(j)
+            rng.shuffle(names)  # any order: by name
+            confs.append(M.JointState(name=names, position=[j[k] for k in names]))
+            lines.append({"joints": j})
+        else:
+            raise ValueError(kind)
+    return confs, poses, lines
+
+
+def poses_match(poses, ref, tol):
+    if len(poses) != len(ref):
+        return False
+    for p, r in zip(poses, ref):
+        pos = [p.position.x, p.position.y, p.position.z]
+        q = [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+        if "error" in r or not (all(close(a, b, tol) for a, b in zip(pos, r["position"])) and quat_close(q, r["orientation"], tol)):
+            return False
+    return True
+
+
+def compare_poses(h, what, poses, ref, tol):
+    h.require(len(poses) == len(ref), f"{what}: one flat output per configuration", f"{len(poses)} vs {len(ref)}")
+    worst, bad = 0.0, []
+    for i, (p, r) in enumerate(zip(poses, ref)):
+        if "error" in r:
+            raise Failed(f"geoflat eval refused configuration {i}: {r['error']}")
+        pos = [p.position.x, p.position.y, p.position.z]
+        q = [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+        e = max(abs(a - b) for a, b in zip(pos, r["position"]))
+        eq = min(max(abs(a - b) for a, b in zip(q, r["orientation"])), max(abs(-a - b) for a, b in zip(q, r["orientation"])))
+        worst = max(worst, e, eq)
+        if not (all(close(a, b, tol) for a, b in zip(pos, r["position"])) and quat_close(q, r["orientation"], tol)):
+            bad.append(f"#{i}: node {pos} {q} vs eval {r['position']} {r['orientation']}")
+    return h.check(not bad, f"{what}: flat outputs agree with `geoflat eval` to {tol:g}",
+                   f"worst |diff| {worst:.3g}; " + "; ".join(bad[:3]) + (f" (+{len(bad) - 3} more)" if len(bad) > 3 else "")), worst
+
+
+def smooth_plan(n, kind, dt=0.02, with_derivs=True):
+    """ROS request pieces for a smooth flat-output curve: (points, jerks, snaps)."""
+    pts, jerks, snaps = [], [], []
+    for k in range(n):
+        ns = 20_000_000 * k if dt == 0.02 else int(round(dt * k * 1e9))
+        t = ns // 1_000_000_000 + (ns % 1_000_000_000) * 1e-9
+        # x = 0.5 t + 0.1 sin(2t + 0.5), z = 1 + 0.05 cos 3t, angle = 0.2 sin t (SE2 only). The phase keeps
+        # the horizontal acceleration nonzero at t = 0 (at exactly 0 the rocket's flipped root sits on
+        # the seam of S^1 and `geoflat lift` does not find it: a library matter, not the node's).
+        u = 2 * t + 0.5
+        x = [0.5 * t + 0.1 * math.sin(u), 0.5 + 0.2 * math.cos(u), -0.4 * math.sin(u), -0.8 * math.cos(u), 1.6 * math.sin(u)]
+        z = [1 + 0.05 * math.cos(3 * t), -0.15 * math.sin(3 * t), -0.45 * math.cos(3 * t), 1.35 * math.sin(3 * t), 4.05 * math.cos(3 * t)]
+        a = [0.2 * math.sin(t), 0.2 * math.cos(t), -0.2 * math.sin(t), -0.2 * math.cos(t), 0.2 * math.sin(t)] if kind == "SE2" else [0.0] * 5
+        tw = [M.Twist(linear=M.Vector3(x=x[i], y=0.0, z=z[i]), angular=M.Vector3(x=0.0, y=a[i], z=0.0)) for i in range(5)]
+        p = M.MultiDOFJointTrajectoryPoint(
+            transforms=[M.Transform(translation=M.Vector3(x=x[0], y=0.0, z=z[0]), rotation=qy(a[0]) if kind == "SE2" else M.Quaternion())],
+            velocities=[tw[1]] if with_derivs else [],
+            accelerations=[tw[2]] if with_derivs else [],
+            time_from_start=M.Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+        )
+        pts.append(p)
+        if with_derivs:
+            jerks.append(tw[3])
+            snaps.append(tw[4])
+    return pts, jerks, snaps
+
+
+def free_fall_plan(n, dt_ns=20_000_000):
+    """The flat output falling freely (acceleration -g): no force to orient the robot."""
+    pts, jerks, snaps = [], [], []
+    zero = M.Twist(linear=M.Vector3(x=0.0, y=0.0, z=0.0), angular=M.Vector3(x=0.0, y=0.0, z=0.0))
+    for k in range(n):
+        t = k * dt_ns * 1e-9
+        pts.append(M.MultiDOFJointTrajectoryPoint(
+            transforms=[M.Transform(translation=M.Vector3(x=0.1 * t, y=0.0, z=1.0 - 4.905 * t * t), rotation=M.Quaternion())],
+            velocities=[M.Twist(linear=M.Vector3(x=0.1, y=0.0, z=-9.81 * t), angular=M.Vector3(x=0.0, y=0.0, z=0.0))],
+            accelerations=[M.Twist(linear=M.Vector3(x=0.0, y=0.0, z=-9.81), angular=M.Vector3(x=0.0, y=0.0, z=0.0))],
+            time_from_start=M.Duration(sec=0, nanosec=k * dt_ns)))
+        jerks.append(zero)
+        snaps.append(zero)
+    return pts, jerks, snaps
+
+
+def lift_request(points, jerks=(), snaps=(), seed=None):
+    return M.LiftTrajectory_Request(
+        trajectory=M.MultiDOFJointTrajectory(header=M.Header(frame_id="world"), joint_names=["flat_output"], points=list(points)),
+        jerks=list(jerks), snaps=list(snaps),
+        seed=M.JointState(name=list(seed), position=list(seed.values())) if seed else M.JointState(),
+    )
+
+
+def lift_request_json(req, group):
+    """The `geoflat lift` stdin equivalent of a LiftTrajectory request (NaN -> null, as the CLI
+    reads non-finite numbers)."""
+    f = finite_or_none
+
+    def vec(tw):
+        v = [f(tw.linear.x), f(tw.linear.z)]
+        return v + [f(tw.angular.y)] if group == "SE2" else v
+
+    samples = []
+    for i, p in enumerate(req.trajectory.points):
+        s = {"t": f(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9)}
+        if p.transforms:
+            tr = p.transforms[0]
+            s["pose"] = {"position": [f(tr.translation.x), f(tr.translation.y), f(tr.translation.z)],
+                         "orientation": [f(tr.rotation.x), f(tr.rotation.y), f(tr.rotation.z), f(tr.rotation.w)]}
+        if p.velocities:
+            s["velocity"] = vec(p.velocities[0])
+        if p.accelerations:
+            s["acceleration"] = vec(p.accelerations[0])
+        if len(req.jerks) == len(req.trajectory.points):
+            s["jerk"] = vec(req.jerks[i])
+        if len(req.snaps) == len(req.trajectory.points):
+            s["snap"] = vec(req.snaps[i])
+        samples.append(s)
+    seed = dict(zip(req.seed.name, req.seed.position)) if req.seed.name else None
+    return {"samples": samples}, seed
+
+
+def input_names_of(problem):
+    names = []
+    for a in problem["actuators"]:
+        if "force" in a:
+            k = len(a["force"]["directions"])
+        elif "torque" in a:
+            k = len(a["torque"]["axes"])
+        else:
+            k = 1
+        names += [f"{a['name']}[{i}]" for i in range(k)]
+    return names
+
+
+def compare_lift(h, what, resp, req, cli_out, mapd, tol=1e-9):
+    """Node LiftTrajectory response vs `geoflat lift` output. Returns the worst difference."""
+    n = len(req.trajectory.points)
+    samples = cli_out["samples"]
+    free_flyer = mapd["problem"]["base"] == {"free_flyer": "planar"} or "free_flyer" in mapd["problem"]["base"]
+    h.require(resp.success, f"{what}: success", f"message {resp.message!r}")
+    h.check(resp.robot == mapd["robot"], f"{what}: robot names the map", f"{resp.robot!r} vs {mapd['robot']!r}")
+    h.check(resp.generation >= 1, f"{what}: generation >= 1", f"{resp.generation}")
+    exp_inputs = input_names_of(mapd["problem"])
+    h.check(list(resp.input_names) == exp_inputs, f"{what}: input_names in the problem's actuator order", f"{list(resp.input_names)} vs {exp_inputs}")
+    h.require(len(resp.points) == n and len(resp.joint_trajectory.points) == n,
+              f"{what}: one LiftPoint and one joint trajectory point per request point",
+              f"points {len(resp.points)}, joint_trajectory.points {len(resp.joint_trajectory.points)}, request {n}")
+    if free_flyer:
+        h.require(len(resp.base_trajectory.points) == n, f"{what}: free-flyer base_trajectory has one point per request point",
+                  f"{len(resp.base_trajectory.points)} vs {n}")
+    else:
+        h.check(len(resp.base_trajectory.points) == 0, f"{what}: joint base: base_trajectory empty", f"{len(resp.base_trajectory.points)} points")
+    ok_sample = next((s for s in samples if s.get("ok") and "joints" in s), None)
+    if ok_sample is not None:
+        exp_joints = set(ok_sample["joints"])
+        h.check(set(resp.joint_trajectory.joint_names) == exp_joints and len(resp.joint_trajectory.joint_names) == len(exp_joints),
+                f"{what}: joint_trajectory.joint_names are the lifted joints", f"{list(resp.joint_trajectory.joint_names)} vs {sorted(exp_joints)}")
+    names = list(resp.joint_trajectory.joint_names)
+    worst = 0.0
+    bad = []
+
+    def cmp(label, a, b):
+        nonlocal worst
+        if b is None:
+            return
+        if a is None or not close(a, b, tol):
+            bad.append(f"{label}: node {a!r} vs cli {b!r}")
+        else:
+            worst = max(worst, abs(a - b))
+
+    for i, (s, lp, jp) in enumerate(zip(samples, resp.points, resp.joint_trajectory.points)):
+        rq = req.trajectory.points[i].time_from_start
+        if (jp.time_from_start.sec, jp.time_from_start.nanosec) != (rq.sec, rq.nanosec):
+            bad.append(f"#{i} time_from_start {jp.time_from_start} vs request {rq}")
+        if "error" in s:
+            if lp.ok or not lp.message:
+                bad.append(f"#{i}: cli error {s['error']!r}, node ok={lp.ok} message={lp.message!r}")
+            if jp.positions or jp.velocities or jp.accelerations:
+                bad.append(f"#{i}: not lifted but joint point has data ({len(jp.positions)} positions)")
+            continue
+        if lp.ok != s["ok"]:
+            bad.append(f"#{i}: ok node {lp.ok} vs cli {s['ok']} (node message {lp.message!r}, cli {s.get('message')!r})")
+        if not lp.ok and not lp.message:
+            bad.append(f"#{i}: ok=false without a message")
+        for field, arr in (("joints", jp.positions), ("joint_velocities", jp.velocities), ("joint_accelerations", jp.accelerations)):
+            if len(arr) != len(names):
+                bad.append(f"#{i} {field}: {len(arr)} values for {len(names)} joint names")
+                continue
+            for nm, v in zip(names, arr):
+                cmp(f"#{i} {field}[{nm}]", v, s.get(field, {}).get(nm))
+        flat_in = {}
+        for k, vs in s.get("inputs", {}).items():
+            for j, v in enumerate(vs):
+                flat_in[f"{k}[{j}]"] = v
+        if s.get("inputs") is not None:
+            if len(lp.inputs) != len(resp.input_names):
+                bad.append(f"#{i} inputs: {len(lp.inputs)} values for {len(resp.input_names)} names")
+            else:
+                for nm, v in zip(resp.input_names, lp.inputs):
+                    cmp(f"#{i} input {nm}", v, flat_in.get(nm))
+        for k in ("residual", "regularity", "input_residual"):
+            cmp(f"#{i} {k}", getattr(lp, k), s.get(k))
+        if free_flyer:
+            bp = resp.base_trajectory.points[i]
+            if not bp.transforms or not bp.velocities or not bp.accelerations:
+                bad.append(f"#{i} base point: transforms {len(bp.transforms)}, velocities {len(bp.velocities)}, accelerations {len(bp.accelerations)}")
+                continue
+            tr = bp.transforms[0]
+            for lab, a, b in zip("xyz", (tr.translation.x, tr.translation.y, tr.translation.z), s["base"]["position"]):
+                cmp(f"#{i} base.position.{lab}", a, b)
+            q = [tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w]
+            if not quat_close(q, s["base"]["orientation"], tol):
+                bad.append(f"#{i} base.orientation node {q} vs cli {s['base']['orientation']}")
+            for lab, tw, ref in (("base_velocity", bp.velocities[0], s["base_velocity"]), ("base_acceleration", bp.accelerations[0], s["base_acceleration"])):
+                cmp(f"#{i} {lab}.x", tw.linear.x, ref[0])
+                cmp(f"#{i} {lab}.z", tw.linear.z, ref[1])
+                cmp(f"#{i} {lab}.pitch", tw.angular.y, ref[2])
+            if (bp.time_from_start.sec, bp.time_from_start.nanosec) != (rq.sec, rq.nanosec):
+                bad.append(f"#{i} base time_from_start {bp.time_from_start} vs request {rq}")
+    h.check(not bad, f"{what}: agrees with `geoflat lift` to {tol:g} (positions, velocities, accelerations, inputs, ok, diagnostics"
+            + (", base trajectory)" if free_flyer else ")"),
+            f"worst |diff| {worst:.3g}; {len(bad)} mismatches: " + "; ".join(bad[:4]))
+    return worst
+
+
+def map_group_name(mapd):
+    return {"Se2": "SE2", "Translation2": "R2", "Translation1": "R1"}.get(mapd["group"]["kind"], mapd["group"]["kind"])
+
+
+# --------------------------------------------------------------------------------------------------
+# Scenarios
+
+
+def scenario_a(h):
+    """robot_description latched before the node starts; late-joining map subscriber; status."""
+    d = h.open()
+    urdf = h.read(AM + ".urdf")
+    desc = d.latched_writer("/robot_description", M.String)
+    desc.write(M.String(data=urdf))
+    time.sleep(0.3)
+    h.info("robot_description written (latched); starting the node with default name and namespace")
+    node = Node(h, remap=False, problem_file=h.path(AM + ".yaml"))
+    h.check(node.fqn == "/geoflat", "default node name", node.fqn)
+    status = d.sub("/geoflat/status", M.String)
+    st = h.wait_status(status, lambda s: s.startswith("serving"), 30, node, "status reaches 'serving ...'")
+    h.check(True, "status says serving", repr(st))
+    h.info(f"statuses seen: {[m.data for m in status.seen]}")
+    time.sleep(0.5)
+    h.info("subscribing to /geoflat/flat_output_map after it was published")
+    t0 = time.monotonic()
+    maps = d.sub("/geoflat/flat_output_map", M.FlatOutputMap)
+    m = h.wait_map(maps, lambda m: True, 10, node, "late subscriber receives the latched map")
+    h.check(True, "late subscriber receives the latched map", f"after {1000 * (time.monotonic() - t0):.0f} ms")
+    h.check(m.verdict == "flat", "verdict flat", repr(m.verdict))
+    try:
+        mapd = json.loads(m.map_json)
+        h.check(True, "map_json parses")
+    except Exception as e:  # noqa: BLE001
+        h.require(False, "map_json parses", f"{e}: {m.map_json[:200]!r}")
+    h.check(m.generation >= 1, "generation >= 1", str(m.generation))
+    h.check(m.generation == 1, "first map has generation 1", str(m.generation))
+    h.check(m.robot == "planar_aerial_manipulator" == mapd.get("robot"), "robot name", f"{m.robot!r}, map_json {mapd.get('robot')!r}")
+    h.check(m.header.frame_id == "world", "header.frame_id is the world frame", repr(m.header.frame_id))
+    h.check(m.header.stamp.sec > 1_600_000_000, "header.stamp is a wall-clock time", f"{m.header.stamp}")
+    sec = mapd.get("section", {})
+    v = sec.get("verdict", {})
+    h.check(m.verdict == v.get("verdict") and m.reason == v.get("reason"), "verdict/reason match map_json", f"{m.verdict!r}/{m.reason!r} vs {v.get('verdict')!r}/{v.get('reason')!r}")
+    for k in ("constraint_residual", "cost", "min_regularity"):
+        h.check(getattr(m, k) == v.get(k), f"{k} matches map_json", f"{getattr(m, k)!r} vs {v.get(k)!r}")
+    h.check(m.group == map_group_name(mapd) == "SE2", "group", f"{m.group!r} (map_json {mapd['group']})")
+    h.check(list(m.shape_joints) == [mapd["shape_joint"]], "shape_joints", f"{list(m.shape_joints)} vs {mapd['shape_joint']!r}")
+    h.check(list(m.coordinates) == mapd["coordinates"], "coordinates in model order", f"{list(m.coordinates)} vs {mapd['coordinates']}")
+    h.check(m.reference_link == sec.get("reference_link") and m.winding == sec.get("winding"), "reference_link and winding match map_json",
+            f"{m.reference_link!r}/{m.winding} vs {sec.get('reference_link')!r}/{sec.get('winding')}")
+    h.check(m.elements == sec.get("mesh", {}).get("elements"), "elements match map_json", f"{m.elements} vs {sec.get('mesh')}")
+    h.check(list(m.coefficients) == sec.get("coefficients"), "coefficients match map_json", f"{len(m.coefficients)} vs {len(sec.get('coefficients', []))}")
+    # The map the node serves must be the one `geoflat solve` finds for the same inputs.
+    code, out, err = h.cli(["solve", h.path(AM + ".urdf"), h.path(AM + ".yaml"), "-q", "--out", os.path.join(h.tmp, "a_solve.json")], "")
+    if code == 0:
+        with open(os.path.join(h.tmp, "a_solve.json")) as f:
+            ref = json.load(f)
+        same = ref["section"]["coefficients"] == sec.get("coefficients") and ref["section"]["reference_link"] == sec.get("reference_link")
+        h.check(same, "served section equals `geoflat solve` of the same URDF and problem",
+                f"reference {ref['section']['reference_link']} vs {sec.get('reference_link')}")
+    else:
+        h.check(False, "`geoflat solve` runs", err)
+    # Only one robot_description subscriber: the node (the harness's own map reader is not one).
+    h.check(node.alive(), "node still running")
+
+
+def scenario_b(h):
+    """100-configuration ToFlatOutput batches agree with `geoflat eval`."""
+    rng = random.Random(20240601)
+    for robot, kind in ((AM, "am"), (ROCKET, "rocket")):
+        h.open()
+        node, desc, status, maps, m = h.serving_node(h.read(robot + ".urdf"), h.path(robot + ".yaml"), f"gf_b_{kind}")
+        tfo, _ = h.clients(node)
+        for rep in range(3):
+            confs, poses, lines = random_configs(rng, kind, 100)
+            ref = h.cli_eval(m.map_json, lines)
+            r, dt = h.call(tfo, M.ToFlatOutput_Request(configurations=confs, base_poses=poses), f"{kind} batch {rep}")
+            h.require(r.success, f"{kind} batch {rep}: success", repr(r.message))
+            h.check(r.robot == m.robot and r.generation == m.generation, f"{kind} batch {rep}: robot/generation name the map",
+                    f"{r.robot!r}/{r.generation} vs {m.robot!r}/{m.generation}")
+            h.check(r.frame_id == "world", f"{kind} batch {rep}: frame_id world", repr(r.frame_id))
+            _, worst = compare_poses(h, f"{kind} batch {rep} ({dt * 1000:.1f} ms)", r.flat_outputs, ref, 1e-12)
+            if kind == "rocket":
+                h.check(all((p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) == (0.0, 0.0, 0.0, 1.0) for p in r.flat_outputs),
+                        f"{kind} batch {rep}: identity orientation for a translation group")
+            h.check(all(p.position.y == 0.0 for p in r.flat_outputs), f"{kind} batch {rep}: flat outputs in the x-z plane (y = 0)")
+        # Two clients (two participants) calling at once: each gets the answers to its own requests.
+        other = h.transport.open()
+        try:
+            c2 = other.client(node.fqn + "/to_flat_output", "ToFlatOutput")
+            h.require(c2.wait_matched(15), f"{kind}: a second client matched", c2.describe())
+            batches = [random_configs(rng, kind, 10) for _ in range(2)]
+            refs = [h.cli_eval(m.map_json, b[2]) for b in batches]
+            reqs = [M.ToFlatOutput_Request(configurations=b[0], base_poses=b[1]) for b in batches]
+            results = [[], []]
+
+            def caller(i, c):
+                for _ in range(30):
+                    results[i].append(c.call(reqs[i], 10.0))
+
+            ths = [threading.Thread(target=caller, args=(i, c)) for i, c in enumerate((tfo, c2))]
+            for t in ths:
+                t.start()
+            for t in ths:
+                t.join(60)
+            bad = [(i, k) for i in range(2) for k, r in enumerate(results[i])
+                   if r is None or not r.success or not poses_match(r.flat_outputs, refs[i], 1e-12)]
+            h.check(len(results[0]) == len(results[1]) == 30 and not bad, f"{kind}: two clients at once each get their own answers",
+                    f"{len(results[0])}/{len(results[1])} answers; wrong: {bad[:5]}")
+            h.info(f"replies each client ignored as the other's: {getattr(tfo, 'foreign', '?')}, {getattr(c2, 'foreign', '?')}")
+        finally:
+            other.close()
+        # An empty batch is a valid request with an empty answer.
+        r, _ = h.call(tfo, M.ToFlatOutput_Request(), f"{kind} empty batch")
+        h.check(r.success and len(r.flat_outputs) == 0, f"{kind} empty batch: success with no flat outputs", f"success={r.success} message={r.message!r} n={len(r.flat_outputs)}")
+        h.teardown()
+
+
+def scenario_c(h):
+    """LiftTrajectory agrees with `geoflat lift`."""
+    for robot, kind in ((AM, "SE2"), (ROCKET, "R2")):
+        h.open()
+        node, desc, status, maps, m = h.serving_node(h.read(robot + ".urdf"), h.path(robot + ".yaml"), f"gf_c_{kind.lower()}")
+        mapd = json.loads(m.map_json)
+        _, lift = h.clients(node)
+        shape = mapd["shape_joint"]
+        cases = [
+            ("derivatives given, seeded", smooth_plan(50, kind, with_derivs=True), {shape: 0.0}),
+            ("timed poses only (spline)", smooth_plan(50, kind, with_derivs=False), None),
+        ]
+        if kind == "R2":
+            cases.append(("derivatives given, other branch seed", smooth_plan(50, kind, with_derivs=True), {shape: 3.0}))
+        else:
+            cases.append(("free fall (near-singular: ok=false, lifted anyway)", free_fall_plan(10), {shape: 0.0}))
+        first_shape = {}
+        for label, (pts, jerks, snaps), seed in cases:
+            req = lift_request(pts, jerks, snaps, seed)
+            rq_json, seed_json = lift_request_json(req, kind)
+            code, out, err = h.cli_lift(m.map_json, rq_json, seed_json)
+            h.require(code == 0, f"{kind} {label}: `geoflat lift` runs", err)
+            r, dt = h.call(lift, req, f"{kind} {label}")
+            n_ok = sum(1 for p in r.points if p.ok)
+            compare_lift(h, f"{kind} {label} ({dt * 1000:.1f} ms, {n_ok}/{len(r.points)} ok)", r, req, out, mapd)
+            if label.startswith("free fall"):
+                h.check(n_ok == 0 and all(p.message for p in r.points), f"{kind} {label}: every point flagged with a message",
+                        f"{n_ok} ok; messages {[p.message for p in r.points][:2]}")
+            else:
+                h.check(n_ok == len(pts) == sum(1 for s in out["samples"] if s.get("ok")), f"{kind} {label}: every point lifted",
+                        f"node {n_ok}, cli {sum(1 for s in out['samples'] if s.get('ok'))} of {len(pts)}")
+            names = list(r.joint_trajectory.joint_names)
+            if shape in names and r.joint_trajectory.points and r.joint_trajectory.points[0].positions:
+                first_shape[label] = r.joint_trajectory.points[0].positions[names.index(shape)]
+        if kind == "R2":
+            a, b = first_shape.get("derivatives given, seeded"), first_shape.get("derivatives given, other branch seed")
+            h.check(a is not None and b is not None and abs(a - b) > 1.0, "R2: the seed picks the other branch (the rocket upside down)",
+                    f"{shape} at the first point: seed 0 -> {a}, seed 3 -> {b}")
+        h.teardown()
+
+
+def scenario_d(h):
+    """Swap two aerial-manipulator URDFs while calls run: every answer is exactly one map's."""
+    h.open()
+    urdf_a = h.read(AM + ".urdf")
+    urdf_b = heavy_am_urdf(urdf_a)
+    # 32 elements (the node's `elements` parameter) make a solve take a few hundred ms: a window in
+    # which the old map must keep answering
+    node, desc, status, maps, m1 = h.serving_node(urdf_a, h.path(AM + ".yaml"), "gf_d", extra_params=["elements:=32"])
+    h.info(f"map 1: {m1.elements} elements; {[x.data for x in status.seen][-1]}")
+    tfo, _ = h.clients(node)
+    rng = random.Random(7)
+    confs, poses, lines = random_configs(rng, "am", 20)
+    req = M.ToFlatOutput_Request(configurations=confs, base_poses=poses)
+    answers = []
+    errors = []
+    stop = threading.Event()
+
+    def caller():
+        try:
+            while not stop.is_set():
+                r = tfo.call(req, 10.0)
+                if r is None:
+                    errors.append("no reply within 10 s")
+                    return
+                answers.append((time.monotonic(), r))
+        except Exception as e:  # noqa: BLE001
+            errors.append(repr(e))
+
+    th = threading.Thread(target=caller, daemon=True)
+    th.start()
+    time.sleep(0.5)
+    t_pub = time.monotonic()
+    h.info(f"{len(answers)} answers before publishing robot B; publishing it")
+    desc.write(M.String(data=urdf_b))
+    m2 = maps.wait_for(lambda m: m.generation != m1.generation, 30)
+    # keep calling a while after the new map is published
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end and th.is_alive():
+        time.sleep(0.05)
+    stop.set()
+    th.join(15)
+    h.check(not errors, "continuous calls never time out", "; ".join(errors))
+    h.require(m2 is not None, "a new map is published for robot B", f"maps {[(x.robot, x.generation) for x in maps.seen]}\n{node.tail()}")
+    h.check(m2.generation == m1.generation + 1, "the new map's generation is the old one + 1", f"{m1.generation} -> {m2.generation}")
+    h.check(m2.robot == "planar_aerial_manipulator_heavy", "the new map names robot B", repr(m2.robot))
+    status.poll(0.3)
+    last = status.seen[-1].data if status.seen else None
+    h.check(last is not None and last.startswith("serving"), "status after the swap says serving", repr(last))
+    h.info(f"statuses seen: {[x.data for x in status.seen]}")
+    by_gen = {m1.generation: m1, m2.generation: m2}
+    ref = {g: h.cli_eval(mm.map_json, lines) for g, mm in by_gen.items()}
+    diff = max(abs(a - b) for ra, rb in zip(ref[m1.generation], ref[m2.generation]) for a, b in zip(ra["position"] + ra["orientation"], rb["position"] + rb["orientation"]))
+    h.check(diff > 1e-3, "robots A and B have different flat outputs (the test can tell the maps apart)", f"max diff {diff:.3g}")
+    n = len(answers)
+    h.info(f"{n} answers in total, {sum(1 for _, r in answers if r.generation == m2.generation)} from the new map")
+    h.check(n >= 20, "enough answers during the swap", str(n))
+    bad_success = [(i, r.message) for i, (_, r) in enumerate(answers) if not r.success]
+    h.check(not bad_success, "every answer during the swap succeeds (the old map serves until the new one is ready)", str(bad_success[:3]))
+    t_new = next((t for t, r in answers if r.generation == m2.generation), None)
+    old_during = sum(1 for t, r in answers if t_pub <= t and (t_new is None or t < t_new) and r.generation == m1.generation)
+    h.info(f"{old_during} answers from the old map between publishing B and the first answer from B's map "
+           f"({(t_new - t_pub) * 1000 if t_new else float('nan'):.0f} ms)")
+    h.check(old_during > 0, "the old map answers while the new one is being solved", str(old_during))
+    mixed, unknown, worst = [], [], 0.0
+    for i, (t, r) in enumerate(answers):
+        if not r.success:
+            continue
+        mm = by_gen.get(r.generation)
+        if mm is None or mm.robot != r.robot:
+            unknown.append(f"#{i}: robot {r.robot!r} generation {r.generation}")
+            continue
+        for p, e in zip(r.flat_outputs, ref[r.generation]):
+            pos = [p.position.x, p.position.y, p.position.z]
+            q = [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+            if not (all(close(a, b, 1e-12) for a, b in zip(pos, e["position"])) and quat_close(q, e["orientation"], 1e-12)):
+                mixed.append(f"#{i} (gen {r.generation}): {pos} vs {e['position']}")
+                break
+            worst = max(worst, max(abs(a - b) for a, b in zip(pos, e["position"])))
+        if len(r.flat_outputs) != len(lines):
+            mixed.append(f"#{i}: {len(r.flat_outputs)} outputs")
+    h.check(not unknown, "every answer's robot/generation names a published map", "; ".join(unknown[:3]))
+    h.check(not mixed, "every answer equals `geoflat eval` of the map it names (never a mix)", f"worst {worst:.3g}; " + "; ".join(mixed[:3]))
+    gens = [r.generation for _, r in answers if r.success]
+    h.check(gens == sorted(gens), "generations never go back", str(sorted(set(gens))))
+    h.check(any(g == m1.generation for g in gens) and any(g == m2.generation for g in gens), "answers from both maps were seen", str(sorted(set(gens))))
+    tail = gens[-5:]
+    h.check(tail and all(g == m2.generation for g in tail), "answers after the swap carry the new generation", str(tail))
+    # the swap back to robot A gives generation 3 and A's outputs again
+    desc.write(M.String(data=urdf_a))
+    m3 = maps.wait_for(lambda m: m.generation == m2.generation + 1, 30)
+    h.require(m3 is not None, "publishing robot A again gives a third map", f"maps {[(x.robot, x.generation) for x in maps.seen]}")
+    r = None
+    end = time.monotonic() + 5
+    while time.monotonic() < end:
+        r = tfo.call(req, 10.0)
+        if r is not None and r.generation == m3.generation:
+            break
+        time.sleep(0.05)
+    h.check(r is not None and r.success and r.generation == m3.generation and r.robot == "planar_aerial_manipulator",
+            "after the swap back answers carry generation 3 and robot A", f"{r and (r.success, r.robot, r.generation, r.message)}")
+    if r is not None and r.success:
+        compare_poses(h, "after the swap back", r.flat_outputs, ref[m1.generation], 1e-12)
+    # URDFs that cannot be solved: status "failed: ...", the current map keeps serving
+    for what, text in (("a malformed URDF", '<robot name="broken"><link name="base_link">'),
+                       ("the cart-pole URDF (does not fit the aerial-manipulator problem)", h.read(CARTPOLE + ".urdf"))):
+        n_status = len(status.seen)
+        desc.write(M.String(data=text))
+        st = status.wait_for(lambda x: any(y is x for y in status.seen[n_status:]) and x.data.startswith("failed"), 15)
+        h.check(st is not None, f"{what}: status says 'failed: ...'", f"statuses after it: {[x.data for x in status.seen[n_status:]]}")
+        r = tfo.call(req, 10.0)
+        h.check(r is not None and r.success and r.generation == m3.generation and r.robot == "planar_aerial_manipulator",
+                f"{what}: the previous map (generation {m3.generation}) keeps serving", f"{r and (r.success, r.robot, r.generation, r.message)}")
+        if r is not None and r.success:
+            compare_poses(h, f"{what}: answers", r.flat_outputs, ref[m1.generation], 1e-12)
+        newer = [(x.robot, x.generation, x.verdict) for x in maps.poll(0.1)]
+        h.check(not newer, f"{what}: no map is published for it", str(newer))
+        h.check(node.alive(), f"{what}: the node is still running")
+    # and a good URDF after the failures is served again
+    desc.write(M.String(data=urdf_b))
+    m4 = maps.wait_for(lambda m: m.generation > m3.generation, 30)
+    h.check(m4 is not None and m4.robot == "planar_aerial_manipulator_heavy", "a good URDF after the failures gives a new map",
+            f"{m4 and (m4.robot, m4.generation)}")
+    if m4 is not None:
+        h.check(m4.generation == m3.generation + 1, "failed URDFs do not use up generations", f"{m3.generation} -> {m4.generation}")
+        # a late subscriber gets the current map only (depth 1), not the history
+        # (Seen with RustDDS 0.15.1: a writer keeps acknowledged samples until its cache cleaning,
+        # every 6 s, and replays all of them to a transient_local late joiner, whatever KeepLast says.)
+        late_session = h.transport.open()  # a participant of its own, as a new process would be
+        late = late_session.sub(node.fqn + "/flat_output_map", M.FlatOutputMap, depth=10)
+        late_status = late_session.sub(node.fqn + "/status", M.String, depth=10)
+        late.wait_for(lambda m: True, 10)
+        late_status.wait_for(lambda m: True, 10)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            late.poll(0.05)
+            late_status.poll(0.05)
+        late_session.close()
+        h.check([x.generation for x in late.seen] == [m4.generation], "a late subscriber receives only the current map (depth 1)",
+                f"received {[(x.robot, x.generation) for x in late.seen]}")
+        h.check(len(late_status.seen) == 1 and late_status.seen[0].data.startswith("serving"), "a late status subscriber receives only the current status (depth 1)",
+                f"received {[x.data[:40] for x in late_status.seen]}")
+
+
+def expect_refusal(h, client, req, what, must_contain=(), good=None):
+    r, _ = h.call(client, req, what)
+    h.check(not r.success and r.message.strip() != "", f"{what}: success=false with a message", f"success={r.success} message={r.message!r}")
+    for s in must_contain:
+        h.check(s in r.message, f"{what}: message names {s!r}", repr(r.message))
+    if good is not None:
+        g, _ = h.call(client, good, f"{what} (good request after it)")
+        h.check(g.success, f"{what}: a good request still succeeds afterwards", repr(g.message))
+    return r
+
+
+def lift_point_error(h, client, req, what, idx, mapd, m, kind):
+    """A bad point: either success=false with a message, or success with points[idx].ok=false and a
+    message (and then everything else as `geoflat lift` has it)."""
+    r, _ = h.call(client, req, what)
+    if not r.success:
+        h.check(r.message.strip() != "", f"{what}: refused with a message", repr(r.message))
+        h.info(f"{what}: whole request refused: {r.message!r}")
+    else:
+        h.check(len(r.points) == len(req.trajectory.points) and not r.points[idx].ok and r.points[idx].message.strip() != "",
+                f"{what}: point {idx} ok=false with a message",
+                f"points {len(r.points)}; point {idx}: {r.points[idx].ok if idx < len(r.points) else None} {r.points[idx].message if idx < len(r.points) else ''!r}")
+        rq_json, seed = lift_request_json(req, kind)
+        code, out, err = h.cli_lift(m.map_json, rq_json, seed)
+        if code == 0:
+            compare_lift(h, f"{what} (the other points)", r, req, out, mapd)
+        else:
+            h.info(f"`geoflat lift` refuses the equivalent JSON: {err.strip()}")
+    return r
+
+
+def scenario_e(h):
+    """Bad requests; no map yet; cart-pole (verdict none) with the node's own --urdf."""
+    d = h.open()
+    node = Node(h, name="gf_e", ns="/harness", problem_file=h.path(AM + ".yaml"))
+    status = d.sub(node.fqn + "/status", M.String)
+    maps = d.sub(node.fqn + "/flat_output_map", M.FlatOutputMap)
+    st = h.wait_status(status, lambda s: s != "", 15, node, "a status before any robot_description")
+    h.check(st.startswith("waiting for /robot_description"), "status: waiting for /robot_description", repr(st))
+    tfo, lift = h.clients(node)
+    rng = random.Random(3)
+    confs, poses, lines = random_configs(rng, "am", 3)
+    good = M.ToFlatOutput_Request(configurations=confs, base_poses=poses)
+    pts, jerks, snaps = smooth_plan(10, "SE2")
+    good_lift = lift_request(pts, jerks, snaps, {"arm_joint": 0.0})
+    r = expect_refusal(h, tfo, good, "ToFlatOutput before any map")
+    h.check(r.message.startswith("no map yet"), "ToFlatOutput before any map: 'no map yet ...'", repr(r.message))
+    r = expect_refusal(h, lift, good_lift, "LiftTrajectory before any map")
+    h.check(r.message.startswith("no map yet"), "LiftTrajectory before any map: 'no map yet ...'", repr(r.message))
+    h.check(len(maps.poll(0.2)) == 0 and not maps.seen, "no map is published before a robot_description", str([(x.robot, x.generation) for x in maps.seen]))
+
+    desc = d.latched_writer("/robot_description", M.String)
+    desc.write(M.String(data=h.read(AM + ".urdf")))
+    h.wait_status(status, lambda s: s.startswith("serving"), 30, node, "status reaches 'serving ...'")
+    m = h.wait_map(maps, lambda m: True, 10, node, "map published")
+    mapd = json.loads(m.map_json)
+    g, _ = h.call(tfo, good, "good ToFlatOutput")
+    h.require(g.success, "good ToFlatOutput succeeds", repr(g.message))
+
+    def conf(names, positions):
+        return M.JointState(name=names, position=positions)
+
+    base = poses[0]
+    nonplanar = M.Pose(position=M.Point(x=0.0, y=0.0, z=1.0), orientation=M.Quaternion(x=math.sin(0.15), y=0.0, z=0.0, w=math.cos(0.15)))
+    bad = [
+        ("unknown joint", M.ToFlatOutput_Request(configurations=[conf(["arm_joint", "wrist_joint"], [0.1, 0.2])], base_poses=[base]), ["wrist_joint"]),
+        ("missing joint", M.ToFlatOutput_Request(configurations=[conf([], [])], base_poses=[base]), ["arm_joint"]),
+        ("missing joint in configuration 2 of 3", M.ToFlatOutput_Request(configurations=[confs[0], confs[1], conf([], [])], base_poses=poses), ["2", "arm_joint"]),
+        ("wrong base_poses length (2 configurations, 1 pose)", M.ToFlatOutput_Request(configurations=confs[:2], base_poses=poses[:1]), []),
+        ("no base_poses for a free-flyer", M.ToFlatOutput_Request(configurations=confs[:2], base_poses=[]), []),
+        ("NaN joint position", M.ToFlatOutput_Request(configurations=[conf(["arm_joint"], [float("nan")])], base_poses=[base]), []),
+        ("infinite joint position", M.ToFlatOutput_Request(configurations=[conf(["arm_joint"], [float("inf")])], base_poses=[base]), []),
+        ("NaN base position", M.ToFlatOutput_Request(configurations=[confs[0]], base_poses=[M.Pose(position=M.Point(x=float("nan"), y=0.0, z=0.0), orientation=qy(0.1))]), []),
+        ("non-planar base orientation", M.ToFlatOutput_Request(configurations=[confs[0]], base_poses=[nonplanar]), []),
+        ("name/position length mismatch", M.ToFlatOutput_Request(configurations=[conf(["arm_joint"], [0.1, 0.2])], base_poses=[base]), []),
+        ("duplicate joint name", M.ToFlatOutput_Request(configurations=[conf(["arm_joint", "arm_joint"], [0.1, 0.2])], base_poses=[base]), []),
+    ]
+    for what, req, contain in bad:
+        expect_refusal(h, tfo, req, f"ToFlatOutput {what}", contain, good)
+    # the CLI agrees these are errors (so the spec and the reference are consistent)
+    ref = h.cli_eval(m.map_json, [{"base": {"position": [0, 0, 1], "orientation": [math.sin(0.15), 0, 0, math.cos(0.15)]}, "joints": {"arm_joint": 0.1}},
+                                  {"base": {"position": [0, 0, 1], "orientation": [0, 0, 0, 1]}, "joints": {"arm_joint": 0.1, "wrist_joint": 0.2}}])
+    if not all("error" in x for x in ref):  # not the node's business: reported, not failed
+        h.info(f"note: `geoflat eval` does not reject all of these (the node must): {ref}")
+
+    # lift: per-point problems
+    def bad_lift(mutate):
+        p, j, s = smooth_plan(10, "SE2")
+        req = lift_request(p, j, s, {"arm_joint": 0.0})
+        mutate(req)
+        return req
+
+    def decreasing(req):
+        req.trajectory.points[4].time_from_start = M.Duration(sec=0, nanosec=10_000_000)
+
+    def nan_vel(req):
+        req.trajectory.points[3].velocities[0].linear.x = float("nan")
+
+    def nan_pose(req):
+        req.trajectory.points[5].transforms[0].translation.z = float("nan")
+
+    def nonplanar_pose(req):
+        req.trajectory.points[6].transforms[0].rotation = M.Quaternion(x=math.sin(0.15), y=0.0, z=0.0, w=math.cos(0.15))
+
+    lift_point_error(h, lift, bad_lift(decreasing), "LiftTrajectory decreasing time at point 4", 4, mapd, m, "SE2")
+    g, _ = h.call(lift, good_lift, "good lift")
+    h.check(g.success and all(p.ok for p in g.points), "a good lift still succeeds", repr(g.message))
+    lift_point_error(h, lift, bad_lift(nan_vel), "LiftTrajectory NaN velocity at point 3", 3, mapd, m, "SE2")
+    lift_point_error(h, lift, bad_lift(nan_pose), "LiftTrajectory NaN position at point 5", 5, mapd, m, "SE2")
+    lift_point_error(h, lift, bad_lift(nonplanar_pose), "LiftTrajectory non-planar orientation at point 6", 6, mapd, m, "SE2")
+    g, _ = h.call(lift, good_lift, "good lift")
+    h.check(g.success and all(p.ok for p in g.points), "a good lift still succeeds", repr(g.message))
+
+    # lift: malformed requests as a whole
+    def jerks_wrong(req):
+        req.jerks = req.jerks[:3]
+
+    def no_transform(req):
+        req.trajectory.points[2].transforms = []
+
+    def unknown_seed(req):
+        req.seed = M.JointState(name=["wrist_joint"], position=[0.0])
+
+    def nan_seed(req):
+        req.seed = M.JointState(name=["arm_joint"], position=[float("nan")])
+
+    expect_refusal(h, lift, bad_lift(jerks_wrong), "LiftTrajectory jerks length 3 for 10 points", [], good_lift)
+    for what, mut, idx in (("point without a transform", no_transform, 2),):
+        lift_point_error(h, lift, bad_lift(mut), f"LiftTrajectory {what}", idx, mapd, m, "SE2")
+    expect_refusal(h, lift, bad_lift(unknown_seed), "LiftTrajectory seed with an unknown joint", ["wrist_joint"], good_lift)
+    expect_refusal(h, lift, bad_lift(nan_seed), "LiftTrajectory NaN seed", [], good_lift)
+    # fewer than 6 timed poses without derivatives: the CLI flags every sample
+    p, _, _ = smooth_plan(3, "SE2", with_derivs=False)
+    req = lift_request(p)
+    r, _ = h.call(lift, req, "LiftTrajectory 3 timed poses without derivatives")
+    h.check((not r.success and r.message) or (r.success and len(r.points) == 3 and not any(x.ok for x in r.points) and all(x.message for x in r.points)),
+            "LiftTrajectory 3 timed poses without derivatives: refused or every point ok=false with a message",
+            f"success={r.success} message={r.message!r} points={[(x.ok, x.message) for x in r.points]}")
+    g, _ = h.call(lift, good_lift, "good lift")
+    h.check(g.success and all(p.ok for p in g.points), "a good lift still succeeds after the malformed ones", repr(g.message))
+    g, _ = h.call(tfo, good, "good ToFlatOutput")
+    h.check(g.success, "a good ToFlatOutput still succeeds at the end", repr(g.message))
+    h.check(node.alive(), "the node never died")
+    h.teardown()
+
+    # joint base (rocket): base joints are joints; base_poses must be empty
+    h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_e_rocket")
+    tfo, _ = h.clients(node)
+    confs, _, _ = random_configs(random.Random(4), "rocket", 2)
+    good = M.ToFlatOutput_Request(configurations=confs, base_poses=[])
+    g, _ = h.call(tfo, good, "rocket good ToFlatOutput")
+    h.require(g.success, "rocket: good ToFlatOutput succeeds", repr(g.message))
+    pose = M.Pose(position=M.Point(x=0.0, y=0.0, z=0.0), orientation=M.Quaternion())
+    expect_refusal(h, tfo, M.ToFlatOutput_Request(configurations=confs, base_poses=[pose, pose]), "rocket ToFlatOutput base_poses for a joint base", [], good)
+    part = M.JointState(name=["base_x", "base_pitch"], position=[0.1, 0.2])
+    expect_refusal(h, tfo, M.ToFlatOutput_Request(configurations=[part]), "rocket ToFlatOutput missing base joint", ["base_z"], good)
+    h.check(node.alive(), "rocket node still running")
+    h.teardown()
+
+    # cart-pole: --urdf (the node publishes it) and --problem
+    d = h.open()
+    node = Node(h, name="gf_e_cartpole", ns="/harness", urdf=h.path(CARTPOLE + ".urdf"), problem_flag=h.path(CARTPOLE + ".yaml"))
+    status = d.sub(node.fqn + "/status", M.String)
+    maps = d.sub(node.fqn + "/flat_output_map", M.FlatOutputMap)
+    descs = d.sub("/robot_description", M.String, depth=5)
+    m = h.wait_map(maps, lambda m: True, 30, node, "cart-pole: a map is published")
+    h.check(m.verdict == "none", "cart-pole: verdict none", repr(m.verdict))
+    h.check(m.reason.strip() != "", "cart-pole: the map gives the reason", repr(m.reason))
+    h.check(m.robot == "cartpole" or m.robot != "", "cart-pole: robot name", repr(m.robot))
+    st = status.wait_for(lambda s: not s.data.startswith(("waiting", "solving")), 5)
+    h.info(f"cart-pole statuses: {[x.data for x in status.seen]}")
+    dsc = descs.wait_for(lambda s: True, 5)
+    h.check(dsc is not None and dsc.data == h.read(CARTPOLE + ".urdf"), "--urdf: the node publishes the URDF on /robot_description (latched)",
+            "nothing received" if dsc is None else f"{len(dsc.data)} chars")
+    tfo, lift = h.clients(node)
+    js = M.JointState(name=["base_x", "pole_joint"], position=[0.1, 0.2])
+    r = expect_refusal(h, tfo, M.ToFlatOutput_Request(configurations=[js]), "cart-pole ToFlatOutput")
+    h.check(m.reason in r.message, "cart-pole ToFlatOutput: the message gives the map's reason", repr(r.message))
+    pts, _, _ = smooth_plan(10, "R2")
+    r = expect_refusal(h, lift, lift_request(pts), "cart-pole LiftTrajectory")
+    h.check(m.reason in r.message, "cart-pole LiftTrajectory: the message gives the map's reason", repr(r.message))
+    h.check(node.alive(), "cart-pole node still running")
+
+
+def scenario_f(h):
+    """SIGTERM and SIGINT: exit code 0 within 3 s (serving, and while waiting for a description)."""
+    urdf = h.read(AM + ".urdf")
+    for sig, form in ((signal.SIGTERM, "node"), (signal.SIGINT, "node"), (signal.SIGTERM, "plain")):
+        d = h.open()
+        name = f"gf_f_{sig.name.lower()}_{form}"
+        desc = d.latched_writer("/robot_description", M.String)
+        desc.write(M.String(data=urdf))
+        node = Node(h, name=name, ns="/harness", problem_file=h.path(AM + ".yaml"), subcommand=(form == "node"))
+        status = d.sub(node.fqn + "/status", M.String)
+        h.wait_status(status, lambda s: s.startswith("serving"), 30, node, f"`geoflat {'node ' if form == 'node' else ''}--ros-args ...` serves")
+        tfo, _ = h.clients(node)
+        confs, poses, _ = random_configs(random.Random(1), "am", 5)
+        r, _ = h.call(tfo, M.ToFlatOutput_Request(configurations=confs, base_poses=poses), "a call before the signal")
+        h.check(r.success, f"{name}: call succeeds", repr(r.message))
+        rc, dt = node.stop(sig, 3.0)
+        h.check(rc == 0 and dt < 3.0, f"{sig.name} while serving ({form} form): exit code 0 within 3 s",
+                f"rc={rc} (None = had to be killed) after {dt:.2f} s\n{node.tail()}")
+        h.info(f"{sig.name}: exited in {dt * 1000:.0f} ms")
+        h.teardown(check_exit=False)
+    # while waiting for a robot_description (nothing published)
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        d = h.open()
+        node = Node(h, name=f"gf_f_wait_{sig.name.lower()}", ns="/harness", problem_file=h.path(AM + ".yaml"))
+        status = d.sub(node.fqn + "/status", M.String)
+        h.wait_status(status, lambda s: s.startswith("waiting"), 15, node, "status waiting")
+        rc, dt = node.stop(sig, 3.0)
+        h.check(rc == 0 and dt < 3.0, f"{sig.name} while waiting for /robot_description: exit code 0 within 3 s",
+                f"rc={rc} after {dt:.2f} s\n{node.tail()}")
+        h.teardown(check_exit=False)
+    # right after start (participant being set up)
+    node = Node(h, name="gf_f_early", ns="/harness", problem_file=h.path(AM + ".yaml"))
+    time.sleep(0.1)
+    rc, dt = node.stop(signal.SIGTERM, 3.0)
+    h.check(rc == 0 and dt < 3.0, "SIGTERM 100 ms after start: exit code 0 within 3 s", f"rc={rc} after {dt:.2f} s\n{node.tail()}")
+    h.teardown(check_exit=False)
+
+
+def scenario_g(h):
+    """Parameters: `problem` as YAML text from a params file, world_frame; a bad problem_file."""
+    h.open()
+    name, ns = "gf_g", "/harness"
+    problem_text = h.read(AM + ".yaml")
+    params = h.write_tmp("g_params.yaml", f"{node_fqn(ns, name)}:\n  ros__parameters:\n    world_frame: odom\n    problem: |\n"
+                         + "".join(f"      {ln}\n" for ln in problem_text.splitlines()))
+    d = h.dds
+    desc = d.latched_writer("/robot_description", M.String)
+    desc.write(M.String(data=h.read(AM + ".urdf")))
+    node = Node(h, name=name, ns=ns, world_frame=None, extra_ros_args=["--params-file", params])
+    status = d.sub(node.fqn + "/status", M.String)
+    maps = d.sub(node.fqn + "/flat_output_map", M.FlatOutputMap)
+    h.wait_status(status, lambda s: s.startswith("serving"), 30, node, "`problem` from a params file: status reaches 'serving ...'")
+    m = h.wait_map(maps, lambda m: True, 10, node, "a map is published")
+    h.check(m.header.frame_id == "odom", "world_frame from the params file: map header.frame_id", repr(m.header.frame_id))
+    h.check(json.loads(m.map_json)["problem"]["solver"]["cost"] == "momentum" and m.verdict == "flat", "the problem text was used", m.verdict)
+    tfo, _ = h.clients(node)
+    confs, poses, lines = random_configs(random.Random(5), "am", 10)
+    r, _ = h.call(tfo, M.ToFlatOutput_Request(configurations=confs, base_poses=poses), "ToFlatOutput")
+    h.check(r.success and r.frame_id == "odom", "ToFlatOutput answers in world_frame", f"success={r.success} frame_id={r.frame_id!r} {r.message!r}")
+    if r.success:
+        compare_poses(h, "ToFlatOutput (problem from a params file)", r.flat_outputs, h.cli_eval(m.map_json, lines), 1e-12)
+    h.teardown()
+
+    # a problem_file that does not exist: status failed, services refuse, the node lives and exits cleanly
+    d = h.open()
+    desc = d.latched_writer("/robot_description", M.String)
+    desc.write(M.String(data=h.read(AM + ".urdf")))
+    node = Node(h, name="gf_g_bad", ns=ns, problem_file=os.path.join(h.tmp, "no_such_problem.yaml"))
+    status = d.sub(node.fqn + "/status", M.String)
+    st = status.wait_for(lambda s: s.data.startswith("failed"), 15)
+    h.check(st is not None, "missing problem_file: status says 'failed: ...'", f"statuses {[x.data for x in status.seen]}\n{node.tail()}")
+    h.check(node.alive(), "missing problem_file: the node keeps running", node.tail())
+    if node.alive():
+        tfo, _ = h.clients(node)
+        r, _ = h.call(tfo, M.ToFlatOutput_Request(configurations=confs, base_poses=poses), "ToFlatOutput without a problem")
+        h.check(not r.success and r.message.strip() != "", "missing problem_file: ToFlatOutput refuses with a message", f"success={r.success} {r.message!r}")
+        h.info(f"statuses: {[x.data for x in status.seen]}")
+        h.check("problem" in r.message, "missing problem_file: the refusal gives the cause (the problem), not just 'no map yet'", repr(r.message))
+
+
+def scenario_bench(h, calls=1000, batch=100):
+    """1000 ToFlatOutput calls with a 100-configuration batch: round-trip median and p99."""
+    h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(AM + ".urdf"), h.path(AM + ".yaml"), "gf_bench")
+    tfo, _ = h.clients(node)
+    confs, poses, _ = random_configs(random.Random(11), "am", batch)
+    req = M.ToFlatOutput_Request(configurations=confs, base_poses=poses)
+    for _ in range(20):  # warm-up
+        h.call(tfo, req, "warm-up")
+    ts = []
+    for i in range(calls):
+        r, dt = h.call(tfo, req, f"bench call {i}")
+        if not r.success:
+            h.require(False, "bench calls succeed", r.message)
+        ts.append(dt * 1000)
+    def summary(ts):
+        ts = sorted(ts)
+        return statistics.median(ts), ts[min(len(ts) - 1, int(math.ceil(0.99 * len(ts))) - 1)], ts[0], ts[-1]
+
+    med, p99, lo, hi = summary(ts)
+    print(f"bench: {calls} ToFlatOutput calls x {batch} configurations, full client (message objects, "
+          f"{getattr(h.transport, 'name', 'client')} codec included): median {med:.3f} ms, p99 {p99:.3f} ms, min {lo:.3f}, max {hi:.3f}", flush=True)
+    raw = getattr(tfo, "call_raw", None)
+    if raw is not None:  # the node and DDS only: pre-serialized request, reply header parsed only
+        template = req.serialize(use_version_2=False)
+        data = raw(template)
+        h.require(data is not None, "raw call answered")
+        first = type(r).deserialize(data)
+        h.check(first.success and len(first.flat_outputs) == batch, "raw call: the reply decodes and succeeds", repr(first.message))
+        ts2 = []
+        for i in range(calls):
+            t0 = time.perf_counter()
+            data = raw(template)
+            ts2.append((time.perf_counter() - t0) * 1000)
+            if data is None:
+                h.require(False, f"raw bench call {i} answered")
+        med2, p992, lo2, hi2 = summary(ts2)
+        print(f"bench: {calls} ToFlatOutput calls x {batch} configurations, pre-serialized request (node + DDS round trip): "
+              f"median {med2:.3f} ms, p99 {p992:.3f} ms, min {lo2:.3f}, max {hi2:.3f}", flush=True)
+    h.check(True, f"bench: median {med:.3f} ms, p99 {p99:.3f} ms")
+
+
+SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g}
+EXTRA = {"bench": scenario_bench}
+
+
+def run(transport, messages, extra=None, description=None):
+    """Parse the command line, run the scenarios, return the exit code."""
+    global M
+    M = messages
+    extra = dict(EXTRA, **(extra or {}))
+    ap = argparse.ArgumentParser(description=description or __doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--geoflat", required=True, help="the geoflat binary")
+    ap.add_argument("--repo", required=True, help="the repository root (robots/, msg/)")
+    ap.add_argument("-v", "--verbose", action="store_true", help="print details of passing checks too")
+    ap.add_argument("scenarios", nargs="+", help=f"{', '.join(SCENARIOS)}, all, {', '.join(extra)}")
+    a = ap.parse_args()
+    names = []
+    for s in a.scenarios:
+        if s == "all":
+            names += list(SCENARIOS)
+        elif s in SCENARIOS or s in extra:
+            names.append(s)
+        else:
+            ap.error(f"unknown scenario {s!r}")
+    h = Harness(transport, a.geoflat, a.repo, a.verbose)
+    times = {}
+    for name in names:
+        h.scenario = name
+        fn = SCENARIOS.get(name) or extra[name]
+        print(f"=== {name}: {(fn.__doc__ or name).strip().splitlines()[0]}", flush=True)
+        t0 = time.monotonic()
+        try:
+            fn(h)
+        except Failed as e:
+            print(f"     [{name}] scenario aborted after: {e}", flush=True)
+        except Exception:  # noqa: BLE001
+            h.check(False, "scenario ran without a harness exception", traceback.format_exc())
+        finally:
+            try:
+                h.teardown()
+            except Exception:  # noqa: BLE001
+                h.check(False, "teardown", traceback.format_exc())
+        times[name] = time.monotonic() - t0
+        print(f"=== {name}: {times[name]:.1f} s", flush=True)
+    print()
+    if h.failures:
+        print(f"FAILED: {len(h.failures)} check(s):")
+        for f in h.failures:
+            print("  " + f.splitlines()[0][:400])
+        print(f"(node logs and maps kept in {h.tmp})")
+        return 1
+    shutil.rmtree(h.tmp, ignore_errors=True)
+    print(f"all checks passed ({', '.join(f'{k} {v:.1f} s' for k, v in times.items())})")
+    return 0
+

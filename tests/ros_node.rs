@@ -1,0 +1,130 @@
+//! The ROS 2 node (`geoflat node`) against an independent DDS peer: tests/ros/harness.py (Cyclone
+//! DDS Python, the types generated from msg/), each scenario in its own private network namespace
+//! (tests/ros/run_in_netns.sh: `unshare -n`, `lo` only, ROS_DOMAIN_ID 42), so discovery never leaves
+//! the test and parallel scenarios cannot see each other.
+//!
+//! Needs root (for `unshare -n`) and `GEOFLAT_PYTHON`: a Python with `cyclonedds` (.ci/test sets it
+//! to the venv of .ci/setup). `GEOFLAT_SKIP_ROS=1` skips these tests.
+//! Benchmark: `cargo test --release --test ros_node -- --ignored --nocapture bench`.
+use std::io::Read;
+use std::os::unix::process::CommandExt;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const TIMEOUT: Duration = Duration::from_secs(120);
+
+fn python() -> Option<String> {
+    if std::env::var("GEOFLAT_SKIP_ROS").as_deref() == Ok("1") {
+        eprintln!("GEOFLAT_SKIP_ROS=1: ROS 2 node tests skipped");
+        return None;
+    }
+    match std::env::var("GEOFLAT_PYTHON") {
+        Ok(p) if !p.is_empty() => Some(p),
+        _ => panic!(
+            "GEOFLAT_PYTHON is not set: the ROS 2 node tests need a Python with cyclonedds==11.0.1 \
+             (run `bash .ci/setup`, then `GEOFLAT_PYTHON=$PWD/.venv/bin/python cargo test`, as .ci/test does), \
+             or set GEOFLAT_SKIP_ROS=1 to skip them"
+        ),
+    }
+}
+
+/// Runs the harness for `scenario` in a fresh network namespace; panics with its whole output on
+/// failure or after TIMEOUT.
+fn harness(scenario: &str) {
+    let Some(py) = python() else { return };
+    let repo = env!("CARGO_MANIFEST_DIR");
+    let mut child = Command::new("bash")
+        .args(["tests/ros/run_in_netns.sh", &py, "tests/ros/harness.py", "--geoflat", env!("CARGO_BIN_EXE_geoflat"), "--repo", repo, scenario])
+        .current_dir(repo)
+        // always a namespace of its own, even if cargo itself runs inside one
+        .env_remove("GEOFLAT_IN_NETNS")
+        .env("PYTHONUNBUFFERED", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot start bash tests/ros/run_in_netns.sh: {e}"));
+    let pgid = child.id();
+    let mut out = child.stdout.take().unwrap();
+    let mut err = child.stderr.take().unwrap();
+    let out_t = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = out.read_to_string(&mut s);
+        s
+    });
+    let err_t = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = err.read_to_string(&mut s);
+        s
+    });
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break Some(st);
+        }
+        if t0.elapsed() > TIMEOUT {
+            // the harness, the nodes it started: the whole process group
+            let _ = Command::new("kill").args(["-KILL", "--", &format!("-{pgid}")]).status();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let stdout = out_t.join().unwrap();
+    let stderr = err_t.join().unwrap();
+    let elapsed = t0.elapsed().as_secs_f64();
+    println!("{stdout}");
+    if !stderr.trim().is_empty() {
+        println!("--- stderr ---\n{stderr}");
+    }
+    match status {
+        None => panic!("scenario {scenario}: no result after {} s (killed)\n{stdout}\n{stderr}", TIMEOUT.as_secs()),
+        Some(st) if !st.success() => {
+            let fails: Vec<&str> = stdout.lines().filter(|l| l.starts_with("FAIL")).collect();
+            panic!("scenario {scenario} failed ({st}, {elapsed:.1} s):\n{}\n\nfull output:\n{stdout}\n{stderr}", fails.join("\n"))
+        }
+        Some(_) => println!("scenario {scenario}: passed in {elapsed:.1} s"),
+    }
+}
+
+#[test]
+fn a_latched_description_before_the_node_and_late_map_subscriber() {
+    harness("a");
+}
+
+#[test]
+fn b_to_flat_output_batches_agree_with_geoflat_eval() {
+    harness("b");
+}
+
+#[test]
+fn c_lift_trajectory_agrees_with_geoflat_lift() {
+    harness("c");
+}
+
+#[test]
+fn d_robot_swap_under_load_never_mixes_maps() {
+    harness("d");
+}
+
+#[test]
+fn e_bad_requests_no_map_yet_and_cartpole() {
+    harness("e");
+}
+
+#[test]
+fn f_sigterm_and_sigint_exit_cleanly() {
+    harness("f");
+}
+
+#[test]
+fn g_parameters_problem_text_world_frame_bad_problem_file() {
+    harness("g");
+}
+
+#[test]
+#[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench"]
+fn bench_to_flat_output_round_trip() {
+    harness("bench");
+}
