@@ -128,3 +128,26 @@ fn g_parameters_problem_text_world_frame_bad_problem_file() {
 fn bench_to_flat_output_round_trip() {
     harness("bench");
 }
+
+/// The rclpy variant of the scenarios, with the system Python (where a sourced ROS 2 puts rclpy):
+/// runs them when rclpy is there, and otherwise must say it skipped (our machines have no ROS 2).
+#[test]
+fn rclpy_scenarios_run_or_report_skipped() {
+    if std::env::var("GEOFLAT_SKIP_ROS").as_deref() == Ok("1") {
+        return;
+    }
+    let repo = env!("CARGO_MANIFEST_DIR");
+    let out = Command::new("bash")
+        .args(["tests/ros/run_in_netns.sh", "python3", "tests/ros/test_rclpy.py", "--geoflat", env!("CARGO_BIN_EXE_geoflat"), "--repo", repo, "all"])
+        .current_dir(repo)
+        .env_remove("GEOFLAT_IN_NETNS")
+        .output()
+        .expect("bash");
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    println!("{text}");
+    assert!(out.status.success(), "rclpy scenarios failed:\n{text}");
+    let have_rclpy = Command::new("python3").args(["-c", "import rclpy"]).output().map(|o| o.status.success()).unwrap_or(false);
+    if !have_rclpy {
+        assert!(text.contains("skipped: rclpy not available"), "{text}");
+    }
+}
