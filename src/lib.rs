@@ -9,6 +9,7 @@
 //! to check a lift, [`spline`] (C⁴ fits of timed poses) and [`plan`] (the JSON shell of the lift).
 //! The command line is a thin shell in `main.rs`.
 
+pub mod bag;
 pub mod bundle;
 pub mod error;
 pub mod fem;
@@ -23,9 +24,11 @@ pub mod plot;
 pub mod problem;
 pub mod qp;
 pub mod real;
+pub mod replay;
 pub mod ros;
 pub mod section;
 pub mod simulate;
 pub mod spline;
+pub mod stream;
 
 pub use error::{Error, Result};

@@ -58,6 +58,40 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// The flat output along a recorded rosbag2 bag (MCAP or sqlite3; the directory or the file),
+    /// written to a new MCAP bag (`--out`) or CSV (`--csv`); a summary either way.
+    Replay {
+        bag: String,
+        /// Problem file (actuation, symmetry, solver settings).
+        #[arg(long)]
+        problem: String,
+        /// Use this URDF instead of the bag's robot_description.
+        #[arg(long)]
+        urdf: Option<String>,
+        /// Output bag directory (MCAP storage; must not exist).
+        #[arg(long, conflicts_with = "csv")]
+        out: Option<String>,
+        /// Output CSV file.
+        #[arg(long)]
+        csv: Option<String>,
+        #[arg(long, default_value = "/robot_description")]
+        description_topic: String,
+        #[arg(long, default_value = "/joint_states")]
+        joint_states_topic: String,
+        /// Base pose topic of a free-flyer (nav_msgs/Odometry or geometry_msgs/PoseStamped).
+        #[arg(long, default_value = "/odom")]
+        base_topic: String,
+        /// Largest stamp difference between a joint state and its base pose (s).
+        #[arg(long, default_value_t = geoflat::stream::DEFAULT_TOLERANCE)]
+        tolerance: f64,
+        #[arg(long, default_value = "/geoflat/flat_output")]
+        output_topic: String,
+        #[arg(long, default_value = "world")]
+        world_frame: String,
+        /// No progress on stderr.
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Run the ROS 2 node (also `geoflat --ros-args ...`): robot_description in, the flat-output map
     /// and the services out. ROS arguments after `--ros-args` (`-r`, `-p`, `--params-file`).
     Node {
@@ -119,6 +153,7 @@ fn command_name(c: &Command) -> &'static str {
         Command::Eval { .. } => "eval",
         Command::Lift { .. } => "lift",
         Command::Node { .. } => "node",
+        Command::Replay { .. } => "replay",
         Command::Plot { .. } => "plot",
         Command::MassMatrix { .. } => "mass-matrix",
     }
@@ -263,6 +298,62 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Command::Node { .. } => Err(Error::Input("internal: the node is started from main".into())),
+        Command::Replay { bag, problem, urdf, out, csv, description_topic, joint_states_topic, base_topic, tolerance, output_topic, world_frame, quiet } => {
+            if !(tolerance.is_finite() && tolerance >= 0.0) {
+                return Err(Error::Input(format!("--tolerance {tolerance} must be a non-negative number of seconds")));
+            }
+            let problem = Problem::parse(&read(&problem)?)?;
+            let urdf = urdf.map(|u| read(&u)).transpose()?;
+            let reader = geoflat::bag::BagReader::open(std::path::Path::new(&bag)).map_err(|e| Error::Input(e.to_string()))?;
+            let opts = geoflat::replay::ReplayOptions { description_topic, joint_states_topic, base_topic, tolerance, output_topic, world_frame, ..Default::default() };
+            let mut last_pct = usize::MAX;
+            let r = geoflat::replay::replay(&reader, urdf.as_deref(), &problem, &opts, &mut |p| {
+                if quiet {
+                    return;
+                }
+                match p {
+                    geoflat::replay::ReplayProgress::Read { messages } => eprintln!("read {messages} messages from {bag} ({})", reader.storage().identifier()),
+                    geoflat::replay::ReplayProgress::Solving { robot } => eprintln!("solving '{robot}'"),
+                    geoflat::replay::ReplayProgress::Streaming { done, total } => {
+                        let pct = if total == 0 { 100 } else { done * 100 / total };
+                        if pct != last_pct {
+                            last_pct = pct;
+                            let bar = "#".repeat(pct / 4) + &"-".repeat(25 - pct / 4);
+                            eprint!("\rreplaying [{bar}] {pct:3}% ({done}/{total})");
+                            if done == total {
+                                eprintln!();
+                            }
+                        }
+                    }
+                }
+            })?;
+            for w in &r.warnings {
+                eprintln!("geoflat: warning: {w}");
+            }
+            if let Some(out) = &out {
+                geoflat::replay::write_bag(std::path::Path::new(out), &r, &opts)?;
+            }
+            if let Some(csv) = &csv {
+                geoflat::replay::write_csv(std::path::Path::new(csv), &r)?;
+            }
+            let st = r.stats;
+            eprintln!(
+                "{}: {} flat outputs from {} messages ({} joint states dropped: {} out of order, {} incomplete, {} without a base pose within {} s){}",
+                r.map.robot,
+                r.outputs.len(),
+                r.messages,
+                st.dropped,
+                st.out_of_order,
+                st.incomplete,
+                st.unpaired,
+                opts.tolerance,
+                out.as_ref().map(|o| format!("; wrote {o}")).or(csv.as_ref().map(|c| format!("; wrote {c}"))).unwrap_or_default()
+            );
+            if let Some(d) = r.dropped.first() {
+                eprintln!("first dropped: {}", d.reason);
+            }
+            Ok(())
+        }
         Command::Plot { map, out } => {
             let m = FlatOutputMap::from_json(&read(&map)?)?;
             let ev = m.evaluator()?;

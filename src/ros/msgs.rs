@@ -27,6 +27,13 @@ impl Time {
     pub fn secs(&self) -> f64 {
         self.sec as f64 + self.nanosec as f64 * 1e-9
     }
+    /// Nanoseconds since the epoch (exact).
+    pub fn nanos(&self) -> i64 {
+        self.sec as i64 * 1_000_000_000 + self.nanosec as i64
+    }
+    pub fn from_nanos(ns: i64) -> Time {
+        Time { sec: ns.div_euclid(1_000_000_000) as i32, nanosec: ns.rem_euclid(1_000_000_000) as u32 }
+    }
     pub fn now() -> Time {
         let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
         Time { sec: d.as_secs() as i32, nanosec: d.subsec_nanos() }

@@ -16,6 +16,7 @@ use crate::error::{Error, Result};
 use crate::map::{FlatOutputMap, build_bundle};
 use crate::problem::Problem;
 use crate::section::{Progress, Solver};
+use crate::stream::{BaseKind, BaseSample, DEFAULT_TOLERANCE, FlatOutputSample, FlatOutputStream, JointSample, StreamEvent};
 use futures::StreamExt;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping, ServiceTypeName};
@@ -33,6 +34,146 @@ pub struct NodeSettings {
 }
 
 const DEFAULT_NODE: &str = "geoflat";
+
+/// Settings of the live flat-output stream (parameters).
+#[derive(Clone, Debug)]
+struct LiveSettings {
+    joint_states_topic: String,
+    base_topic: String,
+    base_kind: BaseKind,
+    tolerance: f64,
+    child_frame: String,
+}
+
+impl LiveSettings {
+    fn from_params(ros: &RosArgs, node: &str) -> Result<LiveSettings> {
+        let string = |name: &str, default: &str| -> Result<String> {
+            match ros.param(node, name) {
+                None => Ok(default.to_string()),
+                Some(ParamValue::String(v)) => Ok(v.clone()),
+                Some(other) => Err(Error::Input(format!("parameter `{name}` must be a string, got {other:?}"))),
+            }
+        };
+        let base_kind = match string("base_pose_type", "odometry")?.as_str() {
+            "odometry" | "nav_msgs/msg/Odometry" => BaseKind::Odometry,
+            "pose_stamped" | "geometry_msgs/msg/PoseStamped" => BaseKind::PoseStamped,
+            other => return Err(Error::Input(format!("parameter `base_pose_type` is '{other}': use `odometry` (nav_msgs/Odometry) or `pose_stamped` (geometry_msgs/PoseStamped)"))),
+        };
+        let tolerance = match ros.param(node, "pairing_tolerance") {
+            None => DEFAULT_TOLERANCE,
+            Some(ParamValue::Double(v)) if *v >= 0.0 && v.is_finite() => *v,
+            Some(ParamValue::Integer(v)) if *v >= 0 => *v as f64,
+            Some(other) => return Err(Error::Input(format!("parameter `pairing_tolerance` must be a non-negative number of seconds, got {other:?}"))),
+        };
+        Ok(LiveSettings {
+            joint_states_topic: string("joint_states_topic", "/joint_states")?,
+            base_topic: string("base_pose_topic", "/odom")?,
+            base_kind,
+            tolerance,
+            child_frame: string("flat_output_frame", "flat_output")?,
+        })
+    }
+}
+
+fn joint_sample(js: &JointState) -> JointSample {
+    JointSample { stamp: js.header.stamp.nanos(), names: js.name.clone(), positions: js.position.clone(), tag: 0 }
+}
+
+fn base_sample(stamp: i64, p: &Pose) -> BaseSample {
+    BaseSample { stamp, position: [p.position.x, p.position.y, p.position.z], orientation: p.orientation.to_array() }
+}
+
+enum Incoming {
+    Joints(JointSample),
+    Base(BaseSample),
+}
+
+enum LiveEvent {
+    Output(FlatOutputSample),
+    Status(String),
+}
+
+/// Messages that arrive before a map is ready are buffered (up to this many), then replayed.
+const MAX_BUFFERED: usize = 10_000;
+
+/// The live stream's state across maps.
+#[derive(Default)]
+struct LiveState {
+    generation: u32,
+    stream: Option<FlatOutputStream>,
+    buffer: std::collections::VecDeque<Incoming>,
+    buffer_dropped: u64,
+    last_base: Option<std::time::Instant>,
+    reported_drops: u64,
+}
+
+impl LiveState {
+    fn feed(&mut self, served: Option<&Served>, live: &LiveSettings, m: Incoming) -> Vec<LiveEvent> {
+        let mut out = Vec::new();
+        let ev = match served.map(|s| (s.generation, s.evaluator())) {
+            Some((g, Ok(ev))) => {
+                if self.generation != g || self.stream.is_none() {
+                    self.generation = g;
+                    self.stream = Some(FlatOutputStream::new(ev, live.tolerance));
+                    if !self.buffer.is_empty() {
+                        out.push(LiveEvent::Status(format!("streaming: replaying {} message(s) buffered before the map was ready", self.buffer.len())));
+                    }
+                }
+                ev
+            }
+            _ => {
+                if self.buffer.is_empty() {
+                    out.push(LiveEvent::Status("buffering joint states until a flat-output map is ready".into()));
+                }
+                self.buffer.push_back(m);
+                if self.buffer.len() > MAX_BUFFERED {
+                    self.buffer.pop_front();
+                    self.buffer_dropped += 1;
+                }
+                return out;
+            }
+        };
+        let Some(stream) = self.stream.as_mut() else { return out };
+        let mut events = Vec::new();
+        for m in self.buffer.drain(..).chain(std::iter::once(m)) {
+            events.extend(match m {
+                Incoming::Joints(j) => stream.push_joints(ev, j),
+                Incoming::Base(b) => {
+                    self.last_base = Some(std::time::Instant::now());
+                    stream.push_base(ev, b)
+                }
+            });
+        }
+        self.collect(events, &mut out);
+        out
+    }
+
+    /// Decide joint states whose base pose is overdue (no base pose for half a second).
+    fn tick(&mut self, served: Option<&Served>) -> Vec<LiveEvent> {
+        let mut out = Vec::new();
+        let (Some(stream), Some(Ok(ev))) = (self.stream.as_mut(), served.map(|s| s.evaluator())) else { return out };
+        if stream.pending() > 0 && self.last_base.is_none_or(|t| t.elapsed().as_millis() >= 500) {
+            let events = stream.flush(ev);
+            self.collect(events, &mut out);
+        }
+        out
+    }
+
+    fn collect(&mut self, events: Vec<StreamEvent>, out: &mut Vec<LiveEvent>) {
+        for e in events {
+            match e {
+                StreamEvent::Output(y) => out.push(LiveEvent::Output(y)),
+                StreamEvent::Dropped(d) => {
+                    // Report the first drop and then every 100th, not every one.
+                    self.reported_drops += 1;
+                    if self.reported_drops == 1 || self.reported_drops % 100 == 0 {
+                        out.push(LiveEvent::Status(format!("streaming: {} joint state(s) dropped so far; latest: {}", self.reported_drops, d.reason)));
+                    }
+                }
+            }
+        }
+    }
+}
 
 /// What the DDS side publishes for the other threads.
 enum Outgoing {
@@ -98,6 +239,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         Ok(v) if v.trim().is_empty() => 0,
         Ok(v) => v.trim().parse::<u16>().ok().filter(|d| *d <= 232).ok_or_else(|| Error::Input(format!("ROS_DOMAIN_ID='{v}' is not a domain id (0..=232)")))?,
     };
+    let live = LiveSettings::from_params(ros, &node_name)?;
     let urdf_from_file = match &settings.urdf_file {
         Some(path) => Some(std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.clone(), source: e })?),
         None => None,
@@ -146,6 +288,24 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         )
         .map_err(|e| dds_err("~/lift_trajectory", e))?;
 
+    let stream_qos = QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 });
+    let js_topic = node.create_topic(&resolve(&live.joint_states_topic)?, MessageTypeName::new("sensor_msgs", "JointState"), &stream_qos).map_err(|e| dds_err("the joint states topic", e))?;
+    let js_sub = node.create_subscription::<JointState>(&js_topic, Some(stream_qos.clone())).map_err(|e| dds_err("the joint states subscription", e))?;
+    let (odom_sub, pose_sub) = match live.base_kind {
+        BaseKind::Odometry => {
+            let t = node.create_topic(&resolve(&live.base_topic)?, MessageTypeName::new("nav_msgs", "Odometry"), &stream_qos).map_err(|e| dds_err("the base pose topic", e))?;
+            (Some(node.create_subscription::<Odometry>(&t, Some(stream_qos.clone())).map_err(|e| dds_err("the odometry subscription", e))?), None)
+        }
+        BaseKind::PoseStamped => {
+            let t = node.create_topic(&resolve(&live.base_topic)?, MessageTypeName::new("geometry_msgs", "PoseStamped"), &stream_qos).map_err(|e| dds_err("the base pose topic", e))?;
+            (None, Some(node.create_subscription::<PoseStamped>(&t, Some(stream_qos.clone())).map_err(|e| dds_err("the base pose subscription", e))?))
+        }
+    };
+    let flat_topic = node.create_topic(&resolve("~/flat_output")?, MessageTypeName::new("geometry_msgs", "PoseStamped"), &stream_qos).map_err(|e| dds_err("~/flat_output", e))?;
+    let flat_pub: Publisher<PoseStamped> = node.create_publisher(&flat_topic, Some(stream_qos.clone())).map_err(|e| dds_err("the flat output publisher", e))?;
+    let tf_topic = node.create_topic(&resolve("/tf")?, MessageTypeName::new("tf2_msgs", "TFMessage"), &stream_qos).map_err(|e| dds_err("/tf", e))?;
+    let tf_pub: Publisher<TfMessage> = node.create_publisher(&tf_topic, Some(stream_qos.clone())).map_err(|e| dds_err("the /tf publisher", e))?;
+
     let fq_node = if namespace == "/" { format!("/{node_name}") } else { format!("{namespace}/{node_name}") };
     // Map and status go out through one task that owns the publishers: each new message gets a
     // new writer, because RustDDS replays a writer's whole (lazily trimmed) history to late
@@ -192,6 +352,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     }
 
     let last_urdf: Mutex<Option<String>> = Mutex::new(urdf_from_file);
+    let mut live_state = LiveState::default();
     let executor = smol::LocalExecutor::new();
     executor.spawn(node.spinner().map_err(|e| dds_err("the spinner", e))?.spin()).detach();
     let publishing = async {
@@ -264,6 +425,50 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         }
     });
     executor.spawn(lift_loop).detach();
+
+    // The live flat-output stream: joint states and base poses in, one task (messages handled in
+    // order), a tick to decide joint states whose base pose is overdue.
+    enum In {
+        Joints(JointState),
+        Base(i64, Pose),
+        Tick,
+    }
+    let joints = js_sub.async_stream().filter_map(|r| async move { r.ok().map(|(m, _)| In::Joints(m)) }).boxed_local();
+    let bases: futures::stream::LocalBoxStream<In> = match (&odom_sub, &pose_sub) {
+        (Some(s), _) => s.async_stream().filter_map(|r| async move { r.ok().map(|(m, _)| In::Base(m.header.stamp.nanos(), m.pose.pose)) }).boxed_local(),
+        (_, Some(s)) => s.async_stream().filter_map(|r| async move { r.ok().map(|(m, _)| In::Base(m.header.stamp.nanos(), m.pose)) }).boxed_local(),
+        _ => futures::stream::pending().boxed_local(),
+    };
+    let ticks = futures::stream::unfold((), |_| async {
+        smol::Timer::after(std::time::Duration::from_millis(100)).await;
+        Some((In::Tick, ()))
+    })
+    .boxed_local();
+    let streaming = futures::stream::select(futures::stream::select(joints, bases), ticks).for_each(|m| {
+        let snapshot = served.read().map(|g| g.clone()).unwrap_or(None);
+        let events = match m {
+            In::Joints(js) => live_state.feed(snapshot.as_deref(), &live, Incoming::Joints(joint_sample(&js))),
+            In::Base(stamp, pose) => live_state.feed(snapshot.as_deref(), &live, Incoming::Base(base_sample(stamp, &pose))),
+            In::Tick => live_state.tick(snapshot.as_deref()),
+        };
+        for e in events {
+            match e {
+                LiveEvent::Output(y) => {
+                    let header = Header { stamp: Time::from_nanos(y.stamp), frame_id: frame_id.clone() };
+                    let pose = Pose {
+                        position: Point { x: y.position[0], y: y.position[1], z: y.position[2] },
+                        orientation: Quaternion { x: y.orientation[0], y: y.orientation[1], z: y.orientation[2], w: y.orientation[3] },
+                    };
+                    let _ = flat_pub.publish(PoseStamped { header: header.clone(), pose });
+                    let transform = Transform { translation: pose.position, rotation: pose.orientation };
+                    let _ = tf_pub.publish(TfMessage { transforms: vec![TransformStamped { header, child_frame_id: live.child_frame.clone(), transform }] });
+                }
+                LiveEvent::Status(text) => status(text),
+            }
+        }
+        async {}
+    });
+    executor.spawn(streaming).detach();
 
     smol::block_on(executor.run(async {
         while !shutdown.load(Ordering::Relaxed) {

@@ -29,6 +29,11 @@ impl Served {
         Served { generation, map, frame_id: frame_id.to_string(), stamp: Time::now(), evaluator }
     }
 
+    /// The evaluator, or why the services refuse.
+    pub fn evaluator(&self) -> std::result::Result<&Evaluator, &str> {
+        self.evaluator.as_ref().map_err(|e| e.as_str())
+    }
+
     /// The latched map message.
     pub fn map_msg(&self) -> FlatOutputMapMsg {
         let m = &self.map;
