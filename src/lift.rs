@@ -360,9 +360,9 @@ impl<'a> Lifter<'a> {
 
     /// Lift a trajectory. The first sample comes from the global search over S, taking the root
     /// nearest `seed` (the shape joint's value; default 0); later samples continue from the last
-    /// good one by Taylor extrapolation, falling back to the global search near the prediction when
-    /// Newton loses the branch. Samples whose time does
-    /// not increase are refused (flagged) and skipped; continuous coordinates are unwrapped so the
+    /// good one by Taylor extrapolation (and its Newton Jacobian moved in time), falling back to the
+    /// global search near the prediction when Newton loses the branch. Samples whose time does not
+    /// increase are refused (flagged) and skipped; continuous coordinates are unwrapped so the
     /// output is continuous.
     pub fn lift(&self, samples: &[FlatSample], seed: Option<f64>) -> Vec<LiftedSample> {
         let mut out = Vec::with_capacity(samples.len());

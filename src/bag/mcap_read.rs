@@ -127,13 +127,17 @@ impl Records {
 
 /// Topics of one MCAP file: from its summary section (schemas, channels, statistics) when it
 /// has a usable one, else from a scan of the whole file.
-pub(super) fn topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
-    if let Some(recs) = read_summary(path)? {
-        if let Some(stats) = &recs.stats {
-            if !recs.channels.is_empty() || stats.is_empty() {
+pub(super) fn topics(path: &Path, notes: &mut Vec<String>) -> Result<Vec<TopicInfo>, BagError> {
+    match read_summary(path)? {
+        Summary::Usable(recs) => {
+            if let Some(stats) = &recs.stats
+                && (!recs.channels.is_empty() || stats.is_empty())
+            {
                 return Ok(recs.topic_list(stats));
             }
         }
+        Summary::Absent => {}
+        Summary::Damaged(why) => notes.push(format!("{}: {why}; scanned the whole file instead", path.display())),
     }
     let buf = std::fs::read(path).map_err(|e| io_err(path, e))?;
     let mut scan = Scan::new(None, false);
@@ -141,36 +145,46 @@ pub(super) fn topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
     Ok(scan.recs.topic_list(&scan.counts))
 }
 
-/// The summary section's records, or None without a usable footer/summary (truncated file,
-/// summary-less writer).
-fn read_summary(path: &Path) -> Result<Option<Records>, BagError> {
+enum Summary {
+    Usable(Records),
+    /// A valid file written without a summary section.
+    Absent,
+    Damaged(String),
+}
+
+/// The summary section's records, if the file has a usable footer and summary.
+fn read_summary(path: &Path) -> Result<Summary, BagError> {
     let mut f = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
     let len = f.metadata().map_err(|e| io_err(path, e))?.len();
     const TAIL: u64 = 1 + 8 + 20 + 8;
+    let damaged = |why: &str| Ok(Summary::Damaged(why.to_string()));
     if len < 8 + TAIL {
-        return Ok(None);
+        return damaged("too short for an MCAP footer (truncated?)");
     }
     let mut tail = [0u8; TAIL as usize];
     f.seek(SeekFrom::Start(len - TAIL)).and_then(|_| f.read_exact(&mut tail)).map_err(|e| io_err(path, e))?;
     if &tail[29..] != MCAP_MAGIC || tail[0] != OP_FOOTER || u64::from_le_bytes(tail[1..9].try_into().unwrap()) != 20 {
-        return Ok(None);
+        return damaged("does not end with an MCAP footer and magic (truncated?)");
     }
     let summary_start = u64::from_le_bytes(tail[9..17].try_into().unwrap());
     let footer_at = len - TAIL;
+    if summary_start == 0 {
+        return Ok(Summary::Absent);
+    }
     if summary_start < 8 || summary_start > footer_at {
-        return Ok(None);
+        return damaged("the footer points outside the file");
     }
     let mut sec = vec![0u8; (footer_at - summary_start) as usize];
     f.seek(SeekFrom::Start(summary_start)).and_then(|_| f.read_exact(&mut sec)).map_err(|e| io_err(path, e))?;
     let mut recs = Records::default();
     let mut p = 0usize;
     while p < sec.len() {
-        let Some(head) = sec.get(p..p + 9) else { return Ok(None) };
+        let Some(head) = sec.get(p..p + 9) else { return damaged("malformed summary section") };
         let op = head[0];
         let n = u64::from_le_bytes(head[1..9].try_into().unwrap());
         let start = p + 9;
         let Some(end) = usize::try_from(n).ok().and_then(|n| start.checked_add(n)).filter(|&e| e <= sec.len()) else {
-            return Ok(None);
+            return damaged("malformed summary section");
         };
         let body = &sec[start..end];
         match op {
@@ -182,9 +196,9 @@ fn read_summary(path: &Path) -> Result<Option<Records>, BagError> {
         p = end;
     }
     if !recs.bad.is_empty() {
-        return Ok(None);
+        return damaged("malformed summary section");
     }
-    Ok(Some(recs))
+    Ok(Summary::Usable(recs))
 }
 
 /// One linear pass over an MCAP file.
@@ -261,42 +275,48 @@ impl<'w> Scan<'w> {
         let opts = LinearReaderOptions::default().with_emit_chunks(false).with_record_length_limit(limit);
         let mut reader = LinearReader::new_with_options(opts);
         let mut rest = buf;
-        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            while let Some(ev) = reader.next_event() {
-                match ev {
-                    Ok(LinearReadEvent::ReadRequest(need)) => {
-                        let k = need.min(rest.len());
-                        reader.insert(k).copy_from_slice(&rest[..k]);
-                        reader.notify_read(k);
-                        rest = &rest[k..];
+        loop {
+            // The record reader should not panic on any bytes; if it does, stop here like at
+            // any other damage.
+            let r = &mut reader;
+            let ev = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+                let r = r;
+                r.next_event()
+            }));
+            let ev = match ev {
+                Ok(Some(ev)) => ev,
+                Ok(None) => break,
+                Err(_) => {
+                    self.error = Some("the MCAP record reader failed on malformed data".into());
+                    return;
+                }
+            };
+            match ev {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let k = need.min(rest.len());
+                    reader.insert(k).copy_from_slice(&rest[..k]);
+                    reader.notify_read(k);
+                    rest = &rest[k..];
+                }
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    self.record(opcode, data);
+                    if self.data_end {
+                        return;
                     }
-                    Ok(LinearReadEvent::Record { opcode, data }) => {
-                        self.record(opcode, data);
-                        if self.data_end {
-                            return None;
+                }
+                Err(e) => {
+                    let at = buf.len() - rest.len();
+                    self.error = Some(match e {
+                        mcap::McapError::UnexpectedEof => {
+                            format!("truncated: the file ({} bytes) ends inside a record", buf.len())
                         }
-                    }
-                    Err(e) => {
-                        let at = buf.len() - rest.len();
-                        let why = match e {
-                            mcap::McapError::UnexpectedEof => "truncated: the file ends inside a record".to_string(),
-                            e => e.to_string(),
-                        };
-                        return Some(format!("{why} (stopped {} bytes into the {}-byte file)", at, buf.len()));
-                    }
+                        e => format!("{e} (near byte {at} of {})", buf.len()),
+                    });
+                    return;
                 }
             }
-            None
-        }));
-        match outcome {
-            Ok(None) => {
-                if !self.data_end {
-                    self.error = Some("no data end record (truncated?)".into());
-                }
-            }
-            Ok(Some(e)) => self.error = Some(e),
-            Err(_) => self.error = Some("the MCAP record reader failed on malformed data".into()),
         }
+        self.error = Some("no data end record (truncated?)".into());
     }
 
     /// Warnings of this pass, naming the file.

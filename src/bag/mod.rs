@@ -198,16 +198,16 @@ impl BagReader {
                             t.msg_type
                         ));
                     }
-                    if let Some(c) = mt.count {
-                        if c != t.count {
-                            notes.push(format!(
-                                "{}: metadata.yaml says topic {} has {} messages, the storage holds {}",
-                                mpath.display(),
-                                mt.name,
-                                c,
-                                t.count
-                            ));
-                        }
+                    if let Some(c) = mt.count
+                        && c != t.count
+                    {
+                        notes.push(format!(
+                            "{}: metadata.yaml says topic {} has {} messages, the storage holds {}",
+                            mpath.display(),
+                            mt.name,
+                            c,
+                            t.count
+                        ));
                     }
                 }
                 None => {
@@ -294,6 +294,12 @@ fn sniff(path: &Path) -> Result<Storage, BagError> {
     if head == SQLITE_MAGIC {
         return Ok(Storage::Sqlite3);
     }
+    if head.starts_with(&[0x28, 0xb5, 0x2f, 0xfd]) {
+        return Err(BagError::Unsupported {
+            path: path.to_path_buf(),
+            reason: "a zstd-compressed file (rosbag2 file compression); decompress it first (zstd -d)".into(),
+        });
+    }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     let what = match ext {
         "mcap" => "not an MCAP file (bad magic bytes)",
@@ -314,8 +320,8 @@ fn storage_topics(storage: Storage, files: &[PathBuf], notes: &mut Vec<String>) 
     let mut index: HashMap<String, usize> = HashMap::new();
     for f in files {
         let found = match storage {
-            Storage::Mcap => mcap_read::topics(f)?,
-            Storage::Sqlite3 => sqlite::topics(f)?,
+            Storage::Mcap => mcap_read::topics(f, notes)?,
+            Storage::Sqlite3 => sqlite::topics(f, notes)?,
         };
         for t in found {
             match index.get(&t.name) {

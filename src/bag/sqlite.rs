@@ -29,21 +29,34 @@ fn topic_rows(path: &Path, conn: &Connection) -> Result<Vec<(i64, String, String
     rows.collect::<Result<Vec<_>, _>>().map_err(|e| table_error(path, e))
 }
 
-pub(super) fn topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
+pub(super) fn topics(path: &Path, notes: &mut Vec<String>) -> Result<Vec<TopicInfo>, BagError> {
     let conn = open(path)?;
     let rows = topic_rows(path, &conn)?;
     let mut counts: HashMap<i64, u64> = HashMap::new();
-    {
-        let mut st = conn
-            .prepare("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id")
-            .map_err(|e| table_error(path, e))?;
-        let it = st
-            .query_map([], |r| Ok((r.get::<_, i64>(0)?, r.get::<_, i64>(1)?)))
-            .map_err(|e| table_error(path, e))?;
-        for row in it {
-            let (id, n) = row.map_err(|e| table_error(path, e))?;
-            counts.insert(id, n.max(0) as u64);
+    let grouped = (|| -> rusqlite::Result<()> {
+        let mut st = conn.prepare("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id")?;
+        let mut it = st.query([])?;
+        while let Some(r) = it.next()? {
+            counts.insert(r.get(0)?, r.get::<_, i64>(1)?.max(0) as u64);
         }
+        Ok(())
+    })();
+    if let Err(e) = grouped {
+        if e.to_string().contains("no such table") {
+            return Err(table_error(path, e));
+        }
+        // A damaged database: count the rows that can be read, as read() will.
+        counts.clear();
+        let partial = (|| -> rusqlite::Result<()> {
+            let mut st = conn.prepare("SELECT topic_id FROM messages")?;
+            let mut it = st.query([])?;
+            while let Some(r) = it.next()? {
+                *counts.entry(r.get(0)?).or_default() += 1;
+            }
+            Ok(())
+        })();
+        let e = partial.err().unwrap_or(e);
+        notes.push(format!("{}: sqlite3: {e}; counted the messages that can be read", path.display()));
     }
     Ok(rows
         .into_iter()

@@ -1,7 +1,9 @@
 //! The ROS 2 shell: `--ros-args` ([`args`]), message types ([`msgs`]), what the node answers
-//! ([`service`], pure functions of one map snapshot) and the node itself ([`node`], DDS wiring).
+//! ([`service`], pure functions of one map snapshot), the live flat-output stream ([`live`]) and the
+//! node itself ([`node`], DDS wiring).
 
 pub mod args;
+pub mod live;
 pub mod msgs;
 pub mod node;
 pub mod service;

@@ -16,10 +16,11 @@ use crate::error::{Error, Result};
 use crate::map::{FlatOutputMap, build_bundle};
 use crate::problem::Problem;
 use crate::section::{Progress, Solver};
-use crate::stream::{BaseKind, BaseSample, DEFAULT_TOLERANCE, FlatOutputSample, FlatOutputStream, JointSample, StreamEvent};
+use super::live::{Incoming, LiveEvent, LiveSettings, LiveState, base_sample, joint_sample};
+use crate::stream::BaseKind;
 use futures::StreamExt;
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping, ServiceTypeName};
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, RwLock, mpsc};
 
@@ -34,146 +35,6 @@ pub struct NodeSettings {
 }
 
 const DEFAULT_NODE: &str = "geoflat";
-
-/// Settings of the live flat-output stream (parameters).
-#[derive(Clone, Debug)]
-struct LiveSettings {
-    joint_states_topic: String,
-    base_topic: String,
-    base_kind: BaseKind,
-    tolerance: f64,
-    child_frame: String,
-}
-
-impl LiveSettings {
-    fn from_params(ros: &RosArgs, node: &str) -> Result<LiveSettings> {
-        let string = |name: &str, default: &str| -> Result<String> {
-            match ros.param(node, name) {
-                None => Ok(default.to_string()),
-                Some(ParamValue::String(v)) => Ok(v.clone()),
-                Some(other) => Err(Error::Input(format!("parameter `{name}` must be a string, got {other:?}"))),
-            }
-        };
-        let base_kind = match string("base_pose_type", "odometry")?.as_str() {
-            "odometry" | "nav_msgs/msg/Odometry" => BaseKind::Odometry,
-            "pose_stamped" | "geometry_msgs/msg/PoseStamped" => BaseKind::PoseStamped,
-            other => return Err(Error::Input(format!("parameter `base_pose_type` is '{other}': use `odometry` (nav_msgs/Odometry) or `pose_stamped` (geometry_msgs/PoseStamped)"))),
-        };
-        let tolerance = match ros.param(node, "pairing_tolerance") {
-            None => DEFAULT_TOLERANCE,
-            Some(ParamValue::Double(v)) if *v >= 0.0 && v.is_finite() => *v,
-            Some(ParamValue::Integer(v)) if *v >= 0 => *v as f64,
-            Some(other) => return Err(Error::Input(format!("parameter `pairing_tolerance` must be a non-negative number of seconds, got {other:?}"))),
-        };
-        Ok(LiveSettings {
-            joint_states_topic: string("joint_states_topic", "/joint_states")?,
-            base_topic: string("base_pose_topic", "/odom")?,
-            base_kind,
-            tolerance,
-            child_frame: string("flat_output_frame", "flat_output")?,
-        })
-    }
-}
-
-fn joint_sample(js: &JointState) -> JointSample {
-    JointSample { stamp: js.header.stamp.nanos(), names: js.name.clone(), positions: js.position.clone(), tag: 0 }
-}
-
-fn base_sample(stamp: i64, p: &Pose) -> BaseSample {
-    BaseSample { stamp, position: [p.position.x, p.position.y, p.position.z], orientation: p.orientation.to_array() }
-}
-
-enum Incoming {
-    Joints(JointSample),
-    Base(BaseSample),
-}
-
-enum LiveEvent {
-    Output(FlatOutputSample),
-    Status(String),
-}
-
-/// Messages that arrive before a map is ready are buffered (up to this many), then replayed.
-const MAX_BUFFERED: usize = 10_000;
-
-/// The live stream's state across maps.
-#[derive(Default)]
-struct LiveState {
-    generation: u32,
-    stream: Option<FlatOutputStream>,
-    buffer: std::collections::VecDeque<Incoming>,
-    buffer_dropped: u64,
-    last_base: Option<std::time::Instant>,
-    reported_drops: u64,
-}
-
-impl LiveState {
-    fn feed(&mut self, served: Option<&Served>, live: &LiveSettings, m: Incoming) -> Vec<LiveEvent> {
-        let mut out = Vec::new();
-        let ev = match served.map(|s| (s.generation, s.evaluator())) {
-            Some((g, Ok(ev))) => {
-                if self.generation != g || self.stream.is_none() {
-                    self.generation = g;
-                    self.stream = Some(FlatOutputStream::new(ev, live.tolerance));
-                    if !self.buffer.is_empty() {
-                        out.push(LiveEvent::Status(format!("streaming: replaying {} message(s) buffered before the map was ready", self.buffer.len())));
-                    }
-                }
-                ev
-            }
-            _ => {
-                if self.buffer.is_empty() {
-                    out.push(LiveEvent::Status("buffering joint states until a flat-output map is ready".into()));
-                }
-                self.buffer.push_back(m);
-                if self.buffer.len() > MAX_BUFFERED {
-                    self.buffer.pop_front();
-                    self.buffer_dropped += 1;
-                }
-                return out;
-            }
-        };
-        let Some(stream) = self.stream.as_mut() else { return out };
-        let mut events = Vec::new();
-        for m in self.buffer.drain(..).chain(std::iter::once(m)) {
-            events.extend(match m {
-                Incoming::Joints(j) => stream.push_joints(ev, j),
-                Incoming::Base(b) => {
-                    self.last_base = Some(std::time::Instant::now());
-                    stream.push_base(ev, b)
-                }
-            });
-        }
-        self.collect(events, &mut out);
-        out
-    }
-
-    /// Decide joint states whose base pose is overdue (no base pose for half a second).
-    fn tick(&mut self, served: Option<&Served>) -> Vec<LiveEvent> {
-        let mut out = Vec::new();
-        let (Some(stream), Some(Ok(ev))) = (self.stream.as_mut(), served.map(|s| s.evaluator())) else { return out };
-        if stream.pending() > 0 && self.last_base.is_none_or(|t| t.elapsed().as_millis() >= 500) {
-            let events = stream.flush(ev);
-            self.collect(events, &mut out);
-        }
-        out
-    }
-
-    fn collect(&mut self, events: Vec<StreamEvent>, out: &mut Vec<LiveEvent>) {
-        for e in events {
-            match e {
-                StreamEvent::Output(y) => out.push(LiveEvent::Output(y)),
-                StreamEvent::Dropped(d) => {
-                    // Report the first drop and then every 100th, not every one.
-                    self.reported_drops += 1;
-                    if self.reported_drops == 1 || self.reported_drops % 100 == 0 {
-                        out.push(LiveEvent::Status(format!("streaming: {} joint state(s) dropped so far; latest: {}", self.reported_drops, d.reason)));
-                    }
-                }
-            }
-        }
-    }
-}
 
 /// What the DDS side publishes for the other threads.
 enum Outgoing {
@@ -393,38 +254,19 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         }
     });
     executor.spawn(descriptions).detach();
-    let flat_loop = flat_srv.receive_request_stream().for_each(|r| async {
-        match r {
-            Ok((id, req)) => {
-                let snapshot = served.read().map(|g| g.clone()).unwrap_or(None);
-                let resp = match snapshot {
-                    Some(s) => s.to_flat_output(&req),
-                    None => ToFlatOutputResponse { message: no_map(&last_status), ..Default::default() },
-                };
-                if let Err(e) = flat_srv.async_send_response(id, resp).await {
-                    eprintln!("[geoflat] to_flat_output: cannot send the response: {e:?}");
-                }
-            }
-            Err(e) => eprintln!("[geoflat] to_flat_output: unreadable request: {e:?}"),
-        }
-    });
-    executor.spawn(flat_loop).detach();
-    let lift_loop = lift_srv.receive_request_stream().for_each(|r| async {
-        match r {
-            Ok((id, req)) => {
-                let snapshot = served.read().map(|g| g.clone()).unwrap_or(None);
-                let resp = match snapshot {
-                    Some(s) => s.lift_trajectory(&req),
-                    None => LiftTrajectoryResponse { message: no_map(&last_status), ..Default::default() },
-                };
-                if let Err(e) = lift_srv.async_send_response(id, resp).await {
-                    eprintln!("[geoflat] lift_trajectory: cannot send the response: {e:?}");
-                }
-            }
-            Err(e) => eprintln!("[geoflat] lift_trajectory: unreadable request: {e:?}"),
-        }
-    });
-    executor.spawn(lift_loop).detach();
+    let snapshot = || served.read().map(|g| g.clone()).unwrap_or(None);
+    executor
+        .spawn(serve(&flat_srv, "to_flat_output", |req| match snapshot() {
+            Some(s) => s.to_flat_output(&req),
+            None => ToFlatOutputResponse { message: no_map(&last_status), ..Default::default() },
+        }))
+        .detach();
+    executor
+        .spawn(serve(&lift_srv, "lift_trajectory", |req| match snapshot() {
+            Some(s) => s.lift_trajectory(&req),
+            None => LiftTrajectoryResponse { message: no_map(&last_status), ..Default::default() },
+        }))
+        .detach();
 
     // The live flat-output stream: joint states and base poses in, one task (messages handled in
     // order), a tick to decide joint states whose base pose is overdue.
@@ -478,6 +320,27 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     status("shutting down".into());
     drop(executor);
     Ok(())
+}
+
+/// Answer every request of `server` with `answer` (one at a time, in arrival order).
+async fn serve<Req, Resp>(server: &Server<Req, Resp>, name: &str, answer: impl Fn(Req) -> Resp)
+where
+    Req: ros2_client::Message + Clone + 'static,
+    Resp: ros2_client::Message + 'static,
+{
+    server
+        .receive_request_stream()
+        .for_each(|r| async {
+            match r {
+                Ok((id, req)) => {
+                    if let Err(e) = server.async_send_response(id, answer(req)).await {
+                        eprintln!("[geoflat] {name}: cannot send the response: {e:?}");
+                    }
+                }
+                Err(e) => eprintln!("[geoflat] {name}: unreadable request: {e:?}"),
+            }
+        })
+        .await
 }
 
 fn solver_thread(

@@ -2,6 +2,8 @@
 //! Shared helpers: robot models written from physical parameters (independently of the shipped
 //! files) and solving.
 
+pub mod flight;
+
 use geoflat::map::{Evaluator, FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
 use geoflat::section::Solver;

@@ -1,0 +1,86 @@
+//! Simulated flights of the shipped robots as rosbag2 bag specs for tests/bags/write_bag.py (the
+//! `rosbags` package writes the bags): robot_description, joint states and, for a free-flyer,
+//! odometry, stamped at the simulation times.
+use super::Lcg;
+use geoflat::map::Evaluator;
+use geoflat::simulate::{Simulator, State};
+use serde_json::{Value, json};
+
+/// Epoch of the flights (ns): 2026-12-12.
+pub const T0: i64 = 1_781_222_400_000_000_000;
+
+/// One recorded configuration: stamp (ns) and q.
+pub struct Recorded {
+    pub stamp: i64,
+    pub q: Vec<f64>,
+}
+
+fn stamp(ns: i64) -> Value {
+    json!({"sec": ns.div_euclid(1_000_000_000), "nanosec": ns.rem_euclid(1_000_000_000)})
+}
+
+/// Simulate `seconds` under hover-like smooth inputs from a random state and record at `rate` Hz.
+pub fn fly(ev: &Evaluator, seed: u64, seconds: f64, rate: f64) -> Vec<Recorded> {
+    let b = &ev.bundle;
+    let mut rng = Lcg(seed);
+    let sim = Simulator::new(b);
+    let weight = b.model.total_mass() * 9.81;
+    let n = b.n_inputs();
+    // Inputs: the first generalized-force direction that lifts gets the weight; the rest small sines.
+    let layout: Vec<(String, usize)> = b.input_layout().iter().map(|(a, k)| (a.to_string(), *k)).collect();
+    let phases: Vec<f64> = (0..n).map(|_| 3.0 * rng.next()).collect();
+    let u = move |t: f64| -> Vec<f64> {
+        let mut v = vec![0.0; n];
+        let mut k = 0;
+        for (name, count) in &layout {
+            for i in 0..*count {
+                let lift = name == "thrust" && i + 1 == *count;
+                v[k] = if lift { weight * (1.0 + 0.05 * (1.3 * t + phases[k]).sin()) } else { 0.02 * weight.min(1.0) * (2.1 * t + phases[k]).sin() };
+                k += 1;
+            }
+        }
+        v
+    };
+    let q0: Vec<f64> = (0..b.nq()).map(|_| 0.3 * rng.next()).collect();
+    let qd0: Vec<f64> = (0..b.nq()).map(|_| 0.2 * rng.next()).collect();
+    let dt = 1e-3;
+    let every = (1.0 / (rate * dt)).round() as usize;
+    let steps = (seconds / dt).round() as usize;
+    let traj = sim.simulate(&State { t: 0.0, q: q0, qd: qd0 }, dt, steps, &u).expect("simulation");
+    traj.iter().step_by(every).map(|x| Recorded { stamp: T0 + (x.t * 1e9).round() as i64, q: x.q.clone() }).collect()
+}
+
+/// The bag spec: robot_description (latched, at `description_at` ns), joint states (log time
+/// stamp + 0.5 ms; free-flyer joints excluded, an extra unknown joint included) and odometry
+/// for a free-flyer (log time stamp + 0.3 ms).
+pub fn spec(ev: &Evaluator, urdf: &str, flight: &[Recorded], description_at: Option<i64>) -> Value {
+    let m = &ev.bundle.model;
+    let free_flyer = m.joints.iter().any(|j| j.is_virtual);
+    let joints: Vec<usize> = (0..m.nq()).filter(|&c| !m.joints[m.coords[c]].is_virtual).collect();
+    let mut names: Vec<String> = joints.iter().map(|&c| m.coord_name(c).to_string()).collect();
+    names.push("camera_tilt".into());
+    let mut topics = vec![json!({"name": "/joint_states", "type": "sensor_msgs/msg/JointState"})];
+    let mut messages = Vec::new();
+    if let Some(at) = description_at {
+        topics.push(json!({"name": "/robot_description", "type": "std_msgs/msg/String", "latched": true}));
+        messages.push((at, json!({"topic": "/robot_description", "time": at, "msg": {"data": urdf}})));
+    }
+    if free_flyer {
+        topics.push(json!({"name": "/odom", "type": "nav_msgs/msg/Odometry"}));
+    }
+    for r in flight {
+        let mut pos: Vec<f64> = joints.iter().map(|&c| r.q[c]).collect();
+        pos.push(0.25);
+        messages.push((r.stamp + 500_000, json!({"topic": "/joint_states", "time": r.stamp + 500_000,
+            "msg": {"header": {"stamp": stamp(r.stamp), "frame_id": ""}, "name": names, "position": pos}})));
+        if free_flyer {
+            let a = r.q[2];
+            messages.push((r.stamp + 300_000, json!({"topic": "/odom", "time": r.stamp + 300_000,
+                "msg": {"header": {"stamp": stamp(r.stamp), "frame_id": "world"}, "child_frame_id": "base_link",
+                        "pose": {"pose": {"position": {"x": r.q[0], "y": 0.0, "z": r.q[1]},
+                                          "orientation": {"x": 0.0, "y": (0.5 * a).sin(), "z": 0.0, "w": (0.5 * a).cos()}}}}})));
+        }
+    }
+    messages.sort_by_key(|(t, _)| *t);
+    json!({"topics": topics, "messages": messages.into_iter().map(|(_, m)| m).collect::<Vec<_>>()})
+}
