@@ -37,6 +37,9 @@ fn secs(ns: i64) -> String {
 /// Joint states held while waiting for base poses, at most.
 pub const MAX_PENDING: usize = 10_000;
 
+/// Base poses kept for pairing, at most.
+pub const MAX_BASES: usize = 10_000;
+
 /// A joint state: stamp (ns, as in the message header) and positions by name.
 #[derive(Clone, Debug, PartialEq)]
 pub struct JointSample {
@@ -92,6 +95,8 @@ pub struct FlatOutputStream {
     /// Base poses, sorted by stamp, trimmed behind the oldest pending joint state.
     bases: Vec<BaseSample>,
     newest_base: i64,
+    /// Newest joint-state stamp seen (later ones are newer, or out of order).
+    newest_joints: i64,
     last_output: i64,
     pub stats: StreamStats,
 }
@@ -115,6 +120,7 @@ impl FlatOutputStream {
             pending: VecDeque::new(),
             bases: Vec::new(),
             newest_base: i64::MIN,
+            newest_joints: i64::MIN,
             last_output: i64::MIN,
             stats: StreamStats::default(),
         }
@@ -136,6 +142,7 @@ impl FlatOutputStream {
             out.push(self.evaluate(ev, &j, None));
             return out;
         }
+        self.newest_joints = self.newest_joints.max(j.stamp);
         self.pending.push_back(j);
         self.decide(ev, false, &mut out);
         // No base poses at all (wrong topic?): do not hold joint states forever.
@@ -194,9 +201,13 @@ impl FlatOutputStream {
             };
             out.push(ev);
         }
-        // Base poses older than every pending joint state's window are no longer needed.
-        let horizon = self.pending.front().map_or(self.newest_base, |j| j.stamp).saturating_sub(self.tolerance);
-        let keep_from = self.bases.partition_point(|b| b.stamp < horizon);
+        // Base poses older than every window a joint state can still need are dropped: pending
+        // ones, and future ones (newer than every joint state seen, or else out of order). Base
+        // poses may run ahead of the joint states; at most MAX_BASES are kept.
+        let oldest_needed = self.pending.front().map_or(self.newest_joints, |j| j.stamp.min(self.newest_joints));
+        let horizon = oldest_needed.saturating_sub(self.tolerance);
+        let mut keep_from = self.bases.partition_point(|b| b.stamp < horizon);
+        keep_from = keep_from.max(self.bases.len().saturating_sub(MAX_BASES));
         self.bases.drain(..keep_from);
     }
 

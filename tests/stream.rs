@@ -52,6 +52,11 @@ fn free_flyer_pairs_nearest_within_tolerance_in_any_interleaving() {
     let (oa, da) = outputs(&ev, &a, &js, &bs);
     let (ob, db) = outputs(&ev, &b, &js, &bs);
     let (oc, dc) = outputs(&ev, &c, &js, &bs);
+    // Base poses running ahead of the joint states (all of them first).
+    let d: Vec<(bool, usize)> = (0..=n).map(|k| (false, k)).chain((0..n).map(|k| (true, k))).collect();
+    let (od, dd) = outputs(&ev, &d, &js, &bs);
+    assert!(dd.is_empty(), "{dd:?}");
+    assert_eq!(oa, od);
     assert_eq!(oa.len(), n);
     assert!(da.is_empty() && db.is_empty() && dc.is_empty(), "{da:?}");
     assert_eq!(oa, ob);

@@ -82,32 +82,39 @@ pub struct LiveState {
 impl LiveState {
     pub fn feed(&mut self, served: Option<&Served>, live: &LiveSettings, m: Incoming) -> Vec<LiveEvent> {
         let mut out = Vec::new();
+        self.buffer.push_back(m);
+        if self.buffer.len() > MAX_BUFFERED {
+            self.buffer.pop_front();
+            self.buffer_dropped += 1;
+        }
+        self.drain(served, live, &mut out);
+        out
+    }
+
+    /// Run the buffered messages through the stream of the current map; without a usable map keep
+    /// them (and say so once).
+    fn drain(&mut self, served: Option<&Served>, live: &LiveSettings, out: &mut Vec<LiveEvent>) {
         let ev = match served.map(|s| (s.generation, s.evaluator())) {
             Some((g, Ok(ev))) => {
                 if self.generation != g || self.stream.is_none() {
                     self.generation = g;
                     self.stream = Some(FlatOutputStream::new(ev, live.tolerance));
-                    if !self.buffer.is_empty() {
+                    if self.buffer.len() > 1 {
                         out.push(LiveEvent::Status(format!("streaming: replaying {} message(s) buffered before the map was ready", self.buffer.len())));
                     }
                 }
                 ev
             }
             _ => {
-                if self.buffer.is_empty() {
+                if self.buffer.len() == 1 {
                     out.push(LiveEvent::Status("buffering joint states until a flat-output map is ready".into()));
                 }
-                self.buffer.push_back(m);
-                if self.buffer.len() > MAX_BUFFERED {
-                    self.buffer.pop_front();
-                    self.buffer_dropped += 1;
-                }
-                return out;
+                return;
             }
         };
-        let Some(stream) = self.stream.as_mut() else { return out };
+        let Some(stream) = self.stream.as_mut() else { return };
         let mut events = Vec::new();
-        for m in self.buffer.drain(..).chain(std::iter::once(m)) {
+        for m in self.buffer.drain(..) {
             events.extend(match m {
                 Incoming::Joints(j) => stream.push_joints(ev, j),
                 Incoming::Base(b) => {
@@ -116,13 +123,16 @@ impl LiveState {
                 }
             });
         }
-        self.collect(events, &mut out);
-        out
+        self.collect(events, out);
     }
 
-    /// Decide joint states whose base pose is overdue (no base pose for half a second).
-    pub fn tick(&mut self, served: Option<&Served>) -> Vec<LiveEvent> {
+    /// Periodic work: replay buffered messages once a map is ready (even if nothing new comes),
+    /// and decide joint states whose base pose is overdue (no base pose for half a second).
+    pub fn tick(&mut self, served: Option<&Served>, live: &LiveSettings) -> Vec<LiveEvent> {
         let mut out = Vec::new();
+        if !self.buffer.is_empty() {
+            self.drain(served, live, &mut out);
+        }
         let (Some(stream), Some(Ok(ev))) = (self.stream.as_mut(), served.map(|s| s.evaluator())) else { return out };
         if stream.pending() > 0 && self.last_base.is_none_or(|t| t.elapsed().as_millis() >= 500) {
             let events = stream.flush(ev);
@@ -138,7 +148,7 @@ impl LiveState {
                 StreamEvent::Dropped(d) => {
                     // Report the first drop and then every 100th, not every one.
                     self.reported_drops += 1;
-                    if self.reported_drops == 1 || self.reported_drops % 100 == 0 {
+                    if self.reported_drops == 1 || self.reported_drops.is_multiple_of(100) {
                         out.push(LiveEvent::Status(format!("streaming: {} joint state(s) dropped so far; latest: {}", self.reported_drops, d.reason)));
                     }
                 }

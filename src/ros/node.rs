@@ -39,7 +39,7 @@ const DEFAULT_NODE: &str = "geoflat";
 /// What the DDS side publishes for the other threads.
 enum Outgoing {
     Status(String),
-    Map(FlatOutputMapMsg),
+    Map(Box<FlatOutputMapMsg>),
 }
 
 fn latched() -> QosProfile {
@@ -228,7 +228,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
                 },
                 Outgoing::Map(msg) => match node.create_publisher::<FlatOutputMapMsg>(&map_topic, Some(latched())) {
                     Ok(p) => {
-                        let _ = p.publish(msg);
+                        let _ = p.publish(*msg);
                         map_pub = Some(p);
                     }
                     Err(e) => eprintln!("[geoflat] cannot publish the map: {e:?}"),
@@ -291,7 +291,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         let events = match m {
             In::Joints(js) => live_state.feed(snapshot.as_deref(), &live, Incoming::Joints(joint_sample(&js))),
             In::Base(stamp, pose) => live_state.feed(snapshot.as_deref(), &live, Incoming::Base(base_sample(stamp, &pose))),
-            In::Tick => live_state.tick(snapshot.as_deref()),
+            In::Tick => live_state.tick(snapshot.as_deref(), &live),
         };
         for e in events {
             match e {
@@ -409,7 +409,7 @@ fn solver_thread(
         if let Ok(mut g) = served.write() {
             *g = Some(Arc::clone(&s));
         }
-        let _ = outgoing.send_blocking(Outgoing::Map(msg.clone()));
+        let _ = outgoing.send_blocking(Outgoing::Map(Box::new(msg.clone())));
         let v = &s.map.section.verdict;
         status(match msg.verdict.as_str() {
             "none" => format!("serving '{robot}' (generation {generation}): no geometric flat output ({}); services refuse", v.reason),

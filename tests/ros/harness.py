@@ -18,6 +18,10 @@ Scenarios (one line per check, `ok` / `FAIL`; exit 1 if any check failed):
   g  parameters: `problem` text from a --params-file, world_frame; a missing problem_file
   bench     1000 ToFlatOutput calls with a 100-configuration batch: median / p99 round trip
   selftest  the client against an in-process Python server stand-in (no node; debugging only)
+  bag_live (h) [--problem P] [--mode raw|decoded] BAG...   (takes the rest of the command line)
+            the live stream: a bag played (tests/ros/bag_player.py) into a node started without
+            --urdf; /geoflat/flat_output and /tf recorded and compared message for message with
+            `geoflat replay` of the same bag
 """
 import os
 import random
@@ -60,6 +64,17 @@ def latched_qos(depth=1):
     )
 
 
+def stream_qos(depth=None):
+    """The live stream's topics: reliable, volatile; KeepAll unless a depth is given (a recorder
+    must not lose anything)."""
+    return Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)),
+        Policy.Durability.Volatile,
+        Policy.History.KeepAll if depth is None else Policy.History.KeepLast(depth),
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
+
+
 def service_qos():
     # rmw_qos_profile_services_default is reliable, volatile, keep last 10; keep all is safe on our side.
     return Qos(
@@ -76,6 +91,9 @@ class Dds:
     def __init__(self):
         self.dp = DomainParticipant(DOMAIN)
         self.topics = {}
+        self.players = []
+        self._pub_reader = None
+        self._pub_topics = set()
 
     def topic(self, name, typ):
         key = (name, typ.__idl_typename__)
@@ -89,11 +107,47 @@ class Dds:
     def sub(self, topic, typ, depth=20):
         return Sub(self, "rt" + topic, typ, depth)
 
+    def stream_sub(self, topic, typ, depth=None):
+        """A recorder: reliable, volatile, KeepAll (or KeepLast depth); .seen, .stamps (arrival times)."""
+        return Sub(self, "rt" + topic, typ, depth, qos=stream_qos(depth))
+
+    def wait_publications(self, topics, timeout_s=15.0):
+        """True once this participant has discovered (SEDP) a writer on every ROS topic in `topics`.
+        A reader created after that is matched to a proxy writer Cyclone already knows, so the
+        writer's first heartbeat is not dropped as coming from an unknown writer (see
+        scenario bag_live)."""
+        from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+
+        if self._pub_reader is None:
+            self._pub_reader = BuiltinDataReader(self.dp, BuiltinTopicDcpsPublication)
+        want = {"rt" + t for t in topics}
+        end = time.monotonic() + timeout_s
+        while True:
+            for s in self._pub_reader.take(N=200):
+                if getattr(s, "topic_name", None):
+                    self._pub_topics.add(s.topic_name)
+            if want <= self._pub_topics:
+                return True
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.02)
+
+    def bag_player(self, bag, mode="raw", topics=None):
+        """A `ros2 bag play` stand-in in a participant of its own (tests/ros/bag_player.py)."""
+        import bag_player
+
+        p = bag_player.BagPlayer(bag, mode=mode, domain=DOMAIN, topics=topics)
+        self.players.append(p)
+        return p
+
     def client(self, service, srv):
         req_t, resp_t = rt.REGISTRY.services[f"geoflat_msgs/{srv}"]
         return Client(self, service, req_t, resp_t)
 
     def close(self):
+        for p in self.players:
+            p.close()
+        self.players = []
         dp, self.dp = self.dp, None
         self.topics = {}
         if dp is not None:
@@ -103,18 +157,21 @@ class Dds:
 class Sub:
     """A reader that keeps everything it received (`seen`) and can wait for a sample."""
 
-    def __init__(self, dds, dds_topic, typ, depth):
-        self.reader = DataReader(dds.dp, dds.topic(dds_topic, typ), qos=latched_qos(depth))
+    def __init__(self, dds, dds_topic, typ, depth, qos=None):
+        self.reader = DataReader(dds.dp, dds.topic(dds_topic, typ), qos=latched_qos(depth) if qos is None else qos)
         self.ws = WaitSet(dds.dp)
         self.rc = ReadCondition(self.reader, ANY)
         self.ws.attach(self.rc)
         self.seen = []
+        self.arrivals = []  # monotonic time each sample of `seen` was taken
 
     def poll(self, timeout_s=0.0):
         if timeout_s > 0:
             self.ws.wait(duration(seconds=timeout_s))
         new = [s for s in self.reader.take(N=1000) if getattr(s, "sample_info", None) is not None and s.sample_info.valid_data]
         self.seen.extend(new)
+        now = time.monotonic()
+        self.arrivals.extend(now for _ in new)
         return new
 
     def wait_for(self, pred, timeout_s):

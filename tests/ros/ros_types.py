@@ -161,6 +161,57 @@ class MultiDOFJointTrajectory(IdlStruct, typename="trajectory_msgs::msg::dds_::M
     points: types.sequence[MultiDOFJointTrajectoryPoint] = field(default_factory=list)
 
 
+# geometry_msgs/msg/PoseStamped: Header header, Pose pose
+@dataclass
+@annotate.final
+class PoseStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PoseStamped_"):
+    header: Header = field(default_factory=Header)
+    pose: Pose = field(default_factory=Pose)
+
+
+# geometry_msgs/msg/PoseWithCovariance: Pose pose, float64[36] covariance (a fixed array: no length)
+@dataclass
+@annotate.final
+class PoseWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovariance_"):
+    pose: Pose = field(default_factory=Pose)
+    covariance: types.array[types.float64, 36] = field(default_factory=lambda: [0.0] * 36)
+
+
+# geometry_msgs/msg/TwistWithCovariance: Twist twist, float64[36] covariance
+@dataclass
+@annotate.final
+class TwistWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::TwistWithCovariance_"):
+    twist: Twist = field(default_factory=Twist)
+    covariance: types.array[types.float64, 36] = field(default_factory=lambda: [0.0] * 36)
+
+
+# nav_msgs/msg/Odometry: Header header, string child_frame_id, PoseWithCovariance pose,
+# TwistWithCovariance twist
+@dataclass
+@annotate.final
+class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    pose: PoseWithCovariance = field(default_factory=PoseWithCovariance)
+    twist: TwistWithCovariance = field(default_factory=TwistWithCovariance)
+
+
+# geometry_msgs/msg/TransformStamped: Header header, string child_frame_id, Transform transform
+@dataclass
+@annotate.final
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    transform: Transform = field(default_factory=Transform)
+
+
+# tf2_msgs/msg/TFMessage: geometry_msgs/TransformStamped[] transforms
+@dataclass
+@annotate.final
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: types.sequence[TransformStamped] = field(default_factory=list)
+
+
 KNOWN: Dict[str, type] = {
     "builtin_interfaces/Time": Time,
     "builtin_interfaces/Duration": Duration,
@@ -177,6 +228,12 @@ KNOWN: Dict[str, type] = {
     "trajectory_msgs/JointTrajectory": JointTrajectory,
     "trajectory_msgs/MultiDOFJointTrajectoryPoint": MultiDOFJointTrajectoryPoint,
     "trajectory_msgs/MultiDOFJointTrajectory": MultiDOFJointTrajectory,
+    "geometry_msgs/PoseStamped": PoseStamped,
+    "geometry_msgs/PoseWithCovariance": PoseWithCovariance,
+    "geometry_msgs/TwistWithCovariance": TwistWithCovariance,
+    "nav_msgs/Odometry": Odometry,
+    "geometry_msgs/TransformStamped": TransformStamped,
+    "tf2_msgs/TFMessage": TFMessage,
 }
 
 # --------------------------------------------------------------------------------------------------

@@ -11,10 +11,14 @@ dataclasses of ros_types.py and rclpy's generated classes fit):
     client(service, "ToFlatOutput" | "LiftTrajectory") -> .wait_matched(timeout_s), .call(req, timeout_s)
                                                            (response or None), .describe()
     close()
+    optional (scenario bag_live / h only):
+    stream_sub(topic, type, depth=None) -> like sub, reliable, volatile, KeepAll; .matched(), .arrivals
+    bag_player(bag, mode) -> .items, .encode_mismatches, .wait_matched(topics, timeout_s), .describe(),
+                             .start(), .done(), .published, .error, .max_late, .wait_for_acks(s), .duration_s()
   M: Time Duration Header String Point Quaternion Pose Vector3 Twist Transform JointState
      JointTrajectoryPoint JointTrajectory MultiDOFJointTrajectoryPoint MultiDOFJointTrajectory
      FlatOutputMap LiftPoint ToFlatOutput_Request ToFlatOutput_Response LiftTrajectory_Request
-     LiftTrajectory_Response
+     LiftTrajectory_Response; for bag_live also PoseStamped TFMessage
 """
 import argparse
 import json
@@ -1150,8 +1154,300 @@ def scenario_bench(h, calls=1000, batch=100):
     h.check(True, f"bench: median {med:.3f} ms, p99 {p99:.3f} ms")
 
 
+# --------------------------------------------------------------------------------------------------
+# h / bag_live: a bag played into the node vs `geoflat replay` of the same bag
+
+
+def bag_summary(bag):
+    """What the scenario needs to know about a bag (read with rosbags, not DDS): messages per
+    topic, the robot_description text and log time, the first joint state's log time."""
+    from pathlib import Path
+
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    out = {"counts": {}, "urdf": None, "desc_time": None, "first_js": None, "js_before_desc": 0, "types": {}}
+    with Reader(Path(bag)) as r:
+        out["types"] = {c.topic: c.msgtype for c in r.connections}
+        for conn, t, raw in r.messages():
+            out["counts"][conn.topic] = out["counts"].get(conn.topic, 0) + 1
+            if conn.topic == "/robot_description" and out["urdf"] is None:
+                out["urdf"] = ts.deserialize_cdr(raw, conn.msgtype).data
+                out["desc_time"] = t
+            elif conn.topic == "/joint_states":
+                if out["first_js"] is None:
+                    out["first_js"] = t
+                if out["urdf"] is None:
+                    out["js_before_desc"] += 1
+    return out
+
+
+def read_replay_bag(path, pose_topic="/geoflat/flat_output"):
+    """The PoseStamped and TFMessage streams of `geoflat replay --out` (rosbags decodes them)."""
+    from pathlib import Path
+
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    poses, tfs, types = [], [], {}
+    with Reader(Path(path)) as r:
+        types = {c.topic: c.msgtype for c in r.connections}
+        for conn, _, raw in r.messages():
+            m = ts.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic == pose_topic:
+                poses.append(pose_fields(m))
+            elif conn.topic == "/tf":
+                tfs.append(tf_fields(m))
+    return poses, tfs, types
+
+
+def _stamp_fields(prefix, header):
+    return [(f"{prefix}header.stamp.sec", int(header.stamp.sec)), (f"{prefix}header.stamp.nanosec", int(header.stamp.nanosec)),
+            (f"{prefix}header.frame_id", str(header.frame_id))]
+
+
+def pose_fields(m):
+    """A geometry_msgs/PoseStamped (any binding with the ROS field names) as [(field, value)]."""
+    p, o = m.pose.position, m.pose.orientation
+    return _stamp_fields("", m.header) + [
+        ("pose.position.x", float(p.x)), ("pose.position.y", float(p.y)), ("pose.position.z", float(p.z)),
+        ("pose.orientation.x", float(o.x)), ("pose.orientation.y", float(o.y)), ("pose.orientation.z", float(o.z)),
+        ("pose.orientation.w", float(o.w))]
+
+
+def tf_fields(m):
+    """A tf2_msgs/TFMessage as [(field, value)], every transform."""
+    out = [("len(transforms)", len(m.transforms))]
+    for i, t in enumerate(m.transforms):
+        pre = f"transforms[{i}]."
+        tr, r = t.transform.translation, t.transform.rotation
+        out += _stamp_fields(pre, t.header) + [(pre + "child_frame_id", str(t.child_frame_id))] + [
+            (pre + "transform.translation.x", float(tr.x)), (pre + "transform.translation.y", float(tr.y)),
+            (pre + "transform.translation.z", float(tr.z)), (pre + "transform.rotation.x", float(r.x)),
+            (pre + "transform.rotation.y", float(r.y)), (pre + "transform.rotation.z", float(r.z)),
+            (pre + "transform.rotation.w", float(r.w))]
+    return out
+
+
+def _stamp_of(fields):
+    d = dict(fields)
+    for k in ("header.stamp.sec", "transforms[0].header.stamp.sec"):
+        if k in d:
+            return (d[k], d[k.replace(".sec", ".nanosec")])
+    return None
+
+
+def _fmt_stamp(s):
+    return "none" if s is None else f"{s[0]}.{s[1]:09d}"
+
+
+def compare_streams(h, what, live, ref, tol=1e-12):
+    """Message for message: the same count, every field equal (floats to tol, relative above 1).
+    Reports the first differing message in full; returns True if all agree."""
+    import struct
+
+    ok = h.check(len(live) == len(ref), f"{what}: the same number of messages live and replayed", f"live {len(live)}, replay {len(ref)}")
+    if len(live) != len(ref):
+        ls, rs = [_stamp_of(x) for x in live], [_stamp_of(x) for x in ref]
+        missing = [s for s in rs if s not in set(ls)]
+        extra = [s for s in ls if s not in set(rs)]
+        dup = len(ls) - len(set(ls))
+        h.info(f"{what}: stamps replayed but not live: {len(missing)} {[_fmt_stamp(s) for s in missing[:8]]}; "
+               f"live but not replayed: {len(extra)} {[_fmt_stamp(s) for s in extra[:8]]}; duplicate live stamps: {dup}; "
+               f"live first/last {_fmt_stamp(ls[0] if ls else None)}/{_fmt_stamp(ls[-1] if ls else None)}, "
+               f"replay first/last {_fmt_stamp(rs[0] if rs else None)}/{_fmt_stamp(rs[-1] if rs else None)}")
+    first, bad, worst, floats, identical = None, 0, 0.0, 0, 0
+    for i, (a, b) in enumerate(zip(live, ref)):
+        diffs = []
+        if [k for k, _ in a] != [k for k, _ in b]:
+            diffs.append(f"fields {[k for k, _ in a]} vs {[k for k, _ in b]}")
+        else:
+            for (k, x), (_, y) in zip(a, b):
+                if isinstance(y, float):
+                    floats += 1
+                    if struct.pack("<d", x) == struct.pack("<d", y):
+                        identical += 1
+                        continue
+                    err = abs(x - y) if math.isfinite(x) and math.isfinite(y) else math.inf
+                    worst = max(worst, err)
+                    if not close(x, y, tol):
+                        diffs.append(f"{k}: live {x!r} vs replay {y!r} (diff {x - y:.3e})")
+                elif x != y:
+                    diffs.append(f"{k}: live {x!r} vs replay {y!r}")
+        if diffs:
+            bad += 1
+            if first is None:
+                first = (i, diffs, a, b)
+    detail = ""
+    if first is not None:
+        i, diffs, a, b = first
+        detail = (f"{bad} of {min(len(live), len(ref))} compared messages differ; first: #{i} (stamp live {_fmt_stamp(_stamp_of(a))}, "
+                  f"replay {_fmt_stamp(_stamp_of(b))}): " + "; ".join(diffs[:12])
+                  + f"\n        live   #{i}: {dict(a)}\n        replay #{i}: {dict(b)}")
+    ok = h.check(first is None, f"{what}: every message equal to `geoflat replay`'s (stamps, frames exactly; numbers to {tol:g})", detail) and ok
+    if floats:
+        h.info(f"{what}: {identical} of {floats} numbers bit-identical, largest difference {worst:.1e}")
+    return ok
+
+
+def parse_bag_live(argv):
+    ap = argparse.ArgumentParser(prog="harness.py --geoflat G --repo R bag_live",
+                                 description="Play bags into the node (started without --urdf; the description comes from the bag) and "
+                                             "compare /geoflat/flat_output and /tf with `geoflat replay` of the same bag.")
+    ap.add_argument("bags", nargs="+", help="rosbag2 bags (directories or files), each played into a fresh node")
+    ap.add_argument("--problem", help="problem file (default: robots/<robot name of the bag's robot_description>.yaml)")
+    ap.add_argument("--mode", choices=["raw", "decoded"], default="raw",
+                    help="publish the bag's CDR bytes (raw, like ros2 bag play) or rosbags-decoded messages via ros_types (decoded)")
+    ap.add_argument("--quiet", type=float, default=1.5, help="after playback, wait until no new output for this long (s)")
+    ap.add_argument("--tol", type=float, default=1e-12, help="tolerance on poses (relative above 1)")
+    ap.add_argument("--early-recorder", action="store_true",
+                    help="create the recorder before the node starts instead of after its writers are discovered: "
+                         "reproduces the loss of samples of the node's first burst (Cyclone's first-heartbeat rule, see the scenario)")
+    return ap.parse_args(argv)
+
+
+def scenario_bag_live(h, args):
+    """Bags played into the node vs `geoflat replay`: /geoflat/flat_output and /tf message for message."""
+    for k, bag in enumerate(args.bags):
+        try:
+            _bag_live_one(h, os.path.abspath(bag), args, k)
+        except Failed as e:
+            h.info(f"{bag}: aborted after: {e}")
+        finally:
+            h.teardown()
+
+
+def _bag_live_one(h, bag, args, k):
+    import re
+
+    label = f"{os.path.basename(bag.rstrip('/'))}"
+    d = h.open()
+    if not hasattr(d, "bag_player") or not hasattr(d, "stream_sub"):
+        h.require(False, f"{label}: the transport {getattr(h.transport, 'name', '?')} can play bags (bag_player, stream_sub)")
+    info = bag_summary(bag)
+    h.require(info["urdf"] is not None, f"{label}: the bag has a /robot_description message", f"topics {info['counts']}")
+    m = re.search(r'<robot\s+name\s*=\s*"([^"]+)"', info["urdf"])
+    robot = m.group(1) if m else "?"
+    problem = os.path.abspath(args.problem) if args.problem else h.path(f"robots/{robot}.yaml")
+    h.require(os.path.exists(problem), f"{label}: problem file for robot '{robot}'", problem)
+    base_topic = "/odom" if "/odom" in info["counts"] else None
+    desc_at = (info["desc_time"] - info["first_js"]) / 1e9 if info["first_js"] is not None else float("nan")
+    h.info(f"{label}: robot '{robot}', {info['counts']}; robot_description at {desc_at:+.3f} s from the first joint state "
+           f"({info['js_before_desc']} joint states before it); problem {os.path.relpath(problem, h.repo)}; mode {args.mode}")
+
+    # The recorder subscribes once the node's writers are known to this participant (as a
+    # `ros2 bag record` started after the node would). Created earlier (--early-recorder), a
+    # Cyclone reader can lose samples of the node's first burst: RustDDS's initial heartbeat
+    # reaches it before the writer is discovered and is dropped; RustDDS sends no periodic
+    # heartbeat while all is acknowledged; its next heartbeat goes out ahead of DATA still queued
+    # (it sends control traffic first), and Cyclone takes the first heartbeat it processes from a
+    # non-Cyclone writer as the start of live data for a volatile reader: DATA numbered up to that
+    # heartbeat's lastSN that arrive after it are discarded.
+    status = d.sub("/geoflat/status", M.String, depth=100)
+    if args.early_recorder:
+        poses = d.stream_sub("/geoflat/flat_output", M.PoseStamped)
+        tfs = d.stream_sub("/tf", M.TFMessage)
+    node = Node(h, name="geoflat", ns="/", problem_file=problem)
+    player = d.bag_player(bag, mode=args.mode)
+    n_msgs = len(player.items)
+    h.check(not player.encode_mismatches, f"{label}: ros_types encode all {n_msgs} bag messages to rosbags' exact bytes",
+            "; ".join(f"#{i} {t}: {x}" for i, t, x in player.encode_mismatches[:5]) + f" ({len(player.encode_mismatches)} in all)")
+    if not args.early_recorder:
+        h.require(d.wait_publications(["/geoflat/flat_output", "/tf"], 15), f"{label}: the node's /geoflat/flat_output and /tf writers are discovered",
+                  f"node alive={node.alive()}\n{node.tail()}")
+        poses = d.stream_sub("/geoflat/flat_output", M.PoseStamped)
+        tfs = d.stream_sub("/tf", M.TFMessage)
+    end = time.monotonic() + 15
+    while time.monotonic() < end and not (poses.matched() and tfs.matched()):
+        time.sleep(0.02)
+    h.require(poses.matched() and tfs.matched(), f"{label}: the recorder is matched with the node's /geoflat/flat_output and /tf writers",
+              f"matched writers: flat_output {poses.matched()}, tf {tfs.matched()}; node alive={node.alive()}\n{node.tail()}")
+    time.sleep(0.3)  # the node's side of the match (it sends nothing to a reader it has not matched yet)
+    played = [t for t in ("/robot_description", "/joint_states", base_topic) if t]
+    h.require(player.wait_matched(played, 15), f"{label}: the node subscribes {', '.join(played)} (the player's writers are matched)",
+              f"{player.describe()}; node alive={node.alive()}\n{node.tail()}")
+
+    player.start()
+    while not player.done():
+        poses.poll(0.05)
+        tfs.poll(0.0)
+        status.poll(0.0)
+    play_end = time.monotonic()
+    h.check(player.error is None, f"{label}: the player published all {n_msgs} messages", f"{player.published} published; error {player.error}")
+    # wait until the node has been quiet for args.quiet s (free-flyer: the last ones come ~0.5 s after the end)
+    deadline = play_end + 20.0
+    while True:
+        poses.poll(0.05)
+        tfs.poll(0.0)
+        status.poll(0.0)
+        last = max([play_end] + poses.arrivals[-1:] + tfs.arrivals[-1:])
+        now = time.monotonic()
+        if now - last >= args.quiet or now > deadline:
+            break
+    tail_s = max(poses.arrivals[-1:] + tfs.arrivals[-1:] + [play_end]) - play_end
+    acked = player.wait_for_acks(5.0)
+    h.info(f"{label}: played {player.published} messages over {player.duration_s():.3f} s (worst lateness {player.max_late * 1000:.1f} ms; "
+           f"all acknowledged by the node: {acked})")
+    h.info(f"{label}: received {len(poses.seen)} PoseStamped and {len(tfs.seen)} TFMessage; the last {tail_s:.3f} s after the end of playback")
+    statuses = [s.data for s in status.seen]
+    h.info(f"{label}: node statuses: {statuses[:12]}" + (f" ... ({len(statuses)} in all)" if len(statuses) > 12 else ""))
+    h.check(node.alive(), f"{label}: the node is still running", node.tail())
+    if info["js_before_desc"] > 0:
+        h.check(any("buffer" in s for s in statuses),
+                f"{label}: the node reports buffering the {info['js_before_desc']} joint states that came before the robot_description",
+                f"statuses {statuses}")
+
+    # the same bag offline
+    out_dir = os.path.join(h.tmp, f"replay-{k}-{label}")
+    code, _, err = h.cli(["replay", bag, "--problem", problem, "--out", out_dir, "-q"], None)
+    h.require(code == 0, f"{label}: `geoflat replay --out` succeeds", f"exit {code}: {err.strip()}")
+    ref_poses, ref_tfs, out_types = read_replay_bag(out_dir)
+    h.info(f"{label}: geoflat replay: {len(ref_poses)} PoseStamped, {len(ref_tfs)} TFMessage ({err.strip().splitlines()[-1] if err.strip() else 'no summary'})")
+    h.check(out_types.get("/geoflat/flat_output") == "geometry_msgs/msg/PoseStamped" and out_types.get("/tf") == "tf2_msgs/msg/TFMessage",
+            f"{label}: the replayed bag has /geoflat/flat_output (PoseStamped) and /tf (TFMessage)", repr(out_types))
+    n_js = info["counts"].get("/joint_states", 0)
+    if len(ref_poses) != n_js:
+        h.info(f"{label}: note: {n_js} joint states in the bag, {len(ref_poses)} flat outputs replayed")
+    live_poses = [pose_fields(x) for x in poses.seen]
+    live_tfs = [tf_fields(x) for x in tfs.seen]
+    ok = compare_streams(h, f"{label} /geoflat/flat_output", live_poses, ref_poses, args.tol)
+    ok = compare_streams(h, f"{label} /tf", live_tfs, ref_tfs, args.tol) and ok
+    if not ok:  # where the difference comes from
+        ref_st = [_stamp_of(x) for x in ref_poses]
+        lp, lt = {_stamp_of(x) for x in live_poses}, {_stamp_of(x) for x in live_tfs}
+        both = [x for x in ref_st if x not in lp and x not in lt]
+        one = [x for x in ref_st if (x in lp) != (x in lt)]
+        if one:
+            h.info(f"{label}: {len(one)} output(s) arrived on only one of the two topics (the node computed them; lost in delivery): "
+                   f"{[(_fmt_stamp(x), 'PoseStamped missing' if x not in lp else 'TFMessage missing') for x in one[:8]]}")
+        if both:
+            h.info(f"{label}: {len(both)} replayed output(s) on neither live topic (the node did not produce them): "
+                   f"{[_fmt_stamp(x) for x in both[:8]]}; node drops reported: {[x for x in statuses if 'dropped' in x][:3]}")
+
+
+scenario_bag_live.parse = parse_bag_live
+
+
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g}
 EXTRA = {"bench": scenario_bench}
+# Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
+WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
+
+
+def _split_argv(argv):
+    """(the harness's arguments, the scenario taking arguments or None, its arguments)."""
+    i = 0
+    while i < len(argv):
+        t = argv[i]
+        if t in ("--geoflat", "--repo"):
+            i += 2
+            continue
+        if t in WITH_ARGS:
+            return argv[:i], t, argv[i + 1:]
+        i += 1
+    return argv, None, []
 
 
 def run(transport, messages, extra=None, description=None):
@@ -1163,8 +1459,15 @@ def run(transport, messages, extra=None, description=None):
     ap.add_argument("--geoflat", required=True, help="the geoflat binary")
     ap.add_argument("--repo", required=True, help="the repository root (robots/, msg/)")
     ap.add_argument("-v", "--verbose", action="store_true", help="print details of passing checks too")
-    ap.add_argument("scenarios", nargs="+", help=f"{', '.join(SCENARIOS)}, all, {', '.join(extra)}")
-    a = ap.parse_args()
+    ap.add_argument("scenarios", nargs="*", help=f"{', '.join(SCENARIOS)}, all, {', '.join(extra)}; "
+                    f"last, with its own arguments: {' | '.join(WITH_ARGS)} ARGS... (see `bag_live --help`)")
+    own, with_args, rest = _split_argv(sys.argv[1:])
+    a = ap.parse_args(own)
+    scenario_args = {}
+    if with_args is not None:
+        scenario_args[with_args] = WITH_ARGS[with_args].parse(rest)
+    if not a.scenarios and with_args is None:
+        ap.error("no scenario given")
     names = []
     for s in a.scenarios:
         if s == "all":
@@ -1173,15 +1476,20 @@ def run(transport, messages, extra=None, description=None):
             names.append(s)
         else:
             ap.error(f"unknown scenario {s!r}")
+    if with_args is not None:
+        names.append(with_args)
     h = Harness(transport, a.geoflat, a.repo, a.verbose)
     times = {}
     for name in names:
         h.scenario = name
-        fn = SCENARIOS.get(name) or extra[name]
+        fn = SCENARIOS.get(name) or extra.get(name) or WITH_ARGS[name]
         print(f"=== {name}: {(fn.__doc__ or name).strip().splitlines()[0]}", flush=True)
         t0 = time.monotonic()
         try:
-            fn(h)
+            if name in scenario_args:
+                fn(h, scenario_args[name])
+            else:
+                fn(h)
         except Failed as e:
             print(f"     [{name}] scenario aborted after: {e}", flush=True)
         except Exception:  # noqa: BLE001
