@@ -27,6 +27,8 @@ pub enum Error {
     Input(String),
     #[error("numerical failure: {0}")]
     Numerical(String),
+    #[error("ROS 2 / DDS: {0}")]
+    Dds(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

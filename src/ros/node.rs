@@ -54,7 +54,7 @@ fn service_qos() -> QosProfile {
 }
 
 fn dds_err(what: &str, e: impl std::fmt::Debug) -> Error {
-    Error::Input(format!("ROS 2: cannot create {what}: {e:?}"))
+    Error::Dds(format!("cannot create {what}: {e:?}"))
 }
 
 /// Where the problem comes from, read at start-up (a bad one is reported in the status).
@@ -109,7 +109,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
 
     let shutdown = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(|e| Error::Input(format!("cannot install signal handler: {e}")))?;
+        signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(|e| Error::Dds(format!("cannot install the signal handler: {e}")))?;
     }
 
     let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| dds_err("the DDS context", e))?;
@@ -200,7 +200,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         std::thread::Builder::new()
             .name("geoflat-solver".into())
             .spawn(move || solver_thread(job_rx, problem, frame_id, desc, served, outgoing, status))
-            .map_err(|e| Error::Input(format!("cannot start the solver thread: {e}")))?;
+            .map_err(|e| Error::Dds(format!("cannot start the solver thread: {e}")))?;
     }
 
     match &problem {
