@@ -151,3 +151,29 @@ fn rclpy_scenarios_run_or_report_skipped() {
         assert!(text.contains("skipped: rclpy not available"), "{text}");
     }
 }
+
+/// Parameters with bad values stop the node at start with a message naming them (exit code 2).
+/// Run in a private network namespace too, in case a participant were ever started first.
+#[test]
+fn bad_parameters_are_refused_at_start() {
+    if std::env::var("GEOFLAT_SKIP_ROS").as_deref() == Ok("1") {
+        return;
+    }
+    let repo = env!("CARGO_MANIFEST_DIR");
+    for (param, needle) in [
+        ("input_reliability:=maybe", "`input_reliability` is 'maybe'"),
+        ("base_pose_type:=imu", "`base_pose_type` is 'imu'"),
+        ("pairing_tolerance:=-1.0", "`pairing_tolerance` must be a non-negative number"),
+        ("world_frame:=[1, 2]", "`world_frame` must be a string"),
+    ] {
+        let out = Command::new("bash")
+            .args(["tests/ros/run_in_netns.sh", env!("CARGO_BIN_EXE_geoflat"), "node", "--ros-args", "-p", "problem_file:=robots/planar_rocket.yaml", "-p", param])
+            .current_dir(repo)
+            .env_remove("GEOFLAT_IN_NETNS")
+            .output()
+            .expect("bash");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{param}: {err}");
+        assert!(err.contains(needle), "{param}: expected '{needle}' in: {err}");
+    }
+}

@@ -15,6 +15,8 @@ pub struct LiveSettings {
     pub base_kind: BaseKind,
     pub tolerance: f64,
     pub child_frame: String,
+    /// Subscribe joint states and base poses reliably (else best effort).
+    pub reliable_inputs: bool,
 }
 
 impl LiveSettings {
@@ -37,7 +39,13 @@ impl LiveSettings {
             Some(ParamValue::Integer(v)) if *v >= 0 => *v as f64,
             Some(other) => return Err(Error::Input(format!("parameter `pairing_tolerance` must be a non-negative number of seconds, got {other:?}"))),
         };
+        let reliable_inputs = match string("input_reliability", "reliable")?.as_str() {
+            "reliable" => true,
+            "best_effort" => false,
+            other => return Err(Error::Input(format!("parameter `input_reliability` is '{other}': use `reliable` or `best_effort`"))),
+        };
         Ok(LiveSettings {
+            reliable_inputs,
             joint_states_topic: string("joint_states_topic", "/joint_states")?,
             base_topic: string("base_pose_topic", "/odom")?,
             base_kind,

@@ -150,16 +150,19 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         .map_err(|e| dds_err("~/lift_trajectory", e))?;
 
     let stream_qos = QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 });
+    // Inputs: reliable by default (what ros2 bag play and joint_state_publisher offer); best effort
+    // on request, which also matches best-effort sensor publishers.
+    let input_qos = if live.reliable_inputs { stream_qos.clone() } else { stream_qos.clone().reliability_best_effort() };
     let js_topic = node.create_topic(&resolve(&live.joint_states_topic)?, MessageTypeName::new("sensor_msgs", "JointState"), &stream_qos).map_err(|e| dds_err("the joint states topic", e))?;
-    let js_sub = node.create_subscription::<JointState>(&js_topic, Some(stream_qos.clone())).map_err(|e| dds_err("the joint states subscription", e))?;
+    let js_sub = node.create_subscription::<JointState>(&js_topic, Some(input_qos.clone())).map_err(|e| dds_err("the joint states subscription", e))?;
     let (odom_sub, pose_sub) = match live.base_kind {
         BaseKind::Odometry => {
             let t = node.create_topic(&resolve(&live.base_topic)?, MessageTypeName::new("nav_msgs", "Odometry"), &stream_qos).map_err(|e| dds_err("the base pose topic", e))?;
-            (Some(node.create_subscription::<Odometry>(&t, Some(stream_qos.clone())).map_err(|e| dds_err("the odometry subscription", e))?), None)
+            (Some(node.create_subscription::<Odometry>(&t, Some(input_qos.clone())).map_err(|e| dds_err("the odometry subscription", e))?), None)
         }
         BaseKind::PoseStamped => {
             let t = node.create_topic(&resolve(&live.base_topic)?, MessageTypeName::new("geometry_msgs", "PoseStamped"), &stream_qos).map_err(|e| dds_err("the base pose topic", e))?;
-            (None, Some(node.create_subscription::<PoseStamped>(&t, Some(stream_qos.clone())).map_err(|e| dds_err("the base pose subscription", e))?))
+            (None, Some(node.create_subscription::<PoseStamped>(&t, Some(input_qos.clone())).map_err(|e| dds_err("the base pose subscription", e))?))
         }
     };
     let flat_topic = node.create_topic(&resolve("~/flat_output")?, MessageTypeName::new("geometry_msgs", "PoseStamped"), &stream_qos).map_err(|e| dds_err("~/flat_output", e))?;
