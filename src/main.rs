@@ -10,7 +10,7 @@ use std::io::{BufRead, Write};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "geoflat", version, about = "Find a robot's geometric flat output from its URDF (Welde & Kumar), verify it, and evaluate it")]
+#[command(name = "geoflat", version, about = "Find a robot's geometric flat output from its URDF (Welde & Kumar), verify it, evaluate it, lift flat-output plans to motions and inputs, serve it over ROS 2, and replay recorded bags")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -61,6 +61,7 @@ enum Command {
     /// The flat output along a recorded rosbag2 bag (MCAP or sqlite3; the directory or the file),
     /// written to a new MCAP bag (`--out`) or CSV (`--csv`); a summary either way.
     Replay {
+        /// The bag: its directory (with metadata.yaml) or one .mcap / .db3 file.
         bag: String,
         /// Problem file (actuation, symmetry, solver settings).
         #[arg(long)]
