@@ -24,6 +24,7 @@ use crate::model::JointKind;
 use crate::model::planar::kernel_vector;
 use crate::real::Real;
 use crate::section::VerdictKind;
+use nalgebra::DMatrix;
 use std::f64::consts::TAU;
 
 /// Taylor jet of order 4 (value to snap).
@@ -118,6 +119,16 @@ struct Solved {
     converged: bool,
     q: Vec<Jet4>,
     tau: Vec<f64>,
+    f: DMatrix<f64>,
+}
+
+/// One evaluation of the unactuated residual along the motion.
+struct Residual<const N: usize> {
+    e: Jet<N>,
+    q: Vec<Jet<N>>,
+    /// τ and the input matrix F at t = 0.
+    tau: Vec<f64>,
+    f: DMatrix<f64>,
 }
 
 /// Lifts flat-output samples of one map (immutable).
@@ -160,8 +171,8 @@ impl<'a> Lifter<'a> {
 
     /// The normalized unactuated residual e(t) as a jet, for the shape jet s(t) = s0 + s1 t +
     /// s2 t²/2 and flat-output jets `y`; also q(t), and τ and the normalization at t = 0.
-    /// Coefficients k ≤ N − 3 of e are exact.
-    fn residual<const N: usize>(&self, s: &[f64; 3], y: &[Jet<N>; 3]) -> (Jet<N>, Vec<Jet<N>>, Vec<f64>) {
+    /// Coefficients k ≤ N − 3 of e are exact. (τ and F at t = 0 serve the feed-forward inputs.)
+    fn residual<const N: usize>(&self, s: &[f64; 3], y: &[Jet<N>; 3]) -> Residual<N> {
         let b = &self.ev.bundle;
         let mut c = [0.0; N];
         c[0] = s[0];
@@ -174,18 +185,19 @@ impl<'a> Lifter<'a> {
         let q = self.ev.configuration(Jet::new(c), &self.flat_element(y));
         let frames = b.model.planar_frames(&q);
         let tau = b.model.inverse_dynamics_along(&frames, &b.gravity);
-        let n = kernel_vector(&b.planar_input_matrix(&frames));
+        let f = b.planar_input_matrix(&frames);
+        let n = kernel_vector(&f);
         let tau_re: Vec<f64> = tau.iter().map(|x| x.re()).collect();
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         let n_re: Vec<f64> = n.iter().map(|x| x.re()).collect();
         let scale = norm(&n_re).max(1e-300) * norm(&tau_re).max(self.force_floor);
         let e = n.iter().zip(&tau).fold(Jet::constant(0.0), |acc, (a, b)| acc + *a * *b) / Jet::constant(scale);
-        (e, q, tau_re)
+        Residual { e, q, tau: tau_re, f: f.map(|x| x.re()) }
     }
 
     /// e at (s, ṡ = 0, s̈ = 0) for the value of y, ẏ, ÿ (the static-shape residual of the scan).
     fn residual0(&self, s: f64, y: &[Jet4; 3]) -> f64 {
-        self.residual::<3>(&[s, 0.0, 0.0], &truncate(y)).0.c[0]
+        self.residual::<3>(&[s, 0.0, 0.0], &truncate(y)).e.c[0]
     }
 
     /// Newton on the shape jet s(t) = s0 + s1 t + s2 t²/2 from `guess` (s0, s1, s2): e(t) ≡ 0 to
@@ -194,23 +206,23 @@ impl<'a> Lifter<'a> {
     /// comes from a forward difference of the exact residual jet.
     fn solve(&self, y: &[Jet4; 3], guess: [f64; 3], hint: Option<Jet<3>>) -> Solved {
         let mut s = guess;
-        let (mut e, mut q, mut tau) = self.residual::<5>(&s, y);
+        let mut r = self.residual::<5>(&s, y);
         let mut d = hint.unwrap_or(Jet::<3>::constant(0.0));
         let mut converged = false;
         for it in 0..self.options.max_iterations {
-            if !e.c.iter().all(|x| x.is_finite()) {
+            if !r.e.c.iter().all(|x| x.is_finite()) {
                 break;
             }
             if (it == 0 && hint.is_none()) || it % 4 == 3 {
                 // The Jacobian, refreshed every few iterations (a chord method in between).
                 let h = 1e-7 * (1.0 + s[0].abs());
-                let (eh, _, _) = self.residual::<5>(&[s[0] + h, s[1], s[2]], y);
-                d = Jet::new(std::array::from_fn(|k| (eh.c[k] - e.c[k]) / h));
+                let eh = self.residual::<5>(&[s[0] + h, s[1], s[2]], y).e;
+                d = Jet::new(std::array::from_fn(|k| (eh.c[k] - r.e.c[k]) / h));
             }
             if d.c[0].is_nan() || d.c[0].abs() < 1e-12 {
                 break;
             }
-            let step = Jet::<3>::new([e.c[0], e.c[1], e.c[2]]) / d;
+            let step = Jet::<3>::new([r.e.c[0], r.e.c[1], r.e.c[2]]) / d;
             let step = [step.c[0], step.c[1], 2.0 * step.c[2]];
             // The step is the remaining error of the current iterate: accept it when small.
             if step[0].abs() <= 1e-10 && step[1].abs() <= 1e-8 * (1.0 + s[1].abs()) && step[2].abs() <= 1e-6 * (1.0 + s[2].abs()) {
@@ -218,9 +230,9 @@ impl<'a> Lifter<'a> {
                 break;
             }
             s = [s[0] - step[0].clamp(-0.5, 0.5), s[1] - step[1], s[2] - step[2]];
-            (e, q, tau) = self.residual::<5>(&s, y);
+            r = self.residual::<5>(&s, y);
         }
-        Solved { shape: s, residual: e.c[0].abs(), regularity: d.c[0].abs(), slope: d, converged, q, tau }
+        Solved { shape: s, residual: r.e.c[0].abs(), regularity: d.c[0].abs(), slope: d, converged, q: r.q, tau: r.tau, f: r.f }
     }
 
     /// Roots of the static-shape residual over S (global search), each refined by bisection.
@@ -325,7 +337,7 @@ impl<'a> Lifter<'a> {
         let q: Vec<f64> = sol.q.iter().map(|x| x.c[0]).collect();
         let qd: Vec<f64> = sol.q.iter().map(|x| x.c[1]).collect();
         let qdd: Vec<f64> = sol.q.iter().map(|x| 2.0 * x.c[2]).collect();
-        let f = b.input_matrix(&q);
+        let f = sol.f;
         let tau = nalgebra::DVector::from_column_slice(&sol.tau);
         let (inputs, input_residual) = match f.clone().svd(true, true).solve(&tau, 1e-12) {
             Ok(u) => {

@@ -132,6 +132,11 @@ pub fn planar_angle(q: &[f64]) -> std::result::Result<f64, String> {
     Ok(2.0 * y.atan2(w))
 }
 
+/// The quaternion [qx, qy, qz, qw] of a rotation by `angle` about +y (inverse of [`planar_angle`]).
+pub fn y_quaternion(angle: f64) -> [f64; 4] {
+    [0.0, (0.5 * angle).sin(), 0.0, (0.5 * angle).cos()]
+}
+
 /// The flat output as a world pose, with time derivatives of (x, z, angle) when asked.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FlatOutputPose {
@@ -172,7 +177,7 @@ impl Evaluator {
     /// World pose of the flat output.
     pub fn pose(&self, y: &Planar<f64>) -> ([f64; 3], [f64; 4]) {
         let a = if self.bundle.group.has_rotation() { y.angle } else { 0.0 };
-        ([y.t[0], 0.0, y.t[1]], [0.0, (0.5 * a).sin(), 0.0, (0.5 * a).cos()])
+        ([y.t[0], 0.0, y.t[1]], y_quaternion(a))
     }
 
     /// y, dy/dt, d²y/dt² of (x, z, angle) along q(t) = q + q̇ t + q̈ t²/2 at t = 0.
@@ -198,7 +203,7 @@ impl Evaluator {
     pub fn coordinates(&self, c: &ConfigurationInput) -> Result<Vec<f64>> {
         let b = &self.bundle;
         let m = &b.model;
-        let free_flyer = m.joints.iter().any(|j| j.is_virtual);
+        let free_flyer = m.free_flyer_coords();
         let mut q = vec![f64::NAN; m.nq()];
         for (name, v) in &c.joints {
             let Some(ci) = m.coord_of_joint(name) else {
@@ -216,7 +221,7 @@ impl Evaluator {
             }
             q[ci] = *v;
         }
-        if free_flyer {
+        if let Some(ff) = free_flyer {
             let Some(p) = c.base else {
                 return Err(Error::Input("this robot has a free-flyer base: `base` {position, orientation} is required".into()));
             };
@@ -224,8 +229,8 @@ impl Evaluator {
                 return Err(Error::Input("base pose is not finite".into()));
             }
             let pitch = planar_angle(&p.orientation).map_err(|e| Error::Input(format!("base pose: {e}")))?;
-            for (k, v) in [p.position[0], p.position[2], pitch].into_iter().enumerate() {
-                q[m.coord_of_joint(FREE_FLYER_JOINTS[k]).unwrap_or(k)] = v;
+            for (c, v) in ff.into_iter().zip([p.position[0], p.position[2], pitch]) {
+                q[c] = v;
             }
         } else if c.base.is_some() {
             return Err(Error::Input("this robot's base is made of joints: give them in `joints`, not `base`".into()));

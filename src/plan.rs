@@ -13,7 +13,7 @@ use crate::bundle::Bundle;
 use crate::lie::Group;
 use crate::lift::{FlatSample, LiftedSample, Lifter};
 pub use crate::map::planar_angle;
-use crate::model::urdf::FREE_FLYER_JOINTS;
+use crate::map::y_quaternion;
 use crate::spline::QuinticSpline;
 use serde_json::{Map, Value, json};
 
@@ -163,18 +163,12 @@ pub fn lifted_json(bundle: &Bundle, t: f64, r: &Result<LiftedSample, String>) ->
     o.insert("t".into(), json!(s.t));
     if let Some(st) = &s.state {
         let m = &bundle.model;
-        let free_flyer = m.joints.iter().any(|j| j.is_virtual);
-        let named = |v: &[f64]| -> Map<String, Value> {
-            (0..m.nq()).filter(|&c| !m.joints[m.coords[c]].is_virtual).map(|c| (m.coord_name(c).to_string(), json!(v[c]))).collect()
-        };
-        if free_flyer {
-            let idx: Vec<usize> = FREE_FLYER_JOINTS.iter().filter_map(|n| m.coord_of_joint(n)).collect();
-            if idx.len() == 3 {
-                let a = st.q[idx[2]];
-                o.insert("base".into(), json!({"position": [st.q[idx[0]], 0.0, st.q[idx[1]]], "orientation": [0.0, (0.5 * a).sin(), 0.0, (0.5 * a).cos()]}));
-                o.insert("base_velocity".into(), json!(idx.iter().map(|&i| st.qd[i]).collect::<Vec<_>>()));
-                o.insert("base_acceleration".into(), json!(idx.iter().map(|&i| st.qdd[i]).collect::<Vec<_>>()));
-            }
+        let joints = m.joint_coords();
+        let named = |v: &[f64]| -> Map<String, Value> { joints.iter().map(|&c| (m.coord_name(c).to_string(), json!(v[c]))).collect() };
+        if let Some(idx) = m.free_flyer_coords() {
+            o.insert("base".into(), json!({"position": [st.q[idx[0]], 0.0, st.q[idx[1]]], "orientation": y_quaternion(st.q[idx[2]])}));
+            o.insert("base_velocity".into(), json!(idx.map(|i| st.qd[i])));
+            o.insert("base_acceleration".into(), json!(idx.map(|i| st.qdd[i])));
         }
         o.insert("joints".into(), Value::Object(named(&st.q)));
         o.insert("joint_velocities".into(), Value::Object(named(&st.qd)));

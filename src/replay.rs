@@ -177,17 +177,6 @@ fn base_sample(m: &BagMessage, kind: BaseKind) -> std::result::Result<BaseSample
     Ok(BaseSample { stamp: stamp.nanos(), position: [p.position.x, p.position.y, p.position.z], orientation: p.orientation.to_array() })
 }
 
-/// The flat output as messages: the pose and its TF frame.
-pub fn messages(y: &FlatOutputSample, opts: &ReplayOptions) -> (PoseStamped, TfMessage) {
-    let header = Header { stamp: Time::from_nanos(y.stamp), frame_id: opts.world_frame.clone() };
-    let pose = Pose {
-        position: Point { x: y.position[0], y: y.position[1], z: y.position[2] },
-        orientation: Quaternion { x: y.orientation[0], y: y.orientation[1], z: y.orientation[2], w: y.orientation[3] },
-    };
-    let tf = TfMessage { transforms: vec![TransformStamped { header: header.clone(), child_frame_id: opts.child_frame.clone(), transform: Transform { translation: pose.position, rotation: pose.orientation } }] };
-    (PoseStamped { header, pose }, tf)
-}
-
 /// Write the flat outputs (and /tf) to a new MCAP bag directory.
 pub fn write_bag(dir: &Path, r: &Replay, opts: &ReplayOptions) -> Result<()> {
     let io = |e: crate::bag::BagError| Error::Input(e.to_string());
@@ -195,7 +184,7 @@ pub fn write_bag(dir: &Path, r: &Replay, opts: &ReplayOptions) -> Result<()> {
     let pose = w.add_topic(&opts.output_topic, "geometry_msgs/msg/PoseStamped", schemas::POSE_STAMPED).map_err(io)?;
     let tf = w.add_topic("/tf", "tf2_msgs/msg/TFMessage", schemas::TF_MESSAGE).map_err(io)?;
     for (log_time, y) in &r.outputs {
-        let (p, t) = messages(y, opts);
+        let (p, t) = flat_output_messages(y, &opts.world_frame, &opts.child_frame);
         w.write(pose, *log_time, &encode(&p).map_err(io)?).map_err(io)?;
         w.write(tf, *log_time, &encode(&t).map_err(io)?).map_err(io)?;
     }

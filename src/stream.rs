@@ -12,7 +12,6 @@
 //! often carry joints of other parts).
 
 use crate::map::{Evaluator, planar_angle};
-use crate::model::urdf::FREE_FLYER_JOINTS;
 use std::collections::VecDeque;
 
 /// Default pairing tolerance between joint states and base poses (s).
@@ -113,7 +112,7 @@ impl FlatOutputStream {
     /// ownership of the map).
     /// `tolerance` in seconds.
     pub fn new(ev: &Evaluator, tolerance: f64) -> FlatOutputStream {
-        let free_flyer = ev.bundle.model.joints.iter().any(|j| j.is_virtual);
+        let free_flyer = ev.bundle.model.has_free_flyer();
         FlatOutputStream {
             tolerance: (tolerance * 1e9).round() as i64,
             free_flyer,
@@ -255,12 +254,10 @@ impl FlatOutputStream {
                 q[c] = *p;
             }
         }
-        if let Some(b) = base {
+        if let (Some(b), Some(ff)) = (base, m.free_flyer_coords()) {
             let a = planar_angle(&b.orientation).map_err(|e| format!("base pose at t = {}: {e}", secs(b.stamp)))?;
-            for (k, v) in [b.position[0], b.position[2], a].into_iter().enumerate() {
-                if let Some(c) = m.coord_of_joint(FREE_FLYER_JOINTS[k]) {
-                    q[c] = v;
-                }
+            for (c, v) in ff.into_iter().zip([b.position[0], b.position[2], a]) {
+                q[c] = v;
             }
         }
         let missing: Vec<&str> = (0..m.nq()).filter(|&c| q[c].is_nan()).map(|c| m.coord_name(c)).collect();

@@ -12,11 +12,9 @@
 mod common;
 use common::flight::{T0, fly, spec};
 use common::solve;
-use std::io::Read;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
 const TIMEOUT: Duration = Duration::from_secs(90);
 
@@ -68,64 +66,10 @@ fn flight_bag(py: &str, work: &Path, robot: &str, seed: u64, description_offset:
 /// Runs scenario bag_live on `bag` in a fresh network namespace; panics with its whole output on
 /// failure or after TIMEOUT.
 fn bag_live(py: &str, bag: &Path, problem: &str, extra: &[&str]) -> String {
-    let repo = env!("CARGO_MANIFEST_DIR");
-    let mut args: Vec<&str> = vec!["tests/ros/run_in_netns.sh", py, "tests/ros/harness.py", "--geoflat", env!("CARGO_BIN_EXE_geoflat"), "--repo", repo, "bag_live", "--problem", problem];
+    let mut args: Vec<&str> = vec!["bag_live", "--problem", problem];
     args.extend_from_slice(extra);
     args.push(bag.to_str().unwrap());
-    let mut child = Command::new("bash")
-        .args(&args)
-        .current_dir(repo)
-        // always a namespace of its own, even if cargo itself runs inside one
-        .env_remove("GEOFLAT_IN_NETNS")
-        .env("PYTHONUNBUFFERED", "1")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .process_group(0)
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot start bash tests/ros/run_in_netns.sh: {e}"));
-    let pgid = child.id();
-    let mut out = child.stdout.take().unwrap();
-    let mut err = child.stderr.take().unwrap();
-    let out_t = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = out.read_to_string(&mut s);
-        s
-    });
-    let err_t = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = err.read_to_string(&mut s);
-        s
-    });
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break Some(st);
-        }
-        if t0.elapsed() > TIMEOUT {
-            // the harness, the node and the player: the whole process group
-            let _ = Command::new("kill").args(["-KILL", "--", &format!("-{pgid}")]).status();
-            let _ = child.wait();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let stdout = out_t.join().unwrap();
-    let stderr = err_t.join().unwrap();
-    let elapsed = t0.elapsed().as_secs_f64();
-    println!("{stdout}");
-    if !stderr.trim().is_empty() {
-        println!("--- stderr ---\n{stderr}");
-    }
-    match status {
-        None => panic!("bag_live {}: no result after {} s (killed)\n{stdout}\n{stderr}", bag.display(), TIMEOUT.as_secs()),
-        Some(st) if !st.success() => {
-            let fails: Vec<&str> = stdout.lines().filter(|l| l.starts_with("FAIL")).collect();
-            panic!("bag_live {} failed ({st}, {elapsed:.1} s):\n{}\n\nfull output:\n{stdout}\n{stderr}", bag.display(), fails.join("\n"))
-        }
-        Some(_) => println!("bag_live {}: passed in {elapsed:.1} s", bag.display()),
-    }
-    stdout
+    common::netns::run_harness(py, &args, TIMEOUT, &format!("bag_live {}", bag.display()))
 }
 
 fn case(robot: &str, seed: u64, description_offset: i64, storage: &str, extra: &[&str]) {

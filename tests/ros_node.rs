@@ -6,10 +6,9 @@
 //! Needs root (for `unshare -n`) and `GEOFLAT_PYTHON`: a Python with `cyclonedds` (.ci/test sets it
 //! to the venv of .ci/setup). `GEOFLAT_SKIP_ROS=1` skips these tests.
 //! Benchmark: `cargo test --release --test ros_node -- --ignored --nocapture bench`.
-use std::io::Read;
-use std::os::unix::process::CommandExt;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+mod common;
+use std::process::Command;
+use std::time::Duration;
 
 const TIMEOUT: Duration = Duration::from_secs(120);
 
@@ -32,60 +31,7 @@ fn python() -> Option<String> {
 /// failure or after TIMEOUT.
 fn harness(scenario: &str) {
     let Some(py) = python() else { return };
-    let repo = env!("CARGO_MANIFEST_DIR");
-    let mut child = Command::new("bash")
-        .args(["tests/ros/run_in_netns.sh", &py, "tests/ros/harness.py", "--geoflat", env!("CARGO_BIN_EXE_geoflat"), "--repo", repo, scenario])
-        .current_dir(repo)
-        // always a namespace of its own, even if cargo itself runs inside one
-        .env_remove("GEOFLAT_IN_NETNS")
-        .env("PYTHONUNBUFFERED", "1")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .process_group(0)
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot start bash tests/ros/run_in_netns.sh: {e}"));
-    let pgid = child.id();
-    let mut out = child.stdout.take().unwrap();
-    let mut err = child.stderr.take().unwrap();
-    let out_t = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = out.read_to_string(&mut s);
-        s
-    });
-    let err_t = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = err.read_to_string(&mut s);
-        s
-    });
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break Some(st);
-        }
-        if t0.elapsed() > TIMEOUT {
-            // the harness, the nodes it started: the whole process group
-            let _ = Command::new("kill").args(["-KILL", "--", &format!("-{pgid}")]).status();
-            let _ = child.wait();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let stdout = out_t.join().unwrap();
-    let stderr = err_t.join().unwrap();
-    let elapsed = t0.elapsed().as_secs_f64();
-    println!("{stdout}");
-    if !stderr.trim().is_empty() {
-        println!("--- stderr ---\n{stderr}");
-    }
-    match status {
-        None => panic!("scenario {scenario}: no result after {} s (killed)\n{stdout}\n{stderr}", TIMEOUT.as_secs()),
-        Some(st) if !st.success() => {
-            let fails: Vec<&str> = stdout.lines().filter(|l| l.starts_with("FAIL")).collect();
-            panic!("scenario {scenario} failed ({st}, {elapsed:.1} s):\n{}\n\nfull output:\n{stdout}\n{stderr}", fails.join("\n"))
-        }
-        Some(_) => println!("scenario {scenario}: passed in {elapsed:.1} s"),
-    }
+    common::netns::run_harness(&py, &[scenario], TIMEOUT, &format!("scenario {scenario}"));
 }
 
 #[test]

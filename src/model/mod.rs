@@ -96,6 +96,25 @@ impl Model {
         self.joints[self.coords[c]].kind
     }
 
+    /// Whether the model has a (planar) free-flyer base: virtual joints free_flyer_x/z/pitch.
+    pub fn has_free_flyer(&self) -> bool {
+        self.joints.iter().any(|j| j.is_virtual)
+    }
+
+    /// Coordinates of the free-flyer's x, z and pitch (None without a free-flyer).
+    pub fn free_flyer_coords(&self) -> Option<[usize; 3]> {
+        let c = urdf::FREE_FLYER_JOINTS.map(|n| self.coord_of_joint(n));
+        match c {
+            [Some(x), Some(z), Some(p)] => Some([x, z, p]),
+            _ => None,
+        }
+    }
+
+    /// Coordinates of real (URDF) joints, in model order: every coordinate but the free-flyer's.
+    pub fn joint_coords(&self) -> Vec<usize> {
+        (0..self.nq()).filter(|&c| !self.joints[self.coords[c]].is_virtual).collect()
+    }
+
     pub fn total_mass(&self) -> f64 {
         self.links.iter().map(|l| l.mass).sum()
     }

@@ -4,6 +4,18 @@
 use ros2_client::Message;
 use serde::{Deserialize, Serialize};
 
+/// A flat output as the node and `geoflat replay` publish it: the pose in `world_frame`, and the
+/// TF frame `child_frame` at the same stamp (the joint state's).
+pub fn flat_output_messages(y: &crate::stream::FlatOutputSample, world_frame: &str, child_frame: &str) -> (PoseStamped, TfMessage) {
+    let header = Header { stamp: Time::from_nanos(y.stamp), frame_id: world_frame.to_string() };
+    let [x, yy, z] = y.position;
+    let [qx, qy, qz, qw] = y.orientation;
+    let pose = Pose { position: Point { x, y: yy, z }, orientation: Quaternion { x: qx, y: qy, z: qz, w: qw } };
+    let transform = Transform { translation: pose.position, rotation: pose.orientation };
+    let tf = TfMessage { transforms: vec![TransformStamped { header: header.clone(), child_frame_id: child_frame.to_string(), transform }] };
+    (PoseStamped { header, pose }, tf)
+}
+
 macro_rules! messages {
     ($($t:ident),* $(,)?) => { $(impl Message for $t {})* };
 }
@@ -81,7 +93,8 @@ impl Default for Quaternion {
 impl Quaternion {
     /// Rotation by `angle` about +y.
     pub fn about_y(angle: f64) -> Quaternion {
-        Quaternion { x: 0.0, y: (0.5 * angle).sin(), z: 0.0, w: (0.5 * angle).cos() }
+        let [x, y, z, w] = crate::map::y_quaternion(angle);
+        Quaternion { x, y, z, w }
     }
     pub fn to_array(&self) -> [f64; 4] {
         [self.x, self.y, self.z, self.w]

@@ -128,7 +128,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let map_topic = node.create_topic(&resolve("~/flat_output_map")?, MessageTypeName::new("geoflat_msgs", "FlatOutputMap"), &latched()).map_err(|e| dds_err("~/flat_output_map", e))?;
 
     let status_topic = node.create_topic(&resolve("~/status")?, string_type, &latched()).map_err(|e| dds_err("~/status", e))?;
-    let mut status_pub: Publisher<StringMsg> = node.create_publisher(&status_topic, Some(latched())).map_err(|e| dds_err("the status publisher", e))?;
+    let mut status_pub: Option<Publisher<StringMsg>> = None;
     let mut map_pub: Option<Publisher<FlatOutputMapMsg>> = None;
     let flat_srv = node
         .create_server::<ToFlatOutputRequest, ToFlatOutputResponse>(
@@ -222,20 +222,8 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let publishing = async {
         while let Ok(out) = outgoing_rx.recv().await {
             match out {
-                Outgoing::Status(text) => match node.create_publisher::<StringMsg>(&status_topic, Some(latched())) {
-                    Ok(p) => {
-                        let _ = p.publish(StringMsg { data: text });
-                        status_pub = p;
-                    }
-                    Err(e) => eprintln!("[geoflat] cannot publish the status: {e:?}"),
-                },
-                Outgoing::Map(msg) => match node.create_publisher::<FlatOutputMapMsg>(&map_topic, Some(latched())) {
-                    Ok(p) => {
-                        let _ = p.publish(*msg);
-                        map_pub = Some(p);
-                    }
-                    Err(e) => eprintln!("[geoflat] cannot publish the map: {e:?}"),
-                },
+                Outgoing::Status(text) => publish_fresh(&mut node, &status_topic, &mut status_pub, StringMsg { data: text }, "the status"),
+                Outgoing::Map(msg) => publish_fresh(&mut node, &map_topic, &mut map_pub, *msg, "the map"),
             }
         }
     };
@@ -299,14 +287,9 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         for e in events {
             match e {
                 LiveEvent::Output(y) => {
-                    let header = Header { stamp: Time::from_nanos(y.stamp), frame_id: frame_id.clone() };
-                    let pose = Pose {
-                        position: Point { x: y.position[0], y: y.position[1], z: y.position[2] },
-                        orientation: Quaternion { x: y.orientation[0], y: y.orientation[1], z: y.orientation[2], w: y.orientation[3] },
-                    };
-                    let _ = flat_pub.publish(PoseStamped { header: header.clone(), pose });
-                    let transform = Transform { translation: pose.position, rotation: pose.orientation };
-                    let _ = tf_pub.publish(TfMessage { transforms: vec![TransformStamped { header, child_frame_id: live.child_frame.clone(), transform }] });
+                    let (pose, tf) = flat_output_messages(&y, &frame_id, &live.child_frame);
+                    let _ = flat_pub.publish(pose);
+                    let _ = tf_pub.publish(tf);
                 }
                 LiveEvent::Status(text) => status(text),
             }
@@ -323,6 +306,17 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     status("shutting down".into());
     drop(executor);
     Ok(())
+}
+
+/// Publish `msg` latched through a new writer that replaces the one in `slot` (see `Outgoing`).
+fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rustdds::Topic, slot: &mut Option<Publisher<M>>, msg: M, what: &str) {
+    match node.create_publisher::<M>(topic, Some(latched())) {
+        Ok(p) => {
+            let _ = p.publish(msg);
+            *slot = Some(p);
+        }
+        Err(e) => eprintln!("[geoflat] cannot publish {what}: {e:?}"),
+    }
 }
 
 /// Answer every request of `server` with `answer` (one at a time, in arrival order).

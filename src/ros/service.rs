@@ -5,7 +5,6 @@
 use super::msgs::*;
 use crate::lift::{LiftOptions, Lifter};
 use crate::map::{ConfigurationInput, Evaluator, FlatOutputMap, PoseInput};
-use crate::model::urdf::FREE_FLYER_JOINTS;
 use crate::plan::{PlanSample, lift_plan, planar_angle, sequence};
 use crate::section::VerdictKind;
 use std::collections::BTreeMap;
@@ -63,10 +62,6 @@ impl Served {
         }
     }
 
-    fn is_free_flyer(ev: &Evaluator) -> bool {
-        ev.bundle.model.joints.iter().any(|j| j.is_virtual)
-    }
-
     /// Configurations -> flat outputs; any bad configuration refuses the request.
     pub fn to_flat_output(&self, req: &ToFlatOutputRequest) -> ToFlatOutputResponse {
         let mut resp = ToFlatOutputResponse { robot: self.map.robot.clone(), generation: self.generation, frame_id: self.frame_id.clone(), ..Default::default() };
@@ -83,7 +78,7 @@ impl Served {
 
     fn flat_outputs(&self, req: &ToFlatOutputRequest) -> Result<Vec<Pose>, String> {
         let ev = self.evaluator.as_ref().map_err(Clone::clone)?;
-        let ff = Self::is_free_flyer(ev);
+        let ff = ev.bundle.model.has_free_flyer();
         let n = req.configurations.len();
         if ff && req.base_poses.len() != n {
             return Err(format!("this robot has a free-flyer base: base_poses needs one pose per configuration ({n}), got {}", req.base_poses.len()));
@@ -170,12 +165,12 @@ impl Served {
         let lifted = lift_plan(&lifter, sequence(samples), seed);
         let b = &ev.bundle;
         let m = &b.model;
-        let joints: Vec<usize> = (0..m.nq()).filter(|&c| !m.joints[m.coords[c]].is_virtual).collect();
+        let joints = m.joint_coords();
         resp.input_names = b.input_layout().iter().flat_map(|(name, n)| (0..*n).map(move |i| format!("{name}[{i}]"))).collect();
         resp.joint_trajectory.header = Header { stamp: req.trajectory.header.stamp, frame_id: self.frame_id.clone() };
         resp.joint_trajectory.joint_names = joints.iter().map(|&c| m.coord_name(c).to_string()).collect();
-        let ff: Vec<usize> = if Self::is_free_flyer(ev) { FREE_FLYER_JOINTS.iter().filter_map(|n| m.coord_of_joint(n)).collect() } else { Vec::new() };
-        if ff.len() == 3 {
+        let ff = m.free_flyer_coords();
+        if let Some(ff) = ff {
             resp.base_trajectory.header = resp.joint_trajectory.header.clone();
             resp.base_trajectory.joint_names = vec![m.links[m.joints[m.coords[ff[2]]].child].name.clone()];
         }
@@ -191,11 +186,10 @@ impl Served {
                             jp.positions = joints.iter().map(|&c| st.q[c]).collect();
                             jp.velocities = joints.iter().map(|&c| st.qd[c]).collect();
                             jp.accelerations = joints.iter().map(|&c| st.qdd[c]).collect();
-                            if ff.len() == 3 {
-                                let a = st.q[ff[2]];
-                                bp.transforms = vec![Transform { translation: Vector3 { x: st.q[ff[0]], y: 0.0, z: st.q[ff[1]] }, rotation: Quaternion::about_y(a) }];
-                                bp.velocities = vec![Twist::planar([st.qd[ff[0]], st.qd[ff[1]], st.qd[ff[2]]])];
-                                bp.accelerations = vec![Twist::planar([st.qdd[ff[0]], st.qdd[ff[1]], st.qdd[ff[2]]])];
+                            if let Some(ff) = ff {
+                                bp.transforms = vec![Transform { translation: Vector3 { x: st.q[ff[0]], y: 0.0, z: st.q[ff[1]] }, rotation: Quaternion::about_y(st.q[ff[2]]) }];
+                                bp.velocities = vec![Twist::planar(ff.map(|c| st.qd[c]))];
+                                bp.accelerations = vec![Twist::planar(ff.map(|c| st.qdd[c]))];
                             }
                             (st.inputs.clone(), st.input_residual)
                         }
@@ -215,7 +209,7 @@ impl Served {
                 }
             };
             resp.joint_trajectory.points.push(jp);
-            if ff.len() == 3 {
+            if ff.is_some() {
                 resp.base_trajectory.points.push(bp);
             }
             resp.points.push(lp);

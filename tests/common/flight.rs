@@ -55,8 +55,8 @@ pub fn fly(ev: &Evaluator, seed: u64, seconds: f64, rate: f64) -> Vec<Recorded> 
 /// for a free-flyer (log time stamp + 0.3 ms).
 pub fn spec(ev: &Evaluator, urdf: &str, flight: &[Recorded], description_at: Option<i64>) -> Value {
     let m = &ev.bundle.model;
-    let free_flyer = m.joints.iter().any(|j| j.is_virtual);
-    let joints: Vec<usize> = (0..m.nq()).filter(|&c| !m.joints[m.coords[c]].is_virtual).collect();
+    let free_flyer = m.has_free_flyer();
+    let joints = m.joint_coords();
     let mut names: Vec<String> = joints.iter().map(|&c| m.coord_name(c).to_string()).collect();
     names.push("camera_tilt".into());
     let mut topics = vec![json!({"name": "/joint_states", "type": "sensor_msgs/msg/JointState"})];
@@ -78,7 +78,7 @@ pub fn spec(ev: &Evaluator, urdf: &str, flight: &[Recorded], description_at: Opt
             messages.push((r.stamp + 300_000, json!({"topic": "/odom", "time": r.stamp + 300_000,
                 "msg": {"header": {"stamp": stamp(r.stamp), "frame_id": "world"}, "child_frame_id": "base_link",
                         "pose": {"pose": {"position": {"x": r.q[0], "y": 0.0, "z": r.q[1]},
-                                          "orientation": {"x": 0.0, "y": (0.5 * a).sin(), "z": 0.0, "w": (0.5 * a).cos()}}}}})));
+                                          "orientation": geoflat::ros::msgs::Quaternion::about_y(a)}}}})));
         }
     }
     messages.sort_by_key(|(t, _)| *t);

@@ -3,6 +3,7 @@
 //! files) and solving.
 
 pub mod flight;
+pub mod netns;
 
 use geoflat::map::{Evaluator, FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;

@@ -154,7 +154,7 @@ class Dds:
             dp.__del__()  # dds_delete on the participant: its endpoints go away now, not at GC
 
 
-class Sub:
+class Sub(S.Waiting):
     """A reader that keeps everything it received (`seen`) and can wait for a sample."""
 
     def __init__(self, dds, dds_topic, typ, depth, qos=None):
@@ -174,18 +174,6 @@ class Sub:
         self.arrivals.extend(now for _ in new)
         return new
 
-    def wait_for(self, pred, timeout_s):
-        for s in self.seen:
-            if pred(s):
-                return s
-        end = time.monotonic() + timeout_s
-        while True:
-            left = end - time.monotonic()
-            for s in self.poll(max(0.0, min(left, 0.2))):
-                if pred(s):
-                    return s
-            if left <= 0:
-                return None
 
     def matched(self):
         return len(self.reader.get_matched_publications())

@@ -72,6 +72,24 @@ def node_fqn(ns, name):
 # The node process
 
 
+class Waiting:
+    """For subscribers of either transport: `self.seen` (samples so far) and `self.poll(timeout)`
+    (new samples) give `wait_for`."""
+
+    def wait_for(self, pred, timeout_s):
+        for s in self.seen:
+            if pred(s):
+                return s
+        end = time.monotonic() + timeout_s
+        while True:
+            left = end - time.monotonic()
+            for s in self.poll(max(0.0, min(left, 0.2))):
+                if pred(s):
+                    return s
+            if left <= 0:
+                return None
+
+
 class Node:
     def __init__(self, h, name="geoflat", ns="/", problem_file=None, urdf=None, problem_flag=None,
                  extra_params=(), subcommand=True, remap=True, world_frame="world", extra_ros_args=()):

@@ -81,7 +81,7 @@ class Writer:
         self.pub.publish(msg)
 
 
-class Sub:
+class Sub(S.Waiting):
     """Keeps everything received (`seen`, filled by poll) and can wait for a message."""
 
     def __init__(self, node, topic, typ, depth):
@@ -103,18 +103,6 @@ class Sub:
         self.seen.extend(new)
         return new
 
-    def wait_for(self, pred, timeout_s):
-        for s in self.seen:
-            if pred(s):
-                return s
-        end = time.monotonic() + timeout_s
-        while True:
-            left = end - time.monotonic()
-            for s in self.poll(max(0.0, min(left, 0.2))):
-                if pred(s):
-                    return s
-            if left <= 0:
-                return None
 
 
 class Client:
