@@ -216,12 +216,6 @@ pub fn kernel_vector<T: Real>(f: &DMatrix<T>) -> Vec<T> {
             .collect();
     }
     let p = crate::geometry::kernel_projector(f);
-    let col = (0..p.ncols())
-        .max_by(|&a, &b| {
-            let na: f64 = p.column(a).iter().map(|x| x.re() * x.re()).sum();
-            let nb: f64 = p.column(b).iter().map(|x| x.re() * x.re()).sum();
-            na.total_cmp(&nb)
-        })
-        .unwrap_or(0);
+    let col = crate::geometry::ukernel_column(&f.map(|x| x.re()));
     p.column(col).iter().copied().collect()
 }
