@@ -60,6 +60,8 @@ pub struct Bundle {
     sym_axes: Vec<[f64; 2]>,
     sym_revolute: Option<usize>,
     pub actuators: Vec<Actuator>,
+    /// What was accepted but is worth saying (from the URDF and the problem).
+    pub warnings: Vec<String>,
 }
 
 /// Why a spatial free-flyer cannot be solved by this version.
@@ -78,8 +80,85 @@ pub fn planar_pose<T: Real>(r: &Matrix3<T>, p: &Vector3<T>) -> Planar<T> {
     Planar { angle: r[(0, 2)].atan2(r[(0, 0)]), t: [p.x, p.z] }
 }
 
+/// Gravity must leave G a symmetry. Its component along the world translations of G is absorbed
+/// by them (a uniform field is a proper acceleration of the whole robot, as in ÿ + g); the rest
+/// must not change the potential along G: ∂P⊥/∂q = 0 for every symmetry coordinate (checked at a
+/// few configurations). A planar robot also needs gravity in its x–z plane. Returns warnings for
+/// an unusual but valid gravity.
+fn check_gravity(model: &Model, sym: &[usize], g: &Vector3<f64>) -> Result<Vec<String>> {
+    let mut warnings = Vec::new();
+    let gn = g.norm();
+    if gn == 0.0 {
+        warnings.push("gravity is zero (a robot in free fall or in space)".into());
+        return Ok(warnings);
+    }
+    if g.y.abs() > 1e-9 * gn {
+        return Err(Error::Problem(format!(
+            "gravity [{}, {}, {}] has a component along y, out of the x–z plane in which a planar robot moves (planar robots: gravity in x–z, usually [0, 0, -9.81])",
+            g.x, g.y, g.z
+        )));
+    }
+    if g.z > 0.0 && g.x.abs() < g.z {
+        warnings.push(format!("gravity [{}, {}, {}] points up (+z); the convention is [0, 0, -9.81]", g.x, g.y, g.z));
+    }
+    // World translation directions of G, orthonormalized; g_perp is what they cannot absorb.
+    let kin0 = model.kinematics(&vec![0.0; model.nq()]);
+    let mut basis: Vec<Vector3<f64>> = Vec::new();
+    for &c in sym {
+        if model.coord_kind(c) == JointKind::Prismatic {
+            let mut a = kin0.axis[c];
+            for b in &basis {
+                a -= *b * b.dot(&a);
+            }
+            if a.norm() > 1e-9 {
+                basis.push(a.normalize());
+            }
+        }
+    }
+    let mut g_perp = *g;
+    for b in &basis {
+        g_perp -= *b * b.dot(g);
+    }
+    if g_perp.norm() <= 1e-12 * gn {
+        return Ok(warnings);
+    }
+    let total_mass = model.total_mass();
+    let zeros = vec![0.0; model.nq()];
+    let mut worst: Option<(usize, f64, Vec<f64>)> = None;
+    for trial in 0..4 {
+        let q: Vec<f64> = (0..model.nq()).map(|c| ((c * 7 + trial * 13) % 17) as f64 / 17.0 * 2.0 - 1.0 + 0.1 * trial as f64).collect();
+        let kin = model.kinematics(&q);
+        let scale = total_mass * g_perp.norm() * kin.pos.iter().map(|p| p.norm()).fold(1.0, f64::max);
+        let tau = model.inverse_dynamics(&kin, &zeros, &zeros, &g_perp);
+        for &c in sym {
+            let r = tau[c].abs() / scale;
+            if r > 1e-9 && worst.as_ref().is_none_or(|w| r > w.1) {
+                worst = Some((c, tau[c], q.clone()));
+            }
+        }
+    }
+    if let Some((c, tau, q)) = worst {
+        let unit = if model.coord_kind(c) == JointKind::Prismatic { "N" } else { "N m" };
+        let at: Vec<String> = (0..model.nq()).map(|k| format!("{} = {:.2}", model.coord_name(k), q[k])).collect();
+        return Err(Error::Problem(format!(
+            "the symmetry is not one: gravity [{}, {}, {}] changes the potential along symmetry joint '{}' (∂P/∂q = {tau:.4} {unit} at {}); gravity is absorbed only along translations of G, so G must not contain this motion",
+            g.x,
+            g.y,
+            g.z,
+            model.coord_name(c),
+            at.join(", ")
+        )));
+    }
+    Ok(warnings)
+}
+
 impl Bundle {
     pub fn new(model: Model, problem: &Problem) -> Result<Bundle> {
+        Bundle::with_warnings(model, problem, Vec::new())
+    }
+
+    /// [`Bundle::new`], carrying the warnings of the URDF reader along.
+    pub fn with_warnings(model: Model, problem: &Problem, mut model_warnings: Vec<String>) -> Result<Bundle> {
         let joint_names = || known_names(model.joints.iter().filter(|j| j.kind != JointKind::Fixed).map(|j| j.name.as_str()));
         let coord_named = |name: &str, what: &str| -> Result<usize> {
             match model.joint_index(name) {
@@ -152,9 +231,11 @@ impl Bundle {
             }
             expect_parent = j.child;
         }
-        if !model.is_planar() {
-            return Err(Error::Unsupported("the robot is not planar (joint axes / offsets leave the x–z plane): this version solves planar robots".into()));
+        if let Err(why) = model.planarity() {
+            return Err(Error::Unsupported(format!("the robot is not planar: {why}; this version solves planar robots (x–z plane)")));
         }
+        let gravity = Vector3::from(problem.gravity);
+        let mut warnings = check_gravity(&model, &sym, &gravity)?;
         // Classify the group.
         let kin = model.kinematics(&vec![0.0; model.nq()]);
         let sym_frame = model.joints[model.coords[*sym.last().unwrap_or(&0)]].child;
@@ -211,10 +292,16 @@ impl Bundle {
         let domain = match (sj.kind, sj.limits) {
             (JointKind::Continuous, _) => ShapeDomain::Circle,
             (_, Some((lower, upper))) => ShapeDomain::Interval { lower, upper },
-            _ => return Err(Error::Model(format!("shape joint '{}' has no limits", sj.name))),
+            _ => {
+                return Err(Error::Model(format!(
+                    "shape joint '{}'{} ({}) has no <limit lower upper>: a shape coordinate on an interval needs its limits (or make it continuous)",
+                    sj.name,
+                    sj.line.map(|l| format!(" (line {l})")).unwrap_or_default(),
+                    sj.kind.name()
+                )));
+            }
         };
         let sym_origin = planar_pose(&kin.rot[sym_frame], &kin.pos[sym_frame]);
-        let gravity = Vector3::from(problem.gravity);
         // Actuators.
         let link_named = |name: &str, what: &str| -> Result<usize> {
             model.link_index(name).ok_or_else(|| Error::UnknownName {
@@ -254,7 +341,9 @@ impl Bundle {
             };
             actuators.push(Actuator { name: a.name.clone(), inputs });
         }
-        let b = Bundle { model, group, gravity, sym_coords: sym, shape_coord, domain, sym_frame, sym_origin, sym_axes, sym_revolute, actuators };
+        warnings.extend(std::mem::take(&mut model_warnings));
+        let b = Bundle { model, group, gravity, sym_coords: sym, shape_coord, domain, sym_frame, sym_origin, sym_axes, sym_revolute, actuators, warnings };
+        b.check_equivariance()?;
         b.check_actuation()?;
         b.check_inertia()?;
         Ok(b)
@@ -316,6 +405,51 @@ impl Bundle {
             .collect()
     }
 
+    /// F must be G-equivariant. Translations carry every direction along; a rotation in G (SE(2))
+    /// does not turn the links above the symmetry frame, nor the world axes of the translation
+    /// joints, so inputs acting there are refused.
+    fn check_equivariance(&self) -> Result<()> {
+        let Some(rot) = self.sym_revolute else { return Ok(()) };
+        let rot_name = self.model.coord_name(rot);
+        for a in &self.actuators {
+            for input in &a.inputs {
+                let link = match input {
+                    Input::Force { link, .. } | Input::Torque { link, .. } => *link,
+                    Input::Joint { coord } => {
+                        if self.sym_coords.contains(coord) && *coord != rot {
+                            return Err(Error::Problem(format!(
+                                "actuator '{}' pushes joint '{}' along a world-fixed axis, which the rotation '{rot_name}' of G does not turn: the actuation is not G-equivariant (use a force on a link below the symmetry joints)",
+                                a.name,
+                                self.model.coord_name(*coord)
+                            )));
+                        }
+                        continue;
+                    }
+                };
+                if !self.is_at_or_below_sym_frame(link) {
+                    return Err(Error::Problem(format!(
+                        "actuator '{}' acts on link '{}', which the rotation '{rot_name}' of G does not turn: the actuation is not G-equivariant (attach it to '{}' or a link below)",
+                        a.name, self.model.links[link].name, self.model.links[self.sym_frame].name
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn is_at_or_below_sym_frame(&self, link: usize) -> bool {
+        let mut cur = link;
+        loop {
+            if cur == self.sym_frame {
+                return true;
+            }
+            match self.model.links[cur].parent_joint {
+                Some(j) => cur = self.model.joints[j].parent,
+                None => return false,
+            }
+        }
+    }
+
     fn check_actuation(&self) -> Result<()> {
         let dim_g = self.group.dim();
         let mut rank = 0;
@@ -353,10 +487,10 @@ impl Bundle {
             if vmin <= 1e-10 * scale {
                 let v = ev.eigenvectors.column(imin);
                 let (c, _) = v.iter().enumerate().fold((0, 0.0), |a, (i, x)| if x.abs() > a.1 { (i, x.abs()) } else { a });
-                return Err(Error::Inertia {
-                    link: "(model)".into(),
-                    why: format!("the mass matrix is singular (zero or non-positive-definite inertia): moving joint '{}' costs no kinetic energy", self.model.coord_name(c)),
-                });
+                return Err(Error::Model(format!(
+                    "the mass matrix is singular: moving joint '{}' costs no kinetic energy (the links it moves have no mass or inertia for that motion)",
+                    self.model.coord_name(c)
+                )));
             }
         }
         Ok(())

@@ -31,6 +31,26 @@ pub enum Error {
     Dds(String),
 }
 
+impl Error {
+    /// A stable machine-readable name of the error's kind (for `--json` answers).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Error::Io { .. } => "io",
+            Error::Urdf(_) => "urdf",
+            Error::Problem(_) => "problem",
+            Error::UnknownName { .. } => "unknown_name",
+            Error::Model(_) => "model",
+            Error::Inertia { .. } => "inertia",
+            Error::RankMismatch { .. } => "rank_mismatch",
+            Error::Unsupported(_) => "unsupported",
+            Error::Map(_) => "map",
+            Error::Input(_) => "input",
+            Error::Numerical(_) => "numerical",
+            Error::Dds(_) => "dds",
+        }
+    }
+}
+
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// " (known: a, b, c)" for an error message.

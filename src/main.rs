@@ -163,86 +163,11 @@ fn command_name(c: &Command) -> &'static str {
 fn run(cli: Cli) -> Result<(), Error> {
     match cli.command {
         Command::Solve { urdf, problem, elements, quadrature, reference_link, out, json, quiet } => {
-            let urdf_text = read(&urdf)?;
-            let mut pr = Problem::parse(&read(&problem)?)?;
-            if let Some(m) = elements {
-                pr.solver.elements = m;
+            let r = solve(&urdf, &problem, elements, quadrature, reference_link, out, json, quiet);
+            if let (Err(e), true) = (&r, json) {
+                println!("{}", serde_json::json!({"error": e.to_string(), "kind": e.kind()}));
             }
-            if let Some(p) = quadrature {
-                pr.solver.quadrature = p;
-            }
-            if let Some(r) = reference_link {
-                pr.solver.reference_link = r;
-            }
-            let pr = Problem::parse(&serde_yaml::to_string(&pr).map_err(|e| Error::Problem(e.to_string()))?)?;
-            let bundle = build_bundle(&urdf_text, &pr)?;
-            let solver = Solver::new(&bundle, &pr.solver)?;
-            let mut report = |p: Progress| {
-                if quiet {
-                    return;
-                }
-                match p {
-                    Progress::Geometry { reference, points } => eprintln!("geometry in the trivialization of '{reference}' ({points} quadrature points)"),
-                    Progress::Iteration { reference, winding, iteration, step, constraint_residual } => {
-                        eprintln!("  {reference} (winding {winding:+}) iteration {iteration}: step {step:.2e}, C/∫√G = {constraint_residual:.3e}")
-                    }
-                    Progress::Candidate { reference, winding, verdict, constraint_residual, cost } => {
-                        eprintln!("  -> {reference} (winding {winding:+}): {verdict:?}, C/∫√G = {constraint_residual:.3e}, J = {cost:.6}")
-                    }
-                }
-            };
-            let section = solver.solve(&mut report)?;
-            let map = FlatOutputMap::new(&bundle, &pr, &urdf_text, section);
-            if let Some(path) = &out {
-                std::fs::write(path, map.to_json()).map_err(|e| Error::Io { path: path.clone(), source: e })?;
-            }
-            let s = &map.section;
-            let v = &s.verdict;
-            if json {
-                let o = serde_json::json!({
-                    "verdict": v.verdict,
-                    "reason": v.reason,
-                    "constraint_residual": v.constraint_residual,
-                    "cost": v.cost,
-                    "rank_delta": v.rank_delta,
-                    "rank_delta_max": v.rank_delta_max,
-                    "rank_changes": v.rank_changes,
-                    "min_regularity": v.min_regularity,
-                    "min_regularity_at": v.min_regularity_at,
-                    "reference_link": s.reference_link,
-                    "winding": s.winding,
-                    "iterations": v.iterations,
-                    "converged": v.converged,
-                    "group": bundle.group.name(),
-                    "shape_joint": bundle.shape_name(),
-                    "elements": s.mesh.elements,
-                    "quadrature": s.quadrature,
-                    "gauge": s.gauge,
-                    "elapsed_ms": s.timings_ms.total,
-                    "timings_ms": s.timings_ms,
-                    "candidates": s.candidates,
-                    "map": out,
-                });
-                println!("{o}");
-            } else {
-                println!("robot            {} ({} coordinates; G = {}, shape {} on {:?})", bundle.model.name, bundle.nq(), bundle.group.name(), bundle.shape_name(), bundle.domain);
-                println!("verdict          {:?}: {}", v.verdict, v.reason);
-                println!("C/∫√G            {:.3e}   (0 = orthogonal to Δ)", v.constraint_residual);
-                println!("cost J           {:.6}", v.cost);
-                println!("rank Δ           {}{}", v.rank_delta, if v.rank_delta != v.rank_delta_max { format!("..{}", v.rank_delta_max) } else { String::new() });
-                if !v.rank_changes.is_empty() {
-                    println!("rank Δ changes   near s = {}", v.rank_changes.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", "));
-                }
-                println!("regularity       min {:.4} at s = {:.4}", v.min_regularity, v.min_regularity_at);
-                println!("reference link   {} (initial map winding {:+}), {} candidates tried", s.reference_link, s.winding, s.candidates.len());
-                println!("mesh             {} elements x {} Gauss points, {} iterations{}", s.mesh.elements, s.quadrature, v.iterations, if v.converged { "" } else { " (not converged)" });
-                println!("gauge h          angle {:.6} rad, t = ({:.6}, {:.6}) m", s.gauge.angle, s.gauge.t[0], s.gauge.t[1]);
-                println!("time             {:.1} ms", s.timings_ms.total);
-                if let Some(p) = &out {
-                    println!("map              {p}");
-                }
-            }
-            Ok(())
+            r
         }
         Command::Eval { map } => {
             let m = FlatOutputMap::from_json(&read(&map)?)?;
@@ -398,4 +323,95 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
     }
+}
+
+/// `geoflat solve`.
+#[allow(clippy::too_many_arguments)]
+fn solve(urdf: &str, problem: &str, elements: Option<usize>, quadrature: Option<usize>, reference_link: Option<String>, out: Option<String>, json: bool, quiet: bool) -> Result<(), Error> {
+    let urdf_text = read(urdf)?;
+    let mut pr = Problem::parse(&read(problem)?)?;
+    if let Some(m) = elements {
+        pr.solver.elements = m;
+    }
+    if let Some(p) = quadrature {
+        pr.solver.quadrature = p;
+    }
+    if let Some(r) = reference_link {
+        pr.solver.reference_link = r;
+    }
+    let pr = Problem::parse(&serde_yaml::to_string(&pr).map_err(|e| Error::Problem(e.to_string()))?)?;
+    let bundle = build_bundle(&urdf_text, &pr)?;
+    if !json {
+        for w in &bundle.warnings {
+            eprintln!("geoflat: warning: {w}");
+        }
+    }
+    let solver = Solver::new(&bundle, &pr.solver)?;
+    let mut report = |p: Progress| {
+        if quiet {
+            return;
+        }
+        match p {
+            Progress::Geometry { reference, points } => eprintln!("geometry in the trivialization of '{reference}' ({points} quadrature points)"),
+            Progress::Iteration { reference, winding, iteration, step, constraint_residual } => {
+                eprintln!("  {reference} (winding {winding:+}) iteration {iteration}: step {step:.2e}, C/∫√G = {constraint_residual:.3e}")
+            }
+            Progress::Candidate { reference, winding, verdict, constraint_residual, cost } => {
+                eprintln!("  -> {reference} (winding {winding:+}): {verdict:?}, C/∫√G = {constraint_residual:.3e}, J = {cost:.6}")
+            }
+        }
+    };
+    let section = solver.solve(&mut report)?;
+    let map = FlatOutputMap::new(&bundle, &pr, &urdf_text, section);
+    if let Some(path) = &out {
+        std::fs::write(path, map.to_json()).map_err(|e| Error::Io { path: path.clone(), source: e })?;
+    }
+    let s = &map.section;
+    let v = &s.verdict;
+    if json {
+        let o = serde_json::json!({
+            "verdict": v.verdict,
+            "reason": v.reason,
+            "constraint_residual": v.constraint_residual,
+            "cost": v.cost,
+            "rank_delta": v.rank_delta,
+            "rank_delta_max": v.rank_delta_max,
+            "rank_changes": v.rank_changes,
+            "min_regularity": v.min_regularity,
+            "min_regularity_at": v.min_regularity_at,
+            "reference_link": s.reference_link,
+            "winding": s.winding,
+            "iterations": v.iterations,
+            "converged": v.converged,
+            "group": bundle.group.name(),
+            "shape_joint": bundle.shape_name(),
+            "elements": s.mesh.elements,
+            "quadrature": s.quadrature,
+            "gauge": s.gauge,
+            "elapsed_ms": s.timings_ms.total,
+            "timings_ms": s.timings_ms,
+            "candidates": s.candidates,
+            "map": out,
+            "warnings": bundle.warnings,
+        });
+        println!("{o}");
+    } else {
+        println!("robot            {} ({} coordinates; G = {}, shape {} on {:?})", bundle.model.name, bundle.nq(), bundle.group.name(), bundle.shape_name(), bundle.domain);
+        println!("verdict          {:?}: {}", v.verdict, v.reason);
+        println!("C/∫√G            {:.3e}   (0 = orthogonal to Δ)", v.constraint_residual);
+        println!("cost J           {:.6}", v.cost);
+        println!("rank Δ           {}{}", v.rank_delta, if v.rank_delta != v.rank_delta_max { format!("..{}", v.rank_delta_max) } else { String::new() });
+        if !v.rank_changes.is_empty() {
+            println!("rank Δ changes   near s = {}", v.rank_changes.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", "));
+        }
+        println!("regularity       min {:.4} at s = {:.4}", v.min_regularity, v.min_regularity_at);
+        println!("reference link   {} (initial map winding {:+}), {} candidates tried", s.reference_link, s.winding, s.candidates.len());
+        println!("mesh             {} elements x {} Gauss points, {} iterations{}", s.mesh.elements, s.quadrature, v.iterations, if v.converged { "" } else { " (not converged)" });
+        println!("gauge h          angle {:.6} rad, t = ({:.6}, {:.6}) m", s.gauge.angle, s.gauge.t[0], s.gauge.t[1]);
+        println!("time             {:.1} ms", s.timings_ms.total);
+        if let Some(p) = &out {
+            println!("map              {p}");
+        }
+    }
+    Ok(())
 }

@@ -9,7 +9,7 @@
 use crate::bundle::Bundle;
 use crate::error::{Error, Result};
 use crate::lie::{Group, Planar};
-use crate::model::urdf::{FREE_FLYER_JOINTS, FreeFlyer, parse};
+use crate::model::urdf::{BaseRequest, FREE_FLYER_JOINTS, FreeFlyer, read};
 use crate::problem::{FreeFlyerKind, Problem};
 use crate::real::Real;
 use crate::section::{Section, transition};
@@ -35,14 +35,34 @@ pub struct FlatOutputMap {
     pub urdf: String,
 }
 
-/// Build the model and bundle of a robot from URDF text and a problem.
+/// Build the model and bundle of a robot from URDF text and a problem. A problem without `base`
+/// takes it from the URDF (a floating / planar root joint is a free-flyer, see
+/// [`crate::model::urdf`]).
 pub fn build_bundle(urdf: &str, problem: &Problem) -> Result<Bundle> {
-    let ff = match problem.base.free_flyer {
-        Some(FreeFlyerKind::Planar) => Some(FreeFlyer::Planar),
-        Some(FreeFlyerKind::Spatial) => return Err(crate::bundle::spatial_unsupported(problem)),
-        None => None,
+    let request = match (&problem.base.joints, problem.base.free_flyer) {
+        (_, Some(FreeFlyerKind::Planar)) => BaseRequest::FreeFlyer(FreeFlyer::Planar),
+        (_, Some(FreeFlyerKind::Spatial)) => return Err(crate::bundle::spatial_unsupported(problem)),
+        (Some(_), None) => BaseRequest::Joints,
+        (None, None) => BaseRequest::FromUrdf,
     };
-    Bundle::new(parse(urdf, ff)?, problem)
+    let u = read(urdf, request)?;
+    let mut resolved;
+    let problem = if problem.base.joints.is_none() && problem.base.free_flyer.is_none() {
+        resolved = problem.clone();
+        resolved.base.free_flyer = match u.free_flyer {
+            Some(FreeFlyer::Planar) => Some(FreeFlyerKind::Planar),
+            Some(FreeFlyer::Spatial) => Some(FreeFlyerKind::Spatial),
+            None => {
+                return Err(Error::Problem(
+                    "the problem has no `base`, and the URDF's root is fixed: list the base joints (`base: {joints: [...]}`) or declare `base: {free_flyer: planar}`".into(),
+                ));
+            }
+        };
+        &resolved
+    } else {
+        problem
+    };
+    Bundle::with_warnings(u.model, problem, u.warnings)
 }
 
 impl FlatOutputMap {

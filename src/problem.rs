@@ -10,6 +10,8 @@ pub struct Problem {
     /// World-frame gravity (m/s^2).
     #[serde(default = "default_gravity")]
     pub gravity: [f64; 3],
+    /// Missing: from the URDF (a floating / planar root joint makes a free-flyer).
+    #[serde(default)]
     pub base: Base,
     pub symmetry: Symmetry,
     pub actuators: Vec<Actuator>,
@@ -22,7 +24,7 @@ fn default_gravity() -> [f64; 3] {
 }
 
 /// How the base moves: URDF joints from the root link, or a free-flyer attached to the root.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Base {
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -226,8 +228,8 @@ impl Problem {
             return Err(Error::Problem("gravity must be finite".into()));
         }
         match (&self.base.joints, &self.base.free_flyer) {
-            (Some(_), Some(_)) | (None, None) => {
-                return Err(Error::Problem("base needs exactly one of `joints: [...]` or `free_flyer: planar|spatial`".into()));
+            (Some(_), Some(_)) => {
+                return Err(Error::Problem("base needs one of `joints: [...]` or `free_flyer: planar|spatial`, not both (or leave `base` out to take it from the URDF)".into()));
             }
             _ => {}
         }

@@ -737,7 +737,7 @@ fn decode_of_the_wrong_type_is_a_schema_mismatch() {
 }
 
 #[test]
-fn reads_and_decodes_100k_joint_states_fast() {
+fn reads_and_decodes_100k_joint_states() {
     let work = scratch("perf");
     let dir = work.join("perf");
     let names: Vec<String> = (0..6).map(|i| format!("joint_{i}")).collect();
@@ -767,8 +767,7 @@ fn reads_and_decodes_100k_joint_states_fast() {
     assert!(warnings.is_empty(), "{warnings:?}");
     assert_eq!(decoded.len(), n as usize);
     assert_eq!(decoded[77].position[1], 78.0 * 1e-3);
+    // Timing is the replay benchmark's (benches/replay.rs), not a test's: printed for the log only.
     eprintln!("read + decode of {n} JointState: {took:?}");
-    let limit = if cfg!(debug_assertions) { 20.0 } else { 1.0 };
-    assert!(took.as_secs_f64() < limit, "took {took:?}");
     let _ = std::fs::remove_dir_all(&work);
 }

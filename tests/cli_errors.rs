@@ -69,7 +69,7 @@ fn spatial_free_flyer_shape_space_cannot_be_meshed() {
 #[test]
 fn zero_inertia() {
     let u = rocket().replace("<mass value=\"0.5\"/>", "<mass value=\"0\"/>").replace("ixx=\"0.015\" ixy=\"0\" ixz=\"0\" iyy=\"0.015\" iyz=\"0\" izz=\"0.015\"", "ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"");
-    expect(&u, &rocket_problem(), "zero total mass");
+    expect(&u, &rocket_problem(), "no link has a mass");
     let u = rocket().replace("ixx=\"0.015\" ixy=\"0\" ixz=\"0\" iyy=\"0.015\"", "ixx=\"0.015\" ixy=\"0\" ixz=\"0\" iyy=\"-0.015\"");
     expect(&u, &rocket_problem(), "not positive semidefinite");
     let u = rocket().replace("iyy=\"0.015\"", "iyy=\"0\"").replace("ixx=\"0.015\"", "ixx=\"0\"").replace("izz=\"0.015\"", "izz=\"0\"");

@@ -25,8 +25,59 @@ def random_tree(n):
                       f'<axis xyz="{" ".join(map(str, axis))}"/>{lim}</joint>')
     return '<robot name="random">' + "".join(links) + "".join(joints) + "</robot>"
 
-def check(path, trials=10):
-    model = pin.buildModelFromUrdf(path)
+def pinocchio_variant(path):
+    """The same dynamics in the URDF that Pinocchio's (urdfdom's) parser wants, written independently
+    of geoflat's reader: only links, joints and inertials kept; an undeclared `world` declared;
+    limits added to revolute / prismatic joints without them; a planar / floating root joint
+    replaced by geoflat's planar free-flyer chain (x, z prismatic, pitch about +y)."""
+    import xml.etree.ElementTree as ET
+    src = ET.parse(path).getroot()
+    strip = lambda tag: tag.split('}')[-1]
+    robot = ET.Element("robot", name=src.get("name"))
+    links = [e for e in src if strip(e.tag) == "link"]
+    joints = [e for e in src if strip(e.tag) == "joint"]
+    names = {l.get("name") for l in links}
+    if "world" not in names and any(strip(c.tag) == "parent" and c.get("link") == "world" for j in joints for c in j):
+        ET.SubElement(robot, "link", name="world")
+    for l in links:
+        out = ET.SubElement(robot, "link", name=l.get("name"))
+        for c in l:
+            if strip(c.tag) == "inertial":
+                inert = ET.SubElement(out, "inertial")
+                for cc in c:
+                    ET.SubElement(inert, strip(cc.tag), dict(cc.attrib))
+    for j in joints:
+        kids = {strip(c.tag): c for c in j}
+        if j.get("type") in ("planar", "floating"):
+            parent, child = kids["parent"].get("link"), kids["child"].get("link")
+            chain = [("free_flyer_x", "prismatic", "1 0 0"), ("free_flyer_z", "prismatic", "0 0 1"), ("free_flyer_pitch", "continuous", "0 1 0")]
+            prev = parent
+            for k, (name, kind, axis) in enumerate(chain):
+                nxt = child if k == 2 else f"free_flyer_link_{k}"
+                if k < 2:
+                    ET.SubElement(robot, "link", name=nxt)
+                e = ET.SubElement(robot, "joint", name=name, type=kind)
+                ET.SubElement(e, "parent", link=prev); ET.SubElement(e, "child", link=nxt)
+                if k == 0 and "origin" in kids:
+                    ET.SubElement(e, "origin", dict(kids["origin"].attrib))
+                ET.SubElement(e, "axis", xyz=axis)
+                if kind == "prismatic":
+                    ET.SubElement(e, "limit", lower="-100", upper="100", effort="1", velocity="1")
+                prev = nxt
+            continue
+        e = ET.SubElement(robot, "joint", name=j.get("name"), type=j.get("type"))
+        for tag in ("parent", "child", "origin", "axis", "limit"):
+            if tag in kids:
+                ET.SubElement(e, tag, dict(kids[tag].attrib))
+        if j.get("type") in ("revolute", "prismatic") and ("limit" not in kids or kids["limit"].get("lower") is None):
+            e.remove(e.find("limit")) if e.find("limit") is not None else None
+            ET.SubElement(e, "limit", lower="-100", upper="100", effort="1", velocity="1")
+    out = os.path.join(work, "pin_" + os.path.basename(path))
+    ET.ElementTree(robot).write(out)
+    return out
+
+def check(path, trials=10, pin_path=None):
+    model = pin.buildModelFromUrdf(pin_path or path)
     data = model.createData()
     qs = [rng.uniform(-2, 2, 64) for _ in range(trials)]
     proc = subprocess.run([geoflat, "mass-matrix", path], input="\n".join(json.dumps({"q": []}) for _ in []), capture_output=True, text=True)
@@ -72,6 +123,11 @@ def check(path, trials=10):
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 for f in ["planar_rocket.urdf", "cartpole.urdf"]:
     check(os.path.join(root, "robots", f))
+# URDFs written as real robot descriptions are (Drake-style acrobot with joints off the plane,
+# glider with an off-plane elevator COM on a planar root joint): geoflat reads the originals.
+for f in ["acrobot_drake_style.urdf", "glider_offplane_com.urdf"]:
+    p = os.path.join(root, "tests", "data", "urdf", f)
+    check(p, pin_path=pinocchio_variant(p))
 for t in range(5):
     p = os.path.join(work, f"random_{t}.urdf")
     open(p, "w").write(random_tree(int(rng.integers(3, 9))))

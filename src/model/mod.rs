@@ -25,6 +25,18 @@ pub enum JointKind {
     Fixed,
 }
 
+impl JointKind {
+    /// The URDF type name.
+    pub fn name(self) -> &'static str {
+        match self {
+            JointKind::Revolute => "revolute",
+            JointKind::Continuous => "continuous",
+            JointKind::Prismatic => "prismatic",
+            JointKind::Fixed => "fixed",
+        }
+    }
+}
+
 /// A rigid link. Inertia about the centre of mass, in the link frame (kg m^2); `com` in the link
 /// frame (m).
 #[derive(Clone, Debug)]
@@ -35,6 +47,8 @@ pub struct Link {
     pub inertia: Matrix3<f64>,
     /// The joint whose child this link is (None for the root).
     pub parent_joint: Option<usize>,
+    /// Line of its `<link>` in the URDF (None for virtual links).
+    pub line: Option<u32>,
 }
 
 /// A joint of the tree.
@@ -55,6 +69,8 @@ pub struct Joint {
     pub coord: Option<usize>,
     /// Added by geoflat (free-flyer), not in the URDF.
     pub is_virtual: bool,
+    /// Line of its `<joint>` in the URDF (None for virtual joints).
+    pub line: Option<u32>,
 }
 
 /// The immutable model. Links are stored parents-first (`links[0]` is the root).
@@ -119,21 +135,47 @@ impl Model {
         self.links.iter().map(|l| l.mass).sum()
     }
 
-    /// Whether every motion stays in the world x–z plane: revolute axes along ±y, prismatic axes
-    /// and joint offsets in the plane, fixed rotations about y only (checked in the root frame,
-    /// which is the world for these models).
+    /// Whether every motion stays in planes parallel to the world x–z plane (see
+    /// [`Model::planarity`]).
     pub fn is_planar(&self) -> bool {
+        self.planarity().is_ok()
+    }
+
+    /// Whether every motion stays in planes parallel to the world x–z plane: revolute axes along
+    /// ±y, prismatic axes perpendicular to y, fixed rotations of joint origins about y (so every
+    /// frame keeps its y axis along the world's). Offsets along y of joints and centres of mass do
+    /// not matter: bodies then move in parallel x–z planes. Otherwise the first joint that leaves
+    /// the plane, named with its line in the URDF.
+    pub fn planarity(&self) -> std::result::Result<(), String> {
         let tol = 1e-9;
         let y = Vector3::y();
-        let rot_about_y = |r: &Matrix3<f64>| (r * y - y).norm() < tol;
-        self.joints.iter().all(|j| {
-            let axis_ok = match j.kind {
-                JointKind::Revolute | JointKind::Continuous => j.axis.cross(&y).norm() < tol,
-                JointKind::Prismatic => j.axis.dot(&y).abs() < tol,
-                JointKind::Fixed => true,
+        for j in &self.joints {
+            let at = || match j.line {
+                Some(l) => format!("joint '{}' (line {l})", j.name),
+                None => format!("joint '{}'", j.name),
             };
-            axis_ok && rot_about_y(&j.origin_rot) && j.origin_pos.y.abs() < tol
-        }) && self.links.iter().all(|l| l.com.y.abs() < tol || l.mass == 0.0)
+            let ry = j.origin_rot * y;
+            if (ry - y).norm() > tol {
+                return Err(format!(
+                    "{} has an <origin rpy> that turns its frame's y axis to ({:.3}, {:.3}, {:.3}): planar robots keep every frame's y axis along the world's (rotations about y only)",
+                    at(),
+                    ry.x,
+                    ry.y,
+                    ry.z
+                ));
+            }
+            let a = j.axis;
+            match j.kind {
+                JointKind::Revolute | JointKind::Continuous if a.cross(&y).norm() > tol => {
+                    return Err(format!("{} ({}) turns about ({:.3}, {:.3}, {:.3}): revolute axes of a planar robot are along ±y", at(), j.kind.name(), a.x, a.y, a.z));
+                }
+                JointKind::Prismatic if a.dot(&y).abs() > tol => {
+                    return Err(format!("{} (prismatic) slides along ({:.3}, {:.3}, {:.3}): prismatic axes of a planar robot are perpendicular to y", at(), a.x, a.y, a.z));
+                }
+                _ => {}
+            }
+        }
+        Ok(())
     }
 }
 
