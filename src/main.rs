@@ -115,7 +115,8 @@ enum Command {
     /// `"qdd"` also the inverse dynamics `"tau"` (recursive Newton–Euler, gravity −9.81 m/s² along z).
     MassMatrix {
         urdf: String,
-        /// Attach a planar free-flyer (virtual joints free_flyer_x/z/pitch) to the URDF root.
+        /// Attach a planar free-flyer (virtual joints free_flyer_x/z/pitch) to the URDF root (a planar
+    /// root joint with normal +y is one without this flag).
         #[arg(long)]
         planar_free_flyer: bool,
     },
@@ -283,13 +284,19 @@ fn run(cli: Cli) -> Result<(), Error> {
         Command::Plot { map, out } => {
             let m = FlatOutputMap::from_json(&read(&map)?)?;
             let ev = m.evaluator()?;
-            let title = format!("{}: geometric flat output ({:?}, C/∫√G = {:.1e})", m.robot, m.section.verdict.verdict, m.section.verdict.constraint_residual);
+            let title = format!("{}: flat-output map over {} (C/∫√G = {:.1e})", m.robot, m.shape_joint, m.section.verdict.constraint_residual);
             std::fs::write(&out, geoflat::plot::svg(&ev, &title)).map_err(|e| Error::Io { path: out.clone(), source: e })?;
             eprintln!("wrote {out}");
             Ok(())
         }
         Command::MassMatrix { urdf, planar_free_flyer } => {
-            let model = geoflat::model::urdf::parse(&read(&urdf)?, planar_free_flyer.then_some(geoflat::model::urdf::FreeFlyer::Planar))?;
+            use geoflat::model::urdf::{BaseRequest, FreeFlyer};
+            let request = if planar_free_flyer { BaseRequest::FreeFlyer(FreeFlyer::Planar) } else { BaseRequest::FromUrdf };
+            let u = geoflat::model::urdf::read(&read(&urdf)?, request)?;
+            for w in &u.warnings {
+                eprintln!("geoflat: warning: {w}");
+            }
+            let model = u.model;
             let names: Vec<&str> = (0..model.nq()).map(|c| model.coord_name(c)).collect();
             println!("{}", serde_json::json!({"coordinates": names}));
             for line in std::io::stdin().lock().lines() {

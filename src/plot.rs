@@ -5,7 +5,45 @@
 
 use crate::lie::Planar;
 use crate::map::Evaluator;
+use crate::section::VerdictKind;
 use std::fmt::Write;
+
+/// Text with the XML specials escaped.
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// Words of `s` in lines of at most `width` pixels at `size` px (sans-serif averages about 0.6 em
+/// a character); a word longer than a line is cut with an ellipsis.
+fn wrap(s: &str, width: f64, size: f64) -> Vec<String> {
+    let max = ((width / (0.6 * size)).floor() as usize).max(8);
+    let mut lines: Vec<String> = Vec::new();
+    let mut cur = String::new();
+    for w in s.split_whitespace() {
+        let w: String = if w.chars().count() > max { w.chars().take(max - 1).chain(std::iter::once('…')).collect() } else { w.to_string() };
+        if !cur.is_empty() && cur.chars().count() + 1 + w.chars().count() > max {
+            lines.push(std::mem::take(&mut cur));
+        }
+        if !cur.is_empty() {
+            cur.push(' ');
+        }
+        cur.push_str(&w);
+    }
+    if !cur.is_empty() {
+        lines.push(cur);
+    }
+    lines
+}
+
+/// Write `s` wrapped to `width` from (x, y) down; returns the y below the last line.
+fn text(o: &mut String, x: f64, y: f64, width: f64, size: f64, extra: &str, s: &str) -> f64 {
+    let mut y = y;
+    for line in wrap(s, width, size) {
+        let _ = writeln!(o, r#"<text x="{x}" y="{y:.1}" font-size="{size}"{extra}>{}</text>"#, esc(&line));
+        y += size * 1.25;
+    }
+    y
+}
 
 /// Render the figure as an SVG document.
 pub fn svg(ev: &Evaluator, title: &str) -> String {
@@ -48,8 +86,19 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
     let color = |i: usize| format!("hsl({}, 70%, 45%)", (i * 360) / n);
     let mut o = String::new();
     let _ = writeln!(o, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#);
-    let _ = writeln!(o, r#"<rect width="100%" height="100%" fill="white"/><text x="10" y="20" font-size="14">{title}</text>"#);
-    let _ = writeln!(o, r#"<text x="10" y="40">robot over S with the flat output fixed at the origin (x right, z up); frames: reference link '{}'</text>"#, ev.section.reference_link);
+    let v = &ev.section.verdict;
+    let flat = v.verdict != VerdictKind::None;
+    let _ = writeln!(o, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let mut y = text(&mut o, 10.0, 20.0, w - 20.0, 14.0, "", title);
+    let verdict = match v.verdict {
+        VerdictKind::Flat => format!("verdict: flat. {}", v.reason),
+        VerdictKind::Approximate => format!("verdict: approximate flat output. {}", v.reason),
+        VerdictKind::None => format!("verdict: none, no geometric flat output: {}. The section drawn is the solver's best attempt, not a flat output.", v.reason),
+    };
+    let verdict_color = if flat { "black" } else { "firebrick" };
+    y = text(&mut o, 10.0, y, w - 20.0, 12.0, &format!(r#" fill="{verdict_color}""#), &verdict);
+    let what = if flat { "with the flat output fixed at the origin" } else { "with the section's frame fixed at the origin" };
+    text(&mut o, 10.0, y, 470.0, 12.0, "", &format!("robot over S {what} (x right, z up); frames: reference link '{}'", ev.section.reference_link));
     for (i, a, c) in &segs {
         let (x1, y1) = tx(*a);
         let (x2, y2) = tx(*c);
@@ -61,11 +110,15 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
         let _ = writeln!(o, r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{:.1}" stroke="{}" stroke-width="1"/>"#, x + l * a.sin(), y - l * a.cos(), color(*i));
         let _ = writeln!(o, r#"<circle cx="{x:.1}" cy="{y:.1}" r="3" fill="{}"/>"#, color(*i));
     }
-    let (ox, oy) = tx([0.0, 0.0]);
-    let _ = writeln!(o, r#"<line x1="{ox}" y1="{oy}" x2="{}" y2="{oy}" stroke="red" stroke-width="3"/><line x1="{ox}" y1="{oy}" x2="{ox}" y2="{}" stroke="blue" stroke-width="3"/><text x="{}" y="{}">flat output</text>"#, ox + 40.0, oy - 40.0, ox + 5.0, oy + 16.0);
+    if flat {
+        let (ox, oy) = tx([0.0, 0.0]);
+        let _ = writeln!(o, r#"<line x1="{ox}" y1="{oy}" x2="{}" y2="{oy}" stroke="red" stroke-width="3"/><line x1="{ox}" y1="{oy}" x2="{ox}" y2="{}" stroke="blue" stroke-width="3"/><text x="{}" y="{}">flat output</text>"#, ox + 40.0, oy - 40.0, ox + 5.0, oy + 16.0);
+    }
     // Offset panel.
-    let (px, py, pw, ph) = (500.0, 80.0, 370.0, 340.0);
-    let _ = writeln!(o, r#"<rect x="{px}" y="{py}" width="{pw}" height="{ph}" fill="none" stroke="gray"/><text x="{px}" y="{}">flat-output origin relative to '{}' (world x: solid, z: dashed) over {}</text>"#, py - 8.0, ev.section.reference_link, b.shape_name());
+    let (px, py, pw, ph) = (500.0, 110.0, 370.0, 310.0);
+    let _ = writeln!(o, r#"<rect x="{px}" y="{py}" width="{pw}" height="{ph}" fill="none" stroke="gray"/>"#);
+    let origin = if flat { "flat-output origin" } else { "section origin (not a flat output)" };
+    text(&mut o, px, py - 22.0, pw, 12.0, "", &format!("{origin} relative to '{}' over {} (world x: solid, z: dashed)", ev.section.reference_link, b.shape_name()));
     let m = offsets.iter().fold(1e-9f64, |a, v| a.max(v.1.abs()).max(v.2.abs()));
     let fine: Vec<(f64, f64, f64)> = (0..=120)
         .map(|i| {
@@ -89,7 +142,7 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
         let x = px + pw * (node - mesh.lower()) / mesh.length();
         let _ = writeln!(o, r#"<line x1="{x:.1}" y1="{}" x2="{x:.1}" y2="{}" stroke="silver"/>"#, py + ph - 6.0, py + ph);
     }
-    let _ = writeln!(o, r#"<text x="{px}" y="{}">±{m:.4} m; ticks: element boundaries</text>"#, py + ph + 16.0);
+    text(&mut o, px, py + ph + 16.0, pw, 12.0, "", &format!("±{m:.4} m; ticks: element boundaries"));
     o.push_str("</svg>\n");
     o
 }

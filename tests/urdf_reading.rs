@@ -301,3 +301,126 @@ fn solve_json_failure_is_json() {
     assert!(v["warnings"][0].as_str().unwrap().contains("not a unit vector"), "{v}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+mod noise {
+    //! Property: a random valid URDF tree with random lenient noise (visuals, collisions, unnamed
+    //! materials, Gazebo and transmission blocks, Drake frames, comments, unknown elements and
+    //! attributes) gives exactly the model of the clean file.
+    use super::*;
+    use proptest::prelude::*;
+
+    #[derive(Clone, Debug)]
+    struct Body {
+        parent: usize,
+        kind: usize,
+        mass: f64,
+        moments: [f64; 3],
+        com: [f64; 3],
+        rpy: [f64; 3],
+        xyz: [f64; 3],
+        axis: [f64; 3],
+    }
+
+    fn body() -> impl Strategy<Value = Body> {
+        (
+            any::<prop::sample::Index>(),
+            0usize..4,
+            0.1f64..3.0,
+            prop::array::uniform3(0.01f64..0.2),
+            prop::array::uniform3(-0.3f64..0.3),
+            prop::array::uniform3(-1.0f64..1.0),
+            prop::array::uniform3(-0.5f64..0.5),
+            prop::array::uniform3(-1.0f64..1.0),
+        )
+            .prop_map(|(p, kind, mass, a, com, rpy, xyz, axis)| Body {
+                parent: p.index(1 << 20),
+                kind,
+                mass,
+                // Physical principal moments from three positive numbers.
+                moments: [a[1] + a[2], a[0] + a[2], a[0] + a[1]],
+                com,
+                rpy,
+                xyz,
+                axis: if axis.iter().map(|x| x * x).sum::<f64>() < 1e-2 { [0.0, 1.0, 0.0] } else { axis },
+            })
+    }
+
+    /// Noise snippets that carry nothing for the dynamics.
+    const INSIDE_LINK: &[&str] = &[
+        r#"<visual><origin xyz="0 0 0.1"/><geometry><mesh filename="package://r/m.dae" scale=".00254"/></geometry><material><color rgba="1 0 0 1"/></material></visual>"#,
+        r#"<collision name="c"><geometry><box size="0.1 0.2 0.3"/></geometry></collision>"#,
+        r#"<visual><geometry><cylinder radius="0.1" length="0.2"/></geometry><material name=""/></visual>"#,
+        "<!-- a comment with <link name=\"fake\"/> inside -->",
+        r#"<self_collision_checking/>"#,
+    ];
+    const INSIDE_JOINT: &[&str] = &[
+        r#"<dynamics damping="0.7" friction="0.1"/>"#,
+        r#"<safety_controller k_velocity="10" soft_lower_limit="-1" soft_upper_limit="1"/>"#,
+        r#"<calibration rising="0.0"/>"#,
+        "<!-- calibrated 2019 -->",
+    ];
+    const TOP: &[&str] = &[
+        r#"<material name="orange"><color rgba="1 0.5 0 1"/></material>"#,
+        r#"<gazebo reference="l0"><material>Gazebo/Orange</material><mu1>0.2</mu1></gazebo>"#,
+        r#"<transmission name="t"><type>transmission_interface/SimpleTransmission</type><joint name="j0"><hardwareInterface>EffortJointInterface</hardwareInterface></joint></transmission>"#,
+        r#"<frame name="tool" link="l0" xyz="0 0 0.2" rpy="0 0 0"/>"#,
+        "<!-- top-level comment -->",
+    ];
+
+    fn urdf(bodies: &[Body], noise: &[usize]) -> String {
+        let mut k = 0usize;
+        let mut pick = |set: &[&'static str]| -> &'static str {
+            k += 1;
+            match noise.get(k) {
+                Some(&n) if n % 3 != 0 => set[n % set.len()],
+                _ => "",
+            }
+        };
+        let num = |v: &[f64; 3]| format!("{} {} {}", v[0], v[1], v[2]);
+        let mut s = format!("<?xml version=\"1.0\"?>\n<robot name=\"random\" {}>\n", if noise.first().is_some_and(|n| n % 2 == 1) { "version=\"1.0\"" } else { "" });
+        s += &format!("  <link name=\"world\">{}</link>\n", pick(INSIDE_LINK));
+        for (i, b) in bodies.iter().enumerate() {
+            let extra_attr = if noise.get(i + 7).is_some_and(|n| n % 2 == 1) { " gazebo_id=\"7\"" } else { "" };
+            s += &format!(
+                "  {}<link name=\"l{i}\"{extra_attr}>{}<inertial><origin xyz=\"{}\" rpy=\"{}\"/><mass value=\"{}\"/><inertia ixx=\"{}\" ixy=\"0\" ixz=\"0\" iyy=\"{}\" iyz=\"0\" izz=\"{}\"/></inertial>{}</link>\n",
+                pick(TOP),
+                pick(INSIDE_LINK),
+                num(&b.com),
+                num(&b.rpy),
+                b.mass,
+                b.moments[0],
+                b.moments[1],
+                b.moments[2],
+                pick(INSIDE_LINK)
+            );
+        }
+        for (i, b) in bodies.iter().enumerate() {
+            let parent = if i == 0 { "world".to_string() } else { format!("l{}", b.parent % i) };
+            let kind = ["revolute", "continuous", "prismatic", "fixed"][b.kind];
+            let limit = if kind == "revolute" || kind == "prismatic" { r#"<limit lower="-2" upper="2" effort="5" velocity="3"/>"# } else { "" };
+            s += &format!(
+                "  <joint name=\"j{i}\" type=\"{kind}\">{}<parent link=\"{parent}\"/><child link=\"l{i}\"/><origin xyz=\"{}\" rpy=\"{}\"/><axis xyz=\"{}\"/>{limit}{}</joint>\n{}",
+                pick(INSIDE_JOINT),
+                num(&b.xyz),
+                num(&b.rpy),
+                num(&b.axis),
+                pick(INSIDE_JOINT),
+                pick(TOP)
+            );
+        }
+        s + "</robot>\n"
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+        #[test]
+        fn lenient_noise_leaves_the_model_unchanged(bodies in prop::collection::vec(body(), 1..7), noise in prop::collection::vec(0usize..1000, 40)) {
+            let clean = urdf(&bodies, &[]);
+            let noisy = urdf(&bodies, &noise);
+            let a = read(&clean, BaseRequest::FromUrdf).map_err(|e| TestCaseError::fail(format!("{e}\n{clean}")))?;
+            let b = read(&noisy, BaseRequest::FromUrdf).map_err(|e| TestCaseError::fail(format!("{e}\n{noisy}")))?;
+            same_model(&a.model, &b.model);
+            prop_assert_eq!(a.warnings, b.warnings);
+        }
+    }
+}

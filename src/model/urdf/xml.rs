@@ -93,6 +93,7 @@ pub fn read(text: &str) -> Result<RawRobot> {
     if text.trim().is_empty() {
         return Err(Error::Urdf("the URDF is empty".into()));
     }
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     check_depth(text)?;
     let opt = roxmltree::ParsingOptions { allow_dtd: true, ..Default::default() };
     let doc = roxmltree::Document::parse_with_options(text, opt).map_err(|e| Error::Urdf(format!("the XML is not well formed: {e}")))?;
