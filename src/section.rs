@@ -213,9 +213,13 @@ impl<'a> Solver<'a> {
         Ok(Solver { bundle, options: options.clone(), cost: options.cost.clone() })
     }
 
+    /// `auto`: one link per rigid body carried by G (links welded by fixed joints induce the same
+    /// section up to the gauge, so only the body's first link is tried).
     fn reference_candidates(&self) -> Vec<usize> {
         if self.options.reference_link == "auto" {
-            (0..self.bundle.model.links.len()).filter(|&l| self.bundle.is_rigidly_moved(l)).collect()
+            let m = &self.bundle.model;
+            let welded = |l: usize| m.links[l].parent_joint.is_some_and(|j| m.joints[j].kind == crate::model::JointKind::Fixed && self.bundle.is_rigidly_moved(m.joints[j].parent));
+            (0..m.links.len()).filter(|&l| self.bundle.is_rigidly_moved(l) && !welded(l)).collect()
         } else {
             self.bundle.model.link_index(&self.options.reference_link).into_iter().collect()
         }

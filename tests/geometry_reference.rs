@@ -13,7 +13,12 @@ fn geometry_matches_reference_cases() {
         let p = &case["params"];
         let f = |k: &str| p[k].as_f64().unwrap();
         let (urdf, problem, link) = match (case["system"].as_str().unwrap(), case["reference_trivialization"].as_str().unwrap()) {
-            ("planar_rocket", t) => (rocket_urdf(f("m"), f("J"), f("r")), rocket_problem(f("r"), 8, "auto"), if t == "com" { "base_link" } else { "thrust_point" }),
+            // The problem names the reference link (massless welded links it does not name are
+            // pruned from the model).
+            ("planar_rocket", t) => {
+                let link = if t == "com" { "base_link" } else { "thrust_point" };
+                (rocket_urdf(f("m"), f("J"), f("r")), rocket_problem(f("r"), 8, link), link)
+            }
             ("planar_aerial_manipulator", t) => (am_urdf(f("m_q"), f("J_q"), f("m_a"), f("J_a"), f("l_q"), f("l_a")), am_problem(8, "momentum", "auto"), if t == "arm" { "arm_link" } else { "base_link" }),
             ("cartpole", _) => (cartpole_urdf(f("m_c"), f("m_p"), f("J_p"), f("l")), CARTPOLE_PROBLEM.to_string(), "cart"),
             _ => continue,

@@ -424,3 +424,28 @@ mod noise {
         }
     }
 }
+
+/// Massless welded leaves (sensor and tool frames) carry no dynamics: the bundle's model leaves
+/// them out unless the problem names them, so 50,000 of them solve like none.
+#[test]
+fn massless_welded_leaves_are_pruned_unless_named() {
+    let am = am_urdf(1.5, 0.02, 0.3, 0.004, 0.1, 0.25);
+    let mut chain = String::new();
+    for i in 0..50_000 {
+        let parent = if i == 0 { "arm_link".to_string() } else { format!("c{}", i - 1) };
+        chain += &format!(r#"<link name="c{i}"/><joint name="cj{i}" type="fixed"><parent link="{parent}"/><child link="c{i}"/><origin xyz="0 0 -0.00001"/></joint>"#);
+    }
+    let long = am.replace("</robot>", &format!("{chain}</robot>"));
+    let problem = am_problem(4, "momentum", "auto");
+    let clean = build_bundle(&am, &Problem::parse(&problem).unwrap()).unwrap();
+    let pruned = build_bundle(&long, &Problem::parse(&problem).unwrap()).unwrap();
+    same_model(&clean.model, &pruned.model);
+    let (a, _) = solve(&am, &problem);
+    let (b, _) = solve(&long, &problem);
+    assert_eq!(a.section.coefficients, b.section.coefficients);
+    // A named link stays, with the welded links above it.
+    let named = problem.replace("reference_link: auto", "reference_link: c9");
+    let kept = build_bundle(&long, &Problem::parse(&named).unwrap()).unwrap();
+    assert_eq!(kept.model.links.len(), clean.model.links.len() + 10);
+    assert!(kept.model.link_index("c9").is_some() && kept.model.link_index("c10").is_none());
+}

@@ -115,6 +115,9 @@ impl Model {
     /// Spatial inertia of a link about the world origin, in world coordinates.
     fn spatial_inertia<T: Real>(&self, kin: &Kinematics<T>, li: usize) -> Matrix6<T> {
         let l = &self.links[li];
+        if l.mass == 0.0 && l.inertia == Matrix3::zeros() {
+            return Matrix6::zeros(); // a massless frame (common: sensor, tool and world links)
+        }
         let m = T::c(l.mass);
         let r = kin.rot[li];
         let c = kin.pos[li] + r * castv::<T>(&l.com);

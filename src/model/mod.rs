@@ -179,6 +179,64 @@ impl Model {
     }
 }
 
+impl Model {
+    /// The model without its massless leaves: links with no mass and no inertia hanging by fixed
+    /// joints with nothing massive below them (sensor, tool and marker frames), except the links
+    /// named in `keep`. They carry no dynamics, and a robot description may hold thousands of them;
+    /// coordinates are unchanged. Links keep their order (parents first).
+    pub fn without_massless_leaves(&self, keep: &[&str]) -> Model {
+        let n = self.links.len();
+        let massless = |l: &Link| l.mass == 0.0 && l.inertia == Matrix3::zeros();
+        // prunable[l]: l and its whole subtree can go (children come after parents).
+        let mut prunable = vec![true; n];
+        for li in (0..n).rev() {
+            let l = &self.links[li];
+            let fixed_leaf = l.parent_joint.is_some_and(|j| self.joints[j].kind == JointKind::Fixed && !self.joints[j].is_virtual);
+            if !(prunable[li] && fixed_leaf && massless(l) && !keep.contains(&l.name.as_str())) {
+                prunable[li] = false;
+                // An ancestor with a kept descendant is kept too.
+                let mut cur = li;
+                while let Some(j) = self.links[cur].parent_joint {
+                    cur = self.joints[j].parent;
+                    if !prunable[cur] {
+                        break;
+                    }
+                    prunable[cur] = false;
+                }
+            }
+        }
+        if !prunable.iter().any(|&p| p) {
+            return self.clone();
+        }
+        let mut new_index = vec![usize::MAX; n];
+        let mut links = Vec::new();
+        let mut support = Vec::new();
+        for li in 0..n {
+            if !prunable[li] {
+                new_index[li] = links.len();
+                links.push(self.links[li].clone());
+                support.push(self.support[li].clone());
+            }
+        }
+        let mut joints = Vec::new();
+        let mut new_joint = vec![usize::MAX; self.joints.len()];
+        for (ji, j) in self.joints.iter().enumerate() {
+            if !prunable[j.child] {
+                new_joint[ji] = joints.len();
+                let mut j = j.clone();
+                j.parent = new_index[j.parent];
+                j.child = new_index[j.child];
+                joints.push(j);
+            }
+        }
+        for l in &mut links {
+            l.parent_joint = l.parent_joint.map(|j| new_joint[j]);
+        }
+        let coords = self.coords.iter().map(|&j| new_joint[j]).collect();
+        Model { name: self.name.clone(), links, joints, coords, support }
+    }
+}
+
 /// Rotation from URDF roll-pitch-yaw (fixed axes x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll)).
 pub fn rpy_to_matrix(rpy: [f64; 3]) -> Matrix3<f64> {
     let (sr, cr) = rpy[0].sin_cos();
