@@ -183,7 +183,7 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
             return Err(Error::Unsupported(format!("{} mimics joint '{m}': mimic joints are not supported (model it as its own joint)", where_joint(j))));
         }
         if j.kind == RawJointKind::Spherical {
-            return Err(Error::Unsupported(format!("{} is spherical, which URDF does not define; use three revolute joints", where_joint(j))));
+            return Err(Error::Unsupported(format!("{} is a ball (spherical) joint, which URDF does not define; model it as three revolute joints", where_joint(j))));
         }
     }
     let roots: Vec<usize> = (0..raw.links.len()).filter(|&i| parent_joint[i].is_none()).collect();

@@ -270,7 +270,7 @@ fn read_joint(el: roxmltree::Node, line: u32) -> Result<RawJoint> {
         "fixed" => RawJointKind::Fixed,
         "floating" => RawJointKind::Floating,
         "planar" => RawJointKind::Planar,
-        "spherical" => RawJointKind::Spherical,
+        "spherical" | "ball" => RawJointKind::Spherical,
         other => {
             return Err(Error::Urdf(format!(
                 "{}: type '{other}' is not a URDF joint type (revolute, continuous, prismatic, fixed, floating, planar)",
