@@ -103,7 +103,11 @@ impl FlatOutputMap {
 
     /// An evaluator (rebuilds the model from the embedded URDF and problem).
     pub fn evaluator(&self) -> Result<Evaluator> {
-        let bundle = build_bundle(&self.urdf, &self.problem)?;
+        // The section's reference link must survive the pruning of unnamed massless links (maps
+        // written before it may have picked one).
+        let mut problem = self.problem.clone();
+        problem.solver.reference_link = self.section.reference_link.clone();
+        let bundle = build_bundle(&self.urdf, &problem)?;
         let reference = bundle
             .model
             .link_index(&self.section.reference_link)
