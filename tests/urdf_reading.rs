@@ -265,6 +265,18 @@ fn accepted_with_a_warning() {
     assert!(u.warnings.iter().any(|w| w.contains("link 'base_link' (line 3)") && w.contains("triangle inequality")), "{:?}", u.warnings);
     let u = read(&rocket.replace("<link name=\"thrust_point\"/>", "<link name=\"thrust_point\"/><sensor name=\"imu\"/><camera/>"), BaseRequest::FromUrdf).unwrap();
     assert_eq!(u.warnings, ["ignored unknown elements <sensor>, <camera> in <robot>"]);
+    // A world weld with an offset gives way to a declared free-flyer, whose coordinates are the
+    // body's pose in the world.
+    let am = am_urdf(1.5, 0.02, 0.3, 0.004, 0.1, 0.25);
+    let welded = am.replace(r#"<robot name="am">"#, r#"<robot name="am"><joint name="weld" type="fixed"><parent link="world"/><child link="base_link"/><origin xyz="0 0 1"/></joint>"#);
+    let u = read(&welded, BaseRequest::FreeFlyer(FreeFlyer::Planar)).unwrap();
+    same_model(&parse(&am, Some(FreeFlyer::Planar)).unwrap(), &u.model);
+    assert!(u.warnings.iter().any(|w| w.contains("joint 'weld' (line 1) welds 'base_link' to the world")), "{:?}", u.warnings);
+    assert!(u.warnings.iter().any(|w| w.contains("<origin> is ignored")), "{:?}", u.warnings);
+    // A world root holding the robot by a joint is no free-flyer body.
+    let held = am.replace(r#"<robot name="am">"#, r#"<robot name="am"><joint name="pin" type="continuous"><parent link="world"/><child link="base_link"/><axis xyz="0 1 0"/></joint>"#);
+    let msg = urdf_error(&held, BaseRequest::FreeFlyer(FreeFlyer::Planar));
+    expect_all(&msg, &["link 'world'", "a free-flyer needs the robot's body as the root"]);
 }
 
 #[test]

@@ -6,7 +6,7 @@
 //! `floating` or `planar` joint from a massless root link (usually `world`) is the robot's
 //! free-flyer: it is replaced by geoflat's virtual free-flyer joints (for a planar free-flyer
 //! `free_flyer_x`, `free_flyer_z` and `free_flyer_pitch` between a virtual `world` link and the
-//! joint's child, the joint's origin kept as the free-flyer's origin). A free-flyer requested for
+//! joint's child: its coordinates are the child's pose in the world, as /odom gives it). A free-flyer requested for
 //! a URDF without such a joint is attached to the URDF's root link; a `world` root welded to the
 //! body by a fixed joint gives way to it.
 
@@ -261,10 +261,21 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
     let mut coords: Vec<usize> = Vec::new();
     let mut support: Vec<Vec<usize>> = Vec::new();
     if free_flyer == Some(FreeFlyer::Planar) {
-        let origin = replaced.map(|j| raw.joints[j].origin).unwrap_or_default();
+        if raw.links[body].name == "world" {
+            return Err(Error::Urdf(format!(
+                "{} is the root and holds the robot by joints: a free-flyer needs the robot's body as the root (or a floating joint from `world` to it)",
+                where_link(&raw.links[body])
+            )));
+        }
         if let Some(ji) = replaced {
             let j = &raw.joints[ji];
-            check_origin(&j.origin, &|| where_joint(j))?;
+            if j.origin != xml::Origin::default() {
+                warnings.push(format!(
+                    "{}: its <origin> is ignored: the free-flyer's coordinates are the pose of '{}' in the world (as /odom gives it)",
+                    where_joint(j),
+                    j.child
+                ));
+            }
             if j.kind == RawJointKind::Planar {
                 let a = Vector3::from(j.axis);
                 if a.norm() < 1e-12 || a.cross(&Vector3::y()).norm() > 1e-6 * a.norm() {
@@ -284,7 +295,6 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
             let child = links.len();
             let link_name = if k < 2 { format!("free_flyer_link_{k}") } else { raw.links[body].name.clone() };
             links.push(Link { name: link_name, mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros(), parent_joint: Some(joints.len()), line: None });
-            let (origin_rot, origin_pos) = if k == 0 { (rpy_to_matrix(origin.rpy), Vector3::from(origin.xyz)) } else { (Matrix3::identity(), Vector3::zeros()) };
             coords.push(joints.len());
             support.push((0..=k).collect());
             joints.push(Joint {
@@ -292,8 +302,8 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
                 kind: kinds[k],
                 parent: child - 1,
                 child,
-                origin_rot,
-                origin_pos,
+                origin_rot: Matrix3::identity(),
+                origin_pos: Vector3::zeros(),
                 axis: axes[k],
                 limits: None,
                 coord: Some(k),
