@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod jet;
 pub mod lie;
 pub mod lift;
+pub mod lines;
 pub mod map;
 pub mod model;
 pub mod plan;

@@ -339,12 +339,18 @@ impl<'a> Lifter<'a> {
         let qdd: Vec<f64> = sol.q.iter().map(|x| 2.0 * x.c[2]).collect();
         let f = sol.f;
         let tau = nalgebra::DVector::from_column_slice(&sol.tau);
-        let (inputs, input_residual) = match f.clone().svd(true, true).solve(&tau, 1e-12) {
-            Ok(u) => {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !(finite(&q) && finite(&qd) && finite(&qdd) && finite(f.as_slice()) && finite(tau.as_slice()) && sol.residual.is_finite() && sol.regularity.is_finite()) {
+            return LiftedSample::failed(t, "the lift gave non-finite values: the sample is out of range (too large a pose, rate or time step)".into());
+        }
+        // A bounded SVD (nalgebra's unbounded one may iterate forever on extreme entries).
+        let solved = f.clone().try_svd(true, true, f64::EPSILON, 1000).and_then(|svd| svd.solve(&tau, 1e-12).ok());
+        let (inputs, input_residual) = match solved {
+            Some(u) if finite(u.as_slice()) => {
                 let r = (&f * &u - &tau).norm() / tau.norm().max(self.force_floor);
                 (u.as_slice().to_vec(), r)
             }
-            Err(_) => (vec![f64::NAN; b.n_inputs()], f64::NAN),
+            _ => return LiftedSample::failed(t, "the feed-forward inputs could not be computed (least squares did not converge)".into()),
         };
         let regular = sol.regularity >= self.options.min_regularity;
         let within = sol.residual <= self.options.tolerance;
@@ -372,59 +378,16 @@ impl<'a> Lifter<'a> {
 
     /// Lift a trajectory. The first sample comes from the global search over S, taking the root
     /// nearest `seed` (the shape joint's value; default 0); later samples continue from the last
-    /// good one by Taylor extrapolation (and its Newton Jacobian moved in time), falling back to the
-    /// global search near the prediction when Newton loses the branch. Samples whose time does not
-    /// increase are refused (flagged) and skipped; continuous coordinates are unwrapped so the
-    /// output is continuous.
+    /// trusted one (see [`LiftStream`]). Samples whose time does not increase are refused (flagged)
+    /// and skipped; continuous coordinates are unwrapped so the output is continuous.
     pub fn lift(&self, samples: &[FlatSample], seed: Option<f64>) -> Vec<LiftedSample> {
-        let mut out = Vec::with_capacity(samples.len());
-        let mut last: Option<(f64, [f64; 3], Vec<f64>)> = None;
-        let mut last_t = f64::NEG_INFINITY;
-        let mut jerk_from: Option<(f64, f64)> = None;
-        let mut slope: Option<Jet<3>> = None;
-        for sample in samples {
-            if sample.t.is_finite() && sample.t <= last_t {
-                out.push(LiftedSample::failed(
-                    sample.t,
-                    format!("t = {} is not after the previous sample's t = {last_t}: samples must be in increasing time; this one was skipped", sample.t),
-                ));
-                continue;
-            }
-            let lifted = match &last {
-                Some((t0, s, _)) => {
-                    // Taylor prediction, with the jerk of s from the last two good samples.
-                    let dt = sample.t - t0;
-                    let s3 = match jerk_from {
-                        Some((t1, s2_prev)) if *t0 > t1 && dt < 4.0 * (*t0 - t1) => (s[2] - s2_prev) / (*t0 - t1),
-                        _ => 0.0,
-                    };
-                    let guess = [s[0] + s[1] * dt + 0.5 * s[2] * dt * dt + s3 * dt.powi(3) / 6.0, s[1] + s[2] * dt + 0.5 * s3 * dt * dt, s[2] + s3 * dt];
-                    // The Jacobian jet moved to the new time.
-                    let hint = slope.map(|d: Jet<3>| Jet::new([d.c[0] + d.c[1] * dt + d.c[2] * dt * dt, d.c[1] + 2.0 * d.c[2] * dt, d.c[2]]));
-                    self.lift_one(sample, guess, false, hint)
-                }
-                None => self.lift_one(sample, [seed.unwrap_or(0.0), 0.0, 0.0], true, None),
-            };
-            let (lifted, d) = lifted;
-            let mut lifted = lifted;
-            if sample.t.is_finite() {
-                last_t = sample.t;
-            }
-            if let Some(st) = lifted.state.as_mut() {
-                if let Some((_, _, q_prev)) = &last {
-                    self.unwrap_continuous(&mut st.q, q_prev);
-                }
-                if lifted.ok {
-                    slope = d;
-                    jerk_from = last.as_ref().map(|(t, s, _)| (*t, s[2]));
-                    last = Some((sample.t, st.shape, st.q.clone()));
-                } else {
-                    jerk_from = None;
-                }
-            }
-            out.push(lifted);
-        }
-        out
+        let mut stream = self.stream(seed);
+        samples.iter().map(|s| stream.push(s)).collect()
+    }
+
+    /// A lift that takes one sample at a time (memory independent of the trajectory's length).
+    pub fn stream(&self, seed: Option<f64>) -> LiftStream<'_, 'a> {
+        LiftStream { lifter: self, seed, last: None, last_t: f64::NEG_INFINITY, jerk_from: None, slope: None, jumps: 0 }
     }
 
     /// Shift continuous coordinates (and the free-flyer's pitch) by whole turns to be nearest the
@@ -436,6 +399,115 @@ impl<'a> Lifter<'a> {
                 q[c] += TAU * ((prev[c] - q[c]) / TAU).round();
             }
         }
+    }
+}
+
+/// Largest difference (rad or m) between a sample's lifted shape and its Taylor prediction from the
+/// last trusted sample that still counts as the same branch of the shape equation.
+pub const MAX_SHAPE_JUMP: f64 = 0.5;
+/// After this many consecutive samples that disagree with the last trusted one, the lift trusts the
+/// new branch (the plan itself went there) and continues from it.
+pub const REANCHOR_AFTER: usize = 3;
+
+/// The last sample the lift trusts: the continuation starts from it.
+struct Trusted {
+    t: f64,
+    shape: [f64; 3],
+    q: Vec<f64>,
+}
+
+/// A lift in progress, one sample at a time (from [`Lifter::stream`]). Each sample continues from
+/// the last *trusted* one by Taylor extrapolation of the shape (with the jerk from the last two
+/// trusted samples) and its Newton Jacobian moved in time, falling back to the global search near
+/// the prediction when Newton loses the branch. A sample that converges but lands more than
+/// [`MAX_SHAPE_JUMP`] from the prediction (another root of the shape equation, typically after an
+/// outlier in the plan) is flagged (`ok: false`) and not trusted; after [`REANCHOR_AFTER`] such
+/// samples in a row the new branch is trusted (flagged too, with a message saying so).
+pub struct LiftStream<'l, 'a> {
+    lifter: &'l Lifter<'a>,
+    seed: Option<f64>,
+    last: Option<Trusted>,
+    last_t: f64,
+    jerk_from: Option<(f64, f64)>,
+    slope: Option<Jet<3>>,
+    jumps: usize,
+}
+
+impl LiftStream<'_, '_> {
+    /// Lift the next sample.
+    pub fn push(&mut self, sample: &FlatSample) -> LiftedSample {
+        let lifter = self.lifter;
+        if sample.t.is_finite() && sample.t <= self.last_t {
+            return LiftedSample::failed(
+                sample.t,
+                format!("t = {} is not after the previous sample's t = {}: samples must be in increasing time; this one was skipped", sample.t, self.last_t),
+            );
+        }
+        let mut predicted = None;
+        let (mut lifted, d) = match &self.last {
+            Some(tr) => {
+                let (t0, s) = (tr.t, tr.shape);
+                let dt = sample.t - t0;
+                let s3 = match self.jerk_from {
+                    Some((t1, s2_prev)) if t0 > t1 && dt < 4.0 * (t0 - t1) => (s[2] - s2_prev) / (t0 - t1),
+                    _ => 0.0,
+                };
+                let guess = [s[0] + s[1] * dt + 0.5 * s[2] * dt * dt + s3 * dt.powi(3) / 6.0, s[1] + s[2] * dt + 0.5 * s3 * dt * dt, s[2] + s3 * dt];
+                if guess.iter().all(|x| x.is_finite()) {
+                    predicted = Some(guess[0]);
+                    // The Jacobian jet moved to the new time.
+                    let hint = self.slope.map(|d: Jet<3>| Jet::new([d.c[0] + d.c[1] * dt + d.c[2] * dt * dt, d.c[1] + 2.0 * d.c[2] * dt, d.c[2]]));
+                    lifter.lift_one(sample, guess, false, hint)
+                } else {
+                    // A gap too long to extrapolate over: the global search near the last shape.
+                    lifter.lift_one(sample, [s[0], 0.0, 0.0], true, None)
+                }
+            }
+            None => lifter.lift_one(sample, [self.seed.unwrap_or(0.0), 0.0, 0.0], true, None),
+        };
+        if sample.t.is_finite() {
+            self.last_t = sample.t;
+        }
+        let Some(st) = lifted.state.as_mut() else {
+            return lifted;
+        };
+        if let Some(tr) = &self.last {
+            lifter.unwrap_continuous(&mut st.q, &tr.q);
+        }
+        let mut trust = lifted.ok;
+        if let (Some(p), true) = (predicted, lifted.ok) {
+            let mut jump = st.shape[0] - p;
+            if matches!(lifter.ev.bundle.domain, ShapeDomain::Circle) {
+                jump -= TAU * (jump / TAU).round();
+            }
+            if jump.abs() > MAX_SHAPE_JUMP {
+                self.jumps += 1;
+                let shape = lifter.ev.bundle.shape_name();
+                let from = self.last.as_ref().map_or(f64::NAN, |tr| tr.t);
+                lifted.ok = false;
+                if self.jumps < REANCHOR_AFTER {
+                    trust = false;
+                    lifted.message = Some(format!(
+                        "inconsistent with its neighbours: {shape} = {:.4}, but the Taylor prediction from the last trusted sample (t = {from}) is {p:.4} (another branch of the shape equation, or an outlier in the plan); not trusted: the next samples continue from t = {from}",
+                        st.shape[0]
+                    ));
+                } else {
+                    lifted.message = Some(format!(
+                        "{} samples in a row disagree with the last trusted sample (t = {from}): the plan has moved to another branch ({shape} = {:.4}, predicted {p:.4}); continuing from this sample",
+                        self.jumps, st.shape[0]
+                    ));
+                }
+            }
+        }
+        if trust {
+            self.jumps = 0;
+            self.slope = d;
+            self.jerk_from = self.last.as_ref().map(|tr| (tr.t, tr.shape[2]));
+            self.last = Some(Trusted { t: sample.t, shape: st.shape, q: st.q.clone() });
+        } else {
+            self.jerk_from = None;
+        }
+        lifted
     }
 }
 

@@ -2,11 +2,11 @@
 
 use clap::{Parser, Subcommand};
 use geoflat::error::Error;
-use geoflat::map::{ConfigurationInput, FlatOutputMap, build_bundle};
+use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
 use geoflat::lift::{LiftOptions, Lifter};
 use geoflat::section::{Progress, Solver};
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -247,23 +247,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         Command::Eval { map } => {
             let m = FlatOutputMap::from_json(&read(&map)?)?;
             let ev = m.evaluator()?;
-            let stdin = std::io::stdin();
-            let stdout = std::io::stdout();
-            let mut out = std::io::BufWriter::new(stdout.lock());
-            for line in stdin.lock().lines() {
-                let line = line.map_err(|e| Error::Io { path: "stdin".into(), source: e })?;
-                if line.trim().is_empty() {
-                    continue;
-                }
-                let answer = match serde_json::from_str::<ConfigurationInput>(&line) {
-                    Err(e) => serde_json::json!({"error": format!("bad configuration: {e}")}),
-                    Ok(c) => match ev.evaluate(&c) {
-                        Ok(p) => serde_json::to_value(p).unwrap_or_default(),
-                        Err(e) => serde_json::json!({"error": e.to_string()}),
-                    },
-                };
-                let _ = writeln!(out, "{answer}");
-            }
+            geoflat::lines::serve_lines(&mut std::io::stdin().lock(), &mut std::io::stdout().lock(), |line| geoflat::lines::eval_line(&ev, line))?;
             Ok(())
         }
         Command::Lift { map, seed, min_regularity, quiet } => {
@@ -285,16 +269,11 @@ fn run(cli: Cli) -> Result<(), Error> {
             if m.section.verdict.verdict == geoflat::section::VerdictKind::Approximate && !quiet {
                 eprintln!("geoflat: warning: this map is an approximate flat output (C/∫√G = {:.1e}): lifted inputs only approximately realise the plan", m.section.verdict.constraint_residual);
             }
-            let mut text = String::new();
-            std::io::Read::read_to_string(&mut std::io::stdin().lock(), &mut text).map_err(|e| Error::Io { path: "stdin".into(), source: e })?;
-            let request: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Input(format!("the lift request is not JSON: {e}")))?;
-            let plan = geoflat::plan::parse_plan(&request, &ev.bundle.group).map_err(Error::Input)?;
-            let lifted = geoflat::plan::lift_plan(&lifter, plan, seed);
-            let ok = lifted.iter().filter(|(_, r)| r.as_ref().is_ok_and(|s| s.ok)).count();
-            let samples: Vec<serde_json::Value> = lifted.iter().map(|(t, r)| geoflat::plan::lifted_json(&ev.bundle, *t, r)).collect();
-            println!("{}", serde_json::json!({"samples": samples}));
+            let mut session = geoflat::lines::LiftSession::new(&lifter, seed);
+            session.serve(&mut std::io::stdin().lock(), &mut std::io::stdout().lock())?;
             if !quiet {
-                eprintln!("lifted {} samples: {ok} ok, {} flagged", lifted.len(), lifted.len() - ok);
+                let c = session.counts;
+                eprintln!("lifted {} samples: {} ok, {} flagged", c.ok + c.flagged, c.ok, c.flagged);
             }
             Ok(())
         }
@@ -366,35 +345,9 @@ fn run(cli: Cli) -> Result<(), Error> {
         Command::MassMatrix { urdf, planar_free_flyer } => {
             let model = geoflat::model::urdf::parse(&read(&urdf)?, planar_free_flyer.then_some(geoflat::model::urdf::FreeFlyer::Planar))?;
             let names: Vec<&str> = (0..model.nq()).map(|c| model.coord_name(c)).collect();
-            println!("{}", serde_json::json!({"coordinates": names}));
-            for line in std::io::stdin().lock().lines() {
-                let line = line.map_err(|e| Error::Io { path: "stdin".into(), source: e })?;
-                let v: serde_json::Value = serde_json::from_str(&line).map_err(|e| Error::Input(e.to_string()))?;
-                let q: Vec<f64> = serde_json::from_value(v["q"].clone()).map_err(|e| Error::Input(e.to_string()))?;
-                if q.len() != model.nq() || q.iter().any(|x| !x.is_finite()) {
-                    return Err(Error::Input(format!("q must have {} finite entries", model.nq())));
-                }
-                let kin = model.kinematics(&q);
-                let m = model.mass_matrix(&kin);
-                let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| m.row(i).iter().cloned().collect()).collect();
-                let rates = |key: &str| -> Result<Option<Vec<f64>>, Error> {
-                    if v[key].is_null() {
-                        return Ok(None);
-                    }
-                    let r: Vec<f64> = serde_json::from_value(v[key].clone()).map_err(|e| Error::Input(format!("{key}: {e}")))?;
-                    if r.len() != model.nq() || r.iter().any(|x| !x.is_finite()) {
-                        return Err(Error::Input(format!("{key} must have {} finite entries", model.nq())));
-                    }
-                    Ok(Some(r))
-                };
-                match (rates("qd")?, rates("qdd")?) {
-                    (Some(qd), Some(qdd)) => {
-                        let tau = model.inverse_dynamics(&kin, &qd, &qdd, &nalgebra::Vector3::new(0.0, 0.0, -9.81));
-                        println!("{}", serde_json::json!({"M": rows, "tau": tau.as_slice()}));
-                    }
-                    _ => println!("{}", serde_json::json!({"M": rows})),
-                }
-            }
+            let mut out = std::io::stdout().lock();
+            writeln!(out, "{}", serde_json::json!({"coordinates": names})).and_then(|_| out.flush()).map_err(|e| Error::Io { path: "stdout".into(), source: e })?;
+            geoflat::lines::serve_lines(&mut std::io::stdin().lock(), &mut out, |line| geoflat::lines::mass_matrix_line(&model, line))?;
             Ok(())
         }
     }

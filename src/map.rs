@@ -68,7 +68,38 @@ impl FlatOutputMap {
         if m.version != MAP_VERSION {
             return Err(Error::Map(format!("version {} is not supported (this geoflat reads version {MAP_VERSION})", m.version)));
         }
+        m.validate()?;
         Ok(m)
+    }
+
+    /// What a loaded map must satisfy before anything evaluates it, like a problem file: the
+    /// embedded problem passes [`Problem::validate`], and the section's mesh, coefficients and gauge
+    /// are in range and finite (the URDF and the coefficient count are checked by [`Self::evaluator`]).
+    pub fn validate(&self) -> Result<()> {
+        self.problem.validate().map_err(|e| Error::Map(format!("embedded problem: {e}")))?;
+        let s = &self.section;
+        if !(1..=512).contains(&s.mesh.elements) {
+            return Err(Error::Map(format!("section.mesh.elements = {} must be in 1..=512", s.mesh.elements)));
+        }
+        if !(2..=16).contains(&s.quadrature) {
+            return Err(Error::Map(format!("section.quadrature = {} must be in 2..=16", s.quadrature)));
+        }
+        if let crate::bundle::ShapeDomain::Interval { lower, upper } = s.mesh.domain {
+            if !(lower.is_finite() && upper.is_finite() && lower < upper && lower.abs().max(upper.abs()) <= 1e9) {
+                return Err(Error::Map(format!("section.mesh.domain [{lower}, {upper}] must be a finite interval with lower < upper")));
+            }
+        }
+        if s.winding.unsigned_abs() > 64 {
+            return Err(Error::Map(format!("section.winding = {} must be in -64..=64", s.winding)));
+        }
+        if let Some(x) = s.coefficients.iter().find(|x| !(x.is_finite() && x.abs() <= 1e9)) {
+            return Err(Error::Map(format!("section.coefficients contain {x}: they must be finite and at most 1e9 in magnitude")));
+        }
+        let g = &s.gauge;
+        if ![g.angle, g.t[0], g.t[1]].iter().all(|x| x.is_finite() && x.abs() <= 1e9) {
+            return Err(Error::Map("section.gauge must be finite and at most 1e9 in magnitude".into()));
+        }
+        Ok(())
     }
 
     pub fn to_json(&self) -> String {

@@ -19,6 +19,13 @@ use serde_json::{Map, Value, json};
 
 const DERIVATIVES: [&str; 4] = ["velocity", "acceleration", "jerk", "snap"];
 
+/// Largest |t| of a sample (s): about 31 years, so time steps and their powers stay finite.
+pub const MAX_TIME: f64 = 1e9;
+/// Largest |value| of a position (m), angle (rad) or derivative in a sample.
+pub const MAX_VALUE: f64 = 1e6;
+/// Largest deviation of an orientation quaternion's norm from 1.
+pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
 /// A parsed sample: time, (x, z, angle) and whichever derivatives were given.
 #[derive(Clone, Debug)]
 pub struct PlanSample {
@@ -34,7 +41,8 @@ fn numbers(v: &Value, what: &str, n: usize) -> Result<Vec<f64>, String> {
     }
     a.iter()
         .map(|x| match x.as_f64() {
-            Some(f) if f.is_finite() => Ok(f),
+            Some(f) if f.is_finite() && f.abs() <= MAX_VALUE => Ok(f),
+            Some(f) if f.is_finite() => Err(format!("`{what}` contains {f}, out of range (at most {MAX_VALUE:e} in magnitude)")),
             _ => Err(format!("`{what}` contains {x}, which is not a finite number")),
         })
         .collect()
@@ -49,8 +57,8 @@ pub fn parse_sample(v: &Value, group: &Group) -> Result<PlanSample, String> {
         }
     }
     let t = o.get("t").and_then(Value::as_f64).ok_or("`t` (a number, seconds) is required")?;
-    if !t.is_finite() {
-        return Err(format!("t = {t} is not finite"));
+    if !(t.is_finite() && t.abs() <= MAX_TIME) {
+        return Err(format!("t = {t:e} is out of range (finite, at most {MAX_TIME:e} s in magnitude)"));
     }
     let pose = o.get("pose").and_then(Value::as_object).ok_or("`pose` {position, orientation} is required")?;
     let p = numbers(pose.get("position").ok_or("`pose.position` [x, y, z] is required")?, "pose.position", 3)?;
@@ -58,7 +66,16 @@ pub fn parse_sample(v: &Value, group: &Group) -> Result<PlanSample, String> {
     let angle = match pose.get("orientation") {
         Some(q) => {
             let q = numbers(q, "pose.orientation", 4)?;
-            if rot { planar_angle(&q)? } else { 0.0 }
+            if rot {
+                let angle = planar_angle(&q)?;
+                let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+                    return Err(format!("`pose.orientation` {q:?} has norm {norm:.4}: a unit quaternion is required (within {QUATERNION_NORM_TOLERANCE:e})"));
+                }
+                angle
+            } else {
+                0.0
+            }
         }
         None if rot => return Err("`pose.orientation` [qx, qy, qz, qw] is required for an SE(2) flat output".into()),
         None => 0.0,
@@ -83,11 +100,20 @@ pub fn parse_plan(request: &Value, group: &Group) -> Result<Vec<Result<PlanSampl
 /// Put parsed samples in sequence: angles unwrapped along the valid samples, and samples whose
 /// time does not increase refused.
 pub fn sequence(samples: Vec<Result<PlanSample, String>>) -> Vec<Result<PlanSample, String>> {
-    let mut out = Vec::with_capacity(samples.len());
-    let mut last: Option<(f64, f64)> = None;
-    for parsed in samples {
+    let mut seq = Sequencer::default();
+    samples.into_iter().map(|p| seq.next(p)).collect()
+}
+
+/// [`sequence`] one sample at a time.
+#[derive(Clone, Debug, Default)]
+pub struct Sequencer {
+    last: Option<(f64, f64)>,
+}
+
+impl Sequencer {
+    pub fn next(&mut self, parsed: Result<PlanSample, String>) -> Result<PlanSample, String> {
         let parsed = parsed.and_then(|mut s| {
-            if let Some((t0, a0)) = last {
+            if let Some((t0, a0)) = self.last {
                 if s.t <= t0 {
                     return Err(format!("t = {} is not after the previous sample's t = {t0}: samples must be in increasing time; this one was skipped", s.t));
                 }
@@ -96,67 +122,155 @@ pub fn sequence(samples: Vec<Result<PlanSample, String>>) -> Vec<Result<PlanSamp
             Ok(s)
         });
         if let Ok(s) = &parsed {
-            last = Some((s.t, s.pose[2]));
+            self.last = Some((s.t, s.pose[2]));
         }
-        out.push(parsed);
+        parsed
     }
-    out
+}
+
+/// A plan sample with every derivative given, as a flat sample (the line-by-line lift, where no
+/// spline through later samples is available).
+pub fn full_sample(s: &PlanSample) -> Result<FlatSample, String> {
+    let mut d = [[0.0; 3]; 5];
+    d[0] = s.pose;
+    for k in 0..4 {
+        d[k + 1] = s.derivatives[k].ok_or_else(|| {
+            format!("`{}` is missing: a single-sample line needs velocity, acceleration, jerk and snap (missing derivatives come from a spline only in a whole plan `{{\"samples\": [...]}}`)", DERIVATIVES[k])
+        })?;
+    }
+    Ok(FlatSample::from_derivatives(s.t, &d))
+}
+
+/// A whole plan `{"samples": [...]}` parsed from JSON text one sample at a time: only the parsed
+/// samples are kept (no JSON tree of the whole request), then put in [`sequence`]. Also each
+/// sample's `t` as written (NaN where there is no number), for the answers to refused samples.
+pub fn parse_plan_text(text: &str, group: &Group) -> Result<(Vec<Result<PlanSample, String>>, Vec<f64>), String> {
+    use serde::de::{DeserializeSeed, Deserializer, MapAccess, SeqAccess, Visitor};
+    type Parsed = (Vec<Result<PlanSample, String>>, Vec<f64>);
+    struct Samples<'g>(&'g Group);
+    impl<'de> DeserializeSeed<'de> for Samples<'_> {
+        type Value = Parsed;
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+            d.deserialize_seq(self)
+        }
+    }
+    impl<'de> Visitor<'de> for Samples<'_> {
+        type Value = Parsed;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an array `samples`")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut seqr = Sequencer::default();
+            let (mut out, mut times) = (Vec::new(), Vec::new());
+            while let Some(v) = seq.next_element::<Value>()? {
+                times.push(v.get("t").and_then(Value::as_f64).filter(|t| t.is_finite()).unwrap_or(f64::NAN));
+                out.push(seqr.next(parse_sample(&v, self.0)));
+            }
+            Ok((out, times))
+        }
+    }
+    struct Request<'g>(&'g Group);
+    impl<'de> Visitor<'de> for Request<'_> {
+        type Value = Parsed;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a JSON object with an array `samples`")
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut samples = None;
+            while let Some(k) = map.next_key::<String>()? {
+                if k != "samples" {
+                    return Err(serde::de::Error::custom(format!("unknown key `{k}` in the request (known: samples)")));
+                }
+                if samples.is_some() {
+                    return Err(serde::de::Error::custom("`samples` is given twice"));
+                }
+                samples = Some(map.next_value_seed(Samples(self.0))?);
+            }
+            samples.ok_or_else(|| serde::de::Error::custom("the request must be a JSON object with an array `samples`"))
+        }
+    }
+    let mut de = serde_json::Deserializer::from_str(text);
+    let plan = de.deserialize_map(Request(group)).map_err(|e| format!("bad request: {e}"))?;
+    de.end().map_err(|e| format!("bad request: {e}"))?;
+    Ok(plan)
+}
+
+/// Completes plan samples with missing derivatives from a quintic spline through the valid samples'
+/// poses, one sample at a time (memory: the spline, O(1) per sample).
+pub struct Completer {
+    spline: Option<Result<QuinticSpline, String>>,
+}
+
+impl Completer {
+    pub fn new(plan: &[Result<PlanSample, String>]) -> Completer {
+        let valid = || plan.iter().filter_map(|p| p.as_ref().ok());
+        let needs_spline = valid().any(|s| s.derivatives.iter().any(Option::is_none));
+        let spline = if needs_spline {
+            let times: Vec<f64> = valid().map(|s| s.t).collect();
+            let values: Vec<Vec<f64>> = (0..3).map(|c| valid().map(|s| s.pose[c]).collect()).collect();
+            Some(QuinticSpline::interpolate(&times, &values).map_err(|e| format!("derivatives are missing and {e}")))
+        } else {
+            None
+        };
+        Completer { spline }
+    }
+
+    pub fn complete(&self, p: Result<PlanSample, String>) -> Result<FlatSample, String> {
+        let s = p?;
+        let mut d = [[0.0; 3]; 5];
+        d[0] = s.pose;
+        let fit = match (&self.spline, s.derivatives.iter().any(Option::is_none)) {
+            (Some(Ok(sp)), true) => Some(sp.derivatives(s.t)),
+            (Some(Err(e)), true) => return Err(e.clone()),
+            _ => None,
+        };
+        for k in 0..4 {
+            d[k + 1] = match (s.derivatives[k], &fit) {
+                (Some(v), _) => v,
+                (None, Some(f)) => [f[0][k + 1], f[1][k + 1], f[2][k + 1]],
+                (None, None) => [0.0; 3],
+            };
+        }
+        if d.iter().flatten().any(|x| !x.is_finite()) {
+            return Err("the spline's derivatives at this sample are not finite (sample times too far apart or too close for the poses)".into());
+        }
+        Ok(FlatSample::from_derivatives(s.t, &d))
+    }
 }
 
 /// Flat samples with every derivative: given ones as they are, missing ones from a quintic spline
 /// through the valid samples' poses.
 pub fn complete(plan: Vec<Result<PlanSample, String>>) -> Vec<Result<FlatSample, String>> {
-    let valid: Vec<&PlanSample> = plan.iter().filter_map(|p| p.as_ref().ok()).collect();
-    let needs_spline = valid.iter().any(|s| s.derivatives.iter().any(Option::is_none));
-    let spline = if needs_spline {
-        let times: Vec<f64> = valid.iter().map(|s| s.t).collect();
-        let values: Vec<Vec<f64>> = (0..3).map(|c| valid.iter().map(|s| s.pose[c]).collect()).collect();
-        Some(QuinticSpline::interpolate(&times, &values).map_err(|e| format!("derivatives are missing and {e}")))
-    } else {
-        None
-    };
-    plan.into_iter()
-        .map(|p| {
-            let s = p?;
-            let mut d = [[0.0; 3]; 5];
-            d[0] = s.pose;
-            let fit = match (&spline, s.derivatives.iter().any(Option::is_none)) {
-                (Some(Ok(sp)), true) => Some(sp.derivatives(s.t)),
-                (Some(Err(e)), true) => return Err(e.clone()),
-                _ => None,
-            };
-            for k in 0..4 {
-                d[k + 1] = match (s.derivatives[k], &fit) {
-                    (Some(v), _) => v,
-                    (None, Some(f)) => [f[0][k + 1], f[1][k + 1], f[2][k + 1]],
-                    (None, None) => [0.0; 3],
-                };
-            }
-            Ok(FlatSample::from_derivatives(s.t, &d))
-        })
-        .collect()
+    let c = Completer::new(&plan);
+    plan.into_iter().map(|p| c.complete(p)).collect()
 }
 
 /// Lift a parsed request; results in request order.
 pub fn lift_plan(lifter: &Lifter, plan: Vec<Result<PlanSample, String>>, seed: Option<f64>) -> Vec<(f64, Result<LiftedSample, String>)> {
-    let times: Vec<f64> = plan.iter().map(|p| p.as_ref().map_or(f64::NAN, |s| s.t)).collect();
-    let samples = complete(plan);
-    let valid: Vec<FlatSample> = samples.iter().filter_map(|s| s.as_ref().ok().copied()).collect();
-    let mut lifted = lifter.lift(&valid, seed).into_iter();
-    samples
-        .into_iter()
-        .zip(times)
-        .map(|(s, t)| match s {
-            Ok(_) => (t, lifted.next().ok_or_else(|| "internal: lift result missing".to_string())),
-            Err(e) => (t, Err(e)),
-        })
-        .collect()
+    let mut out = Vec::with_capacity(plan.len());
+    lift_plan_each(lifter, plan, seed, |_, t, r| out.push((t, r)));
+    out
+}
+
+/// Lift a parsed request, handing each result (with its index and time) to `emit` in request
+/// order as soon as it is lifted (no vector of results: memory is the plan and the spline).
+pub fn lift_plan_each(lifter: &Lifter, plan: Vec<Result<PlanSample, String>>, seed: Option<f64>, mut emit: impl FnMut(usize, f64, Result<LiftedSample, String>)) {
+    let completer = Completer::new(&plan);
+    let mut stream = lifter.stream(seed);
+    for (k, p) in plan.into_iter().enumerate() {
+        let t = p.as_ref().map_or(f64::NAN, |s| s.t);
+        match completer.complete(p) {
+            Ok(s) => emit(k, t, Ok(stream.push(&s))),
+            Err(e) => emit(k, t, Err(e)),
+        }
+    }
 }
 
 /// A lifted sample as named JSON (see the README for the fields).
 pub fn lifted_json(bundle: &Bundle, t: f64, r: &Result<LiftedSample, String>) -> Value {
     let s = match r {
-        Err(e) => return json!({"t": if t.is_finite() { json!(t) } else { Value::Null }, "ok": false, "error": e}),
+        Err(e) if t.is_finite() => return json!({"t": t, "ok": false, "error": e}),
+        Err(e) => return json!({"ok": false, "error": e}),
         Ok(s) => s,
     };
     let mut o = Map::new();

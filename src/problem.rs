@@ -159,36 +159,32 @@ impl Default for SolverOptions {
 }
 
 /// The cost that picks among orthogonal sections.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[derive(Clone, Debug, Serialize, PartialEq, Default)]
 #[serde(untagged)]
 pub enum Cost {
     /// The paper's momentum perturbation cost (mechanical connection): written `momentum`.
     #[default]
-    #[serde(with = "momentum_tag")]
+    #[serde(serialize_with = "momentum_tag::serialize")]
     Momentum,
     /// Canonical flat connection of a link's frame: `{frame: LINK}`.
     Frame { frame: String },
 }
 
 mod momentum_tag {
-    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+    use serde::Serializer;
     pub fn serialize<S: Serializer>(s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str("momentum")
-    }
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<(), D::Error> {
-        let s = String::deserialize(d)?;
-        if s == "momentum" { Ok(()) } else { Err(D::Error::custom(format!("unknown cost '{s}' (use momentum or {{frame: LINK}})"))) }
     }
 }
 
 /// Gauge: `auto` (flat-output origin closest, in mean square over S, to the system COM; zero mean
 /// rotation relative to the reference frame) or pinned: the flat output's pose relative to the
 /// reference trivialization's frame at one shape.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[derive(Clone, Debug, Serialize, PartialEq, Default)]
 #[serde(untagged)]
 pub enum Gauge {
     #[default]
-    #[serde(with = "auto_tag")]
+    #[serde(serialize_with = "auto_tag::serialize")]
     Auto,
     Pinned {
         /// Shape at which the offset is pinned.
@@ -203,22 +199,185 @@ pub enum Gauge {
 }
 
 mod auto_tag {
-    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+    use serde::Serializer;
     pub fn serialize<S: Serializer>(s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str("auto")
     }
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<(), D::Error> {
-        let s = String::deserialize(d)?;
-        if s == "auto" { Ok(()) } else { Err(D::Error::custom(format!("unknown gauge '{s}' (use auto or {{shape, position, angle}})"))) }
+}
+
+/// `momentum` or `{frame: LINK}`; an unknown key inside the mapping is refused by name (an
+/// untagged enum would only say that no variant matched).
+impl<'de> Deserialize<'de> for Cost {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Frame {
+            frame: String,
+        }
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Cost;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("`momentum` or `{frame: LINK}`")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<Cost, E> {
+                if s == "momentum" { Ok(Cost::Momentum) } else { Err(E::custom(format!("unknown cost '{s}' (use momentum or {{frame: LINK}})"))) }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> std::result::Result<Cost, A::Error> {
+                let f = Frame::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(Cost::Frame { frame: f.frame })
+            }
+        }
+        d.deserialize_any(V)
     }
 }
 
+/// `auto` or `{shape, position, angle}`; unknown keys refused by name, as for [`Cost`].
+impl<'de> Deserialize<'de> for Gauge {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Pinned {
+            shape: f64,
+            #[serde(default)]
+            position: [f64; 3],
+            #[serde(default)]
+            angle: f64,
+        }
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Gauge;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("`auto` or `{shape, position, angle}`")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<Gauge, E> {
+                if s == "auto" { Ok(Gauge::Auto) } else { Err(E::custom(format!("unknown gauge '{s}' (use auto or {{shape, position, angle}})"))) }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> std::result::Result<Gauge, A::Error> {
+                let p = Pinned::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(Gauge::Pinned { shape: p.shape, position: p.position, angle: p.angle })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Deepest nesting of collections a problem file may have (the real ones nest 4 deep).
+pub const MAX_YAML_DEPTH: usize = 32;
+/// Largest problem file, in bytes.
+pub const MAX_PROBLEM_BYTES: usize = 1 << 20;
+/// Most actuator inputs (directions + axes + joints) in one problem: a planar robot has at most a
+/// handful of independent ones, and each input is a column of F in every geometry evaluation.
+pub const MAX_INPUTS: usize = 64;
+/// Largest |value| of a physical number in the problem file (gravity, points, directions, gauge).
+pub const MAX_ABS: f64 = 1e9;
+
+/// A conservative estimate of the nesting depth of YAML text (flow brackets outside quotes and
+/// comments, plus block levels by indentation and `- ` markers), computed in one pass before
+/// the YAML parser (whose loader is recursive and slow on deep input) sees the text.
+pub fn yaml_depth(text: &str) -> usize {
+    let mut max = 0;
+    let mut flow = 0usize;
+    let mut indents: Vec<usize> = Vec::new();
+    for line in text.lines() {
+        let body = line.trim_start_matches(' ');
+        let mut col = line.len() - body.len();
+        let mut rest = body;
+        if flow == 0 && !rest.is_empty() && !rest.starts_with('#') {
+            while indents.last().is_some_and(|&i| i >= col) {
+                indents.pop();
+            }
+            indents.push(col);
+            // `- - - x`: each marker opens one more level.
+            while let Some(r) = rest.strip_prefix("- ").or_else(|| rest.strip_prefix('-').filter(|r| r.is_empty())) {
+                let trimmed = r.trim_start_matches(' ');
+                col += rest.len() - trimmed.len();
+                rest = trimmed;
+                indents.push(col);
+            }
+        }
+        let mut quote: Option<char> = None;
+        for (i, c) in rest.char_indices() {
+            match (quote, c) {
+                (Some(q), c) if c == q => quote = None,
+                (Some(_), _) => {}
+                (None, '\'' | '"') => quote = Some(c),
+                (None, '#') if i == 0 || rest[..i].ends_with(' ') => break,
+                (None, '[' | '{') => flow += 1,
+                (None, ']' | '}') => flow = flow.saturating_sub(1),
+                _ => {}
+            }
+            max = max.max(flow + indents.len());
+        }
+        max = max.max(flow + indents.len());
+    }
+    max
+}
+
 impl Problem {
-    /// Parse YAML (JSON is YAML too).
+    /// Parse YAML (JSON is YAML too), then [`Problem::validate`]. The text is refused before the
+    /// YAML parser sees it when it is larger than [`MAX_PROBLEM_BYTES`] or nests deeper than
+    /// [`MAX_YAML_DEPTH`]; unknown keys anywhere are refused by name.
     pub fn parse(text: &str) -> Result<Problem> {
+        if text.len() > MAX_PROBLEM_BYTES {
+            return Err(Error::Problem(format!("{} bytes: a problem file has at most {MAX_PROBLEM_BYTES} bytes", text.len())));
+        }
+        let depth = yaml_depth(text);
+        if depth > MAX_YAML_DEPTH {
+            return Err(Error::Problem(format!("nested {depth} levels deep: a problem file nests at most {MAX_YAML_DEPTH} levels")));
+        }
         let p: Problem = serde_yaml::from_str(text).map_err(|e| Error::Problem(e.to_string()))?;
-        p.check()?;
+        p.validate()?;
         Ok(p)
+    }
+
+    /// Everything about a parsed problem that its types cannot say: also run on the problem
+    /// embedded in a flat-output map when the map is loaded.
+    pub fn validate(&self) -> Result<()> {
+        self.check()?;
+        let finite = |what: &str, v: &[f64]| -> Result<()> {
+            match v.iter().find(|x| !(x.is_finite() && x.abs() <= MAX_ABS)) {
+                Some(x) => Err(Error::Problem(format!("{what} contains {x}: numbers must be finite and at most {MAX_ABS:e} in magnitude"))),
+                None => Ok(()),
+            }
+        };
+        finite("gravity", &self.gravity)?;
+        let mut inputs = 0usize;
+        for a in &self.actuators {
+            match a.kind()? {
+                ActuatorKind::Force(f) => {
+                    finite(&format!("actuator '{}' point", a.name), &f.point)?;
+                    for d in &f.directions {
+                        finite(&format!("actuator '{}' direction", a.name), d)?;
+                    }
+                    inputs += f.directions.len();
+                    if f.directions.is_empty() {
+                        return Err(Error::Problem(format!("actuator '{}' has no directions", a.name)));
+                    }
+                }
+                ActuatorKind::Torque(t) => {
+                    for d in &t.axes {
+                        finite(&format!("actuator '{}' axis", a.name), d)?;
+                    }
+                    inputs += t.axes.len();
+                    if t.axes.is_empty() {
+                        return Err(Error::Problem(format!("actuator '{}' has no axes", a.name)));
+                    }
+                }
+                ActuatorKind::Joint(_) => inputs += 1,
+            }
+        }
+        if inputs > MAX_INPUTS {
+            return Err(Error::Problem(format!("{inputs} actuator inputs (directions, axes and joints): at most {MAX_INPUTS} are supported")));
+        }
+        let s = &self.solver;
+        if !(1..=1000).contains(&s.max_iterations) {
+            return Err(Error::Problem(format!("solver.max_iterations = {} must be in 1..=1000", s.max_iterations)));
+        }
+        if let Gauge::Pinned { shape, position, angle } = &s.gauge {
+            finite("solver.gauge", &[*shape, *angle, position[0], position[1], position[2]])?;
+        }
+        Ok(())
     }
 
     fn check(&self) -> Result<()> {

@@ -99,12 +99,15 @@ fn refusals() {
     let (code, _, err) = lift(&map, &["--seed", r#"{"elbow": 1.0}"#], "{\"samples\": []}");
     assert_eq!(code, 2);
     assert!(err.contains("unknown joint 'elbow'") && err.contains("base_pitch"), "{err}");
-    let (code, _, err) = lift(&map, &[], "not json");
-    assert_eq!(code, 2);
-    assert!(err.contains("not JSON"), "{err}");
-    let (code, _, err) = lift(&map, &[], "{\"points\": []}");
-    assert_eq!(code, 2);
-    assert!(err.contains("array `samples`"), "{err}");
+    // Bad requests are answered with an error object, and the stream goes on (exit 0).
+    let (code, out, err) = lift(&map, &[], "not json\n{\"samples\": {}}\n{\"samples\": [], \"points\": []}\n");
+    assert_eq!(code, 0, "{err}");
+    let answers: Vec<Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(answers.len(), 3, "{out}");
+    assert!(answers[0]["error"].as_str().unwrap().contains("not JSON"), "{out}");
+    assert!(answers[1]["error"].as_str().unwrap().contains("array `samples`"), "{out}");
+    assert!(answers[2]["error"].as_str().unwrap().contains("unknown key `points`"), "{out}");
+    assert!(answers.iter().all(|a| a["ok"] == json!(false)));
     let cart = solve("cartpole", &d);
     let (code, _, err) = lift(&cart, &[], "{\"samples\": []}");
     assert_eq!(code, 2);
