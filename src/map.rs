@@ -84,10 +84,10 @@ impl FlatOutputMap {
         if !(2..=16).contains(&s.quadrature) {
             return Err(Error::Map(format!("section.quadrature = {} must be in 2..=16", s.quadrature)));
         }
-        if let crate::bundle::ShapeDomain::Interval { lower, upper } = s.mesh.domain {
-            if !(lower.is_finite() && upper.is_finite() && lower < upper && lower.abs().max(upper.abs()) <= 1e9) {
-                return Err(Error::Map(format!("section.mesh.domain [{lower}, {upper}] must be a finite interval with lower < upper")));
-            }
+        if let crate::bundle::ShapeDomain::Interval { lower, upper } = s.mesh.domain
+            && !(lower.is_finite() && upper.is_finite() && lower < upper && lower.abs().max(upper.abs()) <= 1e9)
+        {
+            return Err(Error::Map(format!("section.mesh.domain [{lower}, {upper}] must be a finite interval with lower < upper")));
         }
         if s.winding.unsigned_abs() > 64 {
             return Err(Error::Map(format!("section.winding = {} must be in -64..=64", s.winding)));
@@ -298,8 +298,8 @@ impl Evaluator {
         }
         let shape = b.shape_name();
         match joints.get(shape) {
-            Some(v) if v.is_finite() => Ok(*v),
-            Some(v) => Err(Error::Input(format!("seed {shape} = {v} is not finite"))),
+            Some(v) if v.is_finite() && v.abs() <= 1e6 => Ok(*v),
+            Some(v) => Err(Error::Input(format!("seed {shape} = {v:e} is out of range (finite, at most 1e6 in magnitude)"))),
             None => Err(Error::Input(format!("the seed must give the shape joint '{shape}'"))),
         }
     }

@@ -141,12 +141,15 @@ pub fn full_sample(s: &PlanSample) -> Result<FlatSample, String> {
     Ok(FlatSample::from_derivatives(s.t, &d))
 }
 
+/// Parsed samples of a plan, and each sample's `t` as written (NaN where there is none).
+pub type ParsedPlan = (Vec<Result<PlanSample, String>>, Vec<f64>);
+
 /// A whole plan `{"samples": [...]}` parsed from JSON text one sample at a time: only the parsed
 /// samples are kept (no JSON tree of the whole request), then put in [`sequence`]. Also each
 /// sample's `t` as written (NaN where there is no number), for the answers to refused samples.
-pub fn parse_plan_text(text: &str, group: &Group) -> Result<(Vec<Result<PlanSample, String>>, Vec<f64>), String> {
+pub fn parse_plan_text(text: &str, group: &Group) -> Result<ParsedPlan, String> {
     use serde::de::{DeserializeSeed, Deserializer, MapAccess, SeqAccess, Visitor};
-    type Parsed = (Vec<Result<PlanSample, String>>, Vec<f64>);
+    type Parsed = ParsedPlan;
     struct Samples<'g>(&'g Group);
     impl<'de> DeserializeSeed<'de> for Samples<'_> {
         type Value = Parsed;

@@ -39,7 +39,7 @@ pub enum FreeFlyerKind {
 }
 
 /// The symmetry group G: base joints whose motions form it, or for a free-flyer its kind.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize)]
 #[serde(untagged)]
 pub enum Symmetry {
     Joints(Vec<String>),
@@ -202,6 +202,27 @@ mod auto_tag {
     use serde::Serializer;
     pub fn serialize<S: Serializer>(s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str("auto")
+    }
+}
+
+/// A list of joint names, or `translation` / `rigid` (a clear word for anything else, where an
+/// untagged enum would only say that no variant matched).
+impl<'de> Deserialize<'de> for Symmetry {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Symmetry;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a list of base joint names, `translation` or `rigid`")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<Symmetry, E> {
+                SymmetryKind::deserialize(serde::de::value::StrDeserializer::<E>::new(s)).map(Symmetry::Kind)
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> std::result::Result<Symmetry, A::Error> {
+                Vec::<String>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq)).map(Symmetry::Joints)
+            }
+        }
+        d.deserialize_any(V)
     }
 }
 

@@ -145,11 +145,10 @@ fn mass_matrix_answers_each_line_and_goes_on_after_blank_and_bad_lines() {
     let m = a["M"].as_array().unwrap();
     assert_eq!(m.len(), 4);
     // Symmetric and positive on the diagonal.
+    let at = |i: usize, j: usize| m[i][j].as_f64().unwrap();
     for i in 0..4 {
-        assert!(m[i][i].as_f64().unwrap() > 0.0);
-        for j in 0..4 {
-            assert!((m[i][j].as_f64().unwrap() - m[j][i].as_f64().unwrap()).abs() < 1e-12);
-        }
+        assert!(at(i, i) > 0.0);
+        assert!((0..4).all(|j| (at(i, j) - at(j, i)).abs() < 1e-12));
     }
     p.send(b"\n\n");
     p.no_answer();
@@ -338,6 +337,7 @@ fn map_without_actuators_is_refused_on_load() {
     expect_error(&["eval", &bad], ROCKET_Q, "no actuators");
     expect_error(&["lift", &bad], b"{\"samples\": []}", "no actuators");
     expect_error(&["plot", &bad, "--out", "/dev/null"], b"", "no actuators");
+    expect_error(&["lift", &m, "--seed", r#"{"base_pitch": 1e308}"#], b"", "out of range");
     let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&m).unwrap()).unwrap();
     v["section"]["mesh"]["elements"] = json!(0);
     let bad = write("no-elements.json", &v.to_string());
@@ -368,6 +368,8 @@ fn hostile_problem_files_get_clear_errors() {
     expect_error(&["solve", urdf, &p, "-q"], b"", "unknown field `spin`");
     let p = write("top.yaml", &format!("{base}mass: 3\n"));
     expect_error(&["solve", urdf, &p, "-q"], b"", "unknown field `mass`");
+    let p = write("sym.yaml", &base.replace("symmetry: rigid", "symmetry: {joints: [arm_joint]}"));
+    expect_error(&["solve", urdf, &p, "-q"], b"", "expected a list of base joint names, `translation` or `rigid`");
     // Out-of-range numbers.
     let p = write("gravity.yaml", &base.replace("gravity: [0, 0, -9.81]", "gravity: [0, 0, -1e300]"));
     expect_error(&["solve", urdf, &p, "-q"], b"", "gravity");
