@@ -125,6 +125,15 @@ fn read(path: &str) -> Result<String, Error> {
     std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.into(), source: e })
 }
 
+/// A map file, refused unread when larger than [`geoflat::map::MAX_MAP_BYTES`].
+fn read_map(path: &str) -> Result<FlatOutputMap, Error> {
+    let len = std::fs::metadata(path).map_err(|e| Error::Io { path: path.into(), source: e })?.len();
+    if len > geoflat::map::MAX_MAP_BYTES {
+        return Err(Error::Map(format!("{path} has {len} bytes: a map file has at most {}", geoflat::map::MAX_MAP_BYTES)));
+    }
+    FlatOutputMap::from_json(&read(path)?)
+}
+
 fn main() -> ExitCode {
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let (mut app, ros) = geoflat::ros::args::split_args(&argv);
@@ -245,13 +254,13 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Command::Eval { map } => {
-            let m = FlatOutputMap::from_json(&read(&map)?)?;
+            let m = read_map(&map)?;
             let ev = m.evaluator()?;
             geoflat::lines::serve_lines(&mut std::io::stdin().lock(), &mut std::io::stdout().lock(), |line| geoflat::lines::eval_line(&ev, line))?;
             Ok(())
         }
         Command::Lift { map, seed, min_regularity, quiet } => {
-            let m = FlatOutputMap::from_json(&read(&map)?)?;
+            let m = read_map(&map)?;
             let ev = m.evaluator()?;
             if !(min_regularity.is_finite() && min_regularity >= 0.0) {
                 return Err(Error::Input(format!("--min-regularity {min_regularity} must be a non-negative number")));
@@ -335,7 +344,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Command::Plot { map, out } => {
-            let m = FlatOutputMap::from_json(&read(&map)?)?;
+            let m = read_map(&map)?;
             let ev = m.evaluator()?;
             let title = format!("{}: geometric flat output ({:?}, C/∫√G = {:.1e})", m.robot, m.section.verdict.verdict, m.section.verdict.constraint_residual);
             std::fs::write(&out, geoflat::plot::svg(&ev, &title)).map_err(|e| Error::Io { path: out.clone(), source: e })?;

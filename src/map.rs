@@ -19,6 +19,8 @@ use std::collections::BTreeMap;
 
 pub const MAP_FORMAT: &str = "geoflat.flat_output_map";
 pub const MAP_VERSION: u32 = 1;
+/// Largest map file the command line reads (bytes; the map embeds its URDF).
+pub const MAX_MAP_BYTES: u64 = 256 << 20;
 
 /// The serialized map.
 #[derive(Clone, Debug, Serialize, Deserialize)]

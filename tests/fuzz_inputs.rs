@@ -288,6 +288,64 @@ proptest! {
         check_lift_output(&out);
     }
 
+    /// Bags in sqlite3 storage written by an independent writer (rosbags, through GEOFLAT_PYTHON as
+    /// in tests/bag.rs), mutated, then opened, read and replayed.
+    #[test]
+    fn bag_sqlite_bytes(ms in prop::collection::vec((0.0..1.0f64, any::<u8>()), 1..6), cut in 0.5..1.0f64, truncate in any::<bool>()) {
+        static BAG: OnceLock<Option<(Vec<u8>, std::path::PathBuf)>> = OnceLock::new();
+        let seed = BAG.get_or_init(|| {
+            let py = match std::env::var("GEOFLAT_PYTHON") {
+                Ok(p) if !p.is_empty() => p,
+                _ if std::env::var("GEOFLAT_SKIP_BAGS").as_deref() == Ok("1") => return None,
+                _ => panic!("GEOFLAT_PYTHON (a Python with `rosbags`) is not set: run `bash .ci/setup`, or set GEOFLAT_SKIP_BAGS=1"),
+            };
+            let work = std::env::temp_dir().join(format!("geoflat-fuzz-sqlite-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&work);
+            std::fs::create_dir_all(&work).unwrap();
+            let t0 = 1_700_000_000_000_000_000u64;
+            let mut messages = vec![json!({"topic": "/robot_description", "time": t0, "msg": {"data": std::fs::read_to_string("robots/planar_rocket.urdf").unwrap()}})];
+            for k in 0..50u64 {
+                let t = t0 + 10_000_000 * (k + 1);
+                messages.push(json!({"topic": "/joint_states", "time": t, "msg": {
+                    "header": {"stamp": {"sec": t / 1_000_000_000, "nanosec": t % 1_000_000_000}, "frame_id": ""},
+                    "name": ["base_x", "base_z", "base_pitch"], "position": [0.01 * k as f64, 1.0, 0.1 * (k as f64).sin()]}}));
+            }
+            let spec = json!({"topics": [{"name": "/robot_description", "type": "std_msgs/msg/String", "latched": true},
+                {"name": "/joint_states", "type": "sensor_msgs/msg/JointState", "latched": false}], "messages": messages});
+            std::fs::write(work.join("spec.json"), spec.to_string()).unwrap();
+            let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bags/write_bag.py");
+            let dir = work.join("seed");
+            let out = std::process::Command::new(&py)
+                .args([script.to_str().unwrap(), work.join("spec.json").to_str().unwrap(), dir.to_str().unwrap(), "--storage", "sqlite3"])
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let db = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).find(|p| p.extension().is_some_and(|x| x == "db3")).unwrap();
+            Some((std::fs::read(db).unwrap(), work))
+        });
+        let Some((whole, work)) = seed else { return Ok(()) };
+        let mut b = whole.clone();
+        for (p, x) in &ms {
+            let i = ((p * b.len() as f64) as usize).min(b.len() - 1);
+            b[i] = *x;
+        }
+        if truncate {
+            b.truncate((cut * b.len() as f64) as usize);
+        }
+        let f = work.join(format!("case-{}.db3", std::thread::current().name().unwrap_or("t").replace(':', "_")));
+        std::fs::write(&f, &b).unwrap();
+        let problem = Problem::parse(&std::fs::read_to_string("robots/planar_rocket.yaml").unwrap()).unwrap();
+        bounded("sqlite bag", || {
+            let Ok(reader) = geoflat::bag::BagReader::open(&f) else { return };
+            let _ = reader.read(&[]);
+            if let Ok(r) = geoflat::replay::replay(&reader, None, &problem, &Default::default(), &mut |_| {}) {
+                for (_, s) in &r.outputs {
+                    assert!(s.position.iter().chain(&s.orientation).all(|x| x.is_finite()), "{s:?}");
+                }
+            }
+        });
+    }
+
     /// Bags: a replayable MCAP bag (robot_description + joint states of the rocket) mutated, then
     /// opened, read and replayed.
     #[test]
