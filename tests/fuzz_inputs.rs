@@ -397,3 +397,39 @@ proptest! {
         });
     }
 }
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// Problem files with one field anywhere set to a hostile value, through the whole solve
+    /// (bundle, section, verdict) as `geoflat solve` runs them.
+    #[test]
+    fn problem_field_solve(seed in 0usize..3, pick in any::<prop::sample::Index>(), value in 0usize..14) {
+        let name = ["planar_rocket", "planar_aerial_manipulator", "cartpole"][seed];
+        let urdf = std::fs::read_to_string(format!("robots/{name}.urdf")).unwrap();
+        let mut v: Value = serde_yaml::from_str(&std::fs::read_to_string(format!("robots/{name}.yaml")).unwrap()).unwrap();
+        let mut paths = Vec::new();
+        fn walk(v: &Value, at: String, out: &mut Vec<String>) {
+            match v {
+                Value::Object(o) => o.iter().for_each(|(k, x)| walk(x, format!("{at}/{k}"), out)),
+                Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| walk(x, format!("{at}/{i}"), out)),
+                _ => {}
+            }
+            out.push(at);
+        }
+        walk(&v, String::new(), &mut paths);
+        // Not 512: `solver.elements` up to 512 is accepted and a dense solve there takes hours
+        // (m = 128: about 2 min on this machine), a known limit of the dense QP, not a hang.
+        let hostile = [json!(0), json!(-1), json!(1e308), json!(1e-300), json!(""), json!([]), json!({}), Value::Null, json!(100_000), json!(16),
+            json!([0, 0, 0]), json!([1e-300, 0, 1e-300]), json!("base_link"), json!(vec![[0.0, 0.0, 1.0]; 64])];
+        let path = pick.get(&paths).clone();
+        if let Some(x) = v.pointer_mut(&path) { *x = hostile[value].clone(); }
+        let t = serde_yaml::to_string(&v).unwrap();
+        bounded("problem field solve", || {
+            let Ok(p) = Problem::parse(&t) else { return };
+            let Ok(b) = geoflat::map::build_bundle(&urdf, &p) else { return };
+            let Ok(solver) = geoflat::section::Solver::new(&b, &p.solver) else { return };
+            let _ = solver.solve(&mut |_| {});
+        });
+    }
+}
