@@ -318,15 +318,22 @@ pub fn yaml_depth(text: &str) -> usize {
             }
         }
         let mut quote: Option<char> = None;
+        // The last non-space character outside quotes: brackets and quotes only open where a value
+        // starts (`a[1]` is a plain scalar).
+        let mut prev: Option<char> = None;
         for (i, c) in rest.char_indices() {
+            let at_value = matches!(prev, None | Some(':' | '-' | '[' | '{' | ','));
             match (quote, c) {
                 (Some(q), c) if c == q => quote = None,
                 (Some(_), _) => {}
-                (None, '\'' | '"') => quote = Some(c),
+                (None, '\'' | '"') if at_value => quote = Some(c),
                 (None, '#') if i == 0 || rest[..i].ends_with(' ') => break,
-                (None, '[' | '{') => flow += 1,
-                (None, ']' | '}') => flow = flow.saturating_sub(1),
+                (None, '[' | '{') if at_value => flow += 1,
+                (None, ']' | '}') if flow > 0 => flow -= 1,
                 _ => {}
+            }
+            if quote.is_none() && c != ' ' {
+                prev = Some(c);
             }
             max = max.max(flow + indents.len());
         }

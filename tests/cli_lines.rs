@@ -379,6 +379,25 @@ fn hostile_problem_files_get_clear_errors() {
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
 }
 
+#[test]
+fn yaml_depth_estimate() {
+    use geoflat::problem::yaml_depth;
+    for name in ["planar_rocket", "planar_aerial_manipulator", "cartpole"] {
+        let d = yaml_depth(&std::fs::read_to_string(format!("robots/{name}.yaml")).unwrap());
+        assert!((2..=8).contains(&d), "{name}: {d}");
+    }
+    assert_eq!(yaml_depth("a: [1, [2, [3]]]\n"), 4);
+    // One level per indentation and per `- ` marker: an over-estimate by at most one.
+    assert_eq!(yaml_depth("a:\n  b:\n    - - 1\n"), 5);
+    // Brackets inside plain scalars, quotes and comments do not nest.
+    assert_eq!(yaml_depth(&format!("a: {}\n", "x[1]".repeat(100))), 1);
+    assert_eq!(yaml_depth(&format!("a: '{}'\nb: \"{}\" # {}\n", "[".repeat(100), "{".repeat(100), "[".repeat(100))), 1);
+    assert_eq!(yaml_depth(&format!("a: {}{}\n", "[".repeat(1000), "]".repeat(1000))), 1001);
+    // JSON is YAML too; its indentation inside brackets does not count.
+    let json = serde_json::to_string_pretty(&json!({"gravity": [0, 0, -9.81], "base": {"joints": ["a"]}})).unwrap();
+    assert_eq!(yaml_depth(&json), 4);
+}
+
 /// Peak resident memory of a child (wait4), in bytes.
 fn wait_peak_rss(child: &mut Child) -> (i32, u64) {
     let mut status = 0;
