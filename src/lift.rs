@@ -405,7 +405,7 @@ impl<'a> Lifter<'a> {
 /// Largest difference (rad or m) between a sample's lifted shape and its Taylor prediction from the
 /// last trusted sample that still counts as the same branch of the shape equation.
 pub const MAX_SHAPE_JUMP: f64 = 0.5;
-/// After this many consecutive samples that disagree with the last trusted one, the lift trusts the
+/// After this many samples since the last trusted one that disagree with it, the lift trusts the
 /// new branch (the plan itself went there) and continues from it.
 pub const REANCHOR_AFTER: usize = 3;
 
@@ -421,8 +421,9 @@ struct Trusted {
 /// trusted samples) and its Newton Jacobian moved in time, falling back to the global search near
 /// the prediction when Newton loses the branch. A sample that converges but lands more than
 /// [`MAX_SHAPE_JUMP`] from the prediction (another root of the shape equation, typically after an
-/// outlier in the plan) is flagged (`ok: false`) and not trusted; after [`REANCHOR_AFTER`] such
-/// samples in a row the new branch is trusted (flagged too, with a message saying so).
+/// outlier in the plan) is flagged (`ok: false`) and not trusted; the [`REANCHOR_AFTER`]-th such
+/// sample since the last trusted one is trusted: the lift takes the new branch (flagged too, with a
+/// message saying so).
 pub struct LiftStream<'l, 'a> {
     lifter: &'l Lifter<'a>,
     seed: Option<f64>,
@@ -493,7 +494,7 @@ impl LiftStream<'_, '_> {
                     ));
                 } else {
                     lifted.message = Some(format!(
-                        "{} samples in a row disagree with the last trusted sample (t = {from}): the plan has moved to another branch ({shape} = {:.4}, predicted {p:.4}); continuing from this sample",
+                        "{} samples since the last trusted one (t = {from}) disagree with it: the plan has moved to another branch ({shape} = {:.4}, predicted {p:.4}); continuing from this sample",
                         self.jumps, st.shape[0]
                     ));
                 }

@@ -126,11 +126,6 @@ impl Depth {
     }
 }
 
-/// [`Depth`] of one text.
-pub fn open_depth(text: &str) -> isize {
-    Depth::default().feed(text)
-}
-
 /// The `eval` answer to one line: the flat-output pose, or `{"error"}`.
 pub fn eval_line(ev: &Evaluator, line: &str) -> Value {
     let answer = match serde_json::from_str::<ConfigurationInput>(line) {

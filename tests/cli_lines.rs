@@ -277,6 +277,41 @@ fn lift_outliers_are_flagged_and_the_lift_stays_on_its_branch() {
 }
 
 #[test]
+fn lift_takes_a_new_branch_after_three_disagreeing_samples() {
+    let m = map("planar_aerial_manipulator");
+    // From sample 20 on, the plan's heading is a quarter turn further for good: samples 20 and 21
+    // disagree with the last trusted one (19) and are flagged, 22 is taken as the new branch
+    // (flagged, saying so), and the lift continues from it.
+    let plan: Vec<Value> = (0..40)
+        .map(|k| {
+            let mut s = am_sample(0.02 * k as f64);
+            if k >= 20 {
+                let q = s["pose"]["orientation"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect::<Vec<_>>();
+                let a = 2.0 * q[1].atan2(q[3]) + std::f64::consts::FRAC_PI_2;
+                s["pose"]["orientation"] = json!([0.0, (0.5 * a).sin(), 0.0, (0.5 * a).cos()]);
+            }
+            s
+        })
+        .collect();
+    let (code, out, err) = lift_all(&m, &json!({"samples": plan}).to_string());
+    assert_eq!(code, 0, "{err}");
+    let s = out[0]["samples"].as_array().unwrap();
+    for (k, x) in s.iter().enumerate() {
+        let msg = x["message"].as_str().unwrap_or("");
+        match k {
+            20 | 21 => assert!(x["ok"] == json!(false) && msg.contains("inconsistent with its neighbours"), "{k}: {x}"),
+            22 => assert!(x["ok"] == json!(false) && msg.contains("moved to another branch"), "{k}: {x}"),
+            _ => assert_eq!(x["ok"], json!(true), "{k}: {x}"),
+        }
+    }
+    // The new branch is followed smoothly.
+    for k in 23..40 {
+        assert!((arm(&s[k]) - arm(&s[k - 1])).abs() < 0.05, "{k}: {} after {}", arm(&s[k]), arm(&s[k - 1]));
+    }
+    assert!((arm(&s[30]) - arm(&s[10])).abs() > 0.5);
+}
+
+#[test]
 fn lift_at_extreme_times_answers_at_once() {
     let m = map("planar_aerial_manipulator");
     // A sample at t = 1e308 after good ones.
