@@ -69,6 +69,13 @@ fn g_parameters_problem_text_world_frame_bad_problem_file() {
     harness("g");
 }
 
+/// Replies of 1 KB, 100 KB, 1 MB, 10 MB and 64 MB decoded exactly; a 64 MiB URDF's map to a late
+/// joiner; a reply over `max_reply_bytes` refused by name; a vanished client; then 100 good calls.
+#[test]
+fn i_large_replies_and_map_no_wedged_service() {
+    harness("i");
+}
+
 #[test]
 #[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench"]
 fn bench_to_flat_output_round_trip() {

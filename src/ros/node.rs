@@ -11,7 +11,7 @@
 
 use super::args::{ParamValue, RosArgs};
 use super::msgs::*;
-use super::service::Served;
+use super::service::{Decoded, Limits, LogLimiter, Served, ServiceReply, ServiceRequest, admit, fit_reply};
 use crate::error::{Error, Result};
 use crate::map::{FlatOutputMap, build_bundle};
 use crate::problem::Problem;
@@ -101,6 +101,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         Ok(v) => v.trim().parse::<u16>().ok().filter(|d| *d <= 232).ok_or_else(|| Error::Input(format!("ROS_DOMAIN_ID='{v}' is not a domain id (0..=232)")))?,
     };
     let live = LiveSettings::from_params(ros, &node_name)?;
+    let limits = Limits::from_params(ros, &node_name).map_err(Error::Input)?;
     let urdf_from_file = match &settings.urdf_file {
         Some(path) => Some(std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.clone(), source: e })?),
         None => None,
@@ -131,7 +132,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let mut status_pub: Option<Publisher<StringMsg>> = None;
     let mut map_pub: Option<Publisher<FlatOutputMapMsg>> = None;
     let flat_srv = node
-        .create_server::<ToFlatOutputRequest, ToFlatOutputResponse>(
+        .create_server::<Decoded<ToFlatOutputRequest>, ToFlatOutputResponse>(
             ServiceMapping::Cyclone,
             &resolve("~/to_flat_output")?,
             &ServiceTypeName::new("geoflat_msgs", "ToFlatOutput"),
@@ -140,7 +141,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         )
         .map_err(|e| dds_err("~/to_flat_output", e))?;
     let lift_srv = node
-        .create_server::<LiftTrajectoryRequest, LiftTrajectoryResponse>(
+        .create_server::<Decoded<LiftTrajectoryRequest>, LiftTrajectoryResponse>(
             ServiceMapping::Cyclone,
             &resolve("~/lift_trajectory")?,
             &ServiceTypeName::new("geoflat_msgs", "LiftTrajectory"),
@@ -247,13 +248,13 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     executor.spawn(descriptions).detach();
     let snapshot = || served.read().map(|g| g.clone()).unwrap_or(None);
     executor
-        .spawn(serve(&flat_srv, "to_flat_output", |req| match snapshot() {
+        .spawn(serve(&flat_srv, "to_flat_output", limits, |req| match snapshot() {
             Some(s) => s.to_flat_output(&req),
             None => ToFlatOutputResponse { message: no_map(&last_status), ..Default::default() },
         }))
         .detach();
     executor
-        .spawn(serve(&lift_srv, "lift_trajectory", |req| match snapshot() {
+        .spawn(serve(&lift_srv, "lift_trajectory", limits, |req| match snapshot() {
             Some(s) => s.lift_trajectory(&req),
             None => LiftTrajectoryResponse { message: no_map(&last_status), ..Default::default() },
         }))
@@ -319,22 +320,46 @@ fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rust
     }
 }
 
-/// Answer every request of `server` with `answer` (one at a time, in arrival order).
-async fn serve<Req, Resp>(server: &Server<Req, Resp>, name: &str, answer: impl Fn(Req) -> Resp)
+/// Answer every request of `server` with `answer` (one at a time, in arrival order). Every request
+/// whose header can be read gets a reply: an undecodable one or one over a limit is refused at once
+/// (`admit`), an answer over `max_reply_bytes` is replaced by a refusal (`fit_reply`), a panic in
+/// `answer` or a failed send becomes a refusal sent in its place; so one bad request or reply never
+/// leaves the service silent. Requests without a readable header are logged (rate-limited).
+async fn serve<Req, Resp>(server: &Server<Decoded<Req>, Resp>, name: &str, limits: Limits, answer: impl Fn(Req) -> Resp)
 where
-    Req: ros2_client::Message + Clone + 'static,
-    Resp: ros2_client::Message + 'static,
+    Req: ros2_client::Message + ServiceRequest + Clone + 'static,
+    Resp: ros2_client::Message + ServiceReply + 'static,
 {
+    let every = std::time::Duration::from_secs(1);
+    let refused_log = std::cell::RefCell::new(LogLimiter::new(every));
+    let unreadable_log = std::cell::RefCell::new(LogLimiter::new(every));
+    let log = |limiter: &std::cell::RefCell<LogLimiter>, text: String| {
+        if let Some(skipped) = limiter.borrow_mut().allow(std::time::Instant::now()) {
+            let more = if skipped > 0 { format!(" ({skipped} more like it not logged)") } else { String::new() };
+            eprintln!("[geoflat] {name}: {text}{more}");
+        }
+    };
     server
         .receive_request_stream()
         .for_each(|r| async {
             match r {
                 Ok((id, req)) => {
-                    if let Err(e) = server.async_send_response(id, answer(req)).await {
-                        eprintln!("[geoflat] {name}: cannot send the response: {e:?}");
+                    let resp = match admit::<Req, Resp>(req, &limits) {
+                        Err(refusal) => {
+                            log(&refused_log, format!("refused a request: {}", refusal.message()));
+                            refusal
+                        }
+                        Ok(req) => match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| answer(req))) {
+                            Ok(resp) => fit_reply(resp, &limits),
+                            Err(_) => Resp::refusal("internal error while answering this request (logged); the service goes on".into()),
+                        },
+                    };
+                    if let Err(e) = server.async_send_response(id, resp).await {
+                        log(&refused_log, format!("cannot send a reply ({e:?}); sending a refusal instead"));
+                        let _ = server.async_send_response(id, Resp::refusal(format!("the reply could not be sent: {e:?}"))).await;
                     }
                 }
-                Err(e) => eprintln!("[geoflat] {name}: unreadable request: {e:?}"),
+                Err(e) => log(&unreadable_log, format!("a request without a readable header, not answered: {e:?}")),
             }
         })
         .await

@@ -232,3 +232,189 @@ fn named(names: &[String], positions: &[f64]) -> Result<BTreeMap<String, f64>, S
     }
     Ok(out)
 }
+
+/// Request limits (node parameters `max_batch`, `max_lift_points`, `max_reply_bytes`), checked
+/// before any work: a request over a limit is refused with the limit named.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// Most configurations (and base poses) in one ToFlatOutput request.
+    pub max_batch: usize,
+    /// Most points (and jerks, snaps) in one LiftTrajectory request.
+    pub max_lift_points: usize,
+    /// Largest reply, in bytes of its serialized payload (encapsulation and request header
+    /// included); a bigger answer is replaced by a refusal naming this limit.
+    pub max_reply_bytes: usize,
+}
+
+/// The documented maximum reply size (the default of `max_reply_bytes`): 64 MiB.
+pub const MAX_REPLY_BYTES: usize = 64 << 20;
+
+impl Default for Limits {
+    fn default() -> Limits {
+        Limits { max_batch: 100_000, max_lift_points: 20_000, max_reply_bytes: MAX_REPLY_BYTES }
+    }
+}
+
+impl Limits {
+    /// From the node parameters; a bad value is an error naming the parameter.
+    pub fn from_params(ros: &super::args::RosArgs, node: &str) -> Result<Limits, String> {
+        use super::args::ParamValue;
+        let mut l = Limits::default();
+        for (name, slot, max) in [
+            ("max_batch", &mut l.max_batch, 100_000_000usize),
+            ("max_lift_points", &mut l.max_lift_points, 10_000_000),
+            ("max_reply_bytes", &mut l.max_reply_bytes, 1 << 31),
+        ] {
+            match ros.param(node, name) {
+                None => {}
+                Some(ParamValue::Integer(v)) if *v >= 1 && (*v as u64) <= max as u64 => *slot = *v as usize,
+                Some(other) => return Err(format!("parameter `{name}` must be an integer in 1..={max}, got {other:?}")),
+            }
+        }
+        Ok(l)
+    }
+}
+
+/// A request as it arrived: decoded, or why its payload is not a valid request. Its
+/// deserialization never fails, so that ros2-client still hands over the request id (the header
+/// before the payload) and the request can be answered with the reason.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Decoded<R> {
+    Request(R),
+    Undecodable(String),
+}
+
+impl<'de, R: serde::de::DeserializeOwned> serde::Deserialize<'de> for Decoded<R> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        // Truncated payloads, sequence counts past the end, invalid UTF-8, bad booleans: the
+        // deserializer's error becomes the reason (serde's sequence visitors cap preallocation,
+        // so a huge count costs nothing before the data runs out).
+        Ok(match R::deserialize(d) {
+            Ok(r) => Decoded::Request(r),
+            Err(e) => Decoded::Undecodable(e.to_string()),
+        })
+    }
+}
+
+impl<R: serde::Serialize> serde::Serialize for Decoded<R> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Decoded::Request(r) => r.serialize(s),
+            Decoded::Undecodable(e) => Err(serde::ser::Error::custom(format!("undecodable request: {e}"))),
+        }
+    }
+}
+
+impl<R: ros2_client::Message> ros2_client::Message for Decoded<R> {}
+
+/// What a service needs to refuse a request before any work.
+pub trait ServiceRequest: Sized {
+    /// The limit this request exceeds, as the refusal message.
+    fn over_limit(&self, limits: &Limits) -> Option<String>;
+}
+
+impl ServiceRequest for ToFlatOutputRequest {
+    fn over_limit(&self, l: &Limits) -> Option<String> {
+        let (c, b) = (self.configurations.len(), self.base_poses.len());
+        (c > l.max_batch || b > l.max_batch).then(|| {
+            format!("{c} configuration(s) and {} base pose(s): over the limit max_batch = {} (node parameter); split the batch", b, l.max_batch)
+        })
+    }
+}
+
+impl ServiceRequest for LiftTrajectoryRequest {
+    fn over_limit(&self, l: &Limits) -> Option<String> {
+        let n = [self.trajectory.points.len(), self.jerks.len(), self.snaps.len()].into_iter().max().unwrap_or(0);
+        (n > l.max_lift_points).then(|| format!("{n} trajectory point(s): over the limit max_lift_points = {} (node parameter); split the trajectory", l.max_lift_points))
+    }
+}
+
+/// A reply that says no.
+pub trait ServiceReply: serde::Serialize {
+    fn refusal(message: String) -> Self;
+    fn message(&self) -> &str;
+}
+
+impl ServiceReply for ToFlatOutputResponse {
+    fn refusal(message: String) -> Self {
+        ToFlatOutputResponse { message, ..Default::default() }
+    }
+    fn message(&self) -> &str {
+        &self.message
+    }
+}
+
+impl ServiceReply for LiftTrajectoryResponse {
+    fn refusal(message: String) -> Self {
+        LiftTrajectoryResponse { message, ..Default::default() }
+    }
+    fn message(&self) -> &str {
+        &self.message
+    }
+}
+
+/// The request to work on, or the refusal to send at once (undecodable or over a limit).
+pub fn admit<Req: ServiceRequest, Resp: ServiceReply>(req: Decoded<Req>, limits: &Limits) -> Result<Req, Resp> {
+    match req {
+        Decoded::Undecodable(e) => Err(Resp::refusal(format!("undecodable request: {e}"))),
+        Decoded::Request(r) => match r.over_limit(limits) {
+            Some(why) => Err(Resp::refusal(why)),
+            None => Ok(r),
+        },
+    }
+}
+
+/// Octets of `resp` as sent: 4 of encapsulation, 16 of Cyclone request header, the CDR payload.
+pub fn reply_bytes<Resp: serde::Serialize>(resp: &Resp) -> Result<usize, String> {
+    struct Count(usize);
+    impl std::io::Write for Count {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0 += b.len();
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let mut n = Count(0);
+    // the header is 16 octets (8-aligned), so the payload's padding is the same after it
+    rustdds::serialization::to_writer_with_rep_id(&mut n, resp, rustdds::RepresentationIdentifier::CDR_LE).map_err(|e| e.to_string())?;
+    Ok(4 + 16 + n.0)
+}
+
+/// `resp`, or a refusal naming `max_reply_bytes` when it would be bigger (or cannot be encoded).
+pub fn fit_reply<Resp: ServiceReply>(resp: Resp, limits: &Limits) -> Resp {
+    match reply_bytes(&resp) {
+        Ok(n) if n <= limits.max_reply_bytes => resp,
+        Ok(n) => Resp::refusal(format!("the reply would be {n} bytes: over the limit max_reply_bytes = {} (node parameter); ask for less per request", limits.max_reply_bytes)),
+        Err(e) => Resp::refusal(format!("the reply cannot be encoded: {e}")),
+    }
+}
+
+/// At most one log line per `every` for a kind of event, with the count of those not logged.
+#[derive(Debug)]
+pub struct LogLimiter {
+    every: std::time::Duration,
+    last: Option<std::time::Instant>,
+    suppressed: u64,
+}
+
+impl LogLimiter {
+    pub fn new(every: std::time::Duration) -> LogLimiter {
+        LogLimiter { every, last: None, suppressed: 0 }
+    }
+
+    /// `Some(number not logged since the last line)` if a line may be logged at `now`.
+    pub fn allow(&mut self, now: std::time::Instant) -> Option<u64> {
+        match self.last {
+            Some(t) if now.duration_since(t) < self.every => {
+                self.suppressed += 1;
+                None
+            }
+            _ => {
+                self.last = Some(now);
+                Some(std::mem::take(&mut self.suppressed))
+            }
+        }
+    }
+}

@@ -28,6 +28,7 @@ import random
 import shutil
 import signal
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
@@ -1448,7 +1449,203 @@ def _bag_live_one(h, bag, args, k):
 scenario_bag_live.parse = parse_bag_live
 
 
-SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g}
+# --------------------------------------------------------------------------------------------------
+# Large messages (issue 13): replies and the map from 1 KB to tens of MB; no wedged service.
+# Big requests are encoded and big replies decoded here with plain struct/numpy (XCDR1, little
+# endian) instead of the binding's per-field codec, which would take minutes for 10^6 poses; the
+# transport only sends and receives the bytes (client.call_raw).
+
+
+class CdrOut:
+    """A little-endian XCDR1 (plain CDR) writer; alignment relative to the start of the body."""
+
+    def __init__(self):
+        self.b = bytearray()
+
+    def align(self, n):
+        self.b += b"\0" * (-len(self.b) % n)
+
+    def u32(self, v):
+        self.align(4)
+        self.b += struct.pack("<I", v)
+
+    def u64(self, v):
+        self.align(8)
+        self.b += struct.pack("<Q", v)
+
+    def string(self, text):
+        data = text.encode() + b"\0"
+        self.u32(len(data))
+        self.b += data
+
+    def f64s(self, vs):
+        self.u32(len(vs))
+        if vs:
+            self.align(8)
+            self.b += struct.pack(f"<{len(vs)}d", *vs)
+
+
+ROCKET_JOINTS = ("base_x", "base_z", "base_pitch")
+
+
+def rocket_pool(rng, n):
+    """n random rocket configurations (joint base: x, z, pitch) and their `geoflat eval` lines."""
+    pool = [(rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-math.pi, math.pi)) for _ in range(n)]
+    return pool, [{"joints": dict(zip(ROCKET_JOINTS, c))} for c in pool]
+
+
+def tfo_raw_request(pool, n):
+    """A serialized ToFlatOutput request (encapsulation + 16-byte header placeholder + body) of n
+    rocket configurations, configuration k = pool[k % len(pool)]."""
+    w = CdrOut()
+    w.u64(0)
+    w.u64(0)
+    w.u32(n)
+    for k in range(n):
+        c = pool[k % len(pool)]
+        w.u32(0)  # header.stamp.sec
+        w.u32(0)  # header.stamp.nanosec
+        w.string("")  # header.frame_id
+        w.u32(3)
+        for name in ROCKET_JOINTS:
+            w.string(name)
+        w.f64s(c)
+        w.f64s(())  # velocity
+        w.f64s(())  # effort
+    w.u32(0)  # base_poses
+    return b"\x00\x01\x00\x00" + bytes(w.b)
+
+
+def tfo_raw_reply(data):
+    """Decode a serialized ToFlatOutput reply: (success, message, robot, generation, frame_id, poses
+    as an (n, 7) array of x y z qx qy qz qw)."""
+    import numpy as np
+
+    if data[:2] != b"\x00\x01":
+        raise ValueError(f"not little-endian plain CDR: {bytes(data[:4])!r}")
+    body = memoryview(data)[4:]
+    off = 16
+    success = bool(body[off])
+    off += 1
+
+    def string(off):
+        off += -off % 4
+        (ln,) = struct.unpack_from("<I", body, off)
+        return bytes(body[off + 4:off + 4 + ln - 1]).decode(), off + 4 + ln
+
+    message, off = string(off)
+    robot, off = string(off)
+    off += -off % 4
+    (generation,) = struct.unpack_from("<I", body, off)
+    frame_id, off = string(off + 4)
+    off += -off % 4
+    (n,) = struct.unpack_from("<I", body, off)
+    off += 4
+    off += -off % 8
+    poses = np.frombuffer(body, dtype="<f8", count=7 * n, offset=off).reshape(n, 7) if n else np.zeros((0, 7))
+    return success, message, robot, generation, frame_id, poses
+
+
+def configs_for_reply(nbytes):
+    """Rocket configurations whose ToFlatOutput reply is at least nbytes (56 bytes a pose + ~100)."""
+    return max(1, -(-(nbytes - 100) // 56))
+
+
+def check_big_reply(h, client, pool, ref, n, what, timeout_s=120.0, expect_success=True):
+    """One ToFlatOutput of n configurations through call_raw; checks every pose against the
+    `geoflat eval` reference of the pool (1e-12). Returns (reply bytes, seconds) or None."""
+    import numpy as np
+
+    req = tfo_raw_request(pool, n)
+    t0 = time.perf_counter()
+    data = client.call_raw(req, timeout_s)
+    dt = time.perf_counter() - t0
+    if not h.check(data is not None, f"{what}: a reply within {timeout_s:.0f} s", f"request {len(req)} B; node alive={[x.alive() for x in h.nodes]}\n" + "\n".join(x.tail() for x in h.nodes)):
+        return None
+    success, message, robot, gen, frame, poses = tfo_raw_reply(data)
+    if not expect_success:
+        return data, dt, success, message
+    h.check(success and len(poses) == n, f"{what}: success with {n} poses ({len(data)} B reply, {len(req)} B request, {dt:.2f} s)",
+            f"success={success} message={message!r} poses={len(poses)}")
+    if success and len(poses) == n:
+        refa = np.array([[r["position"][0], r["position"][1], r["position"][2], *r["orientation"]] for r in ref])
+        want = refa[np.arange(n) % len(ref)]
+        err = float(np.max(np.abs(poses - want))) if n else 0.0
+        h.check(err <= 1e-12, f"{what}: every pose equals `geoflat eval` (max |diff| {err:.1e})")
+    return data, dt, success, message
+
+
+def scenario_i(h):
+    """Large messages: replies of 1 KB .. 64 MB, the map of a 64 MiB URDF (latched, late joiner), and
+    no wedge: a reply over max_reply_bytes, a vanished client, then 100 good calls all answered."""
+    d = h.open()
+    rng = random.Random(1313)
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_i",
+                                                 extra_params=("max_batch:=2000000", "max_reply_bytes:=2000000"))
+    tfo, _ = h.clients(node)
+    if not hasattr(tfo, "call_raw"):
+        h.info("skipped: this transport's client has no call_raw (raw-bytes calls)")
+        return
+    pool, lines = rocket_pool(rng, 500)
+    ref = h.cli_eval(m.map_json, lines)
+    h.require(all("position" in r for r in ref), "geoflat eval answers the 500 reference configurations", str(ref[:2]))
+    for label, nbytes in (("1 KB", 1000), ("100 KB", 100_000), ("1 MB", 1_000_000)):
+        check_big_reply(h, tfo, pool, ref, configs_for_reply(nbytes), f"reply of {label}")
+    # over max_reply_bytes (2 MB here): refused with the limit named, and the service goes on
+    n = configs_for_reply(3_000_000)
+    got = check_big_reply(h, tfo, pool, ref, n, "reply of 3 MB over max_reply_bytes = 2000000", expect_success=False)
+    if got:
+        _, _, success, message = got
+        h.check(not success and "max_reply_bytes" in message and "2000000" in message,
+                "reply over max_reply_bytes: success=false naming the limit", repr(message))
+    # a client that vanishes right after asking for a 1.5 MB reply
+    other = h.transport.open()
+    c2 = other.client(node.fqn + "/to_flat_output", "ToFlatOutput")
+    h.require(c2.wait_matched(15), "a second client matched", c2.describe())
+    c2.call_raw(tfo_raw_request(pool, configs_for_reply(1_500_000)), 0.0)
+    other.close()
+    bad = []
+    t0 = time.perf_counter()
+    for k in range(100):
+        r = tfo.call(M.ToFlatOutput_Request(configurations=[M.JointState(name=list(ROCKET_JOINTS), position=list(pool[k]))]), 10.0)
+        want = ref[k]["position"]
+        if r is None or not r.success or len(r.flat_outputs) != 1 or abs(r.flat_outputs[0].position.x - want[0]) > 1e-12:
+            bad.append((k, None if r is None else (r.success, r.message)))
+    h.check(not bad, f"after an oversized reply and a vanished client: 100 good calls all answered right ({time.perf_counter() - t0:.2f} s)", str(bad[:5]))
+    h.teardown()
+
+    # 10 MB and 64 MB (under the default max_reply_bytes, 64 MiB; max_batch raised for it)
+    d = h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_i_64mb",
+                                                 extra_params=("max_batch:=1200000",))
+    tfo, _ = h.clients(node)
+    for label, nbytes in (("10 MB", 10_000_000), ("64 MB", 64_000_000)):
+        check_big_reply(h, tfo, pool, ref, configs_for_reply(nbytes), f"reply of {label}")
+        r = tfo.call(M.ToFlatOutput_Request(configurations=[M.JointState(name=list(ROCKET_JOINTS), position=list(pool[0]))]), 10.0)
+        h.check(r is not None and r.success, f"a small call after the {label} reply is answered")
+    h.teardown()
+
+    # the map of a large URDF: the rocket with a comment making it ~LARGE_URDF_BYTES
+    big = int(os.environ.get("GEOFLAT_LARGE_URDF_BYTES", 64 * 1024 * 1024))
+    text = h.read(ROCKET + ".urdf")
+    pad = big - len(text)
+    line = "x" * 99 + "\n"
+    urdf = text.replace("<robot ", "<!-- " + line * (pad // 100) + " -->\n<robot ", 1)
+    d = h.open()
+    t0 = time.monotonic()
+    node, desc, status, maps, m = h.serving_node(urdf, h.path(ROCKET + ".yaml"), "gf_i_map", map_depth=1)
+    t_map = time.monotonic() - t0
+    h.check(len(m.map_json) > big and json.loads(m.map_json).get("urdf") == urdf,
+            f"map of a {len(urdf) / 1e6:.1f} MB URDF received ({len(m.map_json) / 1e6:.1f} MB map_json, {t_map:.1f} s from start) and embeds the URDF exactly")
+    late = d.sub(node.fqn + "/flat_output_map", M.FlatOutputMap, depth=1)
+    t0 = time.monotonic()
+    m2 = late.wait_for(lambda x: True, 60)
+    h.check(m2 is not None and m2.map_json == m.map_json, f"a late subscriber receives the same large map ({time.monotonic() - t0:.1f} s)")
+    h.teardown()
+
+
+SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
+             "i": scenario_i}
 EXTRA = {"bench": scenario_bench}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
