@@ -76,6 +76,14 @@ fn i_large_replies_and_map_no_wedged_service() {
     harness("i");
 }
 
+/// Undecodable requests (truncated, huge counts, invalid UTF-8, header only) answered with the
+/// reason and logged rate-limited; a header-less request logged; max_batch / max_lift_points
+/// refusals naming the limit; a 10^6 batch refused under the default max_batch.
+#[test]
+fn j_every_request_answered_limits_named() {
+    harness("j");
+}
+
 #[test]
 #[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench"]
 fn bench_to_flat_output_round_trip() {
@@ -118,6 +126,9 @@ fn bad_parameters_are_refused_at_start() {
         ("base_pose_type:=imu", "`base_pose_type` is 'imu'"),
         ("pairing_tolerance:=-1.0", "`pairing_tolerance` must be a non-negative number"),
         ("world_frame:=[1, 2]", "`world_frame` must be a string"),
+        ("max_batch:=0", "`max_batch` must be an integer in 1..="),
+        ("max_lift_points:=many", "`max_lift_points` must be an integer in 1..="),
+        ("max_reply_bytes:=1.5", "`max_reply_bytes` must be an integer in 1..="),
     ] {
         let out = Command::new("bash")
             .args(["tests/ros/run_in_netns.sh", env!("CARGO_BIN_EXE_geoflat"), "node", "--ros-args", "-p", "problem_file:=robots/planar_rocket.yaml", "-p", param])

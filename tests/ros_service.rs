@@ -131,3 +131,70 @@ fn a_robot_without_a_flat_output_is_published_and_refused() {
     let r = s.lift_trajectory(&LiftTrajectoryRequest::default());
     assert!(!r.success && r.message.contains("no geometric flat output"), "{}", r.message);
 }
+
+/// Requests decode as `Decoded`, never failing: a truncated payload, a count past the end or a
+/// name of invalid UTF-8 becomes `Undecodable` with the decoder's reason; limits and the reply
+/// size refuse with the limit named; the log limiter lets one line a second through.
+#[test]
+fn requests_always_decode_and_limits_refuse_by_name() {
+    use geoflat::ros::service::{Decoded, Limits, LogLimiter, ServiceReply, admit, fit_reply, reply_bytes};
+    use rustdds::RepresentationIdentifier as Rep;
+    use rustdds::serialization::{deserialize_from_cdr_with_rep_id, to_writer_with_rep_id};
+    let req = ToFlatOutputRequest {
+        configurations: (0..5).map(|k| config(&["arm_joint"], &[0.1 * k as f64])).collect(),
+        base_poses: (0..5).map(|k| base(k as f64, 1.0, 0.2)).collect(),
+    };
+    let mut bytes = Vec::new();
+    to_writer_with_rep_id(&mut bytes, &req, Rep::CDR_LE).unwrap();
+    let decode = |b: &[u8]| deserialize_from_cdr_with_rep_id::<Decoded<ToFlatOutputRequest>>(b, Rep::CDR_LE).map(|(d, _)| d);
+    assert_eq!(decode(&bytes).unwrap(), Decoded::Request(req.clone()));
+    for cut in [0, 3, 4, 17, bytes.len() / 2, bytes.len() - 1] {
+        match decode(&bytes[..cut]) {
+            Ok(Decoded::Undecodable(e)) => assert!(e.contains("end of input"), "cut {cut}: {e}"),
+            other => panic!("cut {cut}: {other:?}"),
+        }
+    }
+    let mut huge = bytes.clone();
+    huge[..4].copy_from_slice(&u32::MAX.to_le_bytes());
+    assert!(matches!(decode(&huge), Ok(Decoded::Undecodable(_))));
+    let mut bad = ToFlatOutputRequest { configurations: vec![config(&["arm_joinX"], &[0.0])], base_poses: vec![] };
+    bad.configurations[0].header.frame_id.clear();
+    let mut b = Vec::new();
+    to_writer_with_rep_id(&mut b, &bad, Rep::CDR_LE).unwrap();
+    let at = b.windows(9).position(|w| w == b"arm_joinX").unwrap();
+    b[at + 8] = 0xff;
+    match decode(&b) {
+        Ok(Decoded::Undecodable(e)) => assert!(e.contains("UTF-8"), "{e}"),
+        other => panic!("{other:?}"),
+    }
+
+    let small = Limits { max_batch: 4, max_lift_points: 3, max_reply_bytes: 200 };
+    let r: Result<ToFlatOutputRequest, ToFlatOutputResponse> = admit(Decoded::Request(req.clone()), &small);
+    let refusal = r.unwrap_err();
+    assert!(!refusal.success && refusal.message.contains("max_batch = 4") && refusal.message.contains('5'), "{}", refusal.message);
+    let r: Result<ToFlatOutputRequest, ToFlatOutputResponse> = admit(Decoded::Undecodable("unexpected end of input".into()), &small);
+    assert_eq!(r.unwrap_err().message, "undecodable request: unexpected end of input");
+    let lift = LiftTrajectoryRequest { jerks: vec![Default::default(); 4], ..Default::default() };
+    let r: Result<LiftTrajectoryRequest, LiftTrajectoryResponse> = admit(Decoded::Request(lift), &small);
+    assert!(r.unwrap_err().message.contains("max_lift_points = 3"));
+    assert!(admit::<_, ToFlatOutputResponse>(Decoded::Request(req.clone()), &Limits::default()).is_ok());
+
+    let resp = am().to_flat_output(&req);
+    assert!(resp.success, "{}", resp.message);
+    let mut wire = Vec::new();
+    to_writer_with_rep_id(&mut wire, &resp, Rep::CDR_LE).unwrap();
+    assert_eq!(reply_bytes(&resp).unwrap(), 4 + 16 + wire.len());
+    assert_eq!(fit_reply(resp.clone(), &Limits { max_reply_bytes: 20 + wire.len(), ..small }), resp);
+    let cut = fit_reply(resp.clone(), &small);
+    assert!(!cut.success && cut.message.contains("max_reply_bytes = 200") && cut.message.contains(&format!("{}", 20 + wire.len())), "{}", cut.message);
+    assert_eq!(ServiceReply::message(&cut), cut.message);
+
+    let t0 = std::time::Instant::now();
+    let mut log = LogLimiter::new(std::time::Duration::from_secs(1));
+    assert_eq!(log.allow(t0), Some(0));
+    for k in 1..=9 {
+        assert_eq!(log.allow(t0 + std::time::Duration::from_millis(100 * k)), None);
+    }
+    assert_eq!(log.allow(t0 + std::time::Duration::from_millis(1001)), Some(9));
+    assert_eq!(log.allow(t0 + std::time::Duration::from_millis(1500)), None);
+}

@@ -144,6 +144,10 @@ class Dds:
         req_t, resp_t = rt.REGISTRY.services[f"geoflat_msgs/{srv}"]
         return Client(self, service, req_t, resp_t)
 
+    def opaque_writer(self, service, srv, n):
+        """An OpaqueWriter of n-byte request payloads for `service`."""
+        return OpaqueWriter(service, srv, n)
+
     def close(self):
         for p in self.players:
             p.close()
@@ -152,6 +156,43 @@ class Dds:
         self.topics = {}
         if dp is not None:
             dp.__del__()  # dds_delete on the participant: its endpoints go away now, not at GC
+
+
+class OpaqueWriter:
+    """A request writer that sends any n bytes as the payload: a type named like the service's
+    request type whose only member is a uint8 array of n, which Cyclone serializes verbatim, in a
+    participant of its own (the real type keeps its name in the main one). The binding's writer of
+    the real type checks what it sends, so payloads that are not valid requests (truncated, counts
+    past the end) can only be sent this way."""
+
+    def __init__(self, service, srv, n):
+        import dataclasses
+
+        from cyclonedds.idl import types
+
+        req_t, _ = rt.REGISTRY.services[f"geoflat_msgs/{srv}"]
+        self.n = n
+        self.typ = rt._idl_struct(f"Opaque{n}", req_t.__idl_typename__.replace(".", "::"), [("raw", types.array[types.uint8, n], dataclasses.field())])
+        self.dp = DomainParticipant(DOMAIN)
+        self.writer = DataWriter(self.dp, Topic(self.dp, f"rq{service}Request", self.typ), qos=service_qos())
+
+    def wait_matched(self, timeout_s=10.0):
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if self.writer.get_matched_subscriptions():
+                return True
+            time.sleep(0.02)
+        return False
+
+    def write(self, payload):
+        if len(payload) != self.n:
+            raise ValueError(f"payload of {len(payload)} bytes for a writer of {self.n}")
+        self.writer.write(self.typ(raw=bytes(payload)))
+
+    def close(self):
+        dp, self.dp = self.dp, None
+        if dp is not None:
+            dp.__del__()
 
 
 class Sub(S.Waiting):
@@ -216,6 +257,10 @@ class Client:
         buf += b"\0" * (-len(buf) % 4)
         struct.pack_into("<Qq" if buf[1] == 1 else ">Qq", buf, 4, self.guid, self.seq)
         ddspy_write(self.writer._ref, bytes(buf))
+        return self._await_raw(timeout_s)
+
+    def _await_raw(self, timeout_s):
+        """The bytes of the reply to request self.seq, or None after timeout_s."""
         end = time.monotonic() + timeout_s
         while True:
             ret = ddspy_take(self.reader._ref, ANY, 100)
@@ -232,6 +277,19 @@ class Client:
             if left <= 0:
                 return None
             self.ws.wait(duration(seconds=min(left, 0.5)))
+
+    def call_opaque(self, raw_writer, body, timeout_s=10.0):
+        """Send `body` (the request payload after the encapsulation, its first 16 bytes the header,
+        patched here) through an OpaqueWriter; returns the reply's bytes or None. A body shorter
+        than a header is sent as it is and no reply is awaited (None)."""
+        self.seq += 1
+        buf = bytearray(body)
+        if len(buf) < 16:
+            raw_writer.write(bytes(buf))
+            return None
+        struct.pack_into("<Qq", buf, 0, self.guid, self.seq)
+        raw_writer.write(bytes(buf))
+        return self._await_raw(timeout_s)
 
     def call(self, req, timeout_s=10.0):
         """Send req, return the matching response or None on timeout."""

@@ -1644,8 +1644,144 @@ def scenario_i(h):
     h.teardown()
 
 
+def scenario_j(h):
+    """Every request gets an answer: undecodable requests whose header reads (truncated, huge
+    counts, invalid UTF-8, header only) get success=false with the reason, logged rate-limited; a
+    request too short for a header is logged and the service goes on; max_batch and
+    max_lift_points refuse with the limit named, before any work; a 10^6 batch against the default."""
+    d = h.open()
+    rng = random.Random(1414)
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_j",
+                                                 extra_params=("max_batch:=50", "max_lift_points:=20"))
+    tfo, lift = h.clients(node)
+    if not hasattr(tfo, "call_raw") or not hasattr(d, "opaque_writer"):
+        h.info("skipped: this transport cannot send raw request bytes")
+        return
+    pool, lines = rocket_pool(rng, 50)
+    good = tfo_raw_request(pool, 50)
+
+    def reply_fields(data):
+        # success and message are the first fields of both replies
+        (ln,) = struct.unpack_from("<I", data, 4 + 20)
+        return bool(data[4 + 16]), bytes(data[4 + 24:4 + 24 + ln - 1]).decode(errors="replace")
+
+    def judge(data, what, must, success):
+        if not h.check(data is not None, f"{what}: answered", "no reply; node alive=" + str(node.alive()) + "\n" + node.tail()):
+            return None
+        ok, message = reply_fields(data)
+        h.check(ok == success and (success or message.strip()), f"{what}: success={success}" + ("" if success else " with a reason"), repr(message[:300]))
+        for s_ in must:
+            h.check(s_ in message, f"{what}: the reason names {s_!r}", repr(message[:300]))
+        return message
+
+    def expect(client, payload, what, must=(), success=False, timeout_s=10.0):
+        return judge(client.call_raw(payload, timeout_s), what, must, success)
+
+    writers = {}
+
+    def opaque(service, srv, client, body, what, must=("undecodable request",)):
+        """`body` (payload after the encapsulation) sent verbatim; its reply judged."""
+        key = (service, len(body))
+        if key not in writers:
+            writers[key] = d.opaque_writer(node.fqn + service, srv, len(body))
+            h.require(writers[key].wait_matched(15), f"an opaque {len(body)}-byte request writer matched")
+        return judge(client.call_opaque(writers[key], body, 10.0), what, must, False)
+
+    def good_call(what):
+        data = tfo.call_raw(good, 10.0)
+        ok = data is not None and tfo_raw_reply(data)[0] and len(tfo_raw_reply(data)[5]) == 50
+        h.check(ok, f"{what}: a good 50-configuration call still succeeds")
+
+    try:
+        expect(tfo, good, "50 configurations (= max_batch)", success=True)
+        expect(tfo, tfo_raw_request(pool, 51), "51 configurations", ["max_batch = 50", "51"])
+        # undecodable payloads (the 16-byte request header reads)
+        body = good[4:]
+        cut = body[:len(body) // 2]
+        opaque("/to_flat_output", "ToFlatOutput", tfo, cut, f"a request truncated at {len(cut)} of {len(body)} bytes")
+        good_call("after the truncated one")
+        w = CdrOut()
+        w.u64(0)
+        w.u64(0)
+        w.u32(0xFFFFFFF0)  # configurations: 4 billion, then nothing
+        opaque("/to_flat_output", "ToFlatOutput", tfo, bytes(w.b), "a configuration count of 4294967280 with no data")
+        w = CdrOut()
+        w.u64(0)
+        w.u64(0)
+        w.u32(1)
+        w.u32(0)
+        w.u32(0)
+        w.string("")
+        w.u32(0x7FFFFFFF)  # names: 2^31 - 1 strings
+        w.u32(6)
+        w.b += b"base_x\0\0"
+        opaque("/to_flat_output", "ToFlatOutput", tfo, bytes(w.b), "a joint-name count of 2147483647")
+        w = CdrOut()
+        w.u64(0)
+        w.u64(0)
+        w.u32(1)
+        w.u32(0)
+        w.u32(0)
+        w.string("")
+        w.u32(3)
+        w.u32(5)
+        w.b += b"\xff\xfe\xfd\xfc\0"  # a joint name that is not UTF-8
+        w.string("base_z")
+        w.string("base_pitch")
+        w.f64s((0.0, 0.0, 0.0))
+        w.f64s(())
+        w.f64s(())
+        w.u32(0)
+        expect(tfo, b"\x00\x01\x00\x00" + bytes(w.b), "a joint name of invalid UTF-8", ["undecodable request", "UTF-8"])
+        opaque("/to_flat_output", "ToFlatOutput", tfo, bytes(16), "a request header without a body")
+        good_call("after the undecodable ones")
+        # a burst of 30 undecodable requests: each answered, the log rate-limited
+        before = node.log_text().count("refused a request")
+        answered = 0
+        for _ in range(30):
+            answered += tfo.call_opaque(writers[("/to_flat_output", len(cut))], cut, 10.0) is not None
+        h.check(answered == 30, "a burst of 30 truncated requests: all 30 answered", f"{answered}")
+        time.sleep(1.1)
+        opaque("/to_flat_output", "ToFlatOutput", tfo, cut, "one more truncated request after a second")
+        lines_ = [x for x in node.log_text().splitlines() if "refused a request" in x]
+        h.check(1 <= len(lines_) - before <= 4 and any("more like it not logged" in x for x in lines_),
+                f"refusals logged rate-limited: {len(lines_) - before} line(s) for 31 refusals, with the count of the others",
+                "\n".join(lines_[-5:]))
+        # too short for a header: not answerable; logged; the service goes on
+        w8 = d.opaque_writer(node.fqn + "/to_flat_output", "ToFlatOutput", 8)
+        writers[("short", 8)] = w8
+        h.require(w8.wait_matched(15), "an opaque 8-byte request writer matched")
+        tfo.call_opaque(w8, bytes(8))
+        time.sleep(0.5)
+        h.check("without a readable header" in node.log_text(), "a request too short for its header is logged", node.tail(5))
+        good_call("after a request without a header")
+        # lift: max_lift_points and an undecodable lift request
+        pts, jerks, snaps = smooth_plan(21, "R2")
+        t = lift_request(pts, jerks, snaps).serialize(use_version_2=False)
+        expect(lift, t, "LiftTrajectory of 21 points", ["max_lift_points = 20", "21"])
+        opaque("/lift_trajectory", "LiftTrajectory", lift, t[4:len(t) - 40], "LiftTrajectory truncated by 40 bytes")
+        pts, jerks, snaps = smooth_plan(20, "R2")
+        expect(lift, lift_request(pts, jerks, snaps).serialize(use_version_2=False), "LiftTrajectory of 20 points (= max_lift_points)", success=True)
+        h.check(node.alive(), "the node never died")
+    finally:
+        for w_ in writers.values():
+            w_.close()
+    h.teardown()
+
+    # a batch of 10^6 against the default max_batch (100000): refused before any work
+    d = h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_j_default")
+    tfo, lift = h.clients(node)
+    big = tfo_raw_request(pool, 1_000_000)
+    t0 = time.perf_counter()
+    expect(tfo, big, f"a batch of 1000000 configurations ({len(big) / 1e6:.0f} MB)", ["max_batch = 100000", "1000000"], timeout_s=60)
+    h.info(f"refused in {time.perf_counter() - t0:.2f} s (transfer and decoding included)")
+    expect(tfo, tfo_raw_request(pool, 100_000), "a batch of 100000 (= the default max_batch)", success=True, timeout_s=60)
+    h.teardown()
+
+
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
-             "i": scenario_i}
+             "i": scenario_i, "j": scenario_j}
 EXTRA = {"bench": scenario_bench}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
