@@ -90,6 +90,12 @@ fn bench_to_flat_output_round_trip() {
     harness("bench");
 }
 
+#[test]
+#[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench_large"]
+fn bench_large_replies_and_map() {
+    harness("bench_large");
+}
+
 /// The rclpy variant of the scenarios, with the system Python (where a sourced ROS 2 puts rclpy):
 /// runs them when rclpy is there, and otherwise must say it skipped (our machines have no ROS 2).
 #[test]

@@ -1780,9 +1780,52 @@ def scenario_j(h):
     h.teardown()
 
 
+def scenario_bench_large(h):
+    """Round trips of large ToFlatOutput replies (1 KB .. 64 MB) and the delivery time of a 64 MiB
+    latched map: median (min, max) of repeated calls, rocket, pre-serialized requests."""
+    h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_bench_large",
+                                                 extra_params=("max_batch:=1200000",))
+    tfo, _ = h.clients(node)
+    if not hasattr(tfo, "call_raw"):
+        h.info("skipped: this transport's client has no call_raw")
+        return
+    pool, _ = rocket_pool(random.Random(5), 500)
+    for label, nbytes, reps in (("1 KB", 1000, 50), ("100 KB", 100_000, 20), ("1 MB", 1_000_000, 10),
+                                ("10 MB", 10_000_000, 5), ("64 MB", 64_000_000, 3)):
+        req = tfo_raw_request(pool, configs_for_reply(nbytes))
+        ts = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            data = tfo.call_raw(req, 120.0)
+            ts.append(time.perf_counter() - t0)
+            h.require(data is not None and tfo_raw_reply(data)[0], f"bench {label}: answered")
+        print(f"bench_large: reply {label} ({len(data)} B, request {len(req)} B), {reps} calls: median {statistics.median(ts) * 1000:.1f} ms "
+              f"(min {min(ts) * 1000:.1f}, max {max(ts) * 1000:.1f})", flush=True)
+    h.teardown()
+    text = h.read(ROCKET + ".urdf")
+    urdf = text.replace("<robot ", "<!-- " + ("x" * 99 + "\n") * ((64 * 1024 * 1024 - len(text)) // 100) + " -->\n<robot ", 1)
+    ts = []
+    for k in range(3):
+        d = h.open()
+        desc = d.latched_writer("/robot_description", M.String)
+        desc.write(M.String(data=urdf))
+        node = Node(h, name=f"gf_bench_map{k}", ns="/harness", problem_file=h.path(ROCKET + ".yaml"))
+        st = d.sub(node.fqn + "/status", M.String)
+        mp = d.sub(node.fqn + "/flat_output_map", M.FlatOutputMap, depth=1)
+        h.wait_status(st, lambda s: s.startswith("serving"), 60, node, "serving")
+        t0 = time.monotonic()
+        got = h.wait_map(mp, lambda x: True, 120, node, "the 64 MiB map")
+        ts.append(time.monotonic() - t0)
+        h.require(len(got.map_json) > len(urdf), "the whole map")
+        h.teardown()
+    print(f"bench_large: 64 MiB-URDF map, from 'serving' to received, 3 nodes: median {statistics.median(ts) * 1000:.0f} ms "
+          f"(min {min(ts) * 1000:.0f}, max {max(ts) * 1000:.0f})", flush=True)
+
+
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
              "i": scenario_i, "j": scenario_j}
-EXTRA = {"bench": scenario_bench}
+EXTRA = {"bench": scenario_bench, "bench_large": scenario_bench_large}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
 
