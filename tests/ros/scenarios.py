@@ -1823,9 +1823,197 @@ def scenario_bench_large(h):
           f"(min {min(ts) * 1000:.0f}, max {max(ts) * 1000:.0f})", flush=True)
 
 
+SOAK_NODE = "/harness/gf_k"
+
+
+def long_rocket_urdf(text):
+    """A second rocket: twice the pitch inertia, another name (its flat output sits elsewhere)."""
+    t = text.replace('<robot name="planar_rocket">', '<robot name="planar_rocket_long">')
+    t = t.replace('iyy="0.015"', 'iyy="0.03"')
+    assert "planar_rocket_long" in t and 'iyy="0.03"' in t, "URDF edit failed"
+    return t
+
+
+def duration_s(x):
+    """A Cyclone duration (nanoseconds) of x seconds."""
+    return int(x * 1e9)
+
+
+def scenario_soak_victim(h):
+    """(run by scenario k as a separate process, then killed with SIGKILL) calls SOAK_NODE's
+    to_flat_output with 1 MB replies, forever."""
+    d = h.open()
+    c = d.client(SOAK_NODE + "/to_flat_output", "ToFlatOutput")
+    h.require(c.wait_matched(15), "victim matched")
+    req = tfo_raw_request(rocket_pool(random.Random(os.getpid()), 500)[0], configs_for_reply(1_000_000))
+    print("victim calling", flush=True)
+    while True:
+        c.call_raw(req, 30.0)
+
+
+def scenario_k(h, seconds=None):
+    """Soak: 3 clients calling continuously, a 4th sending undecodable and oversized requests, the
+    robot swapped every 2 s, client processes killed with SIGKILL mid-reply: 0 lost, 0 wrong."""
+    seconds = float(os.environ.get("GEOFLAT_SOAK_SECONDS", "20")) if seconds is None else seconds
+    d = h.open()
+    urdf_a = h.read(ROCKET + ".urdf")
+    urdf_b = long_rocket_urdf(urdf_a)
+    max_batch = 20000
+    node, desc, status, maps, m1 = h.serving_node(urdf_a, h.path(ROCKET + ".yaml"), SOAK_NODE.rsplit("/", 1)[1],
+                                                  map_depth=100, extra_params=(f"max_batch:={max_batch}",))
+    probe, _ = h.clients(node)
+    if not hasattr(probe, "call_raw") or not hasattr(d, "opaque_writer"):
+        h.info("skipped: this transport cannot send raw request bytes")
+        return
+    pool, lines = rocket_pool(random.Random(1515), 200)
+    batch = 20
+    reqs = [tfo_raw_request(pool[k:k + batch], batch) for k in range(0, len(pool), batch)]
+    stop = threading.Event()
+    records = [[] for _ in range(3)]  # (request index, success, message, robot, generation, poses)
+    lost = [[] for _ in range(4)]
+    wrong_refusals = []
+    refusals = [0]
+    sessions = [h.transport.open() for _ in range(4)]
+
+    def good_client(i):
+        c = sessions[i].client(node.fqn + "/to_flat_output", "ToFlatOutput")
+        if not c.wait_matched(15):
+            lost[i].append("never matched")
+            return
+        k = i
+        while not stop.is_set():
+            t_call = time.monotonic()
+            data = c.call_raw(reqs[k % len(reqs)], 10.0)
+            if data is None:
+                late = c._await_raw(20.0)
+                lost[i].append(f"call {len(records[i])} at {t_call - t_start:.2f} s: no reply within 10 s"
+                               + (f" (it came {time.monotonic() - t_call:.1f} s after the call)" if late is not None else " nor within 30 s")
+                               + f" [request writer {getattr(c.writer, 'guid', '?')}, write #{c.seq}"
+                               + (f", acknowledged by the node: {c.writer.wait_for_acks(duration_s(1.0))}" if hasattr(c.writer, "wait_for_acks") else "")
+                               + "]")
+                return
+            records[i].append((k % len(reqs),) + tfo_raw_reply(data)[:4] + (tfo_raw_reply(data)[5],))
+            k += 1
+
+    def bad_client():
+        sess = sessions[3]
+        c = sess.client(node.fqn + "/to_flat_output", "ToFlatOutput")
+        if not c.wait_matched(15):
+            lost[3].append("never matched")
+            return
+        cut = reqs[0][4:len(reqs[0]) // 2]
+        w = sess.opaque_writer(node.fqn + "/to_flat_output", "ToFlatOutput", len(cut))
+        if not w.wait_matched(15):
+            lost[3].append("opaque writer never matched")
+            return
+        over = tfo_raw_request(pool, max_batch + 1)
+        k = 0
+        while not stop.is_set():
+            undecodable = k % 2 == 0
+            data = c.call_opaque(w, cut, 10.0) if undecodable else c.call_raw(over, 10.0)
+            if data is None:
+                lost[3].append(f"bad call {k}: no reply within 10 s")
+                return
+            ok, message = tfo_raw_reply(data)[:2]
+            want = "undecodable request" if undecodable else f"max_batch = {max_batch}"
+            if ok or want not in message:
+                wrong_refusals.append((k, ok, message[:120]))
+            refusals[0] += 1
+            k += 1
+            time.sleep(0.05)
+
+    ths = [threading.Thread(target=good_client, args=(i,), daemon=True) for i in range(3)]
+    if os.environ.get("GEOFLAT_SOAK_BAD", "1") == "1":
+        ths.append(threading.Thread(target=bad_client, daemon=True))
+    t_start = time.monotonic()
+    for t in ths:
+        t.start()
+    victims, kills, swaps = [], 0, 0
+    urdfs = [urdf_a, urdf_b]
+    next_swap = t_start + 2.0
+    next_victim = t_start + 1.0
+    try:
+        while time.monotonic() - t_start < seconds:
+            now = time.monotonic()
+            if now >= next_swap and os.environ.get("GEOFLAT_SOAK_SWAPS", "1") == "1":
+                swaps += 1
+                desc.write(M.String(data=urdfs[swaps % 2]))
+                next_swap = now + 2.0
+            if now >= next_victim and os.environ.get("GEOFLAT_SOAK_VICTIMS", "1") == "1":
+                for v in victims:
+                    if v.poll() is None:
+                        v.kill()  # SIGKILL, mid-call (it calls back to back with 1 MB replies)
+                        v.wait(5)
+                        kills += 1
+                victims = [subprocess.Popen([sys.executable, os.path.abspath(sys.argv[0]), "--geoflat", h.geoflat, "--repo", h.repo, "soak_victim"],
+                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent)]
+                next_victim = now + 2.5
+            if not all(t.is_alive() for t in ths):
+                break
+            time.sleep(0.05)
+    finally:
+        stop.set()
+        for v in victims:
+            if v.poll() is None:
+                v.kill()
+                v.wait(5)
+                kills += 1
+        for t in ths:
+            t.join(45)
+    hung = sum(t.is_alive() for t in ths)
+    if hung:
+        lost.append([f"{hung} client thread(s) still waiting for a reply 45 s after the end"])
+    elapsed = time.monotonic() - t_start
+    maps.poll(0.5)
+    by_gen = {x.generation: x for x in maps.seen}
+    refs = {}
+    for g, mm in by_gen.items():
+        refs[g] = h.cli_eval(mm.map_json, lines)
+    n_calls = sum(len(r) for r in records)
+    wrong, unknown = [], []
+    import numpy as np
+
+    for i, recs in enumerate(records):
+        for n, (k, ok, message, robot, gen, poses) in enumerate(recs):
+            mm = by_gen.get(gen)
+            if not ok:
+                wrong.append(f"client {i} call {n}: refused: {message[:100]}")
+                continue
+            if mm is None or mm.robot != robot:
+                unknown.append(f"client {i} call {n}: {robot!r} generation {gen}")
+                continue
+            ref = refs[gen][k * batch:(k + 1) * batch]
+            want = np.array([[r["position"][0], r["position"][1], r["position"][2], *r["orientation"]] for r in ref])
+            if poses.shape != want.shape or float(np.max(np.abs(poses - want))) > 1e-12:
+                wrong.append(f"client {i} call {n} (generation {gen}): differs from `geoflat eval` of that map")
+    gens = sorted(by_gen)
+    robots_served = {by_gen[g].robot for g in gens}
+    h.check(not any(lost), "soak: no call lost (every request of a live client answered within 10 s)", str(lost))
+    h.check(not wrong and not unknown, f"soak: 0 wrong answers in {n_calls} good calls", "; ".join((wrong + unknown)[:5]))
+    h.check(not wrong_refusals and refusals[0] > 0, f"soak: {refusals[0]} undecodable / oversized requests all refused with the right reason",
+            str(wrong_refusals[:3]))
+    h.check(swaps >= seconds // 2 - 1 and len(gens) >= swaps and robots_served == {"planar_rocket", "planar_rocket_long"},
+            f"soak: {swaps} robot swaps, {len(gens)} maps ({sorted(robots_served)})", str([(by_gen[g].robot, g) for g in gens]))
+    per_gen = {}
+    for recs in records:
+        for rec in recs:
+            per_gen[rec[4]] = per_gen.get(rec[4], 0) + 1
+    h.check(sum(1 for g in per_gen if g in by_gen) >= 3, "soak: answers came from at least 3 maps", str(per_gen))
+    h.check(kills >= 3, f"soak: {kills} client processes killed with SIGKILL mid-call", str(kills))
+    h.check(node.alive(), "soak: the node is alive at the end")
+    r = probe.call_raw(reqs[0], 10.0)
+    h.check(r is not None and tfo_raw_reply(r)[0], "soak: a fresh call after the soak is answered")
+    print(f"soak: {elapsed:.1f} s, {n_calls} good calls ({', '.join(str(len(x)) for x in records)} per client, "
+          f"{n_calls / elapsed:.0f}/s), {refusals[0]} refused bad requests, {swaps} swaps ({len(gens)} maps), {kills} clients killed; "
+          f"lost {sum(len(x) for x in lost)}, wrong {len(wrong) + len(unknown) + len(wrong_refusals)}", flush=True)
+    for sess in sessions:
+        sess.close()
+    h.teardown()
+
+
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
-             "i": scenario_i, "j": scenario_j}
-EXTRA = {"bench": scenario_bench, "bench_large": scenario_bench_large}
+             "i": scenario_i, "j": scenario_j, "k": scenario_k}
+EXTRA = {"bench": scenario_bench, "bench_large": scenario_bench_large, "soak_victim": scenario_soak_victim}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
 
