@@ -328,7 +328,7 @@ fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rust
 async fn serve<Req, Resp>(server: &Server<Decoded<Req>, Resp>, name: &str, limits: Limits, answer: impl Fn(Req) -> Resp)
 where
     Req: ros2_client::Message + ServiceRequest + Clone + 'static,
-    Resp: ros2_client::Message + ServiceReply + 'static,
+    Resp: ros2_client::Message + ServiceReply + Clone + 'static,
 {
     let every = std::time::Duration::from_secs(1);
     let refused_log = std::cell::RefCell::new(LogLimiter::new(every));
@@ -354,8 +354,20 @@ where
                             Err(_) => Resp::refusal("internal error while answering this request (logged); the service goes on".into()),
                         },
                     };
-                    if let Err(e) = server.async_send_response(id, resp).await {
-                        log(&refused_log, format!("cannot send a reply ({e:?}); sending a refusal instead"));
+                    // A full reliable send window (a slow or vanished reader that has not
+                    // acknowledged the last replies) gives WouldBlock after 100 ms: retry the
+                    // reply for up to 2 s before giving up on it, then send a refusal.
+                    let mut attempts = 0;
+                    let failed = loop {
+                        attempts += 1;
+                        match server.async_send_response(id, resp.clone()).await {
+                            Ok(()) => break None,
+                            Err(ros2_client::WriteError::WouldBlock { .. }) if attempts < 20 => continue,
+                            Err(e) => break Some(e),
+                        }
+                    };
+                    if let Some(e) = failed {
+                        log(&refused_log, format!("cannot send a reply after {attempts} attempt(s) ({e:?}); sending a refusal instead"));
                         let _ = server.async_send_response(id, Resp::refusal(format!("the reply could not be sent: {e:?}"))).await;
                     }
                 }
