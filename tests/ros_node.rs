@@ -69,10 +69,43 @@ fn g_parameters_problem_text_world_frame_bad_problem_file() {
     harness("g");
 }
 
+/// Replies of 1 KB, 100 KB, 1 MB, 10 MB and 64 MB decoded exactly; a 64 MiB URDF's map to a late
+/// joiner; a reply over `max_reply_bytes` refused by name; a vanished client; then 100 good calls.
+#[test]
+fn i_large_replies_and_map_no_wedged_service() {
+    harness("i");
+}
+
+/// Undecodable requests (truncated, huge counts, invalid UTF-8, header only) answered with the
+/// reason and logged rate-limited; a header-less request logged; max_batch / max_lift_points
+/// refusals naming the limit; a 10^6 batch refused under the default max_batch.
+#[test]
+fn j_every_request_answered_limits_named() {
+    harness("j");
+}
+
+/// Soak (issue 13 item 6): 3 clients calling back to back, a 4th sending undecodable and oversized
+/// requests, the robot swapped every 2 s, client processes killed with SIGKILL mid-reply; every
+/// answer checked against `geoflat eval` of the map it names. `GEOFLAT_SOAK_SECONDS` (default 20).
+/// Not in CI yet: it finds requests that RustDDS's reader acknowledges to the Cyclone client but
+/// never hands to the node (two clients at once, every 2-30 s at 1000-4000 calls/s; with the
+/// writer patches of vendor/rustdds/PATCHES.md reverted too), so those calls are never answered.
+#[test]
+#[ignore = "finds a RustDDS reader loss (acknowledged requests never delivered): cargo test --release --test ros_node -- --ignored --nocapture k_soak"]
+fn k_soak_several_clients_swaps_bad_requests_kill_9() {
+    harness("k");
+}
+
 #[test]
 #[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench"]
 fn bench_to_flat_output_round_trip() {
     harness("bench");
+}
+
+#[test]
+#[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench_large"]
+fn bench_large_replies_and_map() {
+    harness("bench_large");
 }
 
 /// The rclpy variant of the scenarios, with the system Python (where a sourced ROS 2 puts rclpy):
@@ -111,6 +144,9 @@ fn bad_parameters_are_refused_at_start() {
         ("base_pose_type:=imu", "`base_pose_type` is 'imu'"),
         ("pairing_tolerance:=-1.0", "`pairing_tolerance` must be a non-negative number"),
         ("world_frame:=[1, 2]", "`world_frame` must be a string"),
+        ("max_batch:=0", "`max_batch` must be an integer in 1..="),
+        ("max_lift_points:=many", "`max_lift_points` must be an integer in 1..="),
+        ("max_reply_bytes:=1.5", "`max_reply_bytes` must be an integer in 1..="),
     ] {
         let out = Command::new("bash")
             .args(["tests/ros/run_in_netns.sh", env!("CARGO_BIN_EXE_geoflat"), "node", "--ros-args", "-p", "problem_file:=robots/planar_rocket.yaml", "-p", param])

@@ -28,6 +28,7 @@ import random
 import shutil
 import signal
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
@@ -1448,8 +1449,571 @@ def _bag_live_one(h, bag, args, k):
 scenario_bag_live.parse = parse_bag_live
 
 
-SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g}
-EXTRA = {"bench": scenario_bench}
+# --------------------------------------------------------------------------------------------------
+# Large messages (issue 13): replies and the map from 1 KB to tens of MB; no wedged service.
+# Big requests are encoded and big replies decoded here with plain struct/numpy (XCDR1, little
+# endian) instead of the binding's per-field codec, which would take minutes for 10^6 poses; the
+# transport only sends and receives the bytes (client.call_raw).
+
+
+class CdrOut:
+    """A little-endian XCDR1 (plain CDR) writer; alignment relative to the start of the body."""
+
+    def __init__(self):
+        self.b = bytearray()
+
+    def align(self, n):
+        self.b += b"\0" * (-len(self.b) % n)
+
+    def u32(self, v):
+        self.align(4)
+        self.b += struct.pack("<I", v)
+
+    def u64(self, v):
+        self.align(8)
+        self.b += struct.pack("<Q", v)
+
+    def string(self, text):
+        data = text.encode() + b"\0"
+        self.u32(len(data))
+        self.b += data
+
+    def f64s(self, vs):
+        self.u32(len(vs))
+        if vs:
+            self.align(8)
+            self.b += struct.pack(f"<{len(vs)}d", *vs)
+
+
+ROCKET_JOINTS = ("base_x", "base_z", "base_pitch")
+
+
+def rocket_pool(rng, n):
+    """n random rocket configurations (joint base: x, z, pitch) and their `geoflat eval` lines."""
+    pool = [(rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-math.pi, math.pi)) for _ in range(n)]
+    return pool, [{"joints": dict(zip(ROCKET_JOINTS, c))} for c in pool]
+
+
+def tfo_raw_request(pool, n):
+    """A serialized ToFlatOutput request (encapsulation + 16-byte header placeholder + body) of n
+    rocket configurations, configuration k = pool[k % len(pool)]."""
+    w = CdrOut()
+    w.u64(0)
+    w.u64(0)
+    w.u32(n)
+    for k in range(n):
+        c = pool[k % len(pool)]
+        w.u32(0)  # header.stamp.sec
+        w.u32(0)  # header.stamp.nanosec
+        w.string("")  # header.frame_id
+        w.u32(3)
+        for name in ROCKET_JOINTS:
+            w.string(name)
+        w.f64s(c)
+        w.f64s(())  # velocity
+        w.f64s(())  # effort
+    w.u32(0)  # base_poses
+    return b"\x00\x01\x00\x00" + bytes(w.b)
+
+
+def tfo_raw_reply(data):
+    """Decode a serialized ToFlatOutput reply: (success, message, robot, generation, frame_id, poses
+    as an (n, 7) array of x y z qx qy qz qw)."""
+    import numpy as np
+
+    if data[:2] != b"\x00\x01":
+        raise ValueError(f"not little-endian plain CDR: {bytes(data[:4])!r}")
+    body = memoryview(data)[4:]
+    off = 16
+    success = bool(body[off])
+    off += 1
+
+    def string(off):
+        off += -off % 4
+        (ln,) = struct.unpack_from("<I", body, off)
+        return bytes(body[off + 4:off + 4 + ln - 1]).decode(), off + 4 + ln
+
+    message, off = string(off)
+    robot, off = string(off)
+    off += -off % 4
+    (generation,) = struct.unpack_from("<I", body, off)
+    frame_id, off = string(off + 4)
+    off += -off % 4
+    (n,) = struct.unpack_from("<I", body, off)
+    off += 4
+    off += -off % 8
+    poses = np.frombuffer(body, dtype="<f8", count=7 * n, offset=off).reshape(n, 7) if n else np.zeros((0, 7))
+    return success, message, robot, generation, frame_id, poses
+
+
+def configs_for_reply(nbytes):
+    """Rocket configurations whose ToFlatOutput reply is at least nbytes (56 bytes a pose + ~100)."""
+    return max(1, -(-(nbytes - 100) // 56))
+
+
+def check_big_reply(h, client, pool, ref, n, what, timeout_s=120.0, expect_success=True):
+    """One ToFlatOutput of n configurations through call_raw; checks every pose against the
+    `geoflat eval` reference of the pool (1e-12). Returns (reply bytes, seconds) or None."""
+    import numpy as np
+
+    req = tfo_raw_request(pool, n)
+    t0 = time.perf_counter()
+    data = client.call_raw(req, timeout_s)
+    dt = time.perf_counter() - t0
+    if not h.check(data is not None, f"{what}: a reply within {timeout_s:.0f} s", f"request {len(req)} B; node alive={[x.alive() for x in h.nodes]}\n" + "\n".join(x.tail() for x in h.nodes)):
+        return None
+    success, message, robot, gen, frame, poses = tfo_raw_reply(data)
+    if not expect_success:
+        return data, dt, success, message
+    h.check(success and len(poses) == n, f"{what}: success with {n} poses ({len(data)} B reply, {len(req)} B request, {dt:.2f} s)",
+            f"success={success} message={message!r} poses={len(poses)}")
+    if success and len(poses) == n:
+        refa = np.array([[r["position"][0], r["position"][1], r["position"][2], *r["orientation"]] for r in ref])
+        want = refa[np.arange(n) % len(ref)]
+        err = float(np.max(np.abs(poses - want))) if n else 0.0
+        h.check(err <= 1e-12, f"{what}: every pose equals `geoflat eval` (max |diff| {err:.1e})")
+    return data, dt, success, message
+
+
+def scenario_i(h):
+    """Large messages: replies of 1 KB .. 64 MB, the map of a 64 MiB URDF (latched, late joiner), and
+    no wedge: a reply over max_reply_bytes, a vanished client, then 100 good calls all answered."""
+    d = h.open()
+    rng = random.Random(1313)
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_i",
+                                                 extra_params=("max_batch:=2000000", "max_reply_bytes:=2000000"))
+    tfo, _ = h.clients(node)
+    if not hasattr(tfo, "call_raw"):
+        h.info("skipped: this transport's client has no call_raw (raw-bytes calls)")
+        return
+    pool, lines = rocket_pool(rng, 500)
+    ref = h.cli_eval(m.map_json, lines)
+    h.require(all("position" in r for r in ref), "geoflat eval answers the 500 reference configurations", str(ref[:2]))
+    for label, nbytes in (("1 KB", 1000), ("100 KB", 100_000), ("1 MB", 1_000_000)):
+        check_big_reply(h, tfo, pool, ref, configs_for_reply(nbytes), f"reply of {label}")
+    # over max_reply_bytes (2 MB here): refused with the limit named, and the service goes on
+    n = configs_for_reply(3_000_000)
+    got = check_big_reply(h, tfo, pool, ref, n, "reply of 3 MB over max_reply_bytes = 2000000", expect_success=False)
+    if got:
+        _, _, success, message = got
+        h.check(not success and "max_reply_bytes" in message and "2000000" in message,
+                "reply over max_reply_bytes: success=false naming the limit", repr(message))
+    # a client that vanishes right after asking for a 1.5 MB reply
+    other = h.transport.open()
+    c2 = other.client(node.fqn + "/to_flat_output", "ToFlatOutput")
+    h.require(c2.wait_matched(15), "a second client matched", c2.describe())
+    c2.call_raw(tfo_raw_request(pool, configs_for_reply(1_500_000)), 0.0)
+    other.close()
+    bad = []
+    t0 = time.perf_counter()
+    for k in range(100):
+        r = tfo.call(M.ToFlatOutput_Request(configurations=[M.JointState(name=list(ROCKET_JOINTS), position=list(pool[k]))]), 10.0)
+        want = ref[k]["position"]
+        if r is None or not r.success or len(r.flat_outputs) != 1 or abs(r.flat_outputs[0].position.x - want[0]) > 1e-12:
+            bad.append((k, None if r is None else (r.success, r.message)))
+    h.check(not bad, f"after an oversized reply and a vanished client: 100 good calls all answered right ({time.perf_counter() - t0:.2f} s)", str(bad[:5]))
+    h.teardown()
+
+    # 10 MB and 64 MB (under the default max_reply_bytes, 64 MiB; max_batch raised for it)
+    d = h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_i_64mb",
+                                                 extra_params=("max_batch:=1200000",))
+    tfo, _ = h.clients(node)
+    for label, nbytes in (("10 MB", 10_000_000), ("64 MB", 64_000_000)):
+        check_big_reply(h, tfo, pool, ref, configs_for_reply(nbytes), f"reply of {label}")
+        r = tfo.call(M.ToFlatOutput_Request(configurations=[M.JointState(name=list(ROCKET_JOINTS), position=list(pool[0]))]), 10.0)
+        h.check(r is not None and r.success, f"a small call after the {label} reply is answered")
+    h.teardown()
+
+    # the map of a large URDF: the rocket with a comment making it ~LARGE_URDF_BYTES
+    big = int(os.environ.get("GEOFLAT_LARGE_URDF_BYTES", 64 * 1024 * 1024))
+    text = h.read(ROCKET + ".urdf")
+    pad = big - len(text)
+    line = "x" * 99 + "\n"
+    urdf = text.replace("<robot ", "<!-- " + line * (pad // 100) + " -->\n<robot ", 1)
+    d = h.open()
+    t0 = time.monotonic()
+    node, desc, status, maps, m = h.serving_node(urdf, h.path(ROCKET + ".yaml"), "gf_i_map", map_depth=1)
+    t_map = time.monotonic() - t0
+    h.check(len(m.map_json) > big and json.loads(m.map_json).get("urdf") == urdf,
+            f"map of a {len(urdf) / 1e6:.1f} MB URDF received ({len(m.map_json) / 1e6:.1f} MB map_json, {t_map:.1f} s from start) and embeds the URDF exactly")
+    late = d.sub(node.fqn + "/flat_output_map", M.FlatOutputMap, depth=1)
+    t0 = time.monotonic()
+    m2 = late.wait_for(lambda x: True, 60)
+    h.check(m2 is not None and m2.map_json == m.map_json, f"a late subscriber receives the same large map ({time.monotonic() - t0:.1f} s)")
+    h.teardown()
+
+
+def scenario_j(h):
+    """Every request gets an answer: undecodable requests whose header reads (truncated, huge
+    counts, invalid UTF-8, header only) get success=false with the reason, logged rate-limited; a
+    request too short for a header is logged and the service goes on; max_batch and
+    max_lift_points refuse with the limit named, before any work; a 10^6 batch against the default."""
+    d = h.open()
+    rng = random.Random(1414)
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_j",
+                                                 extra_params=("max_batch:=50", "max_lift_points:=20"))
+    tfo, lift = h.clients(node)
+    if not hasattr(tfo, "call_raw") or not hasattr(d, "opaque_writer"):
+        h.info("skipped: this transport cannot send raw request bytes")
+        return
+    pool, lines = rocket_pool(rng, 50)
+    good = tfo_raw_request(pool, 50)
+
+    def reply_fields(data):
+        # success and message are the first fields of both replies
+        (ln,) = struct.unpack_from("<I", data, 4 + 20)
+        return bool(data[4 + 16]), bytes(data[4 + 24:4 + 24 + ln - 1]).decode(errors="replace")
+
+    def judge(data, what, must, success):
+        if not h.check(data is not None, f"{what}: answered", "no reply; node alive=" + str(node.alive()) + "\n" + node.tail()):
+            return None
+        ok, message = reply_fields(data)
+        h.check(ok == success and (success or message.strip()), f"{what}: success={success}" + ("" if success else " with a reason"), repr(message[:300]))
+        for s_ in must:
+            h.check(s_ in message, f"{what}: the reason names {s_!r}", repr(message[:300]))
+        return message
+
+    def expect(client, payload, what, must=(), success=False, timeout_s=10.0):
+        return judge(client.call_raw(payload, timeout_s), what, must, success)
+
+    writers = {}
+
+    def opaque(service, srv, client, body, what, must=("undecodable request",)):
+        """`body` (payload after the encapsulation) sent verbatim; its reply judged."""
+        key = (service, len(body))
+        if key not in writers:
+            writers[key] = d.opaque_writer(node.fqn + service, srv, len(body))
+            h.require(writers[key].wait_matched(15), f"an opaque {len(body)}-byte request writer matched")
+        return judge(client.call_opaque(writers[key], body, 10.0), what, must, False)
+
+    def good_call(what):
+        data = tfo.call_raw(good, 10.0)
+        ok = data is not None and tfo_raw_reply(data)[0] and len(tfo_raw_reply(data)[5]) == 50
+        h.check(ok, f"{what}: a good 50-configuration call still succeeds")
+
+    try:
+        expect(tfo, good, "50 configurations (= max_batch)", success=True)
+        expect(tfo, tfo_raw_request(pool, 51), "51 configurations", ["max_batch = 50", "51"])
+        # undecodable payloads (the 16-byte request header reads)
+        body = good[4:]
+        cut = body[:len(body) // 2]
+        opaque("/to_flat_output", "ToFlatOutput", tfo, cut, f"a request truncated at {len(cut)} of {len(body)} bytes")
+        good_call("after the truncated one")
+        w = CdrOut()
+        w.u64(0)
+        w.u64(0)
+        w.u32(0xFFFFFFF0)  # configurations: 4 billion, then nothing
+        opaque("/to_flat_output", "ToFlatOutput", tfo, bytes(w.b), "a configuration count of 4294967280 with no data")
+        w = CdrOut()
+        w.u64(0)
+        w.u64(0)
+        w.u32(1)
+        w.u32(0)
+        w.u32(0)
+        w.string("")
+        w.u32(0x7FFFFFFF)  # names: 2^31 - 1 strings
+        w.u32(6)
+        w.b += b"base_x\0\0"
+        opaque("/to_flat_output", "ToFlatOutput", tfo, bytes(w.b), "a joint-name count of 2147483647")
+        w = CdrOut()
+        w.u64(0)
+        w.u64(0)
+        w.u32(1)
+        w.u32(0)
+        w.u32(0)
+        w.string("")
+        w.u32(3)
+        w.u32(5)
+        w.b += b"\xff\xfe\xfd\xfc\0"  # a joint name that is not UTF-8
+        w.string("base_z")
+        w.string("base_pitch")
+        w.f64s((0.0, 0.0, 0.0))
+        w.f64s(())
+        w.f64s(())
+        w.u32(0)
+        expect(tfo, b"\x00\x01\x00\x00" + bytes(w.b), "a joint name of invalid UTF-8", ["undecodable request", "UTF-8"])
+        opaque("/to_flat_output", "ToFlatOutput", tfo, bytes(16), "a request header without a body")
+        good_call("after the undecodable ones")
+        # a burst of 30 undecodable requests: each answered, the log rate-limited
+        before = node.log_text().count("refused a request")
+        answered = 0
+        for _ in range(30):
+            answered += tfo.call_opaque(writers[("/to_flat_output", len(cut))], cut, 10.0) is not None
+        h.check(answered == 30, "a burst of 30 truncated requests: all 30 answered", f"{answered}")
+        time.sleep(1.1)
+        opaque("/to_flat_output", "ToFlatOutput", tfo, cut, "one more truncated request after a second")
+        lines_ = [x for x in node.log_text().splitlines() if "refused a request" in x]
+        h.check(1 <= len(lines_) - before <= 4 and any("more like it not logged" in x for x in lines_),
+                f"refusals logged rate-limited: {len(lines_) - before} line(s) for 31 refusals, with the count of the others",
+                "\n".join(lines_[-5:]))
+        # too short for a header: not answerable; logged; the service goes on
+        w8 = d.opaque_writer(node.fqn + "/to_flat_output", "ToFlatOutput", 8)
+        writers[("short", 8)] = w8
+        h.require(w8.wait_matched(15), "an opaque 8-byte request writer matched")
+        tfo.call_opaque(w8, bytes(8))
+        time.sleep(0.5)
+        h.check("without a readable header" in node.log_text(), "a request too short for its header is logged", node.tail(5))
+        good_call("after a request without a header")
+        # lift: max_lift_points and an undecodable lift request
+        pts, jerks, snaps = smooth_plan(21, "R2")
+        t = lift_request(pts, jerks, snaps).serialize(use_version_2=False)
+        expect(lift, t, "LiftTrajectory of 21 points", ["max_lift_points = 20", "21"])
+        opaque("/lift_trajectory", "LiftTrajectory", lift, t[4:len(t) - 40], "LiftTrajectory truncated by 40 bytes")
+        pts, jerks, snaps = smooth_plan(20, "R2")
+        expect(lift, lift_request(pts, jerks, snaps).serialize(use_version_2=False), "LiftTrajectory of 20 points (= max_lift_points)", success=True)
+        h.check(node.alive(), "the node never died")
+    finally:
+        for w_ in writers.values():
+            w_.close()
+    h.teardown()
+
+    # a batch of 10^6 against the default max_batch (100000): refused before any work
+    d = h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_j_default")
+    tfo, lift = h.clients(node)
+    big = tfo_raw_request(pool, 1_000_000)
+    t0 = time.perf_counter()
+    expect(tfo, big, f"a batch of 1000000 configurations ({len(big) / 1e6:.0f} MB)", ["max_batch = 100000", "1000000"], timeout_s=60)
+    h.info(f"refused in {time.perf_counter() - t0:.2f} s (transfer and decoding included)")
+    expect(tfo, tfo_raw_request(pool, 100_000), "a batch of 100000 (= the default max_batch)", success=True, timeout_s=60)
+    h.teardown()
+
+
+def scenario_bench_large(h):
+    """Round trips of large ToFlatOutput replies (1 KB .. 64 MB) and the delivery time of a 64 MiB
+    latched map: median (min, max) of repeated calls, rocket, pre-serialized requests."""
+    h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_bench_large",
+                                                 extra_params=("max_batch:=1200000",))
+    tfo, _ = h.clients(node)
+    if not hasattr(tfo, "call_raw"):
+        h.info("skipped: this transport's client has no call_raw")
+        return
+    pool, _ = rocket_pool(random.Random(5), 500)
+    for label, nbytes, reps in (("1 KB", 1000, 50), ("100 KB", 100_000, 20), ("1 MB", 1_000_000, 10),
+                                ("10 MB", 10_000_000, 5), ("64 MB", 64_000_000, 3)):
+        req = tfo_raw_request(pool, configs_for_reply(nbytes))
+        ts = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            data = tfo.call_raw(req, 120.0)
+            ts.append(time.perf_counter() - t0)
+            h.require(data is not None and tfo_raw_reply(data)[0], f"bench {label}: answered")
+        print(f"bench_large: reply {label} ({len(data)} B, request {len(req)} B), {reps} calls: median {statistics.median(ts) * 1000:.1f} ms "
+              f"(min {min(ts) * 1000:.1f}, max {max(ts) * 1000:.1f})", flush=True)
+    h.teardown()
+    text = h.read(ROCKET + ".urdf")
+    urdf = text.replace("<robot ", "<!-- " + ("x" * 99 + "\n") * ((64 * 1024 * 1024 - len(text)) // 100) + " -->\n<robot ", 1)
+    ts = []
+    for k in range(3):
+        d = h.open()
+        desc = d.latched_writer("/robot_description", M.String)
+        desc.write(M.String(data=urdf))
+        node = Node(h, name=f"gf_bench_map{k}", ns="/harness", problem_file=h.path(ROCKET + ".yaml"))
+        st = d.sub(node.fqn + "/status", M.String)
+        mp = d.sub(node.fqn + "/flat_output_map", M.FlatOutputMap, depth=1)
+        h.wait_status(st, lambda s: s.startswith("serving"), 60, node, "serving")
+        t0 = time.monotonic()
+        got = h.wait_map(mp, lambda x: True, 120, node, "the 64 MiB map")
+        ts.append(time.monotonic() - t0)
+        h.require(len(got.map_json) > len(urdf), "the whole map")
+        h.teardown()
+    print(f"bench_large: 64 MiB-URDF map, from 'serving' to received, 3 nodes: median {statistics.median(ts) * 1000:.0f} ms "
+          f"(min {min(ts) * 1000:.0f}, max {max(ts) * 1000:.0f})", flush=True)
+
+
+SOAK_NODE = "/harness/gf_k"
+
+
+def long_rocket_urdf(text):
+    """A second rocket: twice the pitch inertia, another name (its flat output sits elsewhere)."""
+    t = text.replace('<robot name="planar_rocket">', '<robot name="planar_rocket_long">')
+    t = t.replace('iyy="0.015"', 'iyy="0.03"')
+    assert "planar_rocket_long" in t and 'iyy="0.03"' in t, "URDF edit failed"
+    return t
+
+
+def duration_s(x):
+    """A Cyclone duration (nanoseconds) of x seconds."""
+    return int(x * 1e9)
+
+
+def scenario_soak_victim(h):
+    """(run by scenario k as a separate process, then killed with SIGKILL) calls SOAK_NODE's
+    to_flat_output with 1 MB replies, forever."""
+    d = h.open()
+    c = d.client(SOAK_NODE + "/to_flat_output", "ToFlatOutput")
+    h.require(c.wait_matched(15), "victim matched")
+    req = tfo_raw_request(rocket_pool(random.Random(os.getpid()), 500)[0], configs_for_reply(1_000_000))
+    print("victim calling", flush=True)
+    while True:
+        c.call_raw(req, 30.0)
+
+
+def scenario_k(h, seconds=None):
+    """Soak: 3 clients calling continuously, a 4th sending undecodable and oversized requests, the
+    robot swapped every 2 s, client processes killed with SIGKILL mid-reply: 0 lost, 0 wrong."""
+    seconds = float(os.environ.get("GEOFLAT_SOAK_SECONDS", "20")) if seconds is None else seconds
+    d = h.open()
+    urdf_a = h.read(ROCKET + ".urdf")
+    urdf_b = long_rocket_urdf(urdf_a)
+    max_batch = 20000
+    node, desc, status, maps, m1 = h.serving_node(urdf_a, h.path(ROCKET + ".yaml"), SOAK_NODE.rsplit("/", 1)[1],
+                                                  map_depth=100, extra_params=(f"max_batch:={max_batch}",))
+    probe, _ = h.clients(node)
+    if not hasattr(probe, "call_raw") or not hasattr(d, "opaque_writer"):
+        h.info("skipped: this transport cannot send raw request bytes")
+        return
+    pool, lines = rocket_pool(random.Random(1515), 200)
+    batch = 20
+    reqs = [tfo_raw_request(pool[k:k + batch], batch) for k in range(0, len(pool), batch)]
+    stop = threading.Event()
+    records = [[] for _ in range(3)]  # (request index, success, message, robot, generation, poses)
+    lost = [[] for _ in range(4)]
+    wrong_refusals = []
+    refusals = [0]
+    sessions = [h.transport.open() for _ in range(4)]
+
+    def good_client(i):
+        c = sessions[i].client(node.fqn + "/to_flat_output", "ToFlatOutput")
+        if not c.wait_matched(15):
+            lost[i].append("never matched")
+            return
+        k = i
+        while not stop.is_set():
+            t_call = time.monotonic()
+            data = c.call_raw(reqs[k % len(reqs)], 10.0)
+            if data is None:
+                late = c._await_raw(20.0)
+                lost[i].append(f"call {len(records[i])} at {t_call - t_start:.2f} s: no reply within 10 s"
+                               + (f" (it came {time.monotonic() - t_call:.1f} s after the call)" if late is not None else " nor within 30 s")
+                               + f" [request writer {getattr(c.writer, 'guid', '?')}, write #{c.seq}"
+                               + (f", acknowledged by the node: {c.writer.wait_for_acks(duration_s(1.0))}" if hasattr(c.writer, "wait_for_acks") else "")
+                               + "]")
+                return
+            records[i].append((k % len(reqs),) + tfo_raw_reply(data)[:4] + (tfo_raw_reply(data)[5],))
+            k += 1
+
+    def bad_client():
+        sess = sessions[3]
+        c = sess.client(node.fqn + "/to_flat_output", "ToFlatOutput")
+        if not c.wait_matched(15):
+            lost[3].append("never matched")
+            return
+        cut = reqs[0][4:len(reqs[0]) // 2]
+        w = sess.opaque_writer(node.fqn + "/to_flat_output", "ToFlatOutput", len(cut))
+        if not w.wait_matched(15):
+            lost[3].append("opaque writer never matched")
+            return
+        over = tfo_raw_request(pool, max_batch + 1)
+        k = 0
+        while not stop.is_set():
+            undecodable = k % 2 == 0
+            data = c.call_opaque(w, cut, 10.0) if undecodable else c.call_raw(over, 10.0)
+            if data is None:
+                lost[3].append(f"bad call {k}: no reply within 10 s")
+                return
+            ok, message = tfo_raw_reply(data)[:2]
+            want = "undecodable request" if undecodable else f"max_batch = {max_batch}"
+            if ok or want not in message:
+                wrong_refusals.append((k, ok, message[:120]))
+            refusals[0] += 1
+            k += 1
+            time.sleep(0.05)
+
+    ths = [threading.Thread(target=good_client, args=(i,), daemon=True) for i in range(3)]
+    if os.environ.get("GEOFLAT_SOAK_BAD", "1") == "1":
+        ths.append(threading.Thread(target=bad_client, daemon=True))
+    t_start = time.monotonic()
+    for t in ths:
+        t.start()
+    victims, kills, swaps = [], 0, 0
+    urdfs = [urdf_a, urdf_b]
+    next_swap = t_start + 2.0
+    next_victim = t_start + 1.0
+    try:
+        while time.monotonic() - t_start < seconds:
+            now = time.monotonic()
+            if now >= next_swap and os.environ.get("GEOFLAT_SOAK_SWAPS", "1") == "1":
+                swaps += 1
+                desc.write(M.String(data=urdfs[swaps % 2]))
+                next_swap = now + 2.0
+            if now >= next_victim and os.environ.get("GEOFLAT_SOAK_VICTIMS", "1") == "1":
+                for v in victims:
+                    if v.poll() is None:
+                        v.kill()  # SIGKILL, mid-call (it calls back to back with 1 MB replies)
+                        v.wait(5)
+                        kills += 1
+                victims = [subprocess.Popen([sys.executable, os.path.abspath(sys.argv[0]), "--geoflat", h.geoflat, "--repo", h.repo, "soak_victim"],
+                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent)]
+                next_victim = now + 2.5
+            if not all(t.is_alive() for t in ths):
+                break
+            time.sleep(0.05)
+    finally:
+        stop.set()
+        for v in victims:
+            if v.poll() is None:
+                v.kill()
+                v.wait(5)
+                kills += 1
+        for t in ths:
+            t.join(45)
+    hung = sum(t.is_alive() for t in ths)
+    if hung:
+        lost.append([f"{hung} client thread(s) still waiting for a reply 45 s after the end"])
+    elapsed = time.monotonic() - t_start
+    maps.poll(0.5)
+    by_gen = {x.generation: x for x in maps.seen}
+    refs = {}
+    for g, mm in by_gen.items():
+        refs[g] = h.cli_eval(mm.map_json, lines)
+    n_calls = sum(len(r) for r in records)
+    wrong, unknown = [], []
+    import numpy as np
+
+    for i, recs in enumerate(records):
+        for n, (k, ok, message, robot, gen, poses) in enumerate(recs):
+            mm = by_gen.get(gen)
+            if not ok:
+                wrong.append(f"client {i} call {n}: refused: {message[:100]}")
+                continue
+            if mm is None or mm.robot != robot:
+                unknown.append(f"client {i} call {n}: {robot!r} generation {gen}")
+                continue
+            ref = refs[gen][k * batch:(k + 1) * batch]
+            want = np.array([[r["position"][0], r["position"][1], r["position"][2], *r["orientation"]] for r in ref])
+            if poses.shape != want.shape or float(np.max(np.abs(poses - want))) > 1e-12:
+                wrong.append(f"client {i} call {n} (generation {gen}): differs from `geoflat eval` of that map")
+    gens = sorted(by_gen)
+    robots_served = {by_gen[g].robot for g in gens}
+    h.check(not any(lost), "soak: no call lost (every request of a live client answered within 10 s)", str(lost))
+    h.check(not wrong and not unknown, f"soak: 0 wrong answers in {n_calls} good calls", "; ".join((wrong + unknown)[:5]))
+    h.check(not wrong_refusals and refusals[0] > 0, f"soak: {refusals[0]} undecodable / oversized requests all refused with the right reason",
+            str(wrong_refusals[:3]))
+    h.check(swaps >= seconds // 2 - 1 and len(gens) >= swaps and robots_served == {"planar_rocket", "planar_rocket_long"},
+            f"soak: {swaps} robot swaps, {len(gens)} maps ({sorted(robots_served)})", str([(by_gen[g].robot, g) for g in gens]))
+    per_gen = {}
+    for recs in records:
+        for rec in recs:
+            per_gen[rec[4]] = per_gen.get(rec[4], 0) + 1
+    h.check(sum(1 for g in per_gen if g in by_gen) >= 3, "soak: answers came from at least 3 maps", str(per_gen))
+    h.check(kills >= 3, f"soak: {kills} client processes killed with SIGKILL mid-call", str(kills))
+    h.check(node.alive(), "soak: the node is alive at the end")
+    r = probe.call_raw(reqs[0], 10.0)
+    h.check(r is not None and tfo_raw_reply(r)[0], "soak: a fresh call after the soak is answered")
+    print(f"soak: {elapsed:.1f} s, {n_calls} good calls ({', '.join(str(len(x)) for x in records)} per client, "
+          f"{n_calls / elapsed:.0f}/s), {refusals[0]} refused bad requests, {swaps} swaps ({len(gens)} maps), {kills} clients killed; "
+          f"lost {sum(len(x) for x in lost)}, wrong {len(wrong) + len(unknown) + len(wrong_refusals)}", flush=True)
+    for sess in sessions:
+        sess.close()
+    h.teardown()
+
+
+SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
+             "i": scenario_i, "j": scenario_j, "k": scenario_k}
+EXTRA = {"bench": scenario_bench, "bench_large": scenario_bench_large, "soak_victim": scenario_soak_victim}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
 
