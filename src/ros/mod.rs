@@ -6,4 +6,5 @@ pub mod args;
 pub mod live;
 pub mod msgs;
 pub mod node;
+pub mod rpc;
 pub mod service;

@@ -11,6 +11,7 @@
 
 use super::args::{ParamValue, RosArgs};
 use super::msgs::*;
+use super::rpc::{Payload, RawAdapter, RawRequest, ServiceEndpoints, decode_request};
 use super::service::Served;
 use crate::error::{Error, Result};
 use crate::map::{FlatOutputMap, build_bundle};
@@ -20,7 +21,7 @@ use super::live::{Incoming, LiveEvent, LiveSettings, LiveState, base_sample, joi
 use crate::stream::BaseKind;
 use futures::StreamExt;
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName};
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, RwLock, mpsc};
 
@@ -130,24 +131,9 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let status_topic = node.create_topic(&resolve("~/status")?, string_type, &latched()).map_err(|e| dds_err("~/status", e))?;
     let mut status_pub: Option<Publisher<StringMsg>> = None;
     let mut map_pub: Option<Publisher<FlatOutputMapMsg>> = None;
-    let flat_srv = node
-        .create_server::<ToFlatOutputRequest, ToFlatOutputResponse>(
-            ServiceMapping::Cyclone,
-            &resolve("~/to_flat_output")?,
-            &ServiceTypeName::new("geoflat_msgs", "ToFlatOutput"),
-            service_qos(),
-            service_qos(),
-        )
-        .map_err(|e| dds_err("~/to_flat_output", e))?;
-    let lift_srv = node
-        .create_server::<LiftTrajectoryRequest, LiftTrajectoryResponse>(
-            ServiceMapping::Cyclone,
-            &resolve("~/lift_trajectory")?,
-            &ServiceTypeName::new("geoflat_msgs", "LiftTrajectory"),
-            service_qos(),
-            service_qos(),
-        )
-        .map_err(|e| dds_err("~/lift_trajectory", e))?;
+    let node_name_dds = NodeName::new(&namespace, &node_name).map_err(|e| Error::Input(format!("node name: {e:?}")))?;
+    let flat_srv = service_endpoints(&context, &node_name_dds, &resolve("~/to_flat_output")?, "ToFlatOutput").map_err(|e| dds_err("~/to_flat_output", e))?;
+    let lift_srv = service_endpoints(&context, &node_name_dds, &resolve("~/lift_trajectory")?, "LiftTrajectory").map_err(|e| dds_err("~/lift_trajectory", e))?;
 
     let stream_qos = QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 });
     // Inputs: reliable by default (what ros2 bag play and joint_state_publisher offer); best effort
@@ -319,21 +305,37 @@ fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rust
     }
 }
 
-/// Answer every request of `server` with `answer` (one at a time, in arrival order).
-async fn serve<Req, Resp>(server: &Server<Req, Resp>, name: &str, answer: impl Fn(Req) -> Resp)
+/// The request reader and reply writer of the geoflat_msgs service `srv` named `name`, on raw
+/// payloads (see [`super::rpc`]: each request is answered in the mapping it came in).
+fn service_endpoints(context: &Context, node: &NodeName, name: &Name, srv: &str) -> std::result::Result<ServiceEndpoints, rustdds::dds::result::CreateError> {
+    let dp = context.domain_participant();
+    let qos: rustdds::QosPolicies = service_qos().into();
+    let rq = dp.create_topic(name.to_dds_name("rq", node, "Request"), format!("geoflat_msgs::srv::dds_::{srv}_Request_"), &qos, rustdds::TopicKind::NoKey)?;
+    let rr = dp.create_topic(name.to_dds_name("rr", node, "Reply"), format!("geoflat_msgs::srv::dds_::{srv}_Response_"), &qos, rustdds::TopicKind::NoKey)?;
+    let requests = dp.create_subscriber(&qos)?.create_simple_datareader_no_key::<Payload, RawAdapter>(&rq, Some(qos.clone()))?;
+    let replies = dp.create_publisher(&qos)?.create_datawriter_no_key::<Payload, RawAdapter>(&rr, Some(qos))?;
+    Ok(ServiceEndpoints::new(requests, replies))
+}
+
+/// Answer every request of one service with `answer` (one at a time, in arrival order), each in
+/// the mapping it came in.
+async fn serve<Req, Resp>(ep: &ServiceEndpoints, name: &str, answer: impl Fn(Req) -> Resp)
 where
-    Req: ros2_client::Message + Clone + 'static,
-    Resp: ros2_client::Message + 'static,
+    Req: serde::de::DeserializeOwned,
+    Resp: serde::Serialize,
 {
-    server
-        .receive_request_stream()
+    ep.requests
+        .as_async_stream()
         .for_each(|r| async {
             match r {
-                Ok((id, req)) => {
-                    if let Err(e) = server.async_send_response(id, answer(req)).await {
-                        eprintln!("[geoflat] {name}: cannot send the response: {e:?}");
+                Ok(sample) => match decode_request::<Req>(&RawRequest::from_sample(sample)) {
+                    Ok((mapping, req)) => {
+                        if let Err(e) = ep.reply(&mapping, &answer(req)).await {
+                            eprintln!("[geoflat] {name}: {e}");
+                        }
                     }
-                }
+                    Err(e) => eprintln!("[geoflat] {name}: {e}"),
+                },
                 Err(e) => eprintln!("[geoflat] {name}: unreadable request: {e:?}"),
             }
         })
