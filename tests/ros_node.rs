@@ -75,27 +75,37 @@ fn bench_to_flat_output_round_trip() {
     harness("bench");
 }
 
-/// The rclpy variant of the scenarios, with the system Python (where a sourced ROS 2 puts rclpy):
-/// runs them when rclpy is there, and otherwise must say it skipped (our machines have no ROS 2).
+/// The same scenarios with real rclpy (ROS 2 Kilted wheels, default RMW Fast DDS), plus the mixed
+/// test (a Fast DDS and a Cyclone DDS client, 1000 calls each at once): tests/ros/test_rclpy.py
+/// with the Python `GEOFLAT_RCLPY_PYTHON` and geoflat_msgs under `GEOFLAT_RCLPY_PREFIX`, both
+/// made by tests/ros/build_rclpy_env.sh (.ci/test sets them). Prints how many checks ran.
 #[test]
-fn rclpy_scenarios_run_or_report_skipped() {
-    if std::env::var("GEOFLAT_SKIP_ROS").as_deref() == Ok("1") {
+fn rclpy_fast_dds_scenarios_and_mixed_clients() {
+    if std::env::var("GEOFLAT_SKIP_ROS").as_deref() == Ok("1") || std::env::var("GEOFLAT_SKIP_RCLPY").as_deref() == Ok("1") {
+        eprintln!("rclpy scenarios skipped (GEOFLAT_SKIP_ROS / GEOFLAT_SKIP_RCLPY)");
         return;
     }
-    let repo = env!("CARGO_MANIFEST_DIR");
-    let out = Command::new("bash")
-        .args(["tests/ros/run_in_netns.sh", "python3", "tests/ros/test_rclpy.py", "--geoflat", env!("CARGO_BIN_EXE_geoflat"), "--repo", repo, "all"])
-        .current_dir(repo)
-        .env_remove("GEOFLAT_IN_NETNS")
-        .output()
-        .expect("bash");
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    println!("{text}");
-    assert!(out.status.success(), "rclpy scenarios failed:\n{text}");
-    let have_rclpy = Command::new("python3").args(["-c", "import rclpy"]).output().map(|o| o.status.success()).unwrap_or(false);
-    if !have_rclpy {
-        assert!(text.contains("skipped: rclpy not available"), "{text}");
-    }
+    let (Ok(py), Ok(prefix)) = (std::env::var("GEOFLAT_RCLPY_PYTHON"), std::env::var("GEOFLAT_RCLPY_PREFIX")) else {
+        panic!(
+            "GEOFLAT_RCLPY_PYTHON / GEOFLAT_RCLPY_PREFIX are not set: run `bash tests/ros/build_rclpy_env.sh` and set them \
+             to .venv-rclpy/bin/python and target/rclpy_msgs (as .ci/test does), or set GEOFLAT_SKIP_RCLPY=1"
+        )
+    };
+    let envs = [("LD_LIBRARY_PATH", format!("{prefix}/lib")), ("PYTHONPATH", format!("{prefix}/lib/python3.11/site-packages"))];
+    let out = common::netns::run_script(&py, "tests/ros/test_rclpy.py", &["all", "mixed"], &envs, Duration::from_secs(600), "rclpy scenarios");
+    assert!(!out.contains("skipped"), "the rclpy suite did not run:\n{out}");
+    let checks = out.lines().filter(|l| l.starts_with("ok ")).count();
+    // "=== NAME: 4.5 s" closes each scenario that ran
+    let scenarios: Vec<&str> = out
+        .lines()
+        .filter_map(|l| {
+            let (name, rest) = l.strip_prefix("=== ")?.split_once(": ")?;
+            rest.strip_suffix(" s")?.parse::<f64>().ok().map(|_| name)
+        })
+        .collect();
+    println!("rclpy suite (Fast DDS): {} scenarios run ({}), {checks} checks passed", scenarios.len(), scenarios.join(" "));
+    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "mixed"], "{out}");
+    assert!(checks >= 300, "only {checks} checks ran:\n{out}");
 }
 
 /// Parameters with bad values stop the node at start with a message naming them (exit code 2).

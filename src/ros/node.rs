@@ -50,8 +50,11 @@ fn latched() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+/// Services: reliable, volatile (what every RMW's service default matches). The depth is deeper
+/// than rmw's 10: all clients share one reply writer, and a reply lost in transit must still be in
+/// its history when the client asks again after many other clients' replies went out.
 fn service_qos() -> QosProfile {
-    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 200 })
 }
 
 fn dds_err(what: &str, e: impl std::fmt::Debug) -> Error {

@@ -9,11 +9,18 @@ use std::time::{Duration, Instant};
 /// (and the FAIL lines first) on failure or after `timeout`; returns stdout on success. `what`
 /// names the run in messages.
 pub fn run_harness(py: &str, args: &[&str], timeout: Duration, what: &str) -> String {
+    run_script(py, "tests/ros/harness.py", args, &[], timeout, what)
+}
+
+/// [`run_harness`] for any scenario script of tests/ros (harness.py, test_rclpy.py), with extra
+/// environment variables `envs`.
+pub fn run_script(py: &str, script: &str, args: &[&str], envs: &[(&str, String)], timeout: Duration, what: &str) -> String {
     let repo = env!("CARGO_MANIFEST_DIR");
-    let mut all: Vec<&str> = vec!["tests/ros/run_in_netns.sh", py, "tests/ros/harness.py", "--geoflat", env!("CARGO_BIN_EXE_geoflat"), "--repo", repo];
+    let mut all: Vec<&str> = vec!["tests/ros/run_in_netns.sh", py, script, "--geoflat", env!("CARGO_BIN_EXE_geoflat"), "--repo", repo];
     all.extend_from_slice(args);
     let mut child = Command::new("bash")
         .args(&all)
+        .envs(envs.iter().map(|(k, v)| (*k, v.as_str())))
         .current_dir(repo)
         // always a namespace of its own, even if cargo itself runs inside one
         .env_remove("GEOFLAT_IN_NETNS")

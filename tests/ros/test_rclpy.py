@@ -1,17 +1,19 @@
 #!/usr/bin/env python3
-"""The geoflat node scenarios (tests/ros/scenarios.py: a..g, bench) over rclpy, for a machine with
-ROS 2 (Jazzy) and geoflat_msgs built from msg/:
+"""The geoflat node scenarios (tests/ros/scenarios.py: a..g, bench) over real rclpy, with its default
+RMW (Fast DDS on Humble, Jazzy and Kilted). With the ROS 2 Kilted pip wheels and geoflat_msgs built
+from msg/ (tests/ros/build_rclpy_env.sh, which .ci/setup runs):
 
-    source /opt/ros/jazzy/setup.bash
-    colcon build --base-paths msg && source install/setup.bash      # geoflat_msgs
-    bash tests/ros/run_in_netns.sh python3 tests/ros/test_rclpy.py \
+    LD_LIBRARY_PATH=target/rclpy_msgs/lib PYTHONPATH=target/rclpy_msgs/lib/python3.11/site-packages \
+      bash tests/ros/run_in_netns.sh .venv-rclpy/bin/python tests/ros/test_rclpy.py \
         --geoflat target/release/geoflat --repo . all
 
-The same checks as harness.py (Cyclone DDS Python), with rclpy's publishers, subscriptions and
-service clients instead: the node as a ROS 2 user sees it. The node speaks the Cyclone service
-mapping, so rclpy runs on rmw_cyclonedds_cpp (set here unless RMW_IMPLEMENTATION says otherwise,
-which then is reported). Like harness.py it only starts DDS inside the private network namespace of
-tests/ros/run_in_netns.sh. Without rclpy it prints "skipped: rclpy not available" and exits 0.
+(or, on a ROS 2 installation: source it, `colcon build --base-paths msg`, source install/setup.bash
+and run python3). The same checks as harness.py (Cyclone DDS Python), with rclpy's publishers,
+subscriptions and service clients instead: the node as a ROS 2 user sees it; the node answers each
+request in the service mapping it came in, so any RMW works. Like harness.py it only starts DDS
+inside the private network namespace of tests/ros/run_in_netns.sh. Without rclpy it prints
+"skipped: rclpy not available" and exits 0 (tests/ros_node.rs requires it to run when
+GEOFLAT_RCLPY_PYTHON names a Python with rclpy, as .ci/test does).
 """
 import os
 import sys
@@ -21,8 +23,6 @@ import types
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-
-os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp")
 
 try:
     import rclpy
@@ -53,9 +53,7 @@ import scenarios as S  # noqa: E402
 
 S.ensure_isolated()
 
-if os.environ["RMW_IMPLEMENTATION"] != "rmw_cyclonedds_cpp":
-    print(f"note: RMW_IMPLEMENTATION={os.environ['RMW_IMPLEMENTATION']}: the node's services use the Cyclone "
-          "service mapping; other RMWs' clients may never get an answer", flush=True)
+print(f"rclpy: RMW {rclpy.get_rmw_implementation_identifier() if hasattr(rclpy, 'get_rmw_implementation_identifier') else os.environ.get('RMW_IMPLEMENTATION', 'default')}", flush=True)
 
 M = types.SimpleNamespace(
     Time=Time, Duration=Duration, Header=Header, String=String, Point=Point, Quaternion=Quaternion, Pose=Pose,
@@ -106,9 +104,14 @@ class Sub(S.Waiting):
 
 
 class Client:
-    def __init__(self, node, service, srv):
+    def __init__(self, node, service, srv, depth=None):
         self.service = service
-        self.cli = node.create_client(SERVICES[srv], service)
+        if depth is None:  # rclpy's default service QoS (reliable, volatile, keep last 10)
+            self.cli = node.create_client(SERVICES[srv], service)
+        else:  # depth 0: keep all
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST if depth else HistoryPolicy.KEEP_ALL, depth=depth or 1,
+                             reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+            self.cli = node.create_client(SERVICES[srv], service, qos_profile=qos)
 
     def describe(self):
         return f"rclpy client {self.service}: service_is_ready={self.cli.service_is_ready()}"
@@ -146,8 +149,8 @@ class Session:
     def sub(self, topic, typ, depth=20):
         return Sub(self.node, topic, typ, depth)
 
-    def client(self, service, srv):
-        return Client(self.node, service, srv)
+    def client(self, service, srv, depth=None):
+        return Client(self.node, service, srv, depth)
 
     def close(self):
         self.executor.shutdown(timeout_sec=2.0)
@@ -162,10 +165,72 @@ class Transport:
         return Session()
 
 
+def scenario_mixed(h, calls=1000):
+    """A Fast DDS client (rclpy) and a Cyclone DDS client (Cyclone DDS Python) call one node at the
+    same time, 1000 ToFlatOutput calls each: every answer is the right one for its own request."""
+    import random
+
+    import harness as cyclone  # the Cyclone DDS Python transport of tests/ros/harness.py
+    import ros_types as rt
+
+    rng = random.Random(20261215)
+    h.open()
+    node, _desc, _status, _maps, m = h.serving_node(h.read(S.AM + ".urdf"), h.path(S.AM + ".yaml"), "gf_mixed")
+    # Every client's reply reader receives every client's replies (one reply topic per service, in
+    # both mappings) and drops those of others only when it takes them. With rclpy's default depth
+    # (keep last 10) a Fast DDS client whose Python executor falls behind a busy co-client loses
+    # its own reply from its reader's history (measured: one call of the first ~80 lost in 4 of 4
+    # runs; also with depth 100; none with 1000): a property of ROS 2 clients sharing a reply
+    # topic, not of the node, so this client keeps all (as the Cyclone client of harness.py does).
+    fast = h.dds.client(node.fqn + "/to_flat_output", "ToFlatOutput", depth=0)
+    h.require(fast.wait_matched(15), "an rclpy (Fast DDS) client matched", fast.describe())
+    cy = cyclone.Transport().open()
+    try:
+        cyc = cy.client(node.fqn + "/to_flat_output", "ToFlatOutput")
+        h.require(cyc.wait_matched(15), "a Cyclone DDS client matched too", cyc.describe())
+        # Each client cycles through batches of its own; the references come from `geoflat eval`.
+        batches = {}
+        for who, types in (("fast", M), ("cyclone", rt)):
+            S.M = types  # random_configs builds the messages of the module-level M
+            try:
+                bs = [S.random_configs(rng, "am", 10) for _ in range(4)]
+            finally:
+                S.M = M
+            batches[who] = [(types.ToFlatOutput_Request(configurations=b[0], base_poses=b[1]), h.cli_eval(m.map_json, b[2])) for b in bs]
+        results = {"fast": [], "cyclone": []}
+        wrong = {"fast": [], "cyclone": []}
+        start = threading.Barrier(2)
+
+        def caller(who, client):
+            start.wait()
+            for k in range(calls):
+                req, ref = batches[who][k % 4]
+                r = client.call(req, 10.0)
+                ok = r is not None and r.success and r.robot == m.robot and S.poses_match(r.flat_outputs, ref, 1e-12)
+                results[who].append(ok)
+                if not ok:
+                    wrong[who].append((k, "no reply" if r is None else f"success={r.success} {r.message!r} n={len(r.flat_outputs)}"))
+
+        t0 = time.monotonic()
+        ths = [threading.Thread(target=caller, args=a) for a in (("fast", fast), ("cyclone", cyc))]
+        for t in ths:
+            t.start()
+        for t in ths:
+            t.join(300)
+        dt = time.monotonic() - t0
+        for who in ("fast", "cyclone"):
+            good = sum(results[who])
+            h.check(len(results[who]) == calls and good == calls, f"{who} client: {calls} concurrent calls, every answer right",
+                    f"{good} right of {len(results[who])} answered; wrong: {wrong[who][:5]}")
+        h.info(f"{2 * calls} calls from both clients at once in {dt:.1f} s; replies the Cyclone client saw for others: {getattr(cyc, 'foreign', '?')}")
+    finally:
+        cy.close()
+
+
 def main():
     rclpy.init(args=None)
     try:
-        return S.run(Transport(), M, description=__doc__)
+        return S.run(Transport(), M, extra={"mixed": scenario_mixed}, description=__doc__)
     finally:
         if rclpy.ok():
             rclpy.shutdown()
