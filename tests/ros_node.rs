@@ -133,3 +133,31 @@ fn bad_parameters_are_refused_at_start() {
         assert!(err.contains(needle), "{param}: expected '{needle}' in: {err}");
     }
 }
+
+/// Quiet and honest logs: with `--urdf` and every current `ROS_DISTRO` (and none), the node
+/// serves, exits 0 on SIGTERM, logs no ERROR line, and never says it waits for /robot_description.
+#[test]
+fn clean_logs_for_every_ros_distro_and_urdf_flag() {
+    if std::env::var("GEOFLAT_SKIP_ROS").as_deref() == Ok("1") {
+        return;
+    }
+    let repo = env!("CARGO_MANIFEST_DIR");
+    // inside the namespace: start the node, wait until it serves, SIGTERM it, print its log and code
+    let script = r#"log=$(mktemp); "$0" node --urdf robots/planar_rocket.urdf --ros-args -p problem_file:=robots/planar_rocket.yaml 2>"$log" & p=$!
+        for _ in $(seq 100); do grep -q "serving 'planar_rocket'" "$log" && break; sleep 0.1; done
+        kill -TERM $p; wait $p; rc=$?; cat "$log"; rm -f "$log"; echo "exit=$rc""#;
+    for distro in [None, Some("humble"), Some("jazzy"), Some("kilted"), Some("rolling")] {
+        let mut cmd = Command::new("bash");
+        cmd.args(["tests/ros/run_in_netns.sh", "bash", "-c", script, env!("CARGO_BIN_EXE_geoflat")]).current_dir(repo).env_remove("GEOFLAT_IN_NETNS");
+        match distro {
+            Some(d) => cmd.env("ROS_DISTRO", d),
+            None => cmd.env_remove("ROS_DISTRO"),
+        };
+        let out = cmd.output().expect("bash");
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(text.contains("serving 'planar_rocket'"), "ROS_DISTRO={distro:?}: never served:\n{text}");
+        assert!(text.contains("exit=0"), "ROS_DISTRO={distro:?}: exit code not 0:\n{text}");
+        assert!(!text.contains("ERROR"), "ROS_DISTRO={distro:?}: an ERROR line:\n{text}");
+        assert!(!text.contains("waiting for"), "ROS_DISTRO={distro:?}: --urdf given, yet 'waiting for':\n{text}");
+    }
+}

@@ -86,7 +86,10 @@ fn load_problem(s: &NodeSettings, node: &str) -> std::result::Result<Problem, St
 /// Run the node until SIGINT / SIGTERM.
 pub fn run(settings: NodeSettings) -> Result<()> {
     // RustDDS logs through `log`; RUST_LOG selects, default warnings without RustDDS's chatter.
-    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error")).try_init();
+    // ros2-client's own ROS_DISTRO check is replaced by `check_ros_distro` (it calls every
+    // distribution but the one it was built for an ERROR), whatever RUST_LOG says.
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error")).parse_filters("ros2_client::distributions=off").try_init();
+    check_ros_distro(std::env::var("ROS_DISTRO").ok().as_deref());
     let ros = &settings.ros;
     let node_name = ros.node_name_or(DEFAULT_NODE);
     let namespace = ros.namespace_or("/");
@@ -196,6 +199,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     }
 
     match &problem {
+        Ok(_) if desc_pub.is_some() => status(format!("using the URDF of --urdf (also published latched on {desc_name})")),
         Ok(_) => status(format!("waiting for {desc_name} (std_msgs/String, transient_local)")),
         Err(e) => status(format!("failed: {e}")),
     }
@@ -207,7 +211,17 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let last_urdf: Mutex<Option<String>> = Mutex::new(urdf_from_file);
     let mut live_state = LiveState::default();
     let executor = smol::LocalExecutor::new();
-    executor.spawn(node.spinner().map_err(|e| dds_err("the spinner", e))?.spin()).detach();
+    // The spinner runs on a thread of its own that outlives the node: dropping the node tells it
+    // to stop, which must find it still listening (else ros2-client logs an ERROR on exit).
+    let spinner = node.spinner().map_err(|e| dds_err("the spinner", e))?;
+    std::thread::Builder::new()
+        .name("geoflat-dds-spinner".into())
+        .spawn(move || {
+            if let Err(e) = smol::block_on(spinner.spin()) {
+                eprintln!("[geoflat] the DDS spinner stopped: {e:?}");
+            }
+        })
+        .map_err(|e| Error::Dds(format!("cannot start the spinner thread: {e}")))?;
     let publishing = async {
         while let Ok(out) = outgoing_rx.recv().await {
             match out {
@@ -295,6 +309,18 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     status("shutting down".into());
     drop(executor);
     Ok(())
+}
+
+/// What the node says about `ROS_DISTRO`. The node's topics, services and graph entries work
+/// with every current ROS 2 (Humble, Jazzy, Kilted, Rolling; tested against Kilted's rclpy); only
+/// Humble's ros_discovery_info uses another GID size (24 bytes, 16 since Iron), so Humble's
+/// graph tools may not attribute the node's endpoints to its name.
+fn check_ros_distro(distro: Option<&str>) {
+    match distro.map(str::trim) {
+        Some("humble") => eprintln!("[geoflat] note: ROS_DISTRO=humble: topics and services work; Humble's tools may not list this node's endpoints under its name (graph GIDs use the Iron+ size)"),
+        Some("galactic" | "foxy") => eprintln!("[geoflat] warning: ROS_DISTRO={}: end-of-life distribution, untested", distro.unwrap_or_default()),
+        _ => {}
+    }
 }
 
 /// Publish `msg` latched through a new writer that replaces the one in `slot` (see `Outgoing`).
