@@ -227,10 +227,84 @@ def scenario_mixed(h, calls=1000):
         cy.close()
 
 
+def scenario_discovery(h, trials=30, burst=20):
+    """Nothing lost at discovery (Fast DDS writers): a latched robot_description published before
+    the node starts is solving within 0.5 s of its start; a 20-message burst of joint states from
+    a new writer, published as soon as it sees the node's reader, arrives whole (30 of 30)."""
+    from geometry_msgs.msg import PoseStamped
+
+    urdf = h.read(S.ROCKET + ".urdf")
+    h.open()
+    desc = h.dds.latched_writer("/robot_description", String)
+    desc.write(String(data=urdf))
+    time.sleep(0.3)
+    delays = []
+    for k in range(5):
+        node = S.Node(h, name=f"gf_disc_{k}", ns="/harness", problem_file=h.path(S.ROCKET + ".yaml"))
+        dt = None
+        while time.monotonic() - node.started < 5.0:
+            if "solving" in node.log_text():
+                dt = time.monotonic() - node.started
+                break
+            time.sleep(0.005)
+        delays.append(dt)
+        node.stop()
+    h.check(all(d is not None and d <= 0.5 for d in delays), "latched robot_description published before the node: solving within 0.5 s of its start (5 starts)",
+            f"seconds: {[None if d is None else round(d, 3) for d in delays]}")
+    h.info(f"start -> solving: {', '.join('-' if d is None else f'{d:.3f} s' for d in delays)}")
+    h.teardown()
+
+    h.open()
+    node = S.Node(h, name="gf_burst", ns="/harness", urdf=h.path(S.ROCKET + ".urdf"), problem_file=h.path(S.ROCKET + ".yaml"))
+    status = h.dds.sub(node.fqn + "/status", String)
+    h.wait_status(status, lambda t: t.startswith("serving"), 30, node, "burst node serving")
+    got, cond = [], threading.Condition()
+
+    def on_output(msg):
+        with cond:
+            got.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+            cond.notify_all()
+
+    rn = h.dds.node
+    out_sub = rn.create_subscription(PoseStamped, node.fqn + "/flat_output", on_output,
+                                     QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                                durability=DurabilityPolicy.VOLATILE))
+    t0 = time.monotonic()
+    while out_sub.get_publisher_count() < 1 and time.monotonic() - t0 < 10:
+        time.sleep(0.01)
+    complete, counts = 0, []
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    for trial in range(trials):
+        pub = rn.create_publisher(JointState, "/joint_states", qos)
+        t0 = time.monotonic()
+        while pub.get_subscription_count() < 1 and time.monotonic() - t0 < 10:
+            time.sleep(0.0005)
+        stamps = []
+        for i in range(burst):
+            ns_ = (1000 + trial) * 10**9 + i * 10**7
+            stamps.append(ns_)
+            js = JointState(name=["base_x", "base_z", "base_pitch"], position=[0.01 * i, 1.0, 0.1])
+            js.header.stamp = Time(sec=ns_ // 10**9, nanosec=ns_ % 10**9)
+            pub.publish(js)
+        want = set(stamps)
+        end = time.monotonic() + 2.0
+        with cond:
+            while len(want & set(got)) < burst and time.monotonic() < end:
+                cond.wait(0.05)
+            n = len(want & set(got))
+        counts.append(n)
+        complete += n == burst
+        rn.destroy_publisher(pub)
+    h.check(complete == trials, f"a {burst}-message burst from a new Fast DDS writer arrives whole ({trials} trials)",
+            f"{complete} of {trials} whole; received per trial: {counts}")
+    h.info(f"bursts whole: {complete} of {trials}")
+    rn.destroy_subscription(out_sub)
+
+
 def main():
     rclpy.init(args=None)
     try:
-        return S.run(Transport(), M, extra={"mixed": scenario_mixed}, description=__doc__)
+        return S.run(Transport(), M, extra={"mixed": scenario_mixed, "discovery": scenario_discovery}, description=__doc__)
     finally:
         if rclpy.ok():
             rclpy.shutdown()
