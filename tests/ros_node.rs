@@ -77,7 +77,8 @@ fn bench_to_flat_output_round_trip() {
 
 /// The same scenarios with real rclpy (ROS 2 Kilted wheels, default RMW Fast DDS), plus the mixed
 /// test (a Fast DDS and a Cyclone DDS client, 1000 calls each at once) and nothing lost at
-/// discovery (latched description before the node, bursts from new writers): tests/ros/test_rclpy.py
+/// discovery (latched description before the node, bursts from new writers) and the parameter
+/// services (from rclpy, and get_parameters from a Cyclone client): tests/ros/test_rclpy.py
 /// with the Python `GEOFLAT_RCLPY_PYTHON` and geoflat_msgs under `GEOFLAT_RCLPY_PREFIX`, both
 /// made by tests/ros/build_rclpy_env.sh (.ci/test sets them). Prints how many checks ran.
 #[test]
@@ -93,7 +94,7 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
         )
     };
     let envs = [("LD_LIBRARY_PATH", format!("{prefix}/lib")), ("PYTHONPATH", format!("{prefix}/lib/python3.11/site-packages"))];
-    let out = common::netns::run_script(&py, "tests/ros/test_rclpy.py", &["all", "mixed", "discovery"], &envs, Duration::from_secs(600), "rclpy scenarios");
+    let out = common::netns::run_script(&py, "tests/ros/test_rclpy.py", &["all", "mixed", "discovery", "params"], &envs, Duration::from_secs(600), "rclpy scenarios");
     assert!(!out.contains("skipped"), "the rclpy suite did not run:\n{out}");
     let checks = out.lines().filter(|l| l.starts_with("ok ")).count();
     // "=== NAME: 4.5 s" closes each scenario that ran
@@ -105,7 +106,7 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
         })
         .collect();
     println!("rclpy suite (Fast DDS): {} scenarios run ({}), {checks} checks passed", scenarios.len(), scenarios.join(" "));
-    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "mixed", "discovery"], "{out}");
+    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "mixed", "discovery", "params"], "{out}");
     assert!(checks >= 300, "only {checks} checks ran:\n{out}");
 }
 

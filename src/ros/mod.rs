@@ -6,5 +6,6 @@ pub mod args;
 pub mod live;
 pub mod msgs;
 pub mod node;
+pub mod params;
 pub mod rpc;
 pub mod service;

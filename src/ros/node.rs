@@ -5,13 +5,14 @@
 //! Threads: the DDS executor (subscription, services, status) and one solver thread. A new URDF is
 //! solved on the solver thread while the previous map keeps serving; the finished map replaces it
 //! in one pointer swap, and every request works on the snapshot it took when it arrived.
-//! Services use the Cyclone service mapping (`rq/<name>Request`, `rr/<name>Reply`, 16-byte request
-//! header), what rmw_cyclonedds speaks; ros2-client's parameter services are not started (they are
-//! tied to another mapping), parameters come from `--ros-args` only.
+//! Services (`rq/<name>Request`, `rr/<name>Reply`) answer each request in the service mapping it
+//! came in, Fast DDS or Cyclone ([`super::rpc`]); the parameter services are the node's own
+//! ([`super::params`], same endpoints: ros2-client's are tied to one mapping and not started).
 
 use super::args::{ParamValue, RosArgs};
 use super::msgs::*;
 use super::rpc::{Payload, RawAdapter, RawRequest, ServiceEndpoints, decode_request};
+use super::params::{self, Params};
 use super::service::Served;
 use crate::error::{Error, Result};
 use crate::map::{FlatOutputMap, build_bundle};
@@ -61,26 +62,12 @@ fn dds_err(what: &str, e: impl std::fmt::Debug) -> Error {
     Error::Dds(format!("cannot create {what}: {e:?}"))
 }
 
-/// Where the problem comes from, read at start-up (a bad one is reported in the status).
-fn load_problem(s: &NodeSettings, node: &str) -> std::result::Result<Problem, String> {
-    let text = match (s.ros.param(node, "problem"), s.ros.param(node, "problem_file")) {
-        (Some(ParamValue::String(yaml)), _) => yaml.clone(),
-        (Some(other), _) => return Err(format!("parameter `problem` must be the problem YAML as a string, got {other:?}")),
-        (None, Some(ParamValue::String(path))) => std::fs::read_to_string(path).map_err(|e| format!("cannot read problem_file {path}: {e}"))?,
-        (None, Some(other)) => return Err(format!("parameter `problem_file` must be a path, got {other:?}")),
-        (None, None) => match &s.problem_file {
-            Some(path) => std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?,
-            None => return Err("no problem: set `-p problem_file:=PROBLEM.yaml` (or `-p problem:=<yaml>`, or `--problem FILE`)".into()),
-        },
-    };
-    let mut p = Problem::parse(&text).map_err(|e| e.to_string())?;
-    if let Some(v) = s.ros.param(node, "elements") {
-        match v {
-            ParamValue::Integer(m) if *m >= 1 && *m <= 512 => p.solver.elements = *m as usize,
-            other => return Err(format!("parameter `elements` must be an integer in 1..=512, got {other:?}")),
-        }
-    }
-    Ok(p)
+/// A job of the solver thread.
+enum Job {
+    /// A new robot_description.
+    Urdf(String),
+    /// A new problem (parameters set at run time): re-solve the current robot with it.
+    Problem(Box<Problem>),
 }
 
 /// Run the node until SIGINT / SIGTERM.
@@ -112,7 +99,9 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         Some(path) => Some(std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.clone(), source: e })?),
         None => None,
     };
-    let problem = load_problem(&settings, &node_name);
+    // Where the problem comes from (a bad one is reported in the status).
+    let params = Params::from_args(ros, &node_name, settings.problem_file.clone());
+    let problem = params.problem();
 
     let shutdown = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -138,8 +127,25 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let mut status_pub: Option<Publisher<StringMsg>> = None;
     let mut map_pub: Option<Publisher<FlatOutputMapMsg>> = None;
     let node_name_dds = NodeName::new(&namespace, &node_name).map_err(|e| Error::Input(format!("node name: {e:?}")))?;
-    let flat_srv = service_endpoints(&context, &node_name_dds, &resolve("~/to_flat_output")?, "ToFlatOutput").map_err(|e| dds_err("~/to_flat_output", e))?;
-    let lift_srv = service_endpoints(&context, &node_name_dds, &resolve("~/lift_trajectory")?, "LiftTrajectory").map_err(|e| dds_err("~/lift_trajectory", e))?;
+    let flat_srv = service_endpoints(&context, &node_name_dds, &resolve("~/to_flat_output")?, "geoflat_msgs", "ToFlatOutput").map_err(|e| dds_err("~/to_flat_output", e))?;
+    let lift_srv = service_endpoints(&context, &node_name_dds, &resolve("~/lift_trajectory")?, "geoflat_msgs", "LiftTrajectory").map_err(|e| dds_err("~/lift_trajectory", e))?;
+
+    let param_srvs = [
+        "list_parameters",
+        "get_parameters",
+        "get_parameter_types",
+        "describe_parameters",
+        "set_parameters",
+        "set_parameters_atomically",
+    ]
+    .map(|n| {
+        let srv: String = n.split('_').map(|w| w[..1].to_uppercase() + &w[1..]).collect();
+        resolve(&format!("~/{n}")).and_then(|name| service_endpoints(&context, &node_name_dds, &name, "rcl_interfaces", &srv).map_err(|e| dds_err(n, e)))
+    });
+    let [list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv] = param_srvs;
+    let (list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv) = (list_srv?, get_srv?, types_srv?, describe_srv?, set_srv?, atomic_srv?);
+    let events_pub: Publisher<ros2_client::parameters::raw::ParameterEvent> =
+        node.create_publisher(&context.get_parameter_events_topic(), None).map_err(|e| dds_err("the /parameter_events publisher", e))?;
 
     let stream_qos = QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 });
     // Inputs: reliable by default (what ros2 bag play and joint_state_publisher offer); best effort
@@ -184,7 +190,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let no_map = |last: &RwLock<String>| format!("no map yet ({})", last.read().map(|l| l.clone()).unwrap_or_default());
 
     // The solver thread: takes the newest URDF, solves it, swaps the map in.
-    let (jobs, job_rx) = mpsc::channel::<String>();
+    let (jobs, job_rx) = mpsc::channel::<Job>();
     {
         let served = Arc::clone(&served);
         let outgoing = outgoing.clone();
@@ -205,11 +211,20 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     }
     if let (Some(p), Some(text)) = (&desc_pub, &urdf_from_file) {
         let _ = p.publish(StringMsg { data: text.clone() });
-        let _ = jobs.send(text.clone());
+        let _ = jobs.send(Job::Urdf(text.clone()));
     }
 
     let last_urdf: Mutex<Option<String>> = Mutex::new(urdf_from_file);
     let mut live_state = LiveState::default();
+    // (declared before the executor: its tasks borrow them)
+    let params = std::cell::RefCell::new(params);
+    let apply = |change: &params::Change| {
+        if let Some(p) = &change.problem {
+            status(format!("parameters changed: re-solving with {} elements", p.solver.elements));
+            let _ = jobs.send(Job::Problem(Box::new(p.clone())));
+        }
+        let _ = events_pub.publish(params::event(&fq_node, change));
+    };
     let executor = smol::LocalExecutor::new();
     // The spinner runs on a thread of its own that outlives the node: dropping the node tells it
     // to stop, which must find it still listening (else ros2-client logs an ERROR on exit).
@@ -240,7 +255,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
                     let mut l = last.lock().unwrap_or_else(|p| p.into_inner());
                     if l.as_deref() != Some(msg.data.as_str()) {
                         *l = Some(msg.data.clone());
-                        let _ = jobs.send(msg.data);
+                        let _ = jobs.send(Job::Urdf(msg.data));
                     }
                 }
                 Err(e) => eprintln!("[geoflat] robot_description: cannot read a message: {e:?}"),
@@ -259,6 +274,26 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         .spawn(serve(&lift_srv, "lift_trajectory", |req| match snapshot() {
             Some(s) => s.lift_trajectory(&req),
             None => LiftTrajectoryResponse { message: no_map(&last_status), ..Default::default() },
+        }))
+        .detach();
+
+    // Parameter services: answers from one store; accepted sets re-solve and go to /parameter_events.
+    executor.spawn(serve(&list_srv, "list_parameters", |req| params.borrow().list(&req))).detach();
+    executor.spawn(serve(&get_srv, "get_parameters", |req| params.borrow().get_values(&req))).detach();
+    executor.spawn(serve(&types_srv, "get_parameter_types", |req| params.borrow().get_types(&req))).detach();
+    executor.spawn(serve(&describe_srv, "describe_parameters", |req| params.borrow().describe(&req))).detach();
+    executor
+        .spawn(serve(&set_srv, "set_parameters", |req| {
+            let (resp, changes) = params.borrow_mut().set_each(&req);
+            changes.iter().for_each(apply);
+            resp
+        }))
+        .detach();
+    executor
+        .spawn(serve(&atomic_srv, "set_parameters_atomically", |req| {
+            let (resp, change) = params.borrow_mut().set_atomically(&req);
+            change.iter().for_each(apply);
+            resp
         }))
         .detach();
 
@@ -334,13 +369,13 @@ fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rust
     }
 }
 
-/// The request reader and reply writer of the geoflat_msgs service `srv` named `name`, on raw
+/// The request reader and reply writer of the service `pkg/srv/<srv>` named `name`, on raw
 /// payloads (see [`super::rpc`]: each request is answered in the mapping it came in).
-fn service_endpoints(context: &Context, node: &NodeName, name: &Name, srv: &str) -> std::result::Result<ServiceEndpoints, rustdds::dds::result::CreateError> {
+fn service_endpoints(context: &Context, node: &NodeName, name: &Name, pkg: &str, srv: &str) -> std::result::Result<ServiceEndpoints, rustdds::dds::result::CreateError> {
     let dp = context.domain_participant();
     let qos: rustdds::QosPolicies = service_qos().into();
-    let rq = dp.create_topic(name.to_dds_name("rq", node, "Request"), format!("geoflat_msgs::srv::dds_::{srv}_Request_"), &qos, rustdds::TopicKind::NoKey)?;
-    let rr = dp.create_topic(name.to_dds_name("rr", node, "Reply"), format!("geoflat_msgs::srv::dds_::{srv}_Response_"), &qos, rustdds::TopicKind::NoKey)?;
+    let rq = dp.create_topic(name.to_dds_name("rq", node, "Request"), format!("{pkg}::srv::dds_::{srv}_Request_"), &qos, rustdds::TopicKind::NoKey)?;
+    let rr = dp.create_topic(name.to_dds_name("rr", node, "Reply"), format!("{pkg}::srv::dds_::{srv}_Response_"), &qos, rustdds::TopicKind::NoKey)?;
     let requests = dp.create_subscriber(&qos)?.create_simple_datareader_no_key::<Payload, RawAdapter>(&rq, Some(qos.clone()))?;
     let replies = dp.create_publisher(&qos)?.create_datawriter_no_key::<Payload, RawAdapter>(&rr, Some(qos))?;
     Ok(ServiceEndpoints::new(requests, replies))
@@ -372,8 +407,8 @@ where
 }
 
 fn solver_thread(
-    jobs: mpsc::Receiver<String>,
-    problem: std::result::Result<Problem, String>,
+    jobs: mpsc::Receiver<Job>,
+    mut problem: std::result::Result<Problem, String>,
     frame_id: String,
     desc: String,
     served: Arc<RwLock<Option<Arc<Served>>>>,
@@ -381,11 +416,18 @@ fn solver_thread(
     status: impl Fn(String),
 ) {
     let mut generation = 0u32;
-    while let Ok(mut urdf) = jobs.recv() {
-        // Only the newest description matters.
-        while let Ok(newer) = jobs.try_recv() {
-            urdf = newer;
+    let mut current: Option<String> = None;
+    while let Ok(job) = jobs.recv() {
+        // Only the newest description and the newest problem matter.
+        let mut next = Some(job);
+        while let Some(job) = next.take().or_else(|| jobs.try_recv().ok()) {
+            match job {
+                Job::Urdf(u) => current = Some(u),
+                Job::Problem(p) => problem = Ok(*p),
+            }
         }
+        let Some(urdf) = &current else { continue };
+        let urdf = urdf.clone();
         let problem = match &problem {
             Ok(p) => p,
             Err(e) => {

@@ -301,10 +301,133 @@ def scenario_discovery(h, trials=30, burst=20):
     rn.destroy_subscription(out_sub)
 
 
+def scenario_params(h):
+    """Parameter services (rcl_interfaces, from rclpy): list, get, get_types, describe; setting
+    `elements` re-solves and swaps the map and is announced on /parameter_events; invalid values
+    and read-only parameters are refused with the reason and nothing changes."""
+    from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterType, ParameterValue
+    from rcl_interfaces.srv import DescribeParameters, GetParameters, GetParameterTypes, ListParameters, SetParameters, SetParametersAtomically
+
+    h.open()
+    node, _desc, _status, maps, m = h.serving_node(h.read(S.AM + ".urdf"), h.path(S.AM + ".yaml"), "gf_params")
+    rn = h.dds.node
+    events, cond = [], threading.Condition()
+
+    def on_event(e):
+        with cond:
+            if e.node == node.fqn:
+                events.append(e)
+                cond.notify_all()
+
+    rn.create_subscription(ParameterEvent, "/parameter_events", on_event,
+                           QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.VOLATILE))
+
+    def call(srv, name, req):
+        cli = rn.create_client(srv, node.fqn + "/" + name)
+        h.require(cli.wait_for_service(timeout_sec=15.0), f"~/{name} available")
+        done = threading.Event()
+        fut = cli.call_async(req)
+        fut.add_done_callback(lambda _f: done.set())
+        h.require(done.wait(10.0), f"~/{name} answers")
+        return fut.result()
+
+    def value(**kw):
+        return ParameterValue(**kw)
+
+    names = call(ListParameters, "list_parameters", ListParameters.Request()).result.names
+    h.check({"problem_file", "problem", "elements", "world_frame"} <= set(names), "list_parameters names the node's parameters", repr(names))
+    got = call(GetParameters, "get_parameters", GetParameters.Request(names=["world_frame", "elements", "nope"])).values
+    h.check([v.type for v in got] == [ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_NOT_SET, ParameterType.PARAMETER_NOT_SET]
+            and got[0].string_value == "world", "get_parameters: world_frame 'world', elements and an unknown name not set",
+            repr([(v.type, v.string_value) for v in got]))
+    types = call(GetParameterTypes, "get_parameter_types", GetParameterTypes.Request(names=["problem_file"])).types
+    h.check(list(types) == [ParameterType.PARAMETER_STRING], "get_parameter_types: problem_file is a string", repr(types))
+    d = call(DescribeParameters, "describe_parameters", DescribeParameters.Request(names=["world_frame", "elements"])).descriptors
+    h.check(d[0].read_only and not d[1].read_only and d[1].integer_range[0].to_value == 512, "describe_parameters: world_frame read-only, elements settable in 1..512")
+
+    before = len(maps.seen)
+    r = call(SetParameters, "set_parameters", SetParameters.Request(parameters=[
+        Parameter(name="elements", value=value(type=ParameterType.PARAMETER_INTEGER, integer_value=0)),
+        Parameter(name="world_frame", value=value(type=ParameterType.PARAMETER_STRING, string_value="map"))]))
+    h.check(not r.results[0].successful and "1..=512" in r.results[0].reason, "elements := 0 refused with the reason", repr(r.results[0].reason))
+    h.check(not r.results[1].successful and "read-only" in r.results[1].reason, "world_frame refused: read-only", repr(r.results[1].reason))
+    r = call(SetParametersAtomically, "set_parameters_atomically", SetParametersAtomically.Request(parameters=[
+        Parameter(name="elements", value=value(type=ParameterType.PARAMETER_INTEGER, integer_value=10)),
+        Parameter(name="problem_file", value=value(type=ParameterType.PARAMETER_STRING, string_value="/nonexistent/p.yaml"))]))
+    h.check(not r.result.successful and "/nonexistent/p.yaml" in r.result.reason, "atomic set with a missing problem_file refused", repr(r.result.reason))
+    got = call(GetParameters, "get_parameters", GetParameters.Request(names=["elements"])).values
+    time.sleep(0.5)
+    maps.poll(0.1)
+    h.check(got[0].type == ParameterType.PARAMETER_NOT_SET and len(maps.seen) == before and not events,
+            "refusals change nothing (no value, no new map, no event)", f"elements type {got[0].type}, maps {len(maps.seen) - before}, events {len(events)}")
+
+    r = call(SetParameters, "set_parameters", SetParameters.Request(parameters=[
+        Parameter(name="elements", value=value(type=ParameterType.PARAMETER_INTEGER, integer_value=12))]))
+    h.check(r.results[0].successful, "elements := 12 accepted", repr(r.results[0].reason))
+    m2 = h.wait_map(maps, lambda x: x.generation == m.generation + 1, 30, node, "a new map after elements := 12")
+    h.check(m2.elements == 12 and m2.robot == m.robot, "the new map has 12 elements, same robot", f"{m2.robot} {m2.elements}")
+    with cond:
+        cond.wait_for(lambda: events, 5.0)
+    ev = events[0] if events else None
+    h.check(ev is not None and [p.name for p in ev.new_parameters + ev.changed_parameters] == ["elements"]
+            and (ev.new_parameters + ev.changed_parameters)[0].value.integer_value == 12, "/parameter_events announces elements = 12",
+            repr(ev))
+    tfo, _ = h.clients(node)
+    confs, poses, lines = S.random_configs(__import__("random").Random(3), "am", 10)
+    ref = h.cli_eval(m2.map_json, lines)
+    r, _ = h.call(tfo, M.ToFlatOutput_Request(configurations=confs, base_poses=poses), "after the swap")
+    h.check(r.success and r.generation == m2.generation and S.poses_match(r.flat_outputs, ref, 1e-12), "answers come from the new map")
+
+    # The same parameter services in the Cyclone mapping (16-byte header), from Cyclone DDS Python.
+    from dataclasses import dataclass, field
+    from cyclonedds.idl import IdlStruct, types
+    from cyclonedds.idl import annotations as annotate
+    import harness as cyclone
+
+    @dataclass
+    @annotate.final
+    class ParameterValue_(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
+        type: types.uint8 = 0
+        bool_value: bool = False
+        integer_value: types.int64 = 0
+        double_value: types.float64 = 0.0
+        string_value: str = ""
+        byte_array_value: types.sequence[types.uint8] = field(default_factory=list)
+        bool_array_value: types.sequence[bool] = field(default_factory=list)
+        integer_array_value: types.sequence[types.int64] = field(default_factory=list)
+        double_array_value: types.sequence[types.float64] = field(default_factory=list)
+        string_array_value: types.sequence[str] = field(default_factory=list)
+
+    @dataclass
+    @annotate.final
+    class GetParameters_Request_(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
+        guid: types.uint64 = 0
+        seq: types.int64 = 0
+        names: types.sequence[str] = field(default_factory=list)
+
+    @dataclass
+    @annotate.final
+    class GetParameters_Response_(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"):
+        guid: types.uint64 = 0
+        seq: types.int64 = 0
+        values: types.sequence[ParameterValue_] = field(default_factory=list)
+
+    cy = cyclone.Transport().open()
+    try:
+        c = cyclone.Client(cy, node.fqn + "/get_parameters", GetParameters_Request_, GetParameters_Response_)
+        h.require(c.wait_matched(15), "a Cyclone DDS client of ~/get_parameters matched", c.describe())
+        r = c.call(GetParameters_Request_(names=["elements", "world_frame"]), 10.0)
+        h.check(r is not None and [(v.type, v.integer_value, v.string_value) for v in r.values] == [(2, 12, ""), (4, 0, "world")],
+                "get_parameters in the Cyclone mapping: elements 12, world_frame 'world'", repr(r))
+    finally:
+        cy.close()
+
+
 def main():
     rclpy.init(args=None)
     try:
-        return S.run(Transport(), M, extra={"mixed": scenario_mixed, "discovery": scenario_discovery}, description=__doc__)
+        return S.run(Transport(), M, extra={"mixed": scenario_mixed, "discovery": scenario_discovery, "params": scenario_params}, description=__doc__)
     finally:
         if rclpy.ok():
             rclpy.shutdown()
