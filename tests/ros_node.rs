@@ -105,7 +105,10 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
             rest.strip_suffix(" s")?.parse::<f64>().ok().map(|_| name)
         })
         .collect();
-    println!("rclpy suite (Fast DDS): {} scenarios run ({}), {checks} checks passed", scenarios.len(), scenarios.join(" "));
+    let summary = format!("rclpy suite (ROS 2 Kilted rclpy, Fast DDS): {} scenarios run ({}), {checks} checks passed", scenarios.len(), scenarios.join(" "));
+    println!("{summary}");
+    // .ci/test prints it after the run (cargo test hides a passing test's output)
+    let _ = std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/target/rclpy_suite_summary.txt"), format!("{summary}\n"));
     assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "mixed", "discovery", "params"], "{out}");
     assert!(checks >= 300, "only {checks} checks ran:\n{out}");
 }
