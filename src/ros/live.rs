@@ -84,6 +84,9 @@ pub struct LiveState {
     buffer: std::collections::VecDeque<Incoming>,
     buffer_dropped: u64,
     last_base: Option<std::time::Instant>,
+    /// Since when joint states have been waiting for base poses (set at the first tick that sees
+    /// them pending).
+    pending_since: Option<std::time::Instant>,
     reported_drops: u64,
 }
 
@@ -135,15 +138,25 @@ impl LiveState {
     }
 
     /// Periodic work: replay buffered messages once a map is ready (even if nothing new comes),
-    /// and decide joint states whose base pose is overdue (no base pose for half a second).
+    /// and decide joint states whose base pose is overdue: no base pose for half a second while
+    /// they waited. The clock starts when joint states are first seen waiting, not at start-up, so
+    /// base poses that start (or stay) late by less than that, e.g. while their writer is being
+    /// discovered, still pair.
     pub fn tick(&mut self, served: Option<&Served>, live: &LiveSettings) -> Vec<LiveEvent> {
         let mut out = Vec::new();
         if !self.buffer.is_empty() {
             self.drain(served, live, &mut out);
         }
         let (Some(stream), Some(Ok(ev))) = (self.stream.as_mut(), served.map(|s| s.evaluator())) else { return out };
-        if stream.pending() > 0 && self.last_base.is_none_or(|t| t.elapsed().as_millis() >= 500) {
+        if stream.pending() == 0 {
+            self.pending_since = None;
+            return out;
+        }
+        let since = *self.pending_since.get_or_insert_with(std::time::Instant::now);
+        let quiet_from = self.last_base.map_or(since, |b| b.max(since));
+        if quiet_from.elapsed().as_millis() >= 500 {
             let events = stream.flush(ev);
+            self.pending_since = None;
             self.collect(events, &mut out);
         }
         out

@@ -299,6 +299,46 @@ def scenario_discovery(h, trials=30, burst=20):
             f"{complete} of {trials} whole; received per trial: {counts}")
     h.info(f"bursts whole: {complete} of {trials}")
     rn.destroy_subscription(out_sub)
+    h.teardown()
+
+    # Base poses late by a bounded amount (here 0.3 s behind the joint states, from the very first
+    # one): every joint state still pairs.
+    from nav_msgs.msg import Odometry
+
+    h.open()
+    rn = h.dds.node
+    node, _desc, _status, _maps, m = h.serving_node(h.read(S.AM + ".urdf"), h.path(S.AM + ".yaml"), "gf_late_base")
+    got.clear()
+    out_sub = rn.create_subscription(PoseStamped, node.fqn + "/flat_output", on_output,
+                                     QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                                durability=DurabilityPolicy.VOLATILE))
+    js_pub = rn.create_publisher(JointState, "/joint_states", qos)
+    odom_pub = rn.create_publisher(Odometry, "/odom", qos)
+    t0 = time.monotonic()
+    while (js_pub.get_subscription_count() < 1 or odom_pub.get_subscription_count() < 1 or out_sub.get_publisher_count() < 1) and time.monotonic() - t0 < 10:
+        time.sleep(0.01)
+    n_js = 10
+    stamps = [(2000 * 10**9) + k * 2 * 10**7 for k in range(n_js)]
+    for st in stamps:
+        js = JointState(name=["arm_joint"], position=[0.3])
+        js.header.stamp = Time(sec=st // 10**9, nanosec=st % 10**9)
+        js_pub.publish(js)
+        time.sleep(0.02)
+    time.sleep(0.3 - 0.02 * n_js if 0.3 > 0.02 * n_js else 0.0)
+    for st in stamps + [stamps[-1] + 10**8]:  # one more, past the tolerance, decides the last
+        o = Odometry()
+        o.header.stamp = Time(sec=st // 10**9, nanosec=st % 10**9)
+        o.header.frame_id = "world"
+        o.pose.pose.position.z = 1.0
+        o.pose.pose.orientation.w = 1.0
+        odom_pub.publish(o)
+        time.sleep(0.02)
+    end = time.monotonic() + 3.0
+    with cond:
+        while len(set(stamps) & set(got)) < n_js and time.monotonic() < end:
+            cond.wait(0.05)
+        n = len(set(stamps) & set(got))
+    h.check(n == n_js, f"joint states whose base poses come 0.3 s late all pair ({n_js})", f"{n} of {n_js} flat outputs; node:\n{node.tail(8)}")
 
 
 def scenario_params(h):
