@@ -98,8 +98,9 @@ pub struct RawRequest {
     pub related: Option<SampleIdentity>,
 }
 
-/// Decodes a request: its mapping, then the request itself (after the header for Cyclone).
-pub fn decode_request<Req: DeserializeOwned>(raw: &RawRequest) -> Result<(Mapping, Req), RpcError> {
+/// The mapping of a request (for Cyclone, its header read), before its body is decoded: a request
+/// whose body cannot be decoded can still be answered in its mapping.
+pub fn request_mapping(raw: &RawRequest) -> Result<Mapping, RpcError> {
     let p = &raw.payload;
     let header = || {
         if p.bytes.len() < 16 {
@@ -109,15 +110,27 @@ pub fn decode_request<Req: DeserializeOwned>(raw: &RawRequest) -> Result<(Mappin
             .map(|(h, _)| h)
             .map_err(|e| RpcError::Decode { mapping: "Cyclone", reason: format!("header: {e}") })
     };
-    let mapping = Mapping::of(raw.writer, raw.sequence_number, raw.related, header)?;
+    Mapping::of(raw.writer, raw.sequence_number, raw.related, header)
+}
+
+/// The request itself, in `mapping` (after the header for Cyclone).
+pub fn decode_body<Req: DeserializeOwned>(raw: &RawRequest, mapping: &Mapping) -> Result<Req, RpcError> {
+    let p = &raw.payload;
     // The Cyclone header is 16 bytes, a multiple of CDR's largest alignment (8): the request
     // decodes from the rest as from a payload of its own.
     let body = match mapping {
-        Mapping::Cyclone(_) => &p.bytes[16..],
+        Mapping::Cyclone(_) => p.bytes.get(16..).ok_or(RpcError::ShortHeader(p.bytes.len()))?,
         Mapping::FastDds { .. } => &p.bytes[..],
     };
-    let (req, _) = rustdds::serialization::deserialize_from_cdr_with_rep_id::<Req>(body, p.encoding).map_err(|e| RpcError::Decode { mapping: mapping.name(), reason: e.to_string() })?;
-    Ok((mapping, req))
+    rustdds::serialization::deserialize_from_cdr_with_rep_id::<Req>(body, p.encoding)
+        .map(|(req, _)| req)
+        .map_err(|e| RpcError::Decode { mapping: mapping.name(), reason: e.to_string() })
+}
+
+/// Decodes a request: its mapping, then the request itself.
+pub fn decode_request<Req: DeserializeOwned>(raw: &RawRequest) -> Result<(Mapping, Req), RpcError> {
+    let mapping = request_mapping(raw)?;
+    Ok((mapping, decode_body(raw, &mapping)?))
 }
 
 /// Encodes a reply in `mapping` (little-endian CDR): the payload, and the related sample
@@ -314,5 +327,7 @@ mod tests {
         bytes.extend([0xff; 6]);
         let raw = RawRequest { payload: payload(bytes), writer: w, sequence_number: SequenceNumber::from(1i64), related: None };
         assert!(matches!(decode_request::<Req>(&raw), Err(RpcError::Decode { mapping: "Cyclone", .. })));
+        // the mapping is known although the body is garbled: such a request can be answered
+        assert_eq!(request_mapping(&raw).unwrap(), Mapping::Cyclone(CycloneHeader { client: 1, sequence: 1 }));
     }
 }
