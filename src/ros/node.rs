@@ -144,6 +144,12 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     });
     let [list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv] = param_srvs;
     let (list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv) = (list_srv?, get_srv?, types_srv?, describe_srv?, set_srv?, atomic_srv?);
+    // The service endpoints are the participant's, not ros2-client's: enter them in the node's
+    // graph information, so ROS 2 tools list the services under the node.
+    for ep in [&flat_srv, &lift_srv, &list_srv, &get_srv, &types_srv, &describe_srv, &set_srv, &atomic_srv] {
+        node.add_reader(ep.requests.guid().into());
+        node.add_writer(rustdds::RTPSEntity::guid(&ep.replies).into());
+    }
     let events_pub: Publisher<ros2_client::parameters::raw::ParameterEvent> =
         node.create_publisher(&context.get_parameter_events_topic(), None).map_err(|e| dds_err("the /parameter_events publisher", e))?;
 

@@ -668,7 +668,8 @@ def scenario_b(h):
                 t.start()
             for t in ths:
                 t.join(60)
-            bad = [(i, k) for i in range(2) for k, r in enumerate(results[i])
+            bad = [(i, k, "no reply" if r is None else "failed: " + r.message if not r.success else "wrong poses")
+                   for i in range(2) for k, r in enumerate(results[i])
                    if r is None or not r.success or not poses_match(r.flat_outputs, refs[i], 1e-12)]
             h.check(len(results[0]) == len(results[1]) == 30 and not bad, f"{kind}: two clients at once each get their own answers",
                     f"{len(results[0])}/{len(results[1])} answers; wrong: {bad[:5]}")

@@ -375,6 +375,15 @@ def scenario_params(h):
     def value(**kw):
         return ParameterValue(**kw)
 
+    want = {node.fqn + "/" + n for n in ("to_flat_output", "lift_trajectory", "list_parameters", "get_parameters",
+                                          "get_parameter_types", "describe_parameters", "set_parameters", "set_parameters_atomically")}
+    by_node = set()
+    t0 = time.monotonic()
+    while not want <= by_node and time.monotonic() - t0 < 5:
+        by_node = {n for n, _ in rn.get_service_names_and_types_by_node("gf_params", "/harness")}
+        time.sleep(0.1)
+    h.check(want <= by_node, "the graph lists the node's services under its name (get_service_names_and_types_by_node)",
+            f"missing {sorted(want - by_node)}")
     names = call(ListParameters, "list_parameters", ListParameters.Request()).result.names
     h.check({"problem_file", "problem", "elements", "world_frame"} <= set(names), "list_parameters names the node's parameters", repr(names))
     got = call(GetParameters, "get_parameters", GetParameters.Request(names=["world_frame", "elements", "nope"])).values
