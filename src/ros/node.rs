@@ -5,12 +5,14 @@
 //! Threads: the DDS executor (subscription, services, status) and one solver thread. A new URDF is
 //! solved on the solver thread while the previous map keeps serving; the finished map replaces it
 //! in one pointer swap, and every request works on the snapshot it took when it arrived.
-//! Services use the Cyclone service mapping (`rq/<name>Request`, `rr/<name>Reply`, 16-byte request
-//! header), what rmw_cyclonedds speaks; ros2-client's parameter services are not started (they are
-//! tied to another mapping), parameters come from `--ros-args` only.
+//! Services (`rq/<name>Request`, `rr/<name>Reply`) answer each request in the service mapping it
+//! came in, Fast DDS or Cyclone ([`super::rpc`]); the parameter services are the node's own
+//! ([`super::params`], same endpoints: ros2-client's are tied to one mapping and not started).
 
 use super::args::{ParamValue, RosArgs};
 use super::msgs::*;
+use super::params::{self, Params};
+use super::rpc::{Payload, RawAdapter, RawRequest, RpcError, ServiceEndpoints, decode_body, decode_request, request_mapping};
 use super::service::{Decoded, Limits, LogLimiter, Served, ServiceReply, ServiceRequest, admit, fit_reply};
 use crate::error::{Error, Result};
 use crate::map::{FlatOutputMap, build_bundle};
@@ -20,7 +22,7 @@ use super::live::{Incoming, LiveEvent, LiveSettings, LiveState, base_sample, joi
 use crate::stream::BaseKind;
 use futures::StreamExt;
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName};
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, RwLock, mpsc};
 
@@ -49,40 +51,32 @@ fn latched() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+/// Services: reliable, volatile (what every RMW's service default matches). The depth is deeper
+/// than rmw's 10: all clients share one reply writer, and a reply lost in transit must still be in
+/// its history when the client asks again after many other clients' replies went out.
 fn service_qos() -> QosProfile {
-    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 200 })
 }
 
 fn dds_err(what: &str, e: impl std::fmt::Debug) -> Error {
     Error::Dds(format!("cannot create {what}: {e:?}"))
 }
 
-/// Where the problem comes from, read at start-up (a bad one is reported in the status).
-fn load_problem(s: &NodeSettings, node: &str) -> std::result::Result<Problem, String> {
-    let text = match (s.ros.param(node, "problem"), s.ros.param(node, "problem_file")) {
-        (Some(ParamValue::String(yaml)), _) => yaml.clone(),
-        (Some(other), _) => return Err(format!("parameter `problem` must be the problem YAML as a string, got {other:?}")),
-        (None, Some(ParamValue::String(path))) => std::fs::read_to_string(path).map_err(|e| format!("cannot read problem_file {path}: {e}"))?,
-        (None, Some(other)) => return Err(format!("parameter `problem_file` must be a path, got {other:?}")),
-        (None, None) => match &s.problem_file {
-            Some(path) => std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?,
-            None => return Err("no problem: set `-p problem_file:=PROBLEM.yaml` (or `-p problem:=<yaml>`, or `--problem FILE`)".into()),
-        },
-    };
-    let mut p = Problem::parse(&text).map_err(|e| e.to_string())?;
-    if let Some(v) = s.ros.param(node, "elements") {
-        match v {
-            ParamValue::Integer(m) if *m >= 1 && *m <= 512 => p.solver.elements = *m as usize,
-            other => return Err(format!("parameter `elements` must be an integer in 1..=512, got {other:?}")),
-        }
-    }
-    Ok(p)
+/// A job of the solver thread.
+enum Job {
+    /// A new robot_description.
+    Urdf(String),
+    /// A new problem (parameters set at run time): re-solve the current robot with it.
+    Problem(Box<Problem>),
 }
 
 /// Run the node until SIGINT / SIGTERM.
 pub fn run(settings: NodeSettings) -> Result<()> {
     // RustDDS logs through `log`; RUST_LOG selects, default warnings without RustDDS's chatter.
-    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error")).try_init();
+    // ros2-client's own ROS_DISTRO check is replaced by `check_ros_distro` (it calls every
+    // distribution but the one it was built for an ERROR), whatever RUST_LOG says.
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error")).parse_filters("ros2_client::distributions=off").try_init();
+    check_ros_distro(std::env::var("ROS_DISTRO").ok().as_deref());
     let ros = &settings.ros;
     let node_name = ros.node_name_or(DEFAULT_NODE);
     let namespace = ros.namespace_or("/");
@@ -106,7 +100,9 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         Some(path) => Some(std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.clone(), source: e })?),
         None => None,
     };
-    let problem = load_problem(&settings, &node_name);
+    // Where the problem comes from (a bad one is reported in the status).
+    let params = Params::from_args(ros, &node_name, settings.problem_file.clone());
+    let problem = params.problem();
 
     let shutdown = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -131,24 +127,32 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let status_topic = node.create_topic(&resolve("~/status")?, string_type, &latched()).map_err(|e| dds_err("~/status", e))?;
     let mut status_pub: Option<Publisher<StringMsg>> = None;
     let mut map_pub: Option<Publisher<FlatOutputMapMsg>> = None;
-    let flat_srv = node
-        .create_server::<Decoded<ToFlatOutputRequest>, ToFlatOutputResponse>(
-            ServiceMapping::Cyclone,
-            &resolve("~/to_flat_output")?,
-            &ServiceTypeName::new("geoflat_msgs", "ToFlatOutput"),
-            service_qos(),
-            service_qos(),
-        )
-        .map_err(|e| dds_err("~/to_flat_output", e))?;
-    let lift_srv = node
-        .create_server::<Decoded<LiftTrajectoryRequest>, LiftTrajectoryResponse>(
-            ServiceMapping::Cyclone,
-            &resolve("~/lift_trajectory")?,
-            &ServiceTypeName::new("geoflat_msgs", "LiftTrajectory"),
-            service_qos(),
-            service_qos(),
-        )
-        .map_err(|e| dds_err("~/lift_trajectory", e))?;
+    let node_name_dds = NodeName::new(&namespace, &node_name).map_err(|e| Error::Input(format!("node name: {e:?}")))?;
+    let flat_srv = service_endpoints(&context, &node_name_dds, &resolve("~/to_flat_output")?, "geoflat_msgs", "ToFlatOutput").map_err(|e| dds_err("~/to_flat_output", e))?;
+    let lift_srv = service_endpoints(&context, &node_name_dds, &resolve("~/lift_trajectory")?, "geoflat_msgs", "LiftTrajectory").map_err(|e| dds_err("~/lift_trajectory", e))?;
+
+    let param_srvs = [
+        "list_parameters",
+        "get_parameters",
+        "get_parameter_types",
+        "describe_parameters",
+        "set_parameters",
+        "set_parameters_atomically",
+    ]
+    .map(|n| {
+        let srv: String = n.split('_').map(|w| w[..1].to_uppercase() + &w[1..]).collect();
+        resolve(&format!("~/{n}")).and_then(|name| service_endpoints(&context, &node_name_dds, &name, "rcl_interfaces", &srv).map_err(|e| dds_err(n, e)))
+    });
+    let [list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv] = param_srvs;
+    let (list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv) = (list_srv?, get_srv?, types_srv?, describe_srv?, set_srv?, atomic_srv?);
+    // The service endpoints are the participant's, not ros2-client's: enter them in the node's
+    // graph information, so ROS 2 tools list the services under the node.
+    for ep in [&flat_srv, &lift_srv, &list_srv, &get_srv, &types_srv, &describe_srv, &set_srv, &atomic_srv] {
+        node.add_reader(ep.requests.guid().into());
+        node.add_writer(rustdds::RTPSEntity::guid(&ep.replies).into());
+    }
+    let events_pub: Publisher<ros2_client::parameters::raw::ParameterEvent> =
+        node.create_publisher(&context.get_parameter_events_topic(), None).map_err(|e| dds_err("the /parameter_events publisher", e))?;
 
     let stream_qos = QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 });
     // Inputs: reliable by default (what ros2 bag play and joint_state_publisher offer); best effort
@@ -193,7 +197,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let no_map = |last: &RwLock<String>| format!("no map yet ({})", last.read().map(|l| l.clone()).unwrap_or_default());
 
     // The solver thread: takes the newest URDF, solves it, swaps the map in.
-    let (jobs, job_rx) = mpsc::channel::<String>();
+    let (jobs, job_rx) = mpsc::channel::<Job>();
     {
         let served = Arc::clone(&served);
         let outgoing = outgoing.clone();
@@ -208,18 +212,38 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     }
 
     match &problem {
+        Ok(_) if desc_pub.is_some() => status(format!("using the URDF of --urdf (also published latched on {desc_name})")),
         Ok(_) => status(format!("waiting for {desc_name} (std_msgs/String, transient_local)")),
         Err(e) => status(format!("failed: {e}")),
     }
     if let (Some(p), Some(text)) = (&desc_pub, &urdf_from_file) {
         let _ = p.publish(StringMsg { data: text.clone() });
-        let _ = jobs.send(text.clone());
+        let _ = jobs.send(Job::Urdf(text.clone()));
     }
 
     let last_urdf: Mutex<Option<String>> = Mutex::new(urdf_from_file);
     let mut live_state = LiveState::default();
+    // (declared before the executor: its tasks borrow them)
+    let params = std::cell::RefCell::new(params);
+    let apply = |change: &params::Change| {
+        if let Some(p) = &change.problem {
+            status(format!("parameters changed: re-solving with {} elements", p.solver.elements));
+            let _ = jobs.send(Job::Problem(Box::new(p.clone())));
+        }
+        let _ = events_pub.publish(params::event(&fq_node, change));
+    };
     let executor = smol::LocalExecutor::new();
-    executor.spawn(node.spinner().map_err(|e| dds_err("the spinner", e))?.spin()).detach();
+    // The spinner runs on a thread of its own that outlives the node: dropping the node tells it
+    // to stop, which must find it still listening (else ros2-client logs an ERROR on exit).
+    let spinner = node.spinner().map_err(|e| dds_err("the spinner", e))?;
+    std::thread::Builder::new()
+        .name("geoflat-dds-spinner".into())
+        .spawn(move || {
+            if let Err(e) = smol::block_on(spinner.spin()) {
+                eprintln!("[geoflat] the DDS spinner stopped: {e:?}");
+            }
+        })
+        .map_err(|e| Error::Dds(format!("cannot start the spinner thread: {e}")))?;
     let publishing = async {
         while let Ok(out) = outgoing_rx.recv().await {
             match out {
@@ -238,7 +262,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
                     let mut l = last.lock().unwrap_or_else(|p| p.into_inner());
                     if l.as_deref() != Some(msg.data.as_str()) {
                         *l = Some(msg.data.clone());
-                        let _ = jobs.send(msg.data);
+                        let _ = jobs.send(Job::Urdf(msg.data));
                     }
                 }
                 Err(e) => eprintln!("[geoflat] robot_description: cannot read a message: {e:?}"),
@@ -248,15 +272,35 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     executor.spawn(descriptions).detach();
     let snapshot = || served.read().map(|g| g.clone()).unwrap_or(None);
     executor
-        .spawn(serve(&flat_srv, "to_flat_output", limits, |req| match snapshot() {
+        .spawn(serve_limited(&flat_srv, "to_flat_output", limits, |req| match snapshot() {
             Some(s) => s.to_flat_output(&req),
             None => ToFlatOutputResponse { message: no_map(&last_status), ..Default::default() },
         }))
         .detach();
     executor
-        .spawn(serve(&lift_srv, "lift_trajectory", limits, |req| match snapshot() {
+        .spawn(serve_limited(&lift_srv, "lift_trajectory", limits, |req| match snapshot() {
             Some(s) => s.lift_trajectory(&req),
             None => LiftTrajectoryResponse { message: no_map(&last_status), ..Default::default() },
+        }))
+        .detach();
+
+    // Parameter services: answers from one store; accepted sets re-solve and go to /parameter_events.
+    executor.spawn(serve(&list_srv, "list_parameters", |req| params.borrow().list(&req))).detach();
+    executor.spawn(serve(&get_srv, "get_parameters", |req| params.borrow().get_values(&req))).detach();
+    executor.spawn(serve(&types_srv, "get_parameter_types", |req| params.borrow().get_types(&req))).detach();
+    executor.spawn(serve(&describe_srv, "describe_parameters", |req| params.borrow().describe(&req))).detach();
+    executor
+        .spawn(serve(&set_srv, "set_parameters", |req| {
+            let (resp, changes) = params.borrow_mut().set_each(&req);
+            changes.iter().for_each(apply);
+            resp
+        }))
+        .detach();
+    executor
+        .spawn(serve(&atomic_srv, "set_parameters_atomically", |req| {
+            let (resp, change) = params.borrow_mut().set_atomically(&req);
+            change.iter().for_each(apply);
+            resp
         }))
         .detach();
 
@@ -309,6 +353,18 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     Ok(())
 }
 
+/// What the node says about `ROS_DISTRO`. The node's topics, services and graph entries work
+/// with every current ROS 2 (Humble, Jazzy, Kilted, Rolling; tested against Kilted's rclpy); only
+/// Humble's ros_discovery_info uses another GID size (24 bytes, 16 since Iron), so Humble's
+/// graph tools may not attribute the node's endpoints to its name.
+fn check_ros_distro(distro: Option<&str>) {
+    match distro.map(str::trim) {
+        Some("humble") => eprintln!("[geoflat] note: ROS_DISTRO=humble: topics and services work; Humble's tools may not list this node's endpoints under its name (graph GIDs use the Iron+ size)"),
+        Some("galactic" | "foxy") => eprintln!("[geoflat] warning: ROS_DISTRO={}: end-of-life distribution, untested", distro.unwrap_or_default()),
+        _ => {}
+    }
+}
+
 /// Publish `msg` latched through a new writer that replaces the one in `slot` (see `Outgoing`).
 fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rustdds::Topic, slot: &mut Option<Publisher<M>>, msg: M, what: &str) {
     match node.create_publisher::<M>(topic, Some(latched())) {
@@ -320,15 +376,53 @@ fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rust
     }
 }
 
-/// Answer every request of `server` with `answer` (one at a time, in arrival order). Every request
-/// whose header can be read gets a reply: an undecodable one or one over a limit is refused at once
-/// (`admit`), an answer over `max_reply_bytes` is replaced by a refusal (`fit_reply`), a panic in
-/// `answer` or a failed send becomes a refusal sent in its place; so one bad request or reply never
-/// leaves the service silent. Requests without a readable header are logged (rate-limited).
-async fn serve<Req, Resp>(server: &Server<Decoded<Req>, Resp>, name: &str, limits: Limits, answer: impl Fn(Req) -> Resp)
+/// The request reader and reply writer of the service `pkg/srv/<srv>` named `name`, on raw
+/// payloads (see [`super::rpc`]: each request is answered in the mapping it came in).
+fn service_endpoints(context: &Context, node: &NodeName, name: &Name, pkg: &str, srv: &str) -> std::result::Result<ServiceEndpoints, rustdds::dds::result::CreateError> {
+    let dp = context.domain_participant();
+    let qos: rustdds::QosPolicies = service_qos().into();
+    let rq = dp.create_topic(name.to_dds_name("rq", node, "Request"), format!("{pkg}::srv::dds_::{srv}_Request_"), &qos, rustdds::TopicKind::NoKey)?;
+    let rr = dp.create_topic(name.to_dds_name("rr", node, "Reply"), format!("{pkg}::srv::dds_::{srv}_Response_"), &qos, rustdds::TopicKind::NoKey)?;
+    let requests = dp.create_subscriber(&qos)?.create_simple_datareader_no_key::<Payload, RawAdapter>(&rq, Some(qos.clone()))?;
+    let replies = dp.create_publisher(&qos)?.create_datawriter_no_key::<Payload, RawAdapter>(&rr, Some(qos))?;
+    Ok(ServiceEndpoints::new(requests, replies))
+}
+
+/// Answer every request of one service with `answer` (one at a time, in arrival order), each in
+/// the mapping it came in.
+async fn serve<Req, Resp>(ep: &ServiceEndpoints, name: &str, answer: impl Fn(Req) -> Resp)
 where
-    Req: ros2_client::Message + ServiceRequest + Clone + 'static,
-    Resp: ros2_client::Message + ServiceReply + Clone + 'static,
+    Req: serde::de::DeserializeOwned,
+    Resp: serde::Serialize,
+{
+    ep.requests
+        .as_async_stream()
+        .for_each(|r| async {
+            match r {
+                Ok(sample) => match decode_request::<Req>(&RawRequest::from_sample(sample)) {
+                    Ok((mapping, req)) => {
+                        if let Err(e) = ep.reply(&mapping, &answer(req)).await {
+                            eprintln!("[geoflat] {name}: {e}");
+                        }
+                    }
+                    Err(e) => eprintln!("[geoflat] {name}: {e}"),
+                },
+                Err(e) => eprintln!("[geoflat] {name}: unreadable request: {e:?}"),
+            }
+        })
+        .await
+}
+
+/// Answer every request of a geoflat service, each in the mapping it came in, so that no request
+/// whose header can be read goes unanswered: an undecodable one or one over a limit is refused at
+/// once ([`admit`]), an answer over `max_reply_bytes` is replaced by a refusal ([`fit_reply`]), a
+/// panic in `answer` becomes a refusal, and a reply that cannot be written (a full reliable window:
+/// a slow or vanished client) is retried for about 2 s, then replaced by a refusal. Requests
+/// without a readable header and refusals are logged, at most once a second.
+async fn serve_limited<Req, Resp>(ep: &ServiceEndpoints, name: &str, limits: Limits, answer: impl Fn(Req) -> Resp)
+where
+    Req: serde::de::DeserializeOwned + ServiceRequest,
+    Resp: ServiceReply,
 {
     let every = std::time::Duration::from_secs(1);
     let refused_log = std::cell::RefCell::new(LogLimiter::new(every));
@@ -339,47 +433,53 @@ where
             eprintln!("[geoflat] {name}: {text}{more}");
         }
     };
-    server
-        .receive_request_stream()
+    ep.requests
+        .as_async_stream()
         .for_each(|r| async {
-            match r {
-                Ok((id, req)) => {
-                    let resp = match admit::<Req, Resp>(req, &limits) {
-                        Err(refusal) => {
-                            log(&refused_log, format!("refused a request: {}", refusal.message()));
-                            refusal
-                        }
-                        Ok(req) => match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| answer(req))) {
-                            Ok(resp) => fit_reply(resp, &limits),
-                            Err(_) => Resp::refusal("internal error while answering this request (logged); the service goes on".into()),
-                        },
-                    };
-                    // A full reliable send window (a slow or vanished reader that has not
-                    // acknowledged the last replies) gives WouldBlock after 100 ms: retry the
-                    // reply for up to 2 s before giving up on it, then send a refusal.
-                    let mut attempts = 0;
-                    let failed = loop {
-                        attempts += 1;
-                        match server.async_send_response(id, resp.clone()).await {
-                            Ok(()) => break None,
-                            Err(ros2_client::WriteError::WouldBlock { .. }) if attempts < 20 => continue,
-                            Err(e) => break Some(e),
-                        }
-                    };
-                    if let Some(e) = failed {
-                        log(&refused_log, format!("cannot send a reply after {attempts} attempt(s) ({e:?}); sending a refusal instead"));
-                        let _ = server.async_send_response(id, Resp::refusal(format!("the reply could not be sent: {e:?}"))).await;
-                    }
+            let sample = match r {
+                Ok(sample) => sample,
+                Err(e) => return log(&unreadable_log, format!("a request without a readable header, not answered: {e:?}")),
+            };
+            let raw = RawRequest::from_sample(sample);
+            let mapping = match request_mapping(&raw) {
+                Ok(m) => m,
+                Err(e) => return log(&unreadable_log, format!("a request without a readable header, not answered: {e}")),
+            };
+            let req = match decode_body::<Req>(&raw, &mapping) {
+                Ok(r) => Decoded::Request(r),
+                Err(RpcError::Decode { reason, .. }) => Decoded::Undecodable(reason),
+                Err(e) => Decoded::Undecodable(e.to_string()),
+            };
+            let resp = match admit::<Req, Resp>(req, &limits) {
+                Err(refusal) => {
+                    log(&refused_log, format!("refused a request: {}", refusal.message()));
+                    refusal
                 }
-                Err(e) => log(&unreadable_log, format!("a request without a readable header, not answered: {e:?}")),
+                Ok(req) => match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| answer(req))) {
+                    Ok(resp) => fit_reply(resp, &limits),
+                    Err(_) => Resp::refusal("internal error while answering this request (logged); the service goes on".into()),
+                },
+            };
+            let mut attempts = 0;
+            let failed = loop {
+                attempts += 1;
+                match ep.reply(&mapping, &resp).await {
+                    Ok(()) => break None,
+                    Err(RpcError::Write(_)) if attempts < 20 => smol::Timer::after(std::time::Duration::from_millis(100)).await,
+                    Err(e) => break Some(e),
+                };
+            };
+            if let Some(e) = failed {
+                log(&refused_log, format!("cannot send a reply after {attempts} attempt(s) ({e}); sending a refusal instead"));
+                let _ = ep.reply(&mapping, &Resp::refusal(format!("the reply could not be sent: {e}"))).await;
             }
         })
         .await
 }
 
 fn solver_thread(
-    jobs: mpsc::Receiver<String>,
-    problem: std::result::Result<Problem, String>,
+    jobs: mpsc::Receiver<Job>,
+    mut problem: std::result::Result<Problem, String>,
     frame_id: String,
     desc: String,
     served: Arc<RwLock<Option<Arc<Served>>>>,
@@ -387,11 +487,18 @@ fn solver_thread(
     status: impl Fn(String),
 ) {
     let mut generation = 0u32;
-    while let Ok(mut urdf) = jobs.recv() {
-        // Only the newest description matters.
-        while let Ok(newer) = jobs.try_recv() {
-            urdf = newer;
+    let mut current: Option<String> = None;
+    while let Ok(job) = jobs.recv() {
+        // Only the newest description and the newest problem matter.
+        let mut next = Some(job);
+        while let Some(job) = next.take().or_else(|| jobs.try_recv().ok()) {
+            match job {
+                Job::Urdf(u) => current = Some(u),
+                Job::Problem(p) => problem = Ok(*p),
+            }
         }
+        let Some(urdf) = &current else { continue };
+        let urdf = urdf.clone();
         let problem = match &problem {
             Ok(p) => p,
             Err(e) => {
