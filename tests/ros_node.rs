@@ -128,7 +128,10 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
     };
     let envs = [("LD_LIBRARY_PATH", format!("{prefix}/lib")), ("PYTHONPATH", format!("{prefix}/lib/python3.11/site-packages"))];
     let out = common::netns::run_script(&py, "tests/ros/test_rclpy.py", &["all", "mixed", "discovery", "params"], &envs, Duration::from_secs(600), "rclpy scenarios");
-    assert!(!out.contains("skipped"), "the rclpy suite did not run:\n{out}");
+    // The whole suite skips with a line "skipped: ..." (no rclpy, no messages); a scenario that
+    // needs what this transport lacks (raw-byte calls: i, j, k) says so indented, and scenario l
+    // covers large replies through rclpy's own client.
+    assert!(!out.lines().any(|l| l.starts_with("skipped")), "the rclpy suite did not run:\n{out}");
     let checks = out.lines().filter(|l| l.starts_with("ok ")).count();
     // "=== NAME: 4.5 s" closes each scenario that ran
     let scenarios: Vec<&str> = out

@@ -2012,8 +2012,40 @@ def scenario_k(h, seconds=None):
     h.teardown()
 
 
+def scenario_l(h):
+    """Large replies through the transport's own typed client (with rclpy: Fast DDS, where scenario
+    i's raw calls are not available): ToFlatOutput replies of 1 KB .. 10 MB equal `geoflat eval`,
+    and a small call after each one is answered."""
+    d = h.open()
+    rng = random.Random(1717)
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_l", extra_params=("max_batch:=2000000",))
+    tfo, _ = h.clients(node)
+    pool, lines = rocket_pool(rng, 500)
+    ref = h.cli_eval(m.map_json, lines)
+    h.require(all("position" in r for r in ref), "geoflat eval answers the 500 reference configurations", str(ref[:2]))
+    for label, nbytes in (("1 KB", 1000), ("100 KB", 100_000), ("1 MB", 1_000_000), ("10 MB", 10_000_000)):
+        n = configs_for_reply(nbytes)
+        req = M.ToFlatOutput_Request(configurations=[M.JointState(name=list(ROCKET_JOINTS), position=list(pool[k % len(pool)])) for k in range(n)])
+        t0 = time.perf_counter()
+        r = tfo.call(req, 180.0)
+        dt = time.perf_counter() - t0
+        bad = None
+        if r is None or not r.success or len(r.flat_outputs) != n:
+            bad = "no answer" if r is None else f"success={r.success}, {len(r.flat_outputs)} flat outputs, message {r.message!r}"
+        else:
+            for k in range(n):
+                want, got = ref[k % len(pool)]["position"], r.flat_outputs[k].position
+                if abs(got.x - want[0]) > 1e-12 or abs(got.z - want[2]) > 1e-12:
+                    bad = f"flat output {k}: ({got.x}, {got.z}) vs {want}"
+                    break
+        h.check(bad is None, f"typed reply of {label} ({n} flat outputs, round trip {dt:.2f} s) equals `geoflat eval`", str(bad))
+        r = tfo.call(M.ToFlatOutput_Request(configurations=[M.JointState(name=list(ROCKET_JOINTS), position=list(pool[0]))]), 10.0)
+        h.check(r is not None and r.success, f"a small call after the {label} reply is answered")
+    h.teardown()
+
+
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
-             "i": scenario_i, "j": scenario_j, "k": scenario_k}
+             "i": scenario_i, "j": scenario_j, "k": scenario_k, "l": scenario_l}
 EXTRA = {"bench": scenario_bench, "bench_large": scenario_bench_large, "soak_victim": scenario_soak_victim}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
