@@ -145,7 +145,8 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
     println!("{summary}");
     // .ci/test prints it after the run (cargo test hides a passing test's output)
     let _ = std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/target/rclpy_suite_summary.txt"), format!("{summary}\n"));
-    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "mixed", "discovery", "params"], "{out}");
+    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "mixed", "discovery", "params"], "{out}");
+    assert!(out.lines().any(|l| l.starts_with("ok   [l] typed reply of 10 MB")), "large replies to rclpy not checked:\n{out}");
     assert!(checks >= 300, "only {checks} checks ran:\n{out}");
 }
 

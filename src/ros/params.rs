@@ -15,7 +15,7 @@ use ros2_client::rcl_interfaces::*;
 use std::collections::BTreeMap;
 
 /// The parameters the node declares: name, read-only, description.
-const DECLARED: [(&str, bool, &str); 10] = [
+const DECLARED: [(&str, bool, &str); 13] = [
     ("problem_file", false, "path of the problem YAML (ignored while `problem` is a non-empty string)"),
     ("problem", false, "the problem YAML as a string; takes precedence over problem_file unless empty"),
     ("elements", false, "number of finite elements, overrides the problem's (1..=512)"),
@@ -26,6 +26,9 @@ const DECLARED: [(&str, bool, &str); 10] = [
     ("pairing_tolerance", true, "s, joint state / base pose pairing"),
     ("flat_output_frame", true, "child frame of /tf"),
     ("input_reliability", true, "reliable | best_effort"),
+    ("max_batch", true, "largest ToFlatOutput request (configurations or base poses)"),
+    ("max_lift_points", true, "largest LiftTrajectory request (trajectory points)"),
+    ("max_reply_bytes", true, "largest service reply (bytes); a larger one is refused"),
 ];
 
 /// Current parameter values (unset parameters are absent).
