@@ -198,3 +198,76 @@ fn requests_always_decode_and_limits_refuse_by_name() {
     assert_eq!(log.allow(t0 + std::time::Duration::from_millis(1001)), Some(9));
     assert_eq!(log.allow(t0 + std::time::Duration::from_millis(1500)), None);
 }
+
+mod payload_fuzz {
+    //! Property (issue 13 item 6, the DDS request surface): any mutation of a valid request
+    //! payload, decoded as the node decodes it, admitted under the limits and answered by the pure
+    //! handlers, gives an answer (never a panic): the right answer, or success = false with a reason.
+    use super::*;
+    use geoflat::ros::service::{Decoded, Limits, admit, fit_reply};
+    use proptest::prelude::*;
+    use rustdds::RepresentationIdentifier as Rep;
+    use rustdds::serialization::{deserialize_from_cdr_with_rep_id, to_writer_with_rep_id};
+    use std::sync::OnceLock;
+
+    fn served() -> &'static Served {
+        static S: OnceLock<Served> = OnceLock::new();
+        S.get_or_init(am)
+    }
+
+    fn mutate(mut b: Vec<u8>, ops: &[(f64, u8, u8)]) -> Vec<u8> {
+        for &(at, byte, op) in ops {
+            if b.is_empty() {
+                break;
+            }
+            let i = ((at * b.len() as f64) as usize).min(b.len() - 1);
+            match op % 4 {
+                0 => b[i] = byte,
+                1 => b.truncate(i),
+                2 => b.insert(i, byte),
+                _ => b[i] ^= 1 << (byte % 8),
+            }
+        }
+        b
+    }
+
+    fn cases() -> u32 {
+        std::env::var("GEOFLAT_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+        #[test]
+        fn mutated_requests_are_answered(n in 1usize..6, ops in prop::collection::vec((0.0..1.0f64, any::<u8>(), any::<u8>()), 1..5), lift in any::<bool>()) {
+            let limits = Limits::default();
+            if lift {
+                let traj = LiftTrajectoryRequest { jerks: vec![Default::default(); n], ..Default::default() };
+                let mut bytes = Vec::new();
+                to_writer_with_rep_id(&mut bytes, &traj, Rep::CDR_LE).unwrap();
+                let b = mutate(bytes, &ops);
+                let d = deserialize_from_cdr_with_rep_id::<Decoded<LiftTrajectoryRequest>>(&b, Rep::CDR_LE).map(|(d, _)| d);
+                let d = d.unwrap_or_else(|e| Decoded::Undecodable(e.to_string()));
+                let resp = match admit::<_, LiftTrajectoryResponse>(d, &limits) {
+                    Ok(req) => fit_reply(served().lift_trajectory(&req), &limits),
+                    Err(refusal) => refusal,
+                };
+                prop_assert!(resp.success || !resp.message.is_empty(), "a refusal without a reason");
+            } else {
+                let req = ToFlatOutputRequest { configurations: (0..n).map(|k| config(&["arm_joint"], &[0.3 * k as f64])).collect(), base_poses: (0..n).map(|k| base(k as f64, 1.0, 0.2)).collect() };
+                let mut bytes = Vec::new();
+                to_writer_with_rep_id(&mut bytes, &req, Rep::CDR_LE).unwrap();
+                let b = mutate(bytes, &ops);
+                let d = deserialize_from_cdr_with_rep_id::<Decoded<ToFlatOutputRequest>>(&b, Rep::CDR_LE).map(|(d, _)| d);
+                let d = d.unwrap_or_else(|e| Decoded::Undecodable(e.to_string()));
+                let resp = match admit::<_, ToFlatOutputResponse>(d, &limits) {
+                    Ok(r) => fit_reply(served().to_flat_output(&r), &limits),
+                    Err(refusal) => refusal,
+                };
+                prop_assert!(resp.success || !resp.message.is_empty(), "a refusal without a reason");
+                if resp.success {
+                    prop_assert!(resp.flat_outputs.iter().all(|p| p.position.x.is_finite() && p.position.z.is_finite()));
+                }
+            }
+        }
+    }
+}
