@@ -38,7 +38,8 @@ fn main() {
             ok = lifted.iter().filter(|l| l.ok).count();
         }
         println!("lift {name}: 1000 samples with derivatives: median {:.2} ms ({ok} ok)", median(times));
-        let poses: Vec<PlanSample> = samples.iter().map(|s| PlanSample { t: s.t, pose: [s.y[0].c[0], s.y[1].c[0], s.y[2].c[0]], derivatives: [None; 4] }).collect();
+        let poses: Vec<PlanSample> =
+            samples.iter().map(|s| PlanSample { t: s.t, pose: [s.y[0].c[0], s.y[1].c[0], s.y[2].c[0]], derivatives: [None; 4] }).collect();
         let mut times = Vec::new();
         for _ in 0..30 {
             let t = Instant::now();

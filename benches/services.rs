@@ -34,7 +34,9 @@ fn main() {
     // 100 configurations spread over the shape space and the plane
     let req = ToFlatOutputRequest {
         configurations: (0..100).map(|k| JointState { name: vec!["arm_joint".into()], position: vec![-3.0 + 0.06 * k as f64], ..Default::default() }).collect(),
-        base_poses: (0..100).map(|k| Pose { position: Point { x: 0.1 * k as f64, y: 0.0, z: -0.05 * k as f64 }, orientation: Quaternion::about_y(0.03 * k as f64) }).collect(),
+        base_poses: (0..100)
+            .map(|k| Pose { position: Point { x: 0.1 * k as f64, y: 0.0, z: -0.05 * k as f64 }, orientation: Quaternion::about_y(0.03 * k as f64) })
+            .collect(),
     };
     let body = cdr(&req);
     let mut cyclone = cdr(&CycloneHeader { client: 0x0110_2233_4455_6677, sequence: 1 });
@@ -42,13 +44,24 @@ fn main() {
     let fast_writer = GUID::from_bytes([0x01, 0x0f, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 0, 0, 1, 0x03]);
     let fast_reader = GUID::from_bytes([0x01, 0x0f, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 0, 0, 2, 0x04]);
     let cases = [
-        ("Cyclone", RawRequest { payload: Payload { bytes: Bytes::from(cyclone), encoding: RepresentationIdentifier::CDR_LE }, writer: GUID::from_bytes([0x01, 0x10, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 0, 0, 1, 0x03]), sequence_number: SequenceNumber::from(1i64), related: None }),
-        ("Fast DDS", RawRequest {
-            payload: Payload { bytes: Bytes::from(body), encoding: RepresentationIdentifier::CDR_LE },
-            writer: fast_writer,
-            sequence_number: SequenceNumber::from(1i64),
-            related: Some(SampleIdentity { writer_guid: fast_reader, sequence_number: SequenceNumber::UNKNOWN }),
-        }),
+        (
+            "Cyclone",
+            RawRequest {
+                payload: Payload { bytes: Bytes::from(cyclone), encoding: RepresentationIdentifier::CDR_LE },
+                writer: GUID::from_bytes([0x01, 0x10, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 0, 0, 1, 0x03]),
+                sequence_number: SequenceNumber::from(1i64),
+                related: None,
+            },
+        ),
+        (
+            "Fast DDS",
+            RawRequest {
+                payload: Payload { bytes: Bytes::from(body), encoding: RepresentationIdentifier::CDR_LE },
+                writer: fast_writer,
+                sequence_number: SequenceNumber::from(1i64),
+                related: Some(SampleIdentity { writer_guid: fast_reader, sequence_number: SequenceNumber::UNKNOWN }),
+            },
+        ),
     ];
     for (mapping, raw) in &cases {
         let mut decode = Vec::new();

@@ -5,8 +5,8 @@
 
 use crate::error::{Error, Result, known_names};
 use crate::lie::{Group, Planar};
-use crate::model::urdf::FREE_FLYER_JOINTS;
 use crate::model::planar::{PlanarFrames, rotate};
+use crate::model::urdf::FREE_FLYER_JOINTS;
 use crate::model::{JointKind, Model};
 use crate::problem::{ActuatorKind, FreeFlyerKind, Problem, Symmetry, SymmetryKind};
 use crate::real::Real;
@@ -173,7 +173,11 @@ impl Bundle {
                 let mut sym = Vec::new();
                 for n in symj {
                     if !joints.contains(n) {
-                        model.joint_index(n).ok_or_else(|| Error::UnknownName { kind: "joint", name: n.clone(), hint: format!(" in symmetry{}", joint_names()) })?;
+                        model.joint_index(n).ok_or_else(|| Error::UnknownName {
+                            kind: "joint",
+                            name: n.clone(),
+                            hint: format!(" in symmetry{}", joint_names()),
+                        })?;
                         return Err(Error::Problem(format!("symmetry joint '{n}' is missing from base.joints (the group moves the base)")));
                     }
                     sym.push(coord_named(n, "symmetry")?);
@@ -181,7 +185,9 @@ impl Bundle {
                 (base, sym)
             }
             (Some(_), None, Symmetry::Kind(k)) => {
-                return Err(Error::Problem(format!("symmetry: {k:?} is for a free-flyer base; with base joints list the symmetry joints, e.g. [base_x, base_z]").to_lowercase()));
+                return Err(Error::Problem(
+                    format!("symmetry: {k:?} is for a free-flyer base; with base joints list the symmetry joints, e.g. [base_x, base_z]").to_lowercase(),
+                ));
             }
             (None, Some(FreeFlyerKind::Planar), Symmetry::Kind(k)) => {
                 let base: Vec<usize> = FREE_FLYER_JOINTS.iter().map(|n| coord_named(n, "free_flyer")).collect::<Result<_>>()?;
@@ -307,7 +313,10 @@ impl Bundle {
             model.link_index(name).ok_or_else(|| Error::UnknownName {
                 kind: "link",
                 name: name.into(),
-                hint: format!(" in actuator '{what}'{}", known_names(model.links.iter().filter(|l| !l.name.starts_with("free_flyer_link")).map(|l| l.name.as_str()))),
+                hint: format!(
+                    " in actuator '{what}'{}",
+                    known_names(model.links.iter().filter(|l| !l.name.starts_with("free_flyer_link")).map(|l| l.name.as_str()))
+                ),
             })
         };
         let vec3 = |v: &[f64; 3], what: &str| -> Result<Vector3<f64>> {
@@ -325,10 +334,7 @@ impl Bundle {
                     if f.point.iter().any(|x| !x.is_finite()) || f.directions.is_empty() {
                         return Err(Error::Problem(format!("actuator '{}': point must be finite and directions non-empty", a.name)));
                     }
-                    f.directions
-                        .iter()
-                        .map(|d| Ok(Input::Force { link, point: Vector3::from(f.point), dir: vec3(d, &a.name)? }))
-                        .collect::<Result<Vec<_>>>()?
+                    f.directions.iter().map(|d| Ok(Input::Force { link, point: Vector3::from(f.point), dir: vec3(d, &a.name)? })).collect::<Result<Vec<_>>>()?
                 }
                 ActuatorKind::Torque(t) => {
                     let link = link_named(&t.link, &a.name)?;
@@ -461,7 +467,8 @@ impl Bundle {
             rank = rank.max(sv.iter().filter(|x| **x > 1e-9 * smax.max(1e-300)).count());
         }
         if rank != dim_g {
-            let names: Vec<String> = self.actuators.iter().map(|a| format!("{} ({} input{})", a.name, a.inputs.len(), if a.inputs.len() == 1 { "" } else { "s" })).collect();
+            let names: Vec<String> =
+                self.actuators.iter().map(|a| format!("{} ({} input{})", a.name, a.inputs.len(), if a.inputs.len() == 1 { "" } else { "s" })).collect();
             return Err(Error::RankMismatch {
                 rank_f: rank,
                 dim_g,

@@ -15,9 +15,7 @@
 
 use std::fmt;
 use std::iter::{Product, Sum};
-use std::ops::{
-    Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Rem, RemAssign, Sub, SubAssign,
-};
+use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Rem, RemAssign, Sub, SubAssign};
 
 use approx::{AbsDiffEq, RelativeEq, UlpsEq};
 use nalgebra::{ComplexField, Field, RealField, SimdValue};
@@ -179,9 +177,7 @@ impl<const N: usize> Jet<N> {
         let mut v = [0.0; N];
         v[0] = v0;
         for k in 1..N {
-            let s: f64 = (1..=k)
-                .map(|j| ((r + 1.0) * j as f64 - k as f64) * u[j] * v[k - j])
-                .sum();
+            let s: f64 = (1..=k).map(|j| ((r + 1.0) * j as f64 - k as f64) * u[j] * v[k - j]).sum();
             v[k] = s / (k as f64 * u[0]);
         }
         Self::new(v)
@@ -235,27 +231,17 @@ impl<const N: usize> Jet<N> {
 
     /// Logarithm to base `base` (`ln self / ln base`).
     pub fn log(self, base: Self) -> Self {
-        if base.is_constant() {
-            self.ln()
-                .scale(1.0 / base.c[0].ln())
-                .with_re(self.c[0].log(base.c[0]))
-        } else {
-            self.ln() / base.ln()
-        }
+        if base.is_constant() { self.ln().scale(1.0 / base.c[0].ln()).with_re(self.c[0].log(base.c[0])) } else { self.ln() / base.ln() }
     }
 
     /// Base-2 logarithm.
     pub fn log2(self) -> Self {
-        self.ln()
-            .scale(std::f64::consts::LOG2_E)
-            .with_re(self.c[0].log2())
+        self.ln().scale(std::f64::consts::LOG2_E).with_re(self.c[0].log2())
     }
 
     /// Base-10 logarithm.
     pub fn log10(self) -> Self {
-        self.ln()
-            .scale(std::f64::consts::LOG10_E)
-            .with_re(self.c[0].log10())
+        self.ln().scale(std::f64::consts::LOG10_E).with_re(self.c[0].log10())
     }
 
     /// Square root.
@@ -462,11 +448,7 @@ impl<const N: usize> Jet<N> {
 
     /// `|self|`: the jet times the sign of its value part.
     pub fn abs(self) -> Self {
-        if self.c[0].is_sign_negative() {
-            -self
-        } else {
-            self
-        }
+        if self.c[0].is_sign_negative() { -self } else { self }
     }
 
     /// The constant jet `signum(c[0])` (derivative zero almost everywhere).
@@ -806,11 +788,7 @@ impl<const N: usize> Signed for Jet<N> {
         Jet::abs(*self)
     }
     fn abs_sub(&self, other: &Self) -> Self {
-        if self.c[0] <= other.c[0] {
-            Self::zero()
-        } else {
-            *self - *other
-        }
+        if self.c[0] <= other.c[0] { Self::zero() } else { *self - *other }
     }
     fn signum(&self) -> Self {
         Jet::signum(*self)
@@ -973,11 +951,7 @@ impl<const N: usize> ComplexField for Jet<N> {
     }
     #[inline]
     fn argument(self) -> Self {
-        if self.c[0] < 0.0 {
-            Self::constant(std::f64::consts::PI)
-        } else {
-            Self::zero()
-        }
+        if self.c[0] < 0.0 { Self::constant(std::f64::consts::PI) } else { Self::zero() }
     }
     #[inline]
     fn norm1(self) -> Self {
@@ -1177,20 +1151,12 @@ impl<const N: usize> RealField for Jet<N> {
     /// By value part (the other argument's derivatives are discarded); NaN values lose.
     #[inline]
     fn max(self, other: Self) -> Self {
-        if other.c[0] > self.c[0] || self.c[0].is_nan() {
-            other
-        } else {
-            self
-        }
+        if other.c[0] > self.c[0] || self.c[0].is_nan() { other } else { self }
     }
     /// By value part (the other argument's derivatives are discarded); NaN values lose.
     #[inline]
     fn min(self, other: Self) -> Self {
-        if other.c[0] < self.c[0] || self.c[0].is_nan() {
-            other
-        } else {
-            self
-        }
+        if other.c[0] < self.c[0] || self.c[0].is_nan() { other } else { self }
     }
     /// By value part; never panics (unlike `f64::clamp` with `min > max`).
     #[inline]

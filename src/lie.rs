@@ -200,9 +200,7 @@ impl Group {
     /// velocity `omega0` (a winding rotation): Omega = Ad_{exp(-zeta)} omega0 + dexp(zeta, zeta').
     pub fn omega<T: Real>(&self, zeta: &[T], dzeta: &[T], omega0: &[f64]) -> Vec<T> {
         match self {
-            Group::Translation1 { .. } | Group::Translation2 => {
-                zeta.iter().zip(dzeta).zip(omega0).map(|((_, d), o)| *d + T::c(*o)).collect()
-            }
+            Group::Translation1 { .. } | Group::Translation2 => zeta.iter().zip(dzeta).zip(omega0).map(|((_, d), o)| *d + T::c(*o)).collect(),
             Group::Se2 => {
                 let e = self.exp(zeta);
                 let (s1, s2, d1, d2) = vcoef(zeta[2]);
@@ -212,10 +210,7 @@ impl Group {
                 let jdv = jmul(dv);
                 let w1 = dzeta[2];
                 // t' = V'(w) w' v + V(w) v'
-                let dt = [
-                    (v[0] * d1 + jv[0] * d2) * w1 + dv[0] * s1 + jdv[0] * s2,
-                    (v[1] * d1 + jv[1] * d2) * w1 + dv[1] * s1 + jdv[1] * s2,
-                ];
+                let dt = [(v[0] * d1 + jv[0] * d2) * w1 + dv[0] * s1 + jdv[0] * s2, (v[1] * d1 + jv[1] * d2) * w1 + dv[1] * s1 + jdv[1] * s2];
                 let mut out = self.body_velocity(&e, w1, dt);
                 if omega0.iter().any(|x| *x != 0.0) {
                     let o: Vec<T> = omega0.iter().map(|x| T::c(*x)).collect();

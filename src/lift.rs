@@ -340,7 +340,14 @@ impl<'a> Lifter<'a> {
         let f = sol.f;
         let tau = nalgebra::DVector::from_column_slice(&sol.tau);
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        if !(finite(&q) && finite(&qd) && finite(&qdd) && finite(f.as_slice()) && finite(tau.as_slice()) && sol.residual.is_finite() && sol.regularity.is_finite()) {
+        if !(finite(&q)
+            && finite(&qd)
+            && finite(&qdd)
+            && finite(f.as_slice())
+            && finite(tau.as_slice())
+            && sol.residual.is_finite()
+            && sol.regularity.is_finite())
+        {
             return LiftedSample::failed(t, "the lift gave non-finite values: the sample is out of range (too large a pose, rate or time step)".into());
         }
         // A bounded SVD (nalgebra's unbounded one may iterate forever on extreme entries).

@@ -235,7 +235,6 @@ impl<'l, 'a> LiftSession<'l, 'a> {
         LiftSession { lifter, seed, stream: lifter.stream(seed), sequencer: Sequencer::default(), counts: LiftCounts::default() }
     }
 
-
     fn error(&mut self, out: &mut impl Write, e: &str) -> std::io::Result<()> {
         self.counts.flagged += 1;
         writeln!(out, "{}", json!({"ok": false, "error": e}))
@@ -261,7 +260,8 @@ impl<'l, 'a> LiftSession<'l, 'a> {
                 let t = if t.is_finite() { t } else { times[k] };
                 let v = sample_json(bundle, t, &r);
                 if result.is_ok() {
-                    result = (if first { Ok(()) } else { out.write_all(b",") }).and_then(|_| serde_json::to_writer(&mut *out, &v).map_err(std::io::Error::other));
+                    result =
+                        (if first { Ok(()) } else { out.write_all(b",") }).and_then(|_| serde_json::to_writer(&mut *out, &v).map_err(std::io::Error::other));
                 }
                 first = false;
             });

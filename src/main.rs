@@ -2,15 +2,19 @@
 
 use clap::{Parser, Subcommand};
 use geoflat::error::Error;
+use geoflat::lift::{LiftOptions, Lifter};
 use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
-use geoflat::lift::{LiftOptions, Lifter};
 use geoflat::section::{Progress, Solver};
 use std::io::Write;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "geoflat", version, about = "Find a robot's geometric flat output from its URDF (Welde & Kumar), verify it, evaluate it, lift flat-output plans to motions and inputs, serve it over ROS 2, and replay recorded bags")]
+#[command(
+    name = "geoflat",
+    version,
+    about = "Find a robot's geometric flat output from its URDF (Welde & Kumar), verify it, evaluate it, lift flat-output plans to motions and inputs, serve it over ROS 2, and replay recorded bags"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -116,7 +120,7 @@ enum Command {
     MassMatrix {
         urdf: String,
         /// Attach a planar free-flyer (virtual joints free_flyer_x/z/pitch) to the URDF root (a planar
-    /// root joint with normal +y is one without this flag).
+        /// root joint with normal +y is one without this flag).
         #[arg(long)]
         planar_free_flyer: bool,
     },
@@ -202,7 +206,10 @@ fn run(cli: Cli) -> Result<(), Error> {
                 }
             };
             if m.section.verdict.verdict == geoflat::section::VerdictKind::Approximate && !quiet {
-                eprintln!("geoflat: warning: this map is an approximate flat output (C/∫√G = {:.1e}): lifted inputs only approximately realise the plan", m.section.verdict.constraint_residual);
+                eprintln!(
+                    "geoflat: warning: this map is an approximate flat output (C/∫√G = {:.1e}): lifted inputs only approximately realise the plan",
+                    m.section.verdict.constraint_residual
+                );
             }
             let mut session = geoflat::lines::LiftSession::new(&lifter, seed);
             session.serve(&mut std::io::stdin().lock(), &mut std::io::stdout().lock())?;
@@ -220,7 +227,15 @@ fn run(cli: Cli) -> Result<(), Error> {
             let problem = Problem::parse(&read(&problem)?)?;
             let urdf = urdf.map(|u| read(&u)).transpose()?;
             let reader = geoflat::bag::BagReader::open(std::path::Path::new(&bag)).map_err(|e| Error::Input(e.to_string()))?;
-            let opts = geoflat::replay::ReplayOptions { description_topic, joint_states_topic, base_topic, tolerance, output_topic, world_frame, ..Default::default() };
+            let opts = geoflat::replay::ReplayOptions {
+                description_topic,
+                joint_states_topic,
+                base_topic,
+                tolerance,
+                output_topic,
+                world_frame,
+                ..Default::default()
+            };
             let mut last_pct = usize::MAX;
             let r = geoflat::replay::replay(&reader, urdf.as_deref(), &problem, &opts, &mut |p| {
                 if quiet {
@@ -287,7 +302,9 @@ fn run(cli: Cli) -> Result<(), Error> {
             let model = u.model;
             let names: Vec<&str> = (0..model.nq()).map(|c| model.coord_name(c)).collect();
             let mut out = std::io::stdout().lock();
-            writeln!(out, "{}", serde_json::json!({"coordinates": names})).and_then(|_| out.flush()).map_err(|e| Error::Io { path: "stdout".into(), source: e })?;
+            writeln!(out, "{}", serde_json::json!({"coordinates": names}))
+                .and_then(|_| out.flush())
+                .map_err(|e| Error::Io { path: "stdout".into(), source: e })?;
             geoflat::lines::serve_lines(&mut std::io::stdin().lock(), &mut out, |line| geoflat::lines::mass_matrix_line(&model, line))?;
             Ok(())
         }
@@ -296,7 +313,16 @@ fn run(cli: Cli) -> Result<(), Error> {
 
 /// `geoflat solve`.
 #[allow(clippy::too_many_arguments)]
-fn solve(urdf: &str, problem: &str, elements: Option<usize>, quadrature: Option<usize>, reference_link: Option<String>, out: Option<String>, json: bool, quiet: bool) -> Result<(), Error> {
+fn solve(
+    urdf: &str,
+    problem: &str,
+    elements: Option<usize>,
+    quadrature: Option<usize>,
+    reference_link: Option<String>,
+    out: Option<String>,
+    json: bool,
+    quiet: bool,
+) -> Result<(), Error> {
     let urdf_text = read(urdf)?;
     let mut pr = Problem::parse(&read(problem)?)?;
     if let Some(m) = elements {
@@ -365,7 +391,14 @@ fn solve(urdf: &str, problem: &str, elements: Option<usize>, quadrature: Option<
         });
         println!("{o}");
     } else {
-        println!("robot            {} ({} coordinates; G = {}, shape {} on {:?})", bundle.model.name, bundle.nq(), bundle.group.name(), bundle.shape_name(), bundle.domain);
+        println!(
+            "robot            {} ({} coordinates; G = {}, shape {} on {:?})",
+            bundle.model.name,
+            bundle.nq(),
+            bundle.group.name(),
+            bundle.shape_name(),
+            bundle.domain
+        );
         println!("verdict          {:?}: {}", v.verdict, v.reason);
         println!("C/∫√G            {:.3e}   (0 = orthogonal to Δ)", v.constraint_residual);
         println!("cost J           {:.6}", v.cost);
@@ -375,7 +408,13 @@ fn solve(urdf: &str, problem: &str, elements: Option<usize>, quadrature: Option<
         }
         println!("regularity       min {:.4} at s = {:.4}", v.min_regularity, v.min_regularity_at);
         println!("reference link   {} (initial map winding {:+}), {} candidates tried", s.reference_link, s.winding, s.candidates.len());
-        println!("mesh             {} elements x {} Gauss points, {} iterations{}", s.mesh.elements, s.quadrature, v.iterations, if v.converged { "" } else { " (not converged)" });
+        println!(
+            "mesh             {} elements x {} Gauss points, {} iterations{}",
+            s.mesh.elements,
+            s.quadrature,
+            v.iterations,
+            if v.converged { "" } else { " (not converged)" }
+        );
         println!("gauge h          angle {:.6} rad, t = ({:.6}, {:.6}) m", s.gauge.angle, s.gauge.t[0], s.gauge.t[1]);
         println!("time             {:.1} ms", s.timings_ms.total);
         if let Some(p) = &out {

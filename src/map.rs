@@ -65,7 +65,8 @@ pub fn build_bundle(urdf: &str, problem: &Problem) -> Result<Bundle> {
         problem
     };
     // Links the problem names stay; other massless welded leaves carry no dynamics.
-    let mut keep: Vec<&str> = problem.actuators.iter().filter_map(|a| a.force.as_ref().map(|f| f.link.as_str()).or(a.torque.as_ref().map(|t| t.link.as_str()))).collect();
+    let mut keep: Vec<&str> =
+        problem.actuators.iter().filter_map(|a| a.force.as_ref().map(|f| f.link.as_str()).or(a.torque.as_ref().map(|t| t.link.as_str()))).collect();
     keep.push(problem.solver.reference_link.as_str());
     if let crate::problem::Cost::Frame { frame } = &problem.solver.cost {
         keep.push(frame.as_str());

@@ -84,7 +84,8 @@ pub fn parse_sample(v: &Value, group: &Group) -> Result<PlanSample, String> {
     let mut derivatives = [None; 4];
     for (k, name) in DERIVATIVES.iter().enumerate() {
         if let Some(d) = o.get(*name) {
-            let d = numbers(d, name, width).map_err(|e| if rot { format!("{e} ([ẋ, ż, θ̇]-style: x, z, angle)") } else { format!("{e} ([ẋ, ż]-style: x, z)") })?;
+            let d = numbers(d, name, width)
+                .map_err(|e| if rot { format!("{e} ([ẋ, ż, θ̇]-style: x, z, angle)") } else { format!("{e} ([ẋ, ż]-style: x, z)") })?;
             derivatives[k] = Some([d[0], d[1], if rot { d[2] } else { 0.0 }]);
         }
     }
@@ -257,7 +258,12 @@ pub fn lift_plan(lifter: &Lifter, plan: Vec<Result<PlanSample, String>>, seed: O
 
 /// Lift a parsed request, handing each result (with its index and time) to `emit` in request
 /// order as soon as it is lifted (no vector of results: memory is the plan and the spline).
-pub fn lift_plan_each(lifter: &Lifter, plan: Vec<Result<PlanSample, String>>, seed: Option<f64>, mut emit: impl FnMut(usize, f64, Result<LiftedSample, String>)) {
+pub fn lift_plan_each(
+    lifter: &Lifter,
+    plan: Vec<Result<PlanSample, String>>,
+    seed: Option<f64>,
+    mut emit: impl FnMut(usize, f64, Result<LiftedSample, String>),
+) {
     let completer = Completer::new(&plan);
     let mut stream = lifter.stream(seed);
     for (k, p) in plan.into_iter().enumerate() {

@@ -93,7 +93,9 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
     let verdict = match v.verdict {
         VerdictKind::Flat => format!("verdict: flat. {}", v.reason),
         VerdictKind::Approximate => format!("verdict: approximate flat output. {}", v.reason),
-        VerdictKind::None => format!("verdict: none, no geometric flat output: {}. The section drawn is the solver's best attempt, not a flat output.", v.reason),
+        VerdictKind::None => {
+            format!("verdict: none, no geometric flat output: {}. The section drawn is the solver's best attempt, not a flat output.", v.reason)
+        }
     };
     let verdict_color = if flat { "black" } else { "firebrick" };
     y = text(&mut o, 10.0, y, w - 20.0, 12.0, &format!(r#" fill="{verdict_color}""#), &verdict);
@@ -107,18 +109,34 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
     for (i, p, a) in &frames {
         let (x, y) = tx(*p);
         let l = 25.0;
-        let _ = writeln!(o, r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{:.1}" stroke="{}" stroke-width="1"/>"#, x + l * a.sin(), y - l * a.cos(), color(*i));
+        let _ =
+            writeln!(o, r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{:.1}" stroke="{}" stroke-width="1"/>"#, x + l * a.sin(), y - l * a.cos(), color(*i));
         let _ = writeln!(o, r#"<circle cx="{x:.1}" cy="{y:.1}" r="3" fill="{}"/>"#, color(*i));
     }
     if flat {
         let (ox, oy) = tx([0.0, 0.0]);
-        let _ = writeln!(o, r#"<line x1="{ox}" y1="{oy}" x2="{}" y2="{oy}" stroke="red" stroke-width="3"/><line x1="{ox}" y1="{oy}" x2="{ox}" y2="{}" stroke="blue" stroke-width="3"/><text x="{}" y="{}">flat output</text>"#, ox + 40.0, oy - 40.0, ox + 5.0, oy + 16.0);
+        let _ = writeln!(
+            o,
+            r#"<line x1="{ox}" y1="{oy}" x2="{}" y2="{oy}" stroke="red" stroke-width="3"/><line x1="{ox}" y1="{oy}" x2="{ox}" y2="{}" stroke="blue" stroke-width="3"/><text x="{}" y="{}">flat output</text>"#,
+            ox + 40.0,
+            oy - 40.0,
+            ox + 5.0,
+            oy + 16.0
+        );
     }
     // Offset panel.
     let (px, py, pw, ph) = (500.0, 110.0, 370.0, 310.0);
     let _ = writeln!(o, r#"<rect x="{px}" y="{py}" width="{pw}" height="{ph}" fill="none" stroke="gray"/>"#);
     let origin = if flat { "flat-output origin" } else { "section origin (not a flat output)" };
-    text(&mut o, px, py - 22.0, pw, 12.0, "", &format!("{origin} relative to '{}' over {} (world x: solid, z: dashed)", ev.section.reference_link, b.shape_name()));
+    text(
+        &mut o,
+        px,
+        py - 22.0,
+        pw,
+        12.0,
+        "",
+        &format!("{origin} relative to '{}' over {} (world x: solid, z: dashed)", ev.section.reference_link, b.shape_name()),
+    );
     let m = offsets.iter().fold(1e-9f64, |a, v| a.max(v.1.abs()).max(v.2.abs()));
     let fine: Vec<(f64, f64, f64)> = (0..=120)
         .map(|i| {

@@ -416,7 +416,9 @@ impl Problem {
         }
         match (&self.base.joints, &self.base.free_flyer) {
             (Some(_), Some(_)) => {
-                return Err(Error::Problem("base needs one of `joints: [...]` or `free_flyer: planar|spatial`, not both (or leave `base` out to take it from the URDF)".into()));
+                return Err(Error::Problem(
+                    "base needs one of `joints: [...]` or `free_flyer: planar|spatial`, not both (or leave `base` out to take it from the URDF)".into(),
+                ));
             }
             _ => {}
         }

@@ -36,7 +36,6 @@ impl Real for Dual2<f64> {
     }
 }
 
-
 /// `x` as a dual number with unit derivative.
 #[inline]
 pub fn variable(x: f64) -> Dual64 {

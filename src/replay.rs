@@ -105,7 +105,11 @@ pub fn replay(bag: &BagReader, urdf: Option<&str>, problem: &Problem, opts: &Rep
     }
     let mut stream = FlatOutputStream::new(&ev, opts.tolerance);
     if stream.needs_base() && base_type.is_none() {
-        return Err(Error::Input(format!("this robot has a free-flyer base, but the bag has no {} topic (topics: {}): give --base-topic", opts.base_topic, names.join(", "))));
+        return Err(Error::Input(format!(
+            "this robot has a free-flyer base, but the bag has no {} topic (topics: {}): give --base-topic",
+            opts.base_topic,
+            names.join(", ")
+        )));
     }
     let base_kind = match base_type.as_deref() {
         Some("geometry_msgs/msg/PoseStamped") => BaseKind::PoseStamped,

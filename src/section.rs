@@ -218,7 +218,9 @@ impl<'a> Solver<'a> {
     fn reference_candidates(&self) -> Vec<usize> {
         if self.options.reference_link == "auto" {
             let m = &self.bundle.model;
-            let welded = |l: usize| m.links[l].parent_joint.is_some_and(|j| m.joints[j].kind == crate::model::JointKind::Fixed && self.bundle.is_rigidly_moved(m.joints[j].parent));
+            let welded = |l: usize| {
+                m.links[l].parent_joint.is_some_and(|j| m.joints[j].kind == crate::model::JointKind::Fixed && self.bundle.is_rigidly_moved(m.joints[j].parent))
+            };
             (0..m.links.len()).filter(|&l| self.bundle.is_rigidly_moved(l) && !welded(l)).collect()
         } else {
             self.bundle.model.link_index(&self.options.reference_link).into_iter().collect()
@@ -287,11 +289,7 @@ impl<'a> Solver<'a> {
             .min_by(|&a, &b| {
                 let (va, vb) = (&results[a].verdict, &results[b].verdict);
                 rank(va).cmp(&rank(vb)).then_with(|| {
-                    if va.verdict == VerdictKind::Flat {
-                        va.cost.total_cmp(&vb.cost)
-                    } else {
-                        va.constraint_residual.total_cmp(&vb.constraint_residual)
-                    }
+                    if va.verdict == VerdictKind::Flat { va.cost.total_cmp(&vb.cost) } else { va.constraint_residual.total_cmp(&vb.constraint_residual) }
                 })
             })
             .unwrap_or(0);

@@ -35,7 +35,14 @@ impl<'a> Simulator<'a> {
     pub fn acceleration<T: Real>(&self, q: &[T], qd: &[T], u: &[T]) -> Result<Vec<T>> {
         let b = self.bundle;
         if u.len() != b.n_inputs() || q.len() != b.nq() || qd.len() != b.nq() {
-            return Err(Error::Input(format!("state has {} / {} entries and {} inputs; the robot has {} coordinates and {} inputs", q.len(), qd.len(), u.len(), b.nq(), b.n_inputs())));
+            return Err(Error::Input(format!(
+                "state has {} / {} entries and {} inputs; the robot has {} coordinates and {} inputs",
+                q.len(),
+                qd.len(),
+                u.len(),
+                b.nq(),
+                b.n_inputs()
+            )));
         }
         let kin = b.model.kinematics(q);
         let tau = b.input_matrix(q) * DVector::from_column_slice(u);

@@ -86,10 +86,7 @@ impl QuinticSpline {
         let span = find_span(&self.knots, n, t);
         let mut ders = [[0.0; DEGREE + 1]; 5];
         basis_derivatives::<5>(&self.knots, span, t, &mut ders);
-        self.coefficients
-            .iter()
-            .map(|c| std::array::from_fn(|k| (0..=DEGREE).map(|r| ders[k][r] * c[span - DEGREE + r]).sum()))
-            .collect()
+        self.coefficients.iter().map(|c| std::array::from_fn(|k| (0..=DEGREE).map(|r| ders[k][r] * c[span - DEGREE + r]).sum())).collect()
     }
 }
 

@@ -148,7 +148,13 @@ impl FlatOutputStream {
         while self.pending.len() > MAX_PENDING {
             if let Some(old) = self.pending.pop_front() {
                 self.stats.unpaired += 1;
-                out.push(self.drop_with(old.stamp, format!("no base pose arrived for the joint state at t = {} ({MAX_PENDING} joint states waiting): check the base pose topic", secs(old.stamp))));
+                out.push(self.drop_with(
+                    old.stamp,
+                    format!(
+                        "no base pose arrived for the joint state at t = {} ({MAX_PENDING} joint states waiting): check the base pose topic",
+                        secs(old.stamp)
+                    ),
+                ));
             }
         }
         out
@@ -185,12 +191,7 @@ impl FlatOutputStream {
                 out.push(e);
                 continue;
             }
-            let best = self
-                .bases
-                .iter()
-                .filter(|b| b.stamp.abs_diff(j.stamp) <= self.tolerance as u64)
-                .min_by_key(|b| b.stamp.abs_diff(j.stamp))
-                .copied();
+            let best = self.bases.iter().filter(|b| b.stamp.abs_diff(j.stamp) <= self.tolerance as u64).min_by_key(|b| b.stamp.abs_diff(j.stamp)).copied();
             let ev = match best {
                 Some(b) => self.evaluate(ev, &j, Some(&b)),
                 None => {

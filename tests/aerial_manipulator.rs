@@ -58,7 +58,10 @@ fn momentum_cost_origin_is_com_and_same_answer_for_every_reference() {
             assert!(v.constraint_residual <= 1e-9, "{reference}: C/L = {}", v.constraint_residual);
             assert!(v.min_regularity >= 0.5, "{reference}: regularity {}", v.min_regularity);
             let (ep, ea) = errors(&ev);
-            println!("{reference} m = {m}: origin {ep:.2e} m from the COM; orientation differs from the arm by up to {ea:.3} rad; winding {}", map.section.winding);
+            println!(
+                "{reference} m = {m}: origin {ep:.2e} m from the COM; orientation differs from the arm by up to {ea:.3} rad; winding {}",
+                map.section.winding
+            );
             assert!(ep <= tp, "{reference} m = {m}: origin {ep} from the COM");
             assert!(ea > 0.1 && ea < 0.4, "minimum-perturbation orientation should differ from the arm's (0.2-0.4 rad), got {ea}");
             evs.push((reference, m, ev));

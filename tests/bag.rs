@@ -6,8 +6,8 @@
 
 use geoflat::bag::{self, BagError, BagReader, BagWriter, Qos, Storage, TopicInfo, schemas};
 use geoflat::ros::msgs::{
-    Covariance, Header, JointState, Odometry, Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, StringMsg,
-    TfMessage, Time, Transform, TransformStamped, Twist, TwistWithCovariance, Vector3,
+    Covariance, Header, JointState, Odometry, Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, StringMsg, TfMessage, Time, Transform,
+    TransformStamped, Twist, TwistWithCovariance, Vector3,
 };
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -36,12 +36,7 @@ fn script(name: &str) -> PathBuf {
 
 fn run_py(py: &str, args: &[&str]) -> String {
     let out = Command::new(py).args(args).output().unwrap_or_else(|e| panic!("cannot run {py}: {e}"));
-    assert!(
-        out.status.success(),
-        "{py} {args:?} failed:\n{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{py} {args:?} failed:\n{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     String::from_utf8(out.stdout).unwrap()
 }
 
@@ -155,19 +150,12 @@ fn spec_messages() -> Vec<(String, u64, Msg)> {
         let t = T0 + 7_000_000 * k + 3; // k = 0 ties with nothing; later ones fall between joint states
         let p = PoseStamped {
             header: Header { stamp: stamp(t - 3), frame_id: "map".into() },
-            pose: Pose {
-                position: Point { x: 1.0 + k as f64, y: TRICKY[k as usize], z: 0.5 },
-                orientation: Quaternion::about_y(0.3 * k as f64),
-            },
+            pose: Pose { position: Point { x: 1.0 + k as f64, y: TRICKY[k as usize], z: 0.5 }, orientation: Quaternion::about_y(0.3 * k as f64) },
         };
         v.push(("/goal_pose".to_string(), t, Msg::Pose(p)));
     }
     // A tie: same log time as the first joint state, written later.
-    v.push((
-        "/goal_pose".to_string(),
-        T0,
-        Msg::Pose(PoseStamped { header: Header { stamp: stamp(T0), frame_id: "tie".into() }, pose: Pose::default() }),
-    ));
+    v.push(("/goal_pose".to_string(), T0, Msg::Pose(PoseStamped { header: Header { stamp: stamp(T0), frame_id: "tie".into() }, pose: Pose::default() })));
     v
 }
 
@@ -215,10 +203,7 @@ fn sorted_topics(t: &[TopicInfo]) -> Vec<(String, String, u64)> {
 }
 
 fn expected_topics(msgs: &[(String, u64, Msg)]) -> Vec<(String, String, u64)> {
-    let mut v: Vec<_> = TOPICS
-        .iter()
-        .map(|(n, t)| (n.to_string(), t.to_string(), msgs.iter().filter(|m| m.0 == *n).count() as u64))
-        .collect();
+    let mut v: Vec<_> = TOPICS.iter().map(|(n, t)| (n.to_string(), t.to_string(), msgs.iter().filter(|m| m.0 == *n).count() as u64)).collect();
     v.sort();
     v
 }
@@ -268,10 +253,7 @@ fn tf_messages(n: u64) -> Vec<(u64, TfMessage)> {
             let tr = |child: &str, x: f64| TransformStamped {
                 header: Header { stamp: stamp(t), frame_id: "odom".into() },
                 child_frame_id: child.into(),
-                transform: Transform {
-                    translation: Vector3 { x, y: TRICKY[k as usize % 8], z: -0.0 },
-                    rotation: Quaternion::about_y(0.01 * k as f64),
-                },
+                transform: Transform { translation: Vector3 { x, y: TRICKY[k as usize % 8], z: -0.0 }, rotation: Quaternion::about_y(0.01 * k as f64) },
             };
             (t, TfMessage { transforms: if k % 3 == 2 { vec![] } else { vec![tr("base_link", 0.1 * k as f64), tr("arm", 2.0)] } })
         })
@@ -658,11 +640,7 @@ fn bad_input_gives_clear_errors() {
     let e = err(&missing);
     assert!(e.contains("no_such_bag") && e.contains("no such file"), "{e}");
 
-    for (name, what) in [
-        ("garbage.mcap", "not an MCAP file"),
-        ("garbage.db3", "not a sqlite3 database"),
-        ("garbage.bin", "not a rosbag2 storage file"),
-    ] {
+    for (name, what) in [("garbage.mcap", "not an MCAP file"), ("garbage.db3", "not a sqlite3 database"), ("garbage.bin", "not a rosbag2 storage file")] {
         let p = work.join(name);
         std::fs::write(&p, b"this is not a bag at all, just some text\n").unwrap();
         let e = err(&p);

@@ -42,7 +42,11 @@ fn unknown_joint_in_symmetry() {
 
 #[test]
 fn joint_missing_from_base() {
-    expect(&rocket(), &rocket_problem().replace("base: {joints: [base_x, base_z, base_pitch]}", "base: {joints: [base_x, base_pitch]}"), "missing from base.joints");
+    expect(
+        &rocket(),
+        &rocket_problem().replace("base: {joints: [base_x, base_z, base_pitch]}", "base: {joints: [base_x, base_pitch]}"),
+        "missing from base.joints",
+    );
 }
 
 #[test]
@@ -68,7 +72,9 @@ fn spatial_free_flyer_shape_space_cannot_be_meshed() {
 
 #[test]
 fn zero_inertia() {
-    let u = rocket().replace("<mass value=\"0.5\"/>", "<mass value=\"0\"/>").replace("ixx=\"0.015\" ixy=\"0\" ixz=\"0\" iyy=\"0.015\" iyz=\"0\" izz=\"0.015\"", "ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"");
+    let u = rocket()
+        .replace("<mass value=\"0.5\"/>", "<mass value=\"0\"/>")
+        .replace("ixx=\"0.015\" ixy=\"0\" ixz=\"0\" iyy=\"0.015\" iyz=\"0\" izz=\"0.015\"", "ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"");
     expect(&u, &rocket_problem(), "no link has a mass");
     let u = rocket().replace("ixx=\"0.015\" ixy=\"0\" ixz=\"0\" iyy=\"0.015\"", "ixx=\"0.015\" ixy=\"0\" ixz=\"0\" iyy=\"-0.015\"");
     expect(&u, &rocket_problem(), "not positive semidefinite");

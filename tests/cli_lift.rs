@@ -75,10 +75,12 @@ fn aerial_manipulator_plan_with_derivatives_and_bad_samples() {
 fn rocket_plan_from_timed_poses_only() {
     let d = dir();
     let map = solve("planar_rocket", &d);
-    let samples: Vec<Value> = (0..50).map(|k| {
-        let t = k as f64 * 0.02;
-        json!({"t": t, "pose": {"position": [0.3 * t * t, 0.0, 0.2 * t]}})
-    }).collect();
+    let samples: Vec<Value> = (0..50)
+        .map(|k| {
+            let t = k as f64 * 0.02;
+            json!({"t": t, "pose": {"position": [0.3 * t * t, 0.0, 0.2 * t]}})
+        })
+        .collect();
     let (code, out, err) = lift(&map, &[], &json!({"samples": samples}).to_string());
     assert_eq!(code, 0, "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();

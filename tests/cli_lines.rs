@@ -204,7 +204,8 @@ fn lift_answers_each_sample_line_and_each_plan_line() {
     p.send(b"\n\n");
     p.no_answer();
     // A whole plan on one line, timed poses only (spline derivatives).
-    let plan: Vec<Value> = (0..20).map(|k| json!({"t": 0.05 * k as f64, "pose": {"position": [0.1 * k as f64, 0.0, 1.0], "orientation": [0, 0, 0, 1]}})).collect();
+    let plan: Vec<Value> =
+        (0..20).map(|k| json!({"t": 0.05 * k as f64, "pose": {"position": [0.1 * k as f64, 0.0, 1.0], "orientation": [0, 0, 0, 1]}})).collect();
     let a = p.ask(format!("{}\n", json!({"samples": plan})).as_bytes());
     let s = a["samples"].as_array().unwrap();
     assert_eq!(s.len(), 20);

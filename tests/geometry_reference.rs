@@ -19,7 +19,11 @@ fn geometry_matches_reference_cases() {
                 let link = if t == "com" { "base_link" } else { "thrust_point" };
                 (rocket_urdf(f("m"), f("J"), f("r")), rocket_problem(f("r"), 8, link), link)
             }
-            ("planar_aerial_manipulator", t) => (am_urdf(f("m_q"), f("J_q"), f("m_a"), f("J_a"), f("l_q"), f("l_a")), am_problem(8, "momentum", "auto"), if t == "arm" { "arm_link" } else { "base_link" }),
+            ("planar_aerial_manipulator", t) => (
+                am_urdf(f("m_q"), f("J_q"), f("m_a"), f("J_a"), f("l_q"), f("l_a")),
+                am_problem(8, "momentum", "auto"),
+                if t == "arm" { "arm_link" } else { "base_link" },
+            ),
             ("cartpole", _) => (cartpole_urdf(f("m_c"), f("m_p"), f("J_p"), f("l")), CARTPOLE_PROBLEM.to_string(), "cart"),
             _ => continue,
         };

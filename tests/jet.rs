@@ -19,12 +19,7 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 
 fn assert_jet_eq(a: &J, b: &J, tol: f64, what: &str) {
     for i in 0..5 {
-        assert!(
-            close(a.c[i], b.c[i], tol),
-            "{what}: c[{i}] {} vs {} ({a} vs {b})",
-            a.c[i],
-            b.c[i]
-        );
+        assert!(close(a.c[i], b.c[i], tol), "{what}: c[{i}] {} vs {} ({a} vs {b})", a.c[i], b.c[i]);
     }
 }
 
@@ -46,24 +41,13 @@ fn dual_at(c: &[f64; 5], t: f64) -> Dual3_64 {
 fn check_unary(name: &str, fj: fn(J) -> J, fd: fn(Dual3_64) -> Dual3_64, input: [f64; 5]) {
     let j = fj(J::new(input));
     let d = fd(dual_at(&input, 0.0));
-    for (kk, (a, b)) in [d.re, d.v1, d.v2, d.v3]
-        .into_iter()
-        .enumerate()
-        .map(|(i, b)| (i, (j.derivative(i), b)))
-    {
-        assert!(
-            close(a, b, 1e-12),
-            "{name} at {input:?}: order {kk}: jet {a} vs dual3 {b}"
-        );
+    for (kk, (a, b)) in [d.re, d.v1, d.v2, d.v3].into_iter().enumerate().map(|(i, b)| (i, (j.derivative(i), b))) {
+        assert!(close(a, b, 1e-12), "{name} at {input:?}: order {kk}: jet {a} vs dual3 {b}");
     }
     let h = 1e-3;
     let d3 = |t: f64| fd(dual_at(&input, t)).v3;
     let d4 = (-d3(2.0 * h) + 8.0 * d3(h) - 8.0 * d3(-h) + d3(-2.0 * h)) / (12.0 * h);
-    assert!(
-        close(j.derivative(4), d4, 1e-6),
-        "{name} at {input:?}: order 4: jet {} vs FD {d4}",
-        j.derivative(4)
-    );
+    assert!(close(j.derivative(4), d4, 1e-6), "{name} at {input:?}: order 4: jet {} vs FD {d4}", j.derivative(4));
 }
 
 /// Check `f` (a generic body in `x: T`) at value parts `pts`, along `x = x0 + t` and along the
@@ -119,11 +103,7 @@ fn elementary_functions_match_dual3_and_fourth_order_reference() {
     check!("asin", |x| x.asin(), UNIT);
     check!("acos", |x| x.acos(), UNIT);
     check!("atan", |x| x.atan(), ANY);
-    check!(
-        "atan2",
-        |x| (x.sin() + k::<T>(0.3)).atan2(x.cos() * k::<T>(2.0) - k::<T>(0.5)),
-        ANY
-    );
+    check!("atan2", |x| (x.sin() + k::<T>(0.3)).atan2(x.cos() * k::<T>(2.0) - k::<T>(0.5)), ANY);
     check!("sinh", |x| x.sinh(), ANY);
     check!("cosh", |x| x.cosh(), ANY);
     check!("tanh", |x| x.tanh(), ANY);
@@ -133,11 +113,7 @@ fn elementary_functions_match_dual3_and_fourth_order_reference() {
     check!("hypot", |x| x.hypot(x.sin() + k::<T>(0.5)), ANY);
     check!("mul_add", |x| x.mul_add(x.exp(), x.cos()), ANY);
     check!("abs", |x| (x * x.cos()).abs(), ANY);
-    check!(
-        "composite",
-        |x| (x.sin() * x.exp()).atan() + (x * x + k::<T>(1.0)).sqrt().ln(),
-        ANY
-    );
+    check!("composite", |x| (x.sin() * x.exp()).atan() + (x * x + k::<T>(1.0)).sqrt().ln(), ANY);
 }
 
 #[test]
@@ -151,41 +127,20 @@ fn negative_cbrt_is_odd_extension() {
 
 #[test]
 fn composition_identities_all_five_coefficients() {
-    let jets = |x0: f64| {
-        [
-            J::new([x0, 0.3, -0.2, 0.1, 0.05]),
-            J::variable(x0, 1.0),
-            J::new([x0, -1.1, 0.4, 0.7, -0.3]),
-        ]
-    };
+    let jets = |x0: f64| [J::new([x0, 0.3, -0.2, 0.1, 0.05]), J::variable(x0, 1.0), J::new([x0, -1.1, 0.4, 0.7, -0.3])];
     let one = J::constant(1.0);
     for x0 in [0.3, 0.7, 2.5] {
         for x in jets(x0) {
             assert_jet_eq(&x.ln().exp(), &x, 1e-13, "exp(ln x)");
             assert_jet_eq(&(x.sqrt() * x.sqrt()), &x, 1e-13, "sqrt^2");
             assert_jet_eq(&x.cbrt().powi(3), &x, 1e-13, "cbrt^3");
-            assert_jet_eq(
-                &x.powf(J::constant(2.5)),
-                &(x * x * x.sqrt()),
-                1e-13,
-                "x^2.5",
-            );
+            assert_jet_eq(&x.powf(J::constant(2.5)), &(x * x * x.sqrt()), 1e-13, "x^2.5");
             assert_jet_eq(&x.powi(-3), &(x * x * x).recip(), 1e-13, "x^-3");
             assert_jet_eq(&x.powi(5), &(x * x * x * x * x), 1e-13, "x^5");
             assert_jet_eq(&x.powf(x), &(x * x.ln()).exp(), 1e-13, "x^x");
             assert_jet_eq(&x.log2(), &(x.ln() / J::constant(2f64.ln())), 1e-13, "log2");
-            assert_jet_eq(
-                &x.log10(),
-                &(x.ln() / J::constant(10f64.ln())),
-                1e-13,
-                "log10",
-            );
-            assert_jet_eq(
-                &x.log(x + 2.0),
-                &(x.ln() / (x + 2.0).ln()),
-                1e-13,
-                "log jet base",
-            );
+            assert_jet_eq(&x.log10(), &(x.ln() / J::constant(10f64.ln())), 1e-13, "log10");
+            assert_jet_eq(&x.log(x + 2.0), &(x.ln() / (x + 2.0).ln()), 1e-13, "log jet base");
             assert_jet_eq(&x.ln_1p(), &(x + 1.0).ln(), 1e-13, "ln_1p");
             assert_jet_eq(&x.recip(), &(one / x), 1e-13, "recip");
         }
@@ -237,60 +192,19 @@ fn closed_form_derivatives() {
     (0..5).for_each(|i| assert!(close(s[i], want[i], 1e-14), "sin^({i})"));
     // ln: (-1)^(k-1) (k-1)! / x^k.
     let l = x.ln().derivatives();
-    let want = [
-        x0.ln(),
-        1.0 / x0,
-        -1.0 / x0.powi(2),
-        2.0 / x0.powi(3),
-        -6.0 / x0.powi(4),
-    ];
+    let want = [x0.ln(), 1.0 / x0, -1.0 / x0.powi(2), 2.0 / x0.powi(3), -6.0 / x0.powi(4)];
     (0..5).for_each(|i| assert!(close(l[i], want[i], 1e-13), "ln^({i})"));
     // sqrt(1 + t) = 1 + t/2 - t^2/8 + t^3/16 - 5 t^4/128.
-    assert_jet_eq(
-        &J::variable(1.0, 1.0).sqrt(),
-        &J::new([1.0, 0.5, -0.125, 0.0625, -5.0 / 128.0]),
-        1e-15,
-        "sqrt",
-    );
+    assert_jet_eq(&J::variable(1.0, 1.0).sqrt(), &J::new([1.0, 0.5, -0.125, 0.0625, -5.0 / 128.0]), 1e-15, "sqrt");
     // atan(t) = t - t^3/3.
-    assert_jet_eq(
-        &J::variable(0.0, 1.0).atan(),
-        &J::new([0.0, 1.0, 0.0, -1.0 / 3.0, 0.0]),
-        1e-15,
-        "atan",
-    );
+    assert_jet_eq(&J::variable(0.0, 1.0).atan(), &J::new([0.0, 1.0, 0.0, -1.0 / 3.0, 0.0]), 1e-15, "atan");
     // tan(t) = t + t^3/3; tanh(t) = t - t^3/3.
-    assert_jet_eq(
-        &J::variable(0.0, 1.0).tan(),
-        &J::new([0.0, 1.0, 0.0, 1.0 / 3.0, 0.0]),
-        1e-15,
-        "tan",
-    );
-    assert_jet_eq(
-        &J::variable(0.0, 1.0).tanh(),
-        &J::new([0.0, 1.0, 0.0, -1.0 / 3.0, 0.0]),
-        1e-15,
-        "tanh",
-    );
+    assert_jet_eq(&J::variable(0.0, 1.0).tan(), &J::new([0.0, 1.0, 0.0, 1.0 / 3.0, 0.0]), 1e-15, "tan");
+    assert_jet_eq(&J::variable(0.0, 1.0).tanh(), &J::new([0.0, 1.0, 0.0, -1.0 / 3.0, 0.0]), 1e-15, "tanh");
     // asin(t) = t + t^3/6; asinh(t) = t - t^3/6; atanh(t) = t + t^3/3.
-    assert_jet_eq(
-        &J::variable(0.0, 1.0).asin(),
-        &J::new([0.0, 1.0, 0.0, 1.0 / 6.0, 0.0]),
-        1e-15,
-        "asin",
-    );
-    assert_jet_eq(
-        &J::variable(0.0, 1.0).asinh(),
-        &J::new([0.0, 1.0, 0.0, -1.0 / 6.0, 0.0]),
-        1e-15,
-        "asinh",
-    );
-    assert_jet_eq(
-        &J::variable(0.0, 1.0).atanh(),
-        &J::new([0.0, 1.0, 0.0, 1.0 / 3.0, 0.0]),
-        1e-15,
-        "atanh",
-    );
+    assert_jet_eq(&J::variable(0.0, 1.0).asin(), &J::new([0.0, 1.0, 0.0, 1.0 / 6.0, 0.0]), 1e-15, "asin");
+    assert_jet_eq(&J::variable(0.0, 1.0).asinh(), &J::new([0.0, 1.0, 0.0, -1.0 / 6.0, 0.0]), 1e-15, "asinh");
+    assert_jet_eq(&J::variable(0.0, 1.0).atanh(), &J::new([0.0, 1.0, 0.0, 1.0 / 3.0, 0.0]), 1e-15, "atanh");
 }
 
 #[test]
@@ -301,20 +215,14 @@ fn constructors_and_accessors() {
     assert_eq!(j.derivative(3), 12.0);
     assert_eq!(j.re(), 1.0);
     assert_eq!(j.shift().c, [2.0, 6.0, 6.0, 0.0, 0.0]);
-    assert_eq!(
-        J::from_derivatives(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]).derivatives(),
-        [1.0, 2.0, 3.0, 4.0, 5.0]
-    );
+    assert_eq!(J::from_derivatives(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]).derivatives(), [1.0, 2.0, 3.0, 4.0, 5.0]);
     assert_eq!(J::constant(3.0).c, [3.0, 0.0, 0.0, 0.0, 0.0]);
     assert_eq!(J::variable(3.0, 2.0).c, [3.0, 2.0, 0.0, 0.0, 0.0]);
     assert_eq!(Jet::<1>::variable(3.0, 2.0).c, [3.0]);
     assert_eq!(Jet4::constant(2.0), J::constant(2.0));
     assert_eq!(<J as geoflat::real::Real>::re(&j), 1.0);
     assert_eq!(<J as geoflat::real::Real>::c(2.5), J::constant(2.5));
-    assert_eq!(
-        format!("{}", J::new([1.0, 2.0, 0.5, 0.0, -1.0])),
-        "1 + 2 t + 0.5 t^2 + 0 t^3 + -1 t^4"
-    );
+    assert_eq!(format!("{}", J::new([1.0, 2.0, 0.5, 0.0, -1.0])), "1 + 2 t + 0.5 t^2 + 0 t^3 + -1 t^4");
 }
 
 #[test]
@@ -331,10 +239,7 @@ fn polynomial_arithmetic_is_exact_truncated() {
     assert_eq!(J::variable(1.0, 1.0).powi(3).c, [1.0, 3.0, 3.0, 1.0, 0.0]);
     assert_eq!(J::variable(0.0, 1.0).powi(2).c, [0.0, 0.0, 1.0, 0.0, 0.0]);
     assert_eq!(J::variable(0.0, 1.0).powi(7).c, [0.0; 5]);
-    assert_eq!(
-        J::variable(0.0, 1.0).powf(J::constant(3.0)).c,
-        [0.0, 0.0, 0.0, 1.0, 0.0]
-    );
+    assert_eq!(J::variable(0.0, 1.0).powf(J::constant(3.0)).c, [0.0, 0.0, 0.0, 1.0, 0.0]);
     // Scalars on either side, and the *Assign forms.
     assert_eq!((2.0 * p + 1.0).c, [3.0, 4.0, 6.0, 0.0, 0.0]);
     assert_eq!((1.0 - p).c, [0.0, -2.0, -3.0, 0.0, 0.0]);
@@ -391,15 +296,7 @@ fn comparisons_use_the_value_part() {
     assert_eq!(s.c[0], 0.0);
     assert!(!s.c[1].is_finite() && l.c[0] == f64::NEG_INFINITY && !l.c[1].is_finite());
     let o = J::constant(0.0);
-    let _ = (
-        o.atan2(o),
-        o.hypot(o),
-        z.cbrt(),
-        z.powf(J::constant(0.5)),
-        z.asin(),
-        o.recip(),
-        z.powi(-2),
-    );
+    let _ = (o.atan2(o), o.hypot(o), z.cbrt(), z.powf(J::constant(0.5)), z.asin(), o.recip(), z.powi(-2));
 }
 
 /// atan2 of `(r sin a, r cos a)` must be `a` (mod 2 pi) for all coefficients.
@@ -407,19 +304,7 @@ fn comparisons_use_the_value_part() {
 fn atan2_all_quadrants_and_near_zero_x() {
     use std::f64::consts::{FRAC_PI_2, PI};
     let r = J::new([1.7, -0.4, 0.3, 0.2, -0.1]);
-    for a0 in [
-        0.3,
-        2.0,
-        -2.5,
-        -0.4,
-        FRAC_PI_2,
-        -FRAC_PI_2,
-        PI - 1e-3,
-        -PI + 1e-3,
-        3.0,
-        FRAC_PI_2 + 1e-9,
-        FRAC_PI_2 - 1e-9,
-    ] {
+    for a0 in [0.3, 2.0, -2.5, -0.4, FRAC_PI_2, -FRAC_PI_2, PI - 1e-3, -PI + 1e-3, 3.0, FRAC_PI_2 + 1e-9, FRAC_PI_2 - 1e-9] {
         let a = J::new([a0, 0.8, -0.3, 0.25, 0.1]);
         let (s, c) = a.sin_cos();
         let v = (r * s).atan2(r * c);
@@ -430,22 +315,12 @@ fn atan2_all_quadrants_and_near_zero_x() {
         let x = J::new([0.0, 0.3, -0.1, 0.2, 0.05]);
         let y = J::new([y0, 0.2, 0.1, -0.3, 0.4]);
         let want = J::constant(FRAC_PI_2.copysign(y0)) - (x / y).atan();
-        assert_jet_eq(
-            &y.atan2(x),
-            &want,
-            1e-13,
-            &format!("atan2 at x = 0, y0 = {y0}"),
-        );
+        assert_jet_eq(&y.atan2(x), &want, 1e-13, &format!("atan2 at x = 0, y0 = {y0}"));
     }
     // x < 0 on the branch cut (y0 = +0): atan(y/x) + pi.
     let x = J::new([-1.3, 0.3, -0.1, 0.2, 0.05]);
     let y = J::new([0.0, 0.2, 0.1, -0.3, 0.4]);
-    assert_jet_eq(
-        &y.atan2(x),
-        &((y / x).atan() + PI),
-        1e-13,
-        "atan2 at y = 0, x < 0",
-    );
+    assert_jet_eq(&y.atan2(x), &((y / x).atan() + PI), 1e-13, "atan2 at y = 0, x < 0");
     // Away from x = 0 the four quadrants agree with Dual3's atan(y/x) through order 3.
     for (ys, xs) in [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)] {
         let yc = [0.6 * ys, 0.2, -0.1, 0.3, 0.05];
@@ -453,10 +328,7 @@ fn atan2_all_quadrants_and_near_zero_x() {
         let v = J::new(yc).atan2(J::new(xc));
         let d = RealField::atan2(dual_at(&yc, 0.0), dual_at(&xc, 0.0));
         for (i, b) in [d.re, d.v1, d.v2, d.v3].into_iter().enumerate() {
-            assert!(
-                close(v.derivative(i), b, 1e-12),
-                "quadrant ({ys}, {xs}) order {i}"
-            );
+            assert!(close(v.derivative(i), b, 1e-12), "quadrant ({ys}, {xs}) order {i}");
         }
     }
 }
@@ -465,18 +337,10 @@ fn atan2_all_quadrants_and_near_zero_x() {
 fn spd_system() -> (DMatrix<J>, DVector<J>) {
     let bm = DMatrix::from_fn(4, 4, |i, j| {
         let s = (i * 4 + j) as f64;
-        J::new([
-            (0.3 * s).sin(),
-            0.2 * (0.7 * s).cos(),
-            -0.1 * (s * 0.11),
-            0.05 * (s + 1.0).ln(),
-            0.02 * (s - 7.0),
-        ])
+        J::new([(0.3 * s).sin(), 0.2 * (0.7 * s).cos(), -0.1 * (s * 0.11), 0.05 * (s + 1.0).ln(), 0.02 * (s - 7.0)])
     });
     let a = bm.transpose() * &bm + DMatrix::from_diagonal_element(4, 4, J::constant(4.0));
-    let b = DVector::from_fn(4, |i, _| {
-        J::new([1.0 + i as f64, -0.5 * i as f64, 0.3, (i as f64).sin(), 0.1])
-    });
+    let b = DVector::from_fn(4, |i, _| J::new([1.0 + i as f64, -0.5 * i as f64, 0.3, (i as f64).sin(), 0.1]));
     (a, b)
 }
 
@@ -492,10 +356,7 @@ fn leibniz_det(a: &DMatrix<J>) -> J {
     let mut perm = [0usize, 1, 2, 3];
     fn permute(k: usize, perm: &mut [usize; 4], a: &DMatrix<J>, total: &mut J) {
         if k == 4 {
-            let inversions = (0..4)
-                .flat_map(|i| (i + 1..4).map(move |j| (i, j)))
-                .filter(|&(i, j)| perm[i] > perm[j])
-                .count();
+            let inversions = (0..4).flat_map(|i| (i + 1..4).map(move |j| (i, j))).filter(|&(i, j)| perm[i] > perm[j]).count();
             let sign = if inversions % 2 == 0 { 1.0 } else { -1.0 };
             *total += (0..4).map(|i| a[(i, perm[i])]).product::<J>() * sign;
             return;
@@ -518,12 +379,7 @@ fn nalgebra_lu_cholesky_inverse_determinant() {
     let bm = DMatrix::from_iterator(4, 1, b.iter().copied());
     for (x, what) in [(&x_lu, "LU"), (&x_ch, "Cholesky")] {
         let ax = &a * x;
-        assert_mat_close(
-            &DMatrix::from_iterator(4, 1, ax.iter().copied()),
-            &bm,
-            1e-12,
-            what,
-        );
+        assert_mat_close(&DMatrix::from_iterator(4, 1, ax.iter().copied()), &bm, 1e-12, what);
     }
     for (p, q) in x_lu.iter().zip(x_ch.iter()) {
         assert_jet_eq(p, q, 1e-12, "LU vs Cholesky");
@@ -537,12 +393,7 @@ fn nalgebra_lu_cholesky_inverse_determinant() {
     let det = a.determinant();
     assert_jet_eq(&det, &leibniz_det(&a), 1e-12, "det vs Leibniz");
     assert_jet_eq(&det, &a.clone().lu().determinant(), 1e-12, "det vs LU");
-    assert_jet_eq(
-        &(det * inv.determinant()),
-        &J::constant(1.0),
-        1e-12,
-        "det A det A^-1",
-    );
+    assert_jet_eq(&(det * inv.determinant()), &J::constant(1.0), 1e-12, "det A det A^-1");
     // Jacobi's formula: (det A)' = det A tr(A^-1 A').
     let da = a.map(|v| v.shift());
     let tr = (&inv * &da).trace();
@@ -551,11 +402,7 @@ fn nalgebra_lu_cholesky_inverse_determinant() {
     let ad = a.map(|v| dual_at(&v.c, 0.0));
     let dd = ad.determinant();
     for (i, want) in [dd.re, dd.v1, dd.v2, dd.v3].into_iter().enumerate() {
-        assert!(
-            close(det.derivative(i), want, 1e-12),
-            "det order {i}: {} vs {want}",
-            det.derivative(i)
-        );
+        assert!(close(det.derivative(i), want, 1e-12), "det order {i}: {} vs {want}", det.derivative(i));
     }
     // Norm of a jet vector: |v|^2 = v . v.
     let n = b.norm();

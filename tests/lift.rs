@@ -103,11 +103,8 @@ fn check_round_trip(name: &str, ev: &Evaluator, flight: &Flight) {
     assert!(input_err <= 1e-4, "{name}: input error {input_err:.3e}");
     assert!(rate_err <= 1e-4, "{name}: velocity error {rate_err:.3e}");
     // From timed poses only: the derivatives come from the C⁴ spline.
-    let plan: Vec<Result<PlanSample, String>> = flight
-        .samples
-        .iter()
-        .map(|s| Ok(PlanSample { t: s.t, pose: [s.y[0].c[0], s.y[1].c[0], s.y[2].c[0]], derivatives: [None; 4] }))
-        .collect();
+    let plan: Vec<Result<PlanSample, String>> =
+        flight.samples.iter().map(|s| Ok(PlanSample { t: s.t, pose: [s.y[0].c[0], s.y[1].c[0], s.y[2].c[0]], derivatives: [None; 4] })).collect();
     let fitted: Vec<FlatSample> = complete(plan).into_iter().map(|s| s.unwrap()).collect();
     let lifted = lifter.lift(&fitted, Some(seed));
     let mut pose_err = 0.0f64;
@@ -271,7 +268,8 @@ fn simulator_conserves_energy_and_motion_jets_match_the_integrator() {
     assert!((e1 - e0).abs() < 1e-9 * e0.abs().max(1.0));
     // Taylor expansion of the motion (q⃛, q⁗ from the jets) against differences of the integrator.
     let u = |t: f64| vec![12.0 + (3.0 * t).sin(), 0.1 * t.cos(), 0.2 * (2.0 * t).sin()];
-    let uj = |t: Jet4| vec![Jet::constant(12.0) + (t * Jet::constant(3.0)).sin(), Jet::constant(0.1) * t.cos(), Jet::constant(0.2) * (t * Jet::constant(2.0)).sin()];
+    let uj =
+        |t: Jet4| vec![Jet::constant(12.0) + (t * Jet::constant(3.0)).sin(), Jet::constant(0.1) * t.cos(), Jet::constant(0.2) * (t * Jet::constant(2.0)).sin()];
     let h = 1e-3;
     let traj = sim.simulate(&x0, h / 10.0, 40, &u).unwrap();
     let jet = sim.motion_jet(&x0.q, &x0.qd, &uj(Jet4::variable(0.0, 1.0))).unwrap();

@@ -40,7 +40,8 @@ fn none_map_has_no_flat_output_frame() {
 #[test]
 fn flat_map_states_its_verdict_and_long_names_fit() {
     let long = format!("aerial_manipulator_&_<{}>", "very_long_name_".repeat(12));
-    let urdf = am_urdf(1.5, 0.02, 0.3, 0.004, 0.1, 0.25).replace(r#"<robot name="am">"#, &format!(r#"<robot name="{}">"#, long.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")));
+    let urdf = am_urdf(1.5, 0.02, 0.3, 0.004, 0.1, 0.25)
+        .replace(r#"<robot name="am">"#, &format!(r#"<robot name="{}">"#, long.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")));
     let (map, ev) = solve(&urdf, &am_problem(4, "momentum", "arm_link"));
     assert_eq!(map.robot, long);
     let title = format!("{}: flat-output map over {} (C/∫√G = {:.1e})", map.robot, map.shape_joint, map.section.verdict.constraint_residual);

@@ -64,8 +64,13 @@ fn check_robot(robot: &str, closed_form: &dyn Fn(&[f64], &Value) -> f64, closed_
         assert_eq!(code, 0, "{err}");
         assert!(err.contains(&format!("{} flat outputs", flight.len())), "{err}");
         let back = read_bag(&py, &out);
-        let types: Vec<(String, String)> = back["topics"].as_array().unwrap().iter().map(|t| (t["name"].as_str().unwrap().to_string(), t["type"].as_str().unwrap().to_string())).collect();
-        assert!(types.contains(&("/geoflat/flat_output".into(), "geometry_msgs/msg/PoseStamped".into())) && types.contains(&("/tf".into(), "tf2_msgs/msg/TFMessage".into())), "{types:?}");
+        let types: Vec<(String, String)> =
+            back["topics"].as_array().unwrap().iter().map(|t| (t["name"].as_str().unwrap().to_string(), t["type"].as_str().unwrap().to_string())).collect();
+        assert!(
+            types.contains(&("/geoflat/flat_output".into(), "geometry_msgs/msg/PoseStamped".into()))
+                && types.contains(&("/tf".into(), "tf2_msgs/msg/TFMessage".into())),
+            "{types:?}"
+        );
         let poses: Vec<&Value> = back["messages"].as_array().unwrap().iter().filter(|m| m["topic"] == "/geoflat/flat_output").collect();
         let tfs: Vec<&Value> = back["messages"].as_array().unwrap().iter().filter(|m| m["topic"] == "/tf").collect();
         assert_eq!((poses.len(), tfs.len()), (flight.len(), flight.len()));
@@ -155,7 +160,16 @@ fn description_after_the_joint_states_and_damaged_or_unsuitable_bags() {
     let (code, err) = replay(&[nodesc.to_str().unwrap(), "--problem", "robots/planar_rocket.yaml", "--csv", work.join("n.csv").to_str().unwrap()]);
     assert_eq!(code, 2);
     assert!(err.contains("has no /robot_description message") && err.contains("--urdf"), "{err}");
-    let (code, err) = replay(&[nodesc.to_str().unwrap(), "--problem", "robots/planar_rocket.yaml", "--urdf", "robots/planar_rocket.urdf", "--csv", work.join("n.csv").to_str().unwrap(), "-q"]);
+    let (code, err) = replay(&[
+        nodesc.to_str().unwrap(),
+        "--problem",
+        "robots/planar_rocket.yaml",
+        "--urdf",
+        "robots/planar_rocket.urdf",
+        "--csv",
+        work.join("n.csv").to_str().unwrap(),
+        "-q",
+    ]);
     assert_eq!(code, 0, "{err}");
     // A truncated MCAP file: a warning, and what could be read is replayed.
     let good = write_bag(&py, &scratch("trunc"), &spec(&ev, &urdf, &flight, Some(common::flight::T0 - 1)), "mcap");

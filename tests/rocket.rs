@@ -40,15 +40,15 @@ fn same_point_whichever_link_is_the_reference() {
     let urdf = rocket_urdf(m, j, r);
     // The thrust point is 4 offsets away from the flat output: absolute error grows with that distance.
     for (elements, tol) in [(8usize, 2e-6), (16, 5e-8)] {
-    let (_, a) = solve(&urdf, &rocket_problem(r, elements, "base_link"));
-    let (_, b) = solve(&urdf, &rocket_problem(r, elements, "thrust_point"));
-    let mut rng = Lcg(3);
-    for _ in 0..50 {
-        let q = [rng.next(), rng.next(), 4.0 * rng.next()];
-        let (ya, yb) = (a.flat_output(&q), b.flat_output(&q));
-        let d = ((ya.t[0] - yb.t[0]).powi(2) + (ya.t[1] - yb.t[1]).powi(2)).sqrt();
-        assert!(d <= tol * j / (m * r), "m = {elements}: references disagree by {d}");
-    }
+        let (_, a) = solve(&urdf, &rocket_problem(r, elements, "base_link"));
+        let (_, b) = solve(&urdf, &rocket_problem(r, elements, "thrust_point"));
+        let mut rng = Lcg(3);
+        for _ in 0..50 {
+            let q = [rng.next(), rng.next(), 4.0 * rng.next()];
+            let (ya, yb) = (a.flat_output(&q), b.flat_output(&q));
+            let d = ((ya.t[0] - yb.t[0]).powi(2) + (ya.t[1] - yb.t[1]).powi(2)).sqrt();
+            assert!(d <= tol * j / (m * r), "m = {elements}: references disagree by {d}");
+        }
     }
 }
 

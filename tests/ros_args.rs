@@ -48,9 +48,7 @@ fn param_err(rule: &str) -> String {
 
 #[test]
 fn split_sections_and_terminators() {
-    let argv = strings(&[
-        "plan", "--ros-args", "-r", "__node:=a", "--", "--out", "x.json", "--ros-args", "-p", "k:=1",
-    ]);
+    let argv = strings(&["plan", "--ros-args", "-r", "__node:=a", "--", "--out", "x.json", "--ros-args", "-p", "k:=1"]);
     let (app, ros) = split_args(&argv);
     assert_eq!(app, strings(&["plan", "--out", "x.json"]));
     assert_eq!(ros, strings(&["-r", "__node:=a", "-p", "k:=1"]));
@@ -142,13 +140,20 @@ fn resolve_expands_without_remaps() {
 #[test]
 fn resolve_applies_topic_remaps() {
     let a = parse_ok(&[
-        "-r", "chatter:=talk",          // relative -> relative
-        "-r", "~/plan:=/global/plan",   // private -> absolute
-        "-r", "/abs/in:=~/in",          // absolute -> private
-        "-r", "other:cmd:=cmd_other",   // only for node `other`
-        "-r", "cmd:=cmd_all",
-        "-r", "cmd:=never",             // shadowed: the first match wins
-        "-r", "__node:=renamed",
+        "-r",
+        "chatter:=talk", // relative -> relative
+        "-r",
+        "~/plan:=/global/plan", // private -> absolute
+        "-r",
+        "/abs/in:=~/in", // absolute -> private
+        "-r",
+        "other:cmd:=cmd_other", // only for node `other`
+        "-r",
+        "cmd:=cmd_all",
+        "-r",
+        "cmd:=never", // shadowed: the first match wins
+        "-r",
+        "__node:=renamed",
     ]);
     assert_eq!(a.node_name_or("x"), "renamed");
     assert_eq!(a.remaps.len(), 6);
@@ -273,20 +278,11 @@ fn param_rule_errors() {
     assert_eq!(param_err("a:=~"), "invalid parameter rule `a:=~`: null is not a parameter value");
     assert_eq!(param_err("a:={b: 1}"), "invalid parameter rule `a:={b: 1}`: a map is not a parameter value");
     assert_eq!(param_err("a:=[]"), "invalid parameter rule `a:=[]`: an empty array has no element type");
-    assert_eq!(
-        param_err("a:=[1, x]"),
-        "invalid parameter rule `a:=[1, x]`: array elements must all be booleans, all numbers or all strings"
-    );
-    assert_eq!(
-        param_err("a:=[true, 1]"),
-        "invalid parameter rule `a:=[true, 1]`: array elements must all be booleans, all numbers or all strings"
-    );
+    assert_eq!(param_err("a:=[1, x]"), "invalid parameter rule `a:=[1, x]`: array elements must all be booleans, all numbers or all strings");
+    assert_eq!(param_err("a:=[true, 1]"), "invalid parameter rule `a:=[true, 1]`: array elements must all be booleans, all numbers or all strings");
     assert_eq!(param_err("a:=[[1], [2]]"), "invalid parameter rule `a:=[[1], [2]]`: nested arrays are not parameter values");
     assert_eq!(param_err("a:=[1, null]"), "invalid parameter rule `a:=[1, null]`: array element: null is not a parameter value");
-    assert_eq!(
-        param_err("a:=9223372036854775808"),
-        "invalid parameter rule `a:=9223372036854775808`: integer 9223372036854775808 does not fit in 64 bits"
-    );
+    assert_eq!(param_err("a:=9223372036854775808"), "invalid parameter rule `a:=9223372036854775808`: integer 9223372036854775808 does not fit in 64 bits");
     let msg = param_err("a:=[1, 2");
     assert!(msg.starts_with("invalid parameter rule `a:=[1, 2`: invalid YAML value: "), "{msg}");
 }
@@ -421,20 +417,11 @@ fn params_file_errors() {
     assert!(bad_yaml.starts_with("invalid YAML: "), "{bad_yaml}");
     assert_eq!(err("scalar", "42\n"), "expected a map from node names to `ros__parameters`");
     assert_eq!(err("empty", ""), "expected a map from node names to `ros__parameters`");
-    assert_eq!(
-        err("no_ros_params", "geoflat:\n  problem_file: x.yaml\n"),
-        "no `ros__parameters` for node `geoflat` (found `problem_file`)"
-    );
-    assert_eq!(
-        err("no_ros_params_nested", "geoflat:\n  solver:\n    elements: 3\n"),
-        "no `ros__parameters` for node `geoflat/solver` (found `elements`)"
-    );
+    assert_eq!(err("no_ros_params", "geoflat:\n  problem_file: x.yaml\n"), "no `ros__parameters` for node `geoflat` (found `problem_file`)");
+    assert_eq!(err("no_ros_params_nested", "geoflat:\n  solver:\n    elements: 3\n"), "no `ros__parameters` for node `geoflat/solver` (found `elements`)");
     assert_eq!(err("node_scalar", "geoflat: 3\n"), "no `ros__parameters` for node `geoflat`");
     assert_eq!(err("node_empty", "geoflat: {}\n"), "no `ros__parameters` for node `geoflat`");
-    assert_eq!(
-        err("ros_params_list", "geoflat:\n  ros__parameters: [1]\n"),
-        "node `geoflat`: `ros__parameters` must be a map"
-    );
+    assert_eq!(err("ros_params_list", "geoflat:\n  ros__parameters: [1]\n"), "node `geoflat`: `ros__parameters` must be a map");
     assert_eq!(
         err("null", "geoflat:\n  ros__parameters:\n    solver:\n      elements:\n"),
         "node `geoflat`, parameter `solver.elements`: null is not a parameter value"
@@ -449,10 +436,7 @@ fn params_file_errors() {
     );
     assert_eq!(err("int_key", "geoflat:\n  ros__parameters:\n    1: x\n"), "key `1` is not a string");
     assert_eq!(err("bad_node", "\"a b\":\n  ros__parameters:\n    x: 1\n"), "node `a b`: invalid character ` `");
-    assert_eq!(
-        err("bad_param_name", "geoflat:\n  ros__parameters:\n    \"a b\": 1\n"),
-        "node `geoflat`, parameter name `a b`: invalid character ` `"
-    );
+    assert_eq!(err("bad_param_name", "geoflat:\n  ros__parameters:\n    \"a b\": 1\n"), "node `geoflat`, parameter name `a b`: invalid character ` `");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -461,15 +445,20 @@ fn params_file_errors() {
 #[test]
 fn log_level_and_ignored_flags() {
     let a = parse_ok(&[
-        "--log-level", "info",
-        "-e", "/enclave",
-        "--enclave", "/x",
+        "--log-level",
+        "info",
+        "-e",
+        "/enclave",
+        "--enclave",
+        "/x",
         "--disable-rosout-logs",
         "--enable-rosout-logs",
         "--disable-stdout-logs",
         "--disable-external-lib-logs",
-        "--log-level", "rcl:=Fatal",
-        "--log-level", "WARN",
+        "--log-level",
+        "rcl:=Fatal",
+        "--log-level",
+        "WARN",
     ]);
     assert_eq!(a.log_level.as_deref(), Some("warn"));
     assert_eq!(RosArgs { log_level: None, ..a }, RosArgs::default());

@@ -125,7 +125,8 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
         )
     };
     let envs = [("LD_LIBRARY_PATH", format!("{prefix}/lib")), ("PYTHONPATH", format!("{prefix}/lib/python3.11/site-packages"))];
-    let out = common::netns::run_script(&py, "tests/ros/test_rclpy.py", &["all", "mixed", "discovery", "params"], &envs, Duration::from_secs(600), "rclpy scenarios");
+    let out =
+        common::netns::run_script(&py, "tests/ros/test_rclpy.py", &["all", "mixed", "discovery", "params"], &envs, Duration::from_secs(600), "rclpy scenarios");
     // The whole suite skips with a line "skipped: ..." (no rclpy, no messages); a scenario that
     // needs what this transport lacks (raw-byte calls: i, j, k) says so indented, and scenario l
     // covers large replies through rclpy's own client.
@@ -166,7 +167,16 @@ fn bad_parameters_are_refused_at_start() {
         ("max_reply_bytes:=1.5", "`max_reply_bytes` must be an integer in 1..="),
     ] {
         let out = Command::new("bash")
-            .args(["tests/ros/run_in_netns.sh", env!("CARGO_BIN_EXE_geoflat"), "node", "--ros-args", "-p", "problem_file:=robots/planar_rocket.yaml", "-p", param])
+            .args([
+                "tests/ros/run_in_netns.sh",
+                env!("CARGO_BIN_EXE_geoflat"),
+                "node",
+                "--ros-args",
+                "-p",
+                "problem_file:=robots/planar_rocket.yaml",
+                "-p",
+                param,
+            ])
             .current_dir(repo)
             .env_remove("GEOFLAT_IN_NETNS")
             .output()

@@ -42,7 +42,10 @@ fn to_flat_output_agrees_with_the_evaluator_and_refuses_bad_configurations() {
         let a = 2.0 * b.orientation.y.atan2(b.orientation.w);
         let y = ev.flat_output(&[b.position.x, b.position.z, a, req.configurations[i].position[0]]);
         assert!((p.position.x - y.t[0]).abs() < 1e-12 && (p.position.z - y.t[1]).abs() < 1e-12);
-        assert!((2.0 * p.orientation.y.atan2(p.orientation.w) - y.angle).abs() < 1e-9 || (geoflat::real::wrap_angle(2.0 * p.orientation.y.atan2(p.orientation.w) - y.angle)).abs() < 1e-9);
+        assert!(
+            (2.0 * p.orientation.y.atan2(p.orientation.w) - y.angle).abs() < 1e-9
+                || (geoflat::real::wrap_angle(2.0 * p.orientation.y.atan2(p.orientation.w) - y.angle)).abs() < 1e-9
+        );
     }
     let refuse = |req: &ToFlatOutputRequest, needle: &str| {
         let r = s.to_flat_output(req);
@@ -67,7 +70,13 @@ fn lift_agrees_with_the_library_and_flags_bad_points() {
     let mut samples = Vec::new();
     for k in 0..40 {
         let t = k as f64 * 0.05;
-        let d = [[0.3 * t, 1.0 + 0.1 * t.sin(), 0.2 * t.sin()], [0.3, 0.1 * t.cos(), 0.2 * t.cos()], [0.0, -0.1 * t.sin(), -0.2 * t.sin()], [0.0, -0.1 * t.cos(), -0.2 * t.cos()], [0.0, 0.1 * t.sin(), 0.2 * t.sin()]];
+        let d = [
+            [0.3 * t, 1.0 + 0.1 * t.sin(), 0.2 * t.sin()],
+            [0.3, 0.1 * t.cos(), 0.2 * t.cos()],
+            [0.0, -0.1 * t.sin(), -0.2 * t.sin()],
+            [0.0, -0.1 * t.cos(), -0.2 * t.cos()],
+            [0.0, 0.1 * t.sin(), 0.2 * t.sin()],
+        ];
         samples.push(FlatSample::from_derivatives(t, &d));
         req.trajectory.points.push(MultiDofJointTrajectoryPoint {
             transforms: vec![Transform { translation: Vector3 { x: d[0][0], y: 0.0, z: d[0][1] }, rotation: Quaternion::about_y(d[0][2]) }],

@@ -99,7 +99,12 @@ fn joint_base_needs_no_pose_and_ignores_unknown_joints() {
     let (_, ev) = solve(&u, &p);
     let mut s = FlatOutputStream::new(&ev, 0.005);
     assert!(!s.needs_base());
-    let j = JointSample { stamp: 5, names: vec!["base_x".into(), "base_z".into(), "base_pitch".into(), "camera_tilt".into()], positions: vec![1.0, 2.0, 0.3, 9.0], tag: 7 };
+    let j = JointSample {
+        stamp: 5,
+        names: vec!["base_x".into(), "base_z".into(), "base_pitch".into(), "camera_tilt".into()],
+        positions: vec![1.0, 2.0, 0.3, 9.0],
+        tag: 7,
+    };
     let e = s.push_joints(&ev, j);
     let StreamEvent::Output(y) = &e[0] else { panic!("{e:?}") };
     let want = ev.flat_output(&[1.0, 2.0, 0.3]);

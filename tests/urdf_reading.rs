@@ -88,8 +88,10 @@ fn floating_root_joint_is_the_free_flyer() {
     assert_eq!(a.section.verdict.verdict, b.section.verdict.verdict);
     assert_eq!(a.section.verdict.cost, b.section.verdict.cost);
     for s in [0.0, 1.0, 2.5] {
-        let c: geoflat::map::ConfigurationInput =
-            serde_json::from_value(serde_json::json!({"base": {"position": [0.3, 0.0, 1.0], "orientation": [0.0, 0.2f64.sin(), 0.0, 0.2f64.cos()]}, "joints": {"arm_joint": s}})).unwrap();
+        let c: geoflat::map::ConfigurationInput = serde_json::from_value(
+            serde_json::json!({"base": {"position": [0.3, 0.0, 1.0], "orientation": [0.0, 0.2f64.sin(), 0.0, 0.2f64.cos()]}, "joints": {"arm_joint": s}}),
+        )
+        .unwrap();
         let (ya, yb) = (ea.evaluate(&c).unwrap(), eb.evaluate(&c).unwrap());
         assert_eq!(serde_json::to_value(ya).unwrap(), serde_json::to_value(yb).unwrap());
     }
@@ -119,16 +121,17 @@ fn planar_root_joint_is_a_planar_free_flyer_without_a_problem_base() {
     let msg = urdf_error(&tilted, BaseRequest::FromUrdf);
     expect_all(&msg, &["joint 'plane' (line", "planar with normal", "along y"]);
     // A problem without base for a fixed-root URDF says what to write.
-    let e = build_bundle(&rocket_urdf(1.0, 0.1, 0.3), &Problem::parse(&rocket_problem(0.3, 4, "auto").replace("base: {joints: [base_x, base_z, base_pitch]}\n", "")).unwrap());
+    let e = build_bundle(
+        &rocket_urdf(1.0, 0.1, 0.3),
+        &Problem::parse(&rocket_problem(0.3, 4, "auto").replace("base: {joints: [base_x, base_z, base_pitch]}\n", "")).unwrap(),
+    );
     expect_all(&e.err().map(|e| e.to_string()).unwrap_or_default(), &["no `base`", "base: {joints: [...]}"]);
 }
 
 #[test]
 fn undeclared_world_and_unlimited_prismatic_joints() {
     let clean = rocket_urdf(2.0, 0.3, 0.4);
-    let drake = clean
-        .replace(r#"<link name="world"/>"#, "")
-        .replace(r#"<limit lower="-100" upper="100" effort="0" velocity="1"/>"#, "");
+    let drake = clean.replace(r#"<link name="world"/>"#, "").replace(r#"<limit lower="-100" upper="100" effort="0" velocity="1"/>"#, "");
     let a = parse(&clean, None).unwrap();
     let b = parse(&drake, None).unwrap();
     assert_eq!(b.links[0].name, "world");
@@ -206,7 +209,10 @@ fn refusals_name_the_element_and_line() {
     let r = BaseRequest::FromUrdf;
     let rocket = rocket_urdf(1.0, 0.1, 0.3);
     // No inertials at all.
-    let msg = urdf_error(r#"<robot name="ghost"><link name="a"/><link name="b"/><joint name="j" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/></joint></robot>"#, r);
+    let msg = urdf_error(
+        r#"<robot name="ghost"><link name="a"/><link name="b"/><joint name="j" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/></joint></robot>"#,
+        r,
+    );
     expect_all(&msg, &["no link has a mass", "<inertial>", "massless here: a, b"]);
     // Masses and inertias.
     let msg = urdf_error(&rocket.replace(r#"<mass value="1"/>"#, r#"<mass value="1e-300"/>"#), r);
@@ -261,20 +267,31 @@ fn accepted_with_a_warning() {
     let u = read(&rocket.replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 2 0"/>"#), BaseRequest::FromUrdf).unwrap();
     same_model(&unit, &u.model);
     assert!(u.warnings.iter().any(|w| w.contains("joint 'base_pitch' (line 7)") && w.contains("not a unit vector")), "{:?}", u.warnings);
-    let u = read(&rocket.replace(r#"ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1""#, r#"ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.5""#), BaseRequest::FromUrdf).unwrap();
+    let u = read(
+        &rocket.replace(r#"ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1""#, r#"ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.5""#),
+        BaseRequest::FromUrdf,
+    )
+    .unwrap();
     assert!(u.warnings.iter().any(|w| w.contains("link 'base_link' (line 3)") && w.contains("triangle inequality")), "{:?}", u.warnings);
-    let u = read(&rocket.replace("<link name=\"thrust_point\"/>", "<link name=\"thrust_point\"/><sensor name=\"imu\"/><camera/>"), BaseRequest::FromUrdf).unwrap();
+    let u =
+        read(&rocket.replace("<link name=\"thrust_point\"/>", "<link name=\"thrust_point\"/><sensor name=\"imu\"/><camera/>"), BaseRequest::FromUrdf).unwrap();
     assert_eq!(u.warnings, ["ignored unknown elements <sensor>, <camera> in <robot>"]);
     // A world weld with an offset gives way to a declared free-flyer, whose coordinates are the
     // body's pose in the world.
     let am = am_urdf(1.5, 0.02, 0.3, 0.004, 0.1, 0.25);
-    let welded = am.replace(r#"<robot name="am">"#, r#"<robot name="am"><joint name="weld" type="fixed"><parent link="world"/><child link="base_link"/><origin xyz="0 0 1"/></joint>"#);
+    let welded = am.replace(
+        r#"<robot name="am">"#,
+        r#"<robot name="am"><joint name="weld" type="fixed"><parent link="world"/><child link="base_link"/><origin xyz="0 0 1"/></joint>"#,
+    );
     let u = read(&welded, BaseRequest::FreeFlyer(FreeFlyer::Planar)).unwrap();
     same_model(&parse(&am, Some(FreeFlyer::Planar)).unwrap(), &u.model);
     assert!(u.warnings.iter().any(|w| w.contains("joint 'weld' (line 1) welds 'base_link' to the world")), "{:?}", u.warnings);
     assert!(u.warnings.iter().any(|w| w.contains("<origin> is ignored")), "{:?}", u.warnings);
     // A world root holding the robot by a joint is no free-flyer body.
-    let held = am.replace(r#"<robot name="am">"#, r#"<robot name="am"><joint name="pin" type="continuous"><parent link="world"/><child link="base_link"/><axis xyz="0 1 0"/></joint>"#);
+    let held = am.replace(
+        r#"<robot name="am">"#,
+        r#"<robot name="am"><joint name="pin" type="continuous"><parent link="world"/><child link="base_link"/><axis xyz="0 1 0"/></joint>"#,
+    );
     let msg = urdf_error(&held, BaseRequest::FreeFlyer(FreeFlyer::Planar));
     expect_all(&msg, &["link 'world'", "a free-flyer needs the robot's body as the root"]);
 }
@@ -282,7 +299,9 @@ fn accepted_with_a_warning() {
 #[test]
 fn a_long_chain_of_fixed_links_reads_in_linear_time() {
     let n = 50_000;
-    let mut s = String::from(r#"<robot name="chain"><link name="l0"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>"#);
+    let mut s = String::from(
+        r#"<robot name="chain"><link name="l0"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>"#,
+    );
     for i in 1..n {
         s += &format!(r#"<link name="l{i}"/><joint name="j{i}" type="fixed"><parent link="l{}"/><child link="l{i}"/><origin xyz="0 0 0.001"/></joint>"#, i - 1);
     }
@@ -389,7 +408,8 @@ mod noise {
             }
         };
         let num = |v: &[f64; 3]| format!("{} {} {}", v[0], v[1], v[2]);
-        let mut s = format!("<?xml version=\"1.0\"?>\n<robot name=\"random\" {}>\n", if noise.first().is_some_and(|n| n % 2 == 1) { "version=\"1.0\"" } else { "" });
+        let mut s =
+            format!("<?xml version=\"1.0\"?>\n<robot name=\"random\" {}>\n", if noise.first().is_some_and(|n| n % 2 == 1) { "version=\"1.0\"" } else { "" });
         s += &format!("  <link name=\"world\">{}</link>\n", pick(INSIDE_LINK));
         for (i, b) in bodies.iter().enumerate() {
             let extra_attr = if noise.get(i + 7).is_some_and(|n| n % 2 == 1) { " gazebo_id=\"7\"" } else { "" };
@@ -445,7 +465,9 @@ fn massless_welded_leaves_are_pruned_unless_named() {
     let mut chain = String::new();
     for i in 0..50_000 {
         let parent = if i == 0 { "arm_link".to_string() } else { format!("c{}", i - 1) };
-        chain += &format!(r#"<link name="c{i}"/><joint name="cj{i}" type="fixed"><parent link="{parent}"/><child link="c{i}"/><origin xyz="0 0 -0.00001"/></joint>"#);
+        chain += &format!(
+            r#"<link name="c{i}"/><joint name="cj{i}" type="fixed"><parent link="{parent}"/><child link="c{i}"/><origin xyz="0 0 -0.00001"/></joint>"#
+        );
     }
     let long = am.replace("</robot>", &format!("{chain}</robot>"));
     let problem = am_problem(4, "momentum", "auto");

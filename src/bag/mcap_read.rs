@@ -116,11 +116,7 @@ impl Records {
     fn topic_list(&self, counts: &BTreeMap<u16, u64>) -> Vec<TopicInfo> {
         self.channels
             .iter()
-            .map(|(id, ch)| TopicInfo {
-                name: ch.topic.clone(),
-                msg_type: self.msg_type(ch),
-                count: counts.get(id).copied().unwrap_or(0),
-            })
+            .map(|(id, ch)| TopicInfo { name: ch.topic.clone(), msg_type: self.msg_type(ch), count: counts.get(id).copied().unwrap_or(0) })
             .collect()
     }
 }

@@ -22,18 +22,12 @@ pub(super) fn parse(path: &Path) -> Result<BagInfo, BagError> {
     let bad = |reason: String| BagError::Metadata { path: path.to_path_buf(), reason };
     let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
     let root: Value = serde_yaml::from_str(&text).map_err(|e| bad(format!("not valid YAML: {e}")))?;
-    let info = root
-        .get("rosbag2_bagfile_information")
-        .filter(|v| v.is_mapping())
-        .ok_or_else(|| bad("no rosbag2_bagfile_information mapping".into()))?;
+    let info = root.get("rosbag2_bagfile_information").filter(|v| v.is_mapping()).ok_or_else(|| bad("no rosbag2_bagfile_information mapping".into()))?;
     let storage = match info.get("storage_identifier").map(|v| v.as_str()) {
         Some(Some("mcap")) => Storage::Mcap,
         Some(Some("sqlite3")) => Storage::Sqlite3,
         Some(Some(other)) => {
-            return Err(BagError::Unsupported {
-                path: path.to_path_buf(),
-                reason: format!("storage_identifier '{other}' (supported: mcap, sqlite3)"),
-            });
+            return Err(BagError::Unsupported { path: path.to_path_buf(), reason: format!("storage_identifier '{other}' (supported: mcap, sqlite3)") });
         }
         Some(None) => return Err(bad("storage_identifier is not a string".into())),
         None => return Err(bad("no storage_identifier".into())),
@@ -62,10 +56,7 @@ pub(super) fn parse(path: &Path) -> Result<BagInfo, BagError> {
         let list = list.as_sequence().ok_or_else(|| bad("topics_with_message_count is not a list".into()))?;
         for (i, t) in list.iter().enumerate() {
             let tm = t.get("topic_metadata").ok_or_else(|| bad(format!("topics_with_message_count[{i}] has no topic_metadata")))?;
-            let name = tm
-                .get("name")
-                .and_then(|v| v.as_str())
-                .ok_or_else(|| bad(format!("topics_with_message_count[{i}].topic_metadata has no name")))?;
+            let name = tm.get("name").and_then(|v| v.as_str()).ok_or_else(|| bad(format!("topics_with_message_count[{i}].topic_metadata has no name")))?;
             let msg_type = tm.get("type").and_then(|v| v.as_str()).unwrap_or("").to_string();
             let count = t.get("message_count").and_then(|v| v.as_u64());
             topics.push(MetaTopic { name: name.to_string(), msg_type, count });
@@ -86,10 +77,7 @@ pub(super) fn resolve_file(dir: &Path, mpath: &Path, rel: &str) -> Result<PathBu
             return Ok(flat);
         }
     }
-    Err(BagError::Metadata {
-        path: mpath.to_path_buf(),
-        reason: format!("relative_file_paths lists {rel}, but {} does not exist", direct.display()),
-    })
+    Err(BagError::Metadata { path: mpath.to_path_buf(), reason: format!("relative_file_paths lists {rel}, but {} does not exist", direct.display()) })
 }
 
 /// A YAML scalar: plain when unambiguous, else double-quoted (JSON escaping is valid YAML).
@@ -97,10 +85,7 @@ pub(super) fn scalar(s: &str) -> String {
     let plain = !s.is_empty()
         && s.chars().all(|c| c.is_ascii_alphanumeric() || "_/.-".contains(c))
         && s.starts_with(|c: char| c.is_ascii_alphabetic() || c == '/' || c == '_')
-        && !matches!(
-            s.to_ascii_lowercase().as_str(),
-            "true" | "false" | "yes" | "no" | "on" | "off" | "null" | "y" | "n" | ".nan" | ".inf"
-        );
+        && !matches!(s.to_ascii_lowercase().as_str(), "true" | "false" | "yes" | "no" | "on" | "off" | "null" | "y" | "n" | ".nan" | ".inf");
     if plain { s.to_string() } else { serde_json::to_string(s).unwrap_or_else(|_| "\"\"".into()) }
 }
 

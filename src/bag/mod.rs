@@ -145,18 +145,12 @@ impl BagReader {
                 .collect();
             files.sort();
             if files.is_empty() {
-                return Err(BagError::Format {
-                    path: dir.to_path_buf(),
-                    reason: "not a rosbag2 bag: no metadata.yaml and no .mcap or .db3 file".into(),
-                });
+                return Err(BagError::Format { path: dir.to_path_buf(), reason: "not a rosbag2 bag: no metadata.yaml and no .mcap or .db3 file".into() });
             }
             let storage = sniff(&files[0])?;
             for f in &files[1..] {
                 if sniff(f)? != storage {
-                    return Err(BagError::Format {
-                        path: dir.to_path_buf(),
-                        reason: "no metadata.yaml, and the directory mixes .mcap and .db3 files".into(),
-                    });
+                    return Err(BagError::Format { path: dir.to_path_buf(), reason: "no metadata.yaml, and the directory mixes .mcap and .db3 files".into() });
                 }
             }
             notes.push(format!("{}: no metadata.yaml; read the {} storage file(s) found", dir.display(), files.len()));
@@ -173,11 +167,7 @@ impl BagReader {
             if found != info.storage {
                 return Err(BagError::Format {
                     path: f.clone(),
-                    reason: format!(
-                        "metadata.yaml says storage_identifier {}, but this is a {} file",
-                        info.storage.identifier(),
-                        found.identifier()
-                    ),
+                    reason: format!("metadata.yaml says storage_identifier {}, but this is a {} file", info.storage.identifier(), found.identifier()),
                 });
             }
         }
@@ -201,13 +191,7 @@ impl BagReader {
                     if let Some(c) = mt.count
                         && c != t.count
                     {
-                        notes.push(format!(
-                            "{}: metadata.yaml says topic {} has {} messages, the storage holds {}",
-                            mpath.display(),
-                            mt.name,
-                            c,
-                            t.count
-                        ));
+                        notes.push(format!("{}: metadata.yaml says topic {} has {} messages, the storage holds {}", mpath.display(), mt.name, c, t.count));
                     }
                 }
                 None => {
@@ -372,9 +356,7 @@ pub fn decode<T: serde::de::DeserializeOwned>(data: &[u8]) -> Result<T, BagError
         (0, 1) => Rep::CDR_LE,
         (0, 0) => Rep::CDR_BE,
         (a, b) => {
-            return Err(err(format!(
-                "unsupported encapsulation {a:02x} {b:02x} (only CDR_LE 00 01 and CDR_BE 00 00 are supported)"
-            )));
+            return Err(err(format!("unsupported encapsulation {a:02x} {b:02x} (only CDR_LE 00 01 and CDR_BE 00 00 are supported)")));
         }
     };
     let payload = &data[4..];
@@ -384,12 +366,7 @@ pub fn decode<T: serde::de::DeserializeOwned>(data: &[u8]) -> Result<T, BagError
             if left.is_empty() || (left.len() < 4 && left.iter().all(|&b| b == 0)) {
                 Ok(v)
             } else {
-                Err(err(format!(
-                    "schema mismatch: {} bytes left over after the message ({} of {} payload bytes used)",
-                    left.len(),
-                    used,
-                    payload.len()
-                )))
+                Err(err(format!("schema mismatch: {} bytes left over after the message ({} of {} payload bytes used)", left.len(), used, payload.len())))
             }
         }
         Err(CdrError::Eof) => Err(err(format!("schema mismatch: data too short ({} payload bytes)", payload.len()))),
@@ -402,7 +379,6 @@ pub fn encode<T: serde::Serialize>(msg: &T) -> Result<Vec<u8>, BagError> {
     use rustdds::serialization::{RepresentationIdentifier as Rep, to_writer_with_rep_id};
     let mut out = Vec::with_capacity(64 + std::mem::size_of_val(msg) * 2);
     out.extend_from_slice(&[0, 1, 0, 0]);
-    to_writer_with_rep_id(&mut out, msg, Rep::CDR_LE)
-        .map_err(|e| BagError::Encode { msg_type: short_type_name::<T>(), reason: e.to_string() })?;
+    to_writer_with_rep_id(&mut out, msg, Rep::CDR_LE).map_err(|e| BagError::Encode { msg_type: short_type_name::<T>(), reason: e.to_string() })?;
     Ok(out)
 }

@@ -179,9 +179,7 @@ pub fn type_hash(msg_type: &str) -> Option<&'static str> {
         "geometry_msgs/msg/TransformStamped" => "RIHS01_0a241f87d04668d94099cbb5ba11691d5ad32c2f29682e4eb5653424bd275206",
         "tf2_msgs/msg/TFMessage" => "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087",
         "trajectory_msgs/msg/JointTrajectory" => "RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e",
-        "trajectory_msgs/msg/MultiDOFJointTrajectory" => {
-            "RIHS01_3a18fd095292a65cfde8833c72985a30af981f3ec44494655c6267262b443a4a"
-        }
+        "trajectory_msgs/msg/MultiDOFJointTrajectory" => "RIHS01_3a18fd095292a65cfde8833c72985a30af981f3ec44494655c6267262b443a4a",
         _ => return None,
     })
 }

@@ -23,9 +23,7 @@ fn table_error(path: &Path, e: rusqlite::Error) -> BagError {
 /// (id, name, type) of the topics table.
 fn topic_rows(path: &Path, conn: &Connection) -> Result<Vec<(i64, String, String)>, BagError> {
     let mut st = conn.prepare("SELECT id, name, type FROM topics ORDER BY id").map_err(|e| table_error(path, e))?;
-    let rows = st
-        .query_map([], |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?, r.get::<_, String>(2)?)))
-        .map_err(|e| table_error(path, e))?;
+    let rows = st.query_map([], |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?, r.get::<_, String>(2)?))).map_err(|e| table_error(path, e))?;
     rows.collect::<Result<Vec<_>, _>>().map_err(|e| table_error(path, e))
 }
 
@@ -58,10 +56,7 @@ pub(super) fn topics(path: &Path, notes: &mut Vec<String>) -> Result<Vec<TopicIn
         let e = partial.err().unwrap_or(e);
         notes.push(format!("{}: sqlite3: {e}; counted the messages that can be read", path.display()));
     }
-    Ok(rows
-        .into_iter()
-        .map(|(id, name, msg_type)| TopicInfo { name, msg_type, count: counts.get(&id).copied().unwrap_or(0) })
-        .collect())
+    Ok(rows.into_iter().map(|(id, name, msg_type)| TopicInfo { name, msg_type, count: counts.get(&id).copied().unwrap_or(0) }).collect())
 }
 
 pub(super) fn read_file(path: &Path, want: Option<&HashSet<&str>>, out: &mut Vec<BagMessage>, warnings: &mut Vec<String>) {
@@ -70,11 +65,8 @@ pub(super) fn read_file(path: &Path, want: Option<&HashSet<&str>>, out: &mut Vec
         let conn = open(path)?;
         let rows = topic_rows(path, &conn)?;
         let all_ids: HashSet<i64> = rows.iter().map(|r| r.0).collect();
-        let topics: HashMap<i64, String> = rows
-            .into_iter()
-            .filter(|(_, name, _)| want.is_none_or(|w| w.contains(name.as_str())))
-            .map(|(id, name, _)| (id, name))
-            .collect();
+        let topics: HashMap<i64, String> =
+            rows.into_iter().filter(|(_, name, _)| want.is_none_or(|w| w.contains(name.as_str()))).map(|(id, name, _)| (id, name)).collect();
         if topics.is_empty() {
             return Ok(());
         }

@@ -60,10 +60,7 @@ impl BagWriter {
         match std::fs::read_dir(dir) {
             Ok(mut entries) => {
                 if entries.next().is_some() {
-                    return Err(BagError::Write {
-                        path: dir.to_path_buf(),
-                        reason: "exists and is not empty; not overwriting a bag".into(),
-                    });
+                    return Err(BagError::Write { path: dir.to_path_buf(), reason: "exists and is not empty; not overwriting a bag".into() });
                 }
             }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
@@ -73,10 +70,7 @@ impl BagWriter {
         }
         let name = match dir.file_name() {
             Some(n) => n.to_string_lossy().into_owned(),
-            None => std::fs::canonicalize(dir)
-                .ok()
-                .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-                .unwrap_or_else(|| "rosbag2".into()),
+            None => std::fs::canonicalize(dir).ok().and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_else(|| "rosbag2".into()),
         };
         let file_name = format!("{name}_0.mcap");
         let mcap_path = dir.join(&file_name);
@@ -86,9 +80,7 @@ impl BagWriter {
             .library(concat!("geoflat ", env!("CARGO_PKG_VERSION"), " (rosbag2 mcap storage)"))
             .compression(None)
             .chunk_size(Some(768 * 1024));
-        let mcap = opts
-            .create(BufWriter::new(file))
-            .map_err(|source| BagError::Mcap { path: mcap_path.clone(), source })?;
+        let mcap = opts.create(BufWriter::new(file)).map_err(|source| BagError::Mcap { path: mcap_path.clone(), source })?;
         Ok(BagWriter {
             dir: dir.to_path_buf(),
             file_name,
@@ -121,10 +113,7 @@ impl BagWriter {
         let schema_id = match self.schemas.get(msg_type) {
             Some(&id) => id,
             None => {
-                let encoding = if schema.starts_with(concat!(
-                    "================================================================================",
-                    "\nIDL: "
-                )) {
+                let encoding = if schema.starts_with(concat!("================================================================================", "\nIDL: ")) {
                     "ros2idl"
                 } else {
                     "ros2msg"
@@ -159,9 +148,7 @@ impl BagWriter {
             });
         }
         let header = mcap::records::MessageHeader { channel_id: channel, sequence: 0, log_time, publish_time: log_time };
-        self.mcap
-            .write_to_known_channel(&header, data)
-            .map_err(|source| BagError::Mcap { path: self.mcap_path.clone(), source })?;
+        self.mcap.write_to_known_channel(&header, data).map_err(|source| BagError::Mcap { path: self.mcap_path.clone(), source })?;
         topic.count += 1;
         self.count += 1;
         self.start = self.start.min(log_time);
@@ -200,15 +187,9 @@ impl BagWriter {
         let merr = |source| BagError::Mcap { path: self.mcap_path.clone(), source };
         let mut record = BTreeMap::new();
         record.insert("serialized_metadata".to_string(), serialized);
-        self.mcap
-            .write_metadata(&mcap::records::Metadata { name: "rosbag2".into(), metadata: record })
-            .map_err(merr)?;
+        self.mcap.write_metadata(&mcap::records::Metadata { name: "rosbag2".into(), metadata: record }).map_err(merr)?;
         self.mcap.finish().map_err(merr)?;
-        let file = self
-            .mcap
-            .into_inner()
-            .into_inner()
-            .map_err(|e| io_err(&self.mcap_path, e.into_error()))?;
+        let file = self.mcap.into_inner().into_inner().map_err(|e| io_err(&self.mcap_path, e.into_error()))?;
         file.sync_all().map_err(|e| io_err(&self.mcap_path, e))?;
         let mpath = self.dir.join("metadata.yaml");
         let tmp = self.dir.join("metadata.yaml.tmp");

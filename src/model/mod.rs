@@ -167,10 +167,23 @@ impl Model {
             let a = j.axis;
             match j.kind {
                 JointKind::Revolute | JointKind::Continuous if a.cross(&y).norm() > tol => {
-                    return Err(format!("{} ({}) turns about ({:.3}, {:.3}, {:.3}): revolute axes of a planar robot are along ±y", at(), j.kind.name(), a.x, a.y, a.z));
+                    return Err(format!(
+                        "{} ({}) turns about ({:.3}, {:.3}, {:.3}): revolute axes of a planar robot are along ±y",
+                        at(),
+                        j.kind.name(),
+                        a.x,
+                        a.y,
+                        a.z
+                    ));
                 }
                 JointKind::Prismatic if a.dot(&y).abs() > tol => {
-                    return Err(format!("{} (prismatic) slides along ({:.3}, {:.3}, {:.3}): prismatic axes of a planar robot are perpendicular to y", at(), a.x, a.y, a.z));
+                    return Err(format!(
+                        "{} (prismatic) slides along ({:.3}, {:.3}, {:.3}): prismatic axes of a planar robot are perpendicular to y",
+                        at(),
+                        a.x,
+                        a.y,
+                        a.z
+                    ));
                 }
                 _ => {}
             }

@@ -179,11 +179,7 @@ impl RosArgs {
         } else {
             (node.to_string(), qualify(node, &self.namespace_or("/")))
         };
-        self.params
-            .iter()
-            .rev()
-            .find(|(key, n, _)| n == name && key.as_deref().is_none_or(|k| key_matches(k, &plain, &fqn)))
-            .map(|(_, _, v)| v)
+        self.params.iter().rev().find(|(key, n, _)| n == name && key.as_deref().is_none_or(|k| key_matches(k, &plain, &fqn))).map(|(_, _, v)| v)
     }
 
     /// Fully qualified topic/service name of `name` for the node `node` in `namespace`: expands
@@ -225,9 +221,7 @@ fn parse_remap(rule: &str, out: &mut RosArgs) -> Result<(), ArgsError> {
         None => (None, lhs),
     };
     match from {
-        "__node" | "__name" | "__ns" if node.is_some() => {
-            Err(bad(format!("node-scoped `{from}` rules are not supported")))
-        }
+        "__node" | "__name" | "__ns" if node.is_some() => Err(bad(format!("node-scoped `{from}` rules are not supported"))),
         "__node" | "__name" => {
             check_token(to).map_err(|r| bad(format!("node name `{to}`: {r}")))?;
             out.node_name.get_or_insert_with(|| to.to_string());
@@ -402,9 +396,7 @@ fn to_array(seq: &[Value]) -> Result<ParamValue, String> {
     if all(|p| matches!(p, ParamValue::Bool(_))) {
         Ok(ParamValue::BoolArray(elements.iter().map(|p| matches!(p, ParamValue::Bool(true))).collect()))
     } else if all(|p| matches!(p, ParamValue::Integer(_))) {
-        Ok(ParamValue::IntegerArray(
-            elements.iter().map(|p| if let ParamValue::Integer(i) = p { *i } else { 0 }).collect(),
-        ))
+        Ok(ParamValue::IntegerArray(elements.iter().map(|p| if let ParamValue::Integer(i) = p { *i } else { 0 }).collect()))
     } else if all(|p| matches!(p, ParamValue::Integer(_) | ParamValue::Double(_))) {
         Ok(ParamValue::DoubleArray(
             elements
@@ -417,9 +409,7 @@ fn to_array(seq: &[Value]) -> Result<ParamValue, String> {
                 .collect(),
         ))
     } else if all(|p| matches!(p, ParamValue::String(_))) {
-        Ok(ParamValue::StringArray(
-            elements.iter().map(|p| if let ParamValue::String(s) = p { s.clone() } else { String::new() }).collect(),
-        ))
+        Ok(ParamValue::StringArray(elements.iter().map(|p| if let ParamValue::String(s) = p { s.clone() } else { String::new() }).collect()))
     } else {
         Err("array elements must all be booleans, all numbers or all strings".into())
     }
@@ -475,12 +465,7 @@ fn walk_node(path: String, value: &Value, out: &mut Vec<(Option<String>, String,
 }
 
 /// Nested maps flatten to dotted names.
-fn flatten(
-    node: &str,
-    prefix: &str,
-    map: &serde_yaml::Mapping,
-    out: &mut Vec<(Option<String>, String, ParamValue)>,
-) -> Result<(), String> {
+fn flatten(node: &str, prefix: &str, map: &serde_yaml::Mapping, out: &mut Vec<(Option<String>, String, ParamValue)>) -> Result<(), String> {
     for (key, value) in map {
         let key = key_string(key)?;
         let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
@@ -515,9 +500,7 @@ fn tokens_match(pattern: &[&str], tokens: &[&str]) -> bool {
     match pattern.split_first() {
         None => tokens.is_empty(),
         Some((&"**", rest)) => (0..=tokens.len()).any(|i| tokens_match(rest, &tokens[i..])),
-        Some((p, rest)) => {
-            tokens.first().is_some_and(|t| glob(p.as_bytes(), t.as_bytes())) && tokens_match(rest, &tokens[1..])
-        }
+        Some((p, rest)) => tokens.first().is_some_and(|t| glob(p.as_bytes(), t.as_bytes())) && tokens_match(rest, &tokens[1..]),
     }
 }
 

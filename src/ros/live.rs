@@ -31,7 +31,11 @@ impl LiveSettings {
         let base_kind = match string("base_pose_type", "odometry")?.as_str() {
             "odometry" | "nav_msgs/msg/Odometry" => BaseKind::Odometry,
             "pose_stamped" | "geometry_msgs/msg/PoseStamped" => BaseKind::PoseStamped,
-            other => return Err(Error::Input(format!("parameter `base_pose_type` is '{other}': use `odometry` (nav_msgs/Odometry) or `pose_stamped` (geometry_msgs/PoseStamped)"))),
+            other => {
+                return Err(Error::Input(format!(
+                    "parameter `base_pose_type` is '{other}': use `odometry` (nav_msgs/Odometry) or `pose_stamped` (geometry_msgs/PoseStamped)"
+                )));
+            }
         };
         let tolerance = match ros.param(node, "pairing_tolerance") {
             None => DEFAULT_TOLERANCE,
@@ -177,4 +181,3 @@ impl LiveState {
         }
     }
 }
-

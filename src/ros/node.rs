@@ -10,6 +10,7 @@
 //! ([`super::params`], same endpoints: ros2-client's are tied to one mapping and not started).
 
 use super::args::{ParamValue, RosArgs};
+use super::live::{Incoming, LiveEvent, LiveSettings, LiveState, base_sample, joint_sample};
 use super::msgs::*;
 use super::params::{self, Params};
 use super::rpc::{Payload, RawAdapter, RawRequest, RpcError, ServiceEndpoints, decode_body, decode_request, request_mapping};
@@ -18,7 +19,6 @@ use crate::error::{Error, Result};
 use crate::map::{FlatOutputMap, build_bundle};
 use crate::problem::Problem;
 use crate::section::{Progress, Solver};
-use super::live::{Incoming, LiveEvent, LiveSettings, LiveState, base_sample, joint_sample};
 use crate::stream::BaseKind;
 use futures::StreamExt;
 use ros2_client::qos::{Durability, History, WhenFull};
@@ -45,10 +45,7 @@ enum Outgoing {
 }
 
 fn latched() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 1 })
+    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
 }
 
 /// Services: reliable, volatile (what every RMW's service default matches). The depth is deeper
@@ -75,7 +72,9 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     // RustDDS logs through `log`; RUST_LOG selects, default warnings without RustDDS's chatter.
     // ros2-client's own ROS_DISTRO check is replaced by `check_ros_distro` (it calls every
     // distribution but the one it was built for an ERROR), whatever RUST_LOG says.
-    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error")).parse_filters("ros2_client::distributions=off").try_init();
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error"))
+        .parse_filters("ros2_client::distributions=off")
+        .try_init();
     check_ros_distro(std::env::var("ROS_DISTRO").ok().as_deref());
     let ros = &settings.ros;
     let node_name = ros.node_name_or(DEFAULT_NODE);
@@ -111,7 +110,10 @@ pub fn run(settings: NodeSettings) -> Result<()> {
 
     let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| dds_err("the DDS context", e))?;
     let mut node = context
-        .new_node(NodeName::new(&namespace, &node_name).map_err(|e| Error::Input(format!("node name: {e:?}")))?, NodeOptions::new().enable_rosout(true).start_parameter_services(false))
+        .new_node(
+            NodeName::new(&namespace, &node_name).map_err(|e| Error::Input(format!("node name: {e:?}")))?,
+            NodeOptions::new().enable_rosout(true).start_parameter_services(false),
+        )
         .map_err(|e| dds_err("the node", e))?;
 
     let desc_name = resolve("/robot_description")?;
@@ -122,27 +124,24 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         Some(_) => Some(node.create_publisher::<StringMsg>(&desc_topic, Some(latched())).map_err(|e| dds_err("the robot_description publisher", e))?),
         None => None,
     };
-    let map_topic = node.create_topic(&resolve("~/flat_output_map")?, MessageTypeName::new("geoflat_msgs", "FlatOutputMap"), &latched()).map_err(|e| dds_err("~/flat_output_map", e))?;
+    let map_topic = node
+        .create_topic(&resolve("~/flat_output_map")?, MessageTypeName::new("geoflat_msgs", "FlatOutputMap"), &latched())
+        .map_err(|e| dds_err("~/flat_output_map", e))?;
 
     let status_topic = node.create_topic(&resolve("~/status")?, string_type, &latched()).map_err(|e| dds_err("~/status", e))?;
     let mut status_pub: Option<Publisher<StringMsg>> = None;
     let mut map_pub: Option<Publisher<FlatOutputMapMsg>> = None;
     let node_name_dds = NodeName::new(&namespace, &node_name).map_err(|e| Error::Input(format!("node name: {e:?}")))?;
-    let flat_srv = service_endpoints(&context, &node_name_dds, &resolve("~/to_flat_output")?, "geoflat_msgs", "ToFlatOutput").map_err(|e| dds_err("~/to_flat_output", e))?;
-    let lift_srv = service_endpoints(&context, &node_name_dds, &resolve("~/lift_trajectory")?, "geoflat_msgs", "LiftTrajectory").map_err(|e| dds_err("~/lift_trajectory", e))?;
+    let flat_srv = service_endpoints(&context, &node_name_dds, &resolve("~/to_flat_output")?, "geoflat_msgs", "ToFlatOutput")
+        .map_err(|e| dds_err("~/to_flat_output", e))?;
+    let lift_srv = service_endpoints(&context, &node_name_dds, &resolve("~/lift_trajectory")?, "geoflat_msgs", "LiftTrajectory")
+        .map_err(|e| dds_err("~/lift_trajectory", e))?;
 
-    let param_srvs = [
-        "list_parameters",
-        "get_parameters",
-        "get_parameter_types",
-        "describe_parameters",
-        "set_parameters",
-        "set_parameters_atomically",
-    ]
-    .map(|n| {
-        let srv: String = n.split('_').map(|w| w[..1].to_uppercase() + &w[1..]).collect();
-        resolve(&format!("~/{n}")).and_then(|name| service_endpoints(&context, &node_name_dds, &name, "rcl_interfaces", &srv).map_err(|e| dds_err(n, e)))
-    });
+    let param_srvs =
+        ["list_parameters", "get_parameters", "get_parameter_types", "describe_parameters", "set_parameters", "set_parameters_atomically"].map(|n| {
+            let srv: String = n.split('_').map(|w| w[..1].to_uppercase() + &w[1..]).collect();
+            resolve(&format!("~/{n}")).and_then(|name| service_endpoints(&context, &node_name_dds, &name, "rcl_interfaces", &srv).map_err(|e| dds_err(n, e)))
+        });
     let [list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv] = param_srvs;
     let (list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv) = (list_srv?, get_srv?, types_srv?, describe_srv?, set_srv?, atomic_srv?);
     // The service endpoints are the participant's, not ros2-client's: enter them in the node's
@@ -154,23 +153,32 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let events_pub: Publisher<ros2_client::parameters::raw::ParameterEvent> =
         node.create_publisher(&context.get_parameter_events_topic(), None).map_err(|e| dds_err("the /parameter_events publisher", e))?;
 
-    let stream_qos = QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 });
+    let stream_qos =
+        QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 });
     // Inputs: reliable by default (what ros2 bag play and joint_state_publisher offer); best effort
     // on request, which also matches best-effort sensor publishers.
     let input_qos = if live.reliable_inputs { stream_qos.clone() } else { stream_qos.clone().reliability_best_effort() };
-    let js_topic = node.create_topic(&resolve(&live.joint_states_topic)?, MessageTypeName::new("sensor_msgs", "JointState"), &stream_qos).map_err(|e| dds_err("the joint states topic", e))?;
+    let js_topic = node
+        .create_topic(&resolve(&live.joint_states_topic)?, MessageTypeName::new("sensor_msgs", "JointState"), &stream_qos)
+        .map_err(|e| dds_err("the joint states topic", e))?;
     let js_sub = node.create_subscription::<JointState>(&js_topic, Some(input_qos.clone())).map_err(|e| dds_err("the joint states subscription", e))?;
     let (odom_sub, pose_sub) = match live.base_kind {
         BaseKind::Odometry => {
-            let t = node.create_topic(&resolve(&live.base_topic)?, MessageTypeName::new("nav_msgs", "Odometry"), &stream_qos).map_err(|e| dds_err("the base pose topic", e))?;
+            let t = node
+                .create_topic(&resolve(&live.base_topic)?, MessageTypeName::new("nav_msgs", "Odometry"), &stream_qos)
+                .map_err(|e| dds_err("the base pose topic", e))?;
             (Some(node.create_subscription::<Odometry>(&t, Some(input_qos.clone())).map_err(|e| dds_err("the odometry subscription", e))?), None)
         }
         BaseKind::PoseStamped => {
-            let t = node.create_topic(&resolve(&live.base_topic)?, MessageTypeName::new("geometry_msgs", "PoseStamped"), &stream_qos).map_err(|e| dds_err("the base pose topic", e))?;
+            let t = node
+                .create_topic(&resolve(&live.base_topic)?, MessageTypeName::new("geometry_msgs", "PoseStamped"), &stream_qos)
+                .map_err(|e| dds_err("the base pose topic", e))?;
             (None, Some(node.create_subscription::<PoseStamped>(&t, Some(input_qos.clone())).map_err(|e| dds_err("the base pose subscription", e))?))
         }
     };
-    let flat_topic = node.create_topic(&resolve("~/flat_output")?, MessageTypeName::new("geometry_msgs", "PoseStamped"), &stream_qos).map_err(|e| dds_err("~/flat_output", e))?;
+    let flat_topic = node
+        .create_topic(&resolve("~/flat_output")?, MessageTypeName::new("geometry_msgs", "PoseStamped"), &stream_qos)
+        .map_err(|e| dds_err("~/flat_output", e))?;
     let flat_pub: Publisher<PoseStamped> = node.create_publisher(&flat_topic, Some(stream_qos.clone())).map_err(|e| dds_err("the flat output publisher", e))?;
     let tf_topic = node.create_topic(&resolve("/tf")?, MessageTypeName::new("tf2_msgs", "TFMessage"), &stream_qos).map_err(|e| dds_err("/tf", e))?;
     let tf_pub: Publisher<TfMessage> = node.create_publisher(&tf_topic, Some(stream_qos.clone())).map_err(|e| dds_err("the /tf publisher", e))?;
@@ -359,7 +367,9 @@ pub fn run(settings: NodeSettings) -> Result<()> {
 /// graph tools may not attribute the node's endpoints to its name.
 fn check_ros_distro(distro: Option<&str>) {
     match distro.map(str::trim) {
-        Some("humble") => eprintln!("[geoflat] note: ROS_DISTRO=humble: topics and services work; Humble's tools may not list this node's endpoints under its name (graph GIDs use the Iron+ size)"),
+        Some("humble") => eprintln!(
+            "[geoflat] note: ROS_DISTRO=humble: topics and services work; Humble's tools may not list this node's endpoints under its name (graph GIDs use the Iron+ size)"
+        ),
         Some("galactic" | "foxy") => eprintln!("[geoflat] warning: ROS_DISTRO={}: end-of-life distribution, untested", distro.unwrap_or_default()),
         _ => {}
     }
@@ -378,7 +388,13 @@ fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rust
 
 /// The request reader and reply writer of the service `pkg/srv/<srv>` named `name`, on raw
 /// payloads (see [`super::rpc`]: each request is answered in the mapping it came in).
-fn service_endpoints(context: &Context, node: &NodeName, name: &Name, pkg: &str, srv: &str) -> std::result::Result<ServiceEndpoints, rustdds::dds::result::CreateError> {
+fn service_endpoints(
+    context: &Context,
+    node: &NodeName,
+    name: &Name,
+    pkg: &str,
+    srv: &str,
+) -> std::result::Result<ServiceEndpoints, rustdds::dds::result::CreateError> {
     let dp = context.domain_participant();
     let qos: rustdds::QosPolicies = service_qos().into();
     let rq = dp.create_topic(name.to_dds_name("rq", node, "Request"), format!("{pkg}::srv::dds_::{srv}_Request_"), &qos, rustdds::TopicKind::NoKey)?;
@@ -554,7 +570,10 @@ fn solver_thread(
         let v = &s.map.section.verdict;
         status(match msg.verdict.as_str() {
             "none" => format!("serving '{robot}' (generation {generation}): no geometric flat output ({}); services refuse", v.reason),
-            verdict => format!("serving '{robot}' (generation {generation}): {verdict}, C/∫√G = {:.1e}, solved in {:.0} ms", v.constraint_residual, s.map.section.timings_ms.total),
+            verdict => format!(
+                "serving '{robot}' (generation {generation}): {verdict}, C/∫√G = {:.1e}, solved in {:.0} ms",
+                v.constraint_residual, s.map.section.timings_ms.total
+            ),
         });
     }
 }

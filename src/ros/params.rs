@@ -242,7 +242,8 @@ mod tests {
     }
 
     fn rocket() -> Params {
-        let ros = super::super::args::parse_ros_args(&["-p".to_string(), format!("problem_file:={}/robots/planar_rocket.yaml", env!("CARGO_MANIFEST_DIR"))]).unwrap();
+        let ros =
+            super::super::args::parse_ros_args(&["-p".to_string(), format!("problem_file:={}/robots/planar_rocket.yaml", env!("CARGO_MANIFEST_DIR"))]).unwrap();
         Params::from_args(&ros, "geoflat", None)
     }
 
@@ -250,17 +251,28 @@ mod tests {
     fn set_elements_is_checked_and_refusals_change_nothing() {
         let mut p = rocket();
         let base = p.problem().unwrap().solver.elements;
-        let (r, ch) = p.set_each(&SetParametersRequest { parameter: vec![param("elements", ParamValue::Integer(0)), param("world_frame", ParamValue::String("map".into()))] });
+        let (r, ch) = p.set_each(&SetParametersRequest {
+            parameter: vec![param("elements", ParamValue::Integer(0)), param("world_frame", ParamValue::String("map".into()))],
+        });
         assert!(!r.results[0].successful && r.results[0].reason.contains("1..=512"), "{:?}", r.results[0].reason);
         assert!(!r.results[1].successful && r.results[1].reason.contains("read-only"));
         assert!(ch.is_empty() && p.get("elements").is_none() && p.problem().unwrap().solver.elements == base);
-        let (r, ch) = p.set_atomically(&SetParametersRequest { parameter: vec![param("elements", ParamValue::Integer(12)), param("problem_file", ParamValue::String("/nonexistent.yaml".into()))] });
+        let (r, ch) = p.set_atomically(&SetParametersRequest {
+            parameter: vec![param("elements", ParamValue::Integer(12)), param("problem_file", ParamValue::String("/nonexistent.yaml".into()))],
+        });
         assert!(!r.result.successful && r.result.reason.contains("/nonexistent.yaml") && ch.is_none());
         assert!(p.get("elements").is_none());
         let (r, ch) = p.set_each(&SetParametersRequest { parameter: vec![param("elements", ParamValue::Integer(12))] });
         assert!(r.results[0].successful);
         assert_eq!(ch[0].problem.as_ref().unwrap().solver.elements, 12);
         assert_eq!(ch[0].event_new.len(), 1);
-        assert_eq!(p.get_values(&GetParametersRequest { names: vec!["elements".into(), "nope".into()] }).values.iter().map(|v| (v.ptype, v.int_value)).collect::<Vec<_>>(), [(2, 12), (0, 0)]);
+        assert_eq!(
+            p.get_values(&GetParametersRequest { names: vec!["elements".into(), "nope".into()] })
+                .values
+                .iter()
+                .map(|v| (v.ptype, v.int_value))
+                .collect::<Vec<_>>(),
+            [(2, 12), (0, 0)]
+        );
     }
 }

@@ -19,7 +19,7 @@
 //! ros2-client's `Server` is bypassed here: it fixes one mapping per server and hides each
 //! request's writer, sequence number and inline QoS; RustDDS gives them all.
 
-use rustdds::no_key::{DataWriter, DeserializerAdapter, DefaultDecoder, Decode, SerializerAdapter, SimpleDataReader};
+use rustdds::no_key::{DataWriter, Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter, SimpleDataReader};
 use rustdds::rpc::SampleIdentity;
 use rustdds::{GUID, RepresentationIdentifier, SequenceNumber, StatusEvented, WriteOptionsBuilder, bytes::Bytes};
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
@@ -63,7 +63,12 @@ pub enum Mapping {
 impl Mapping {
     /// The mapping of a request from `writer` (its sequence number `sn`), whose inline QoS held
     /// `related` (see the module doc for the rule).
-    pub fn of(writer: GUID, sn: SequenceNumber, related: Option<SampleIdentity>, cyclone_header: impl FnOnce() -> Result<CycloneHeader, RpcError>) -> Result<Mapping, RpcError> {
+    pub fn of(
+        writer: GUID,
+        sn: SequenceNumber,
+        related: Option<SampleIdentity>,
+        cyclone_header: impl FnOnce() -> Result<CycloneHeader, RpcError>,
+    ) -> Result<Mapping, RpcError> {
         let eprosima = writer.to_bytes()[..2] == VENDOR_EPROSIMA;
         let names_other = related.is_some_and(|r| r.writer_guid != writer || r.sequence_number == SequenceNumber::UNKNOWN);
         if eprosima || names_other {

@@ -64,7 +64,8 @@ impl Served {
 
     /// Configurations -> flat outputs; any bad configuration refuses the request.
     pub fn to_flat_output(&self, req: &ToFlatOutputRequest) -> ToFlatOutputResponse {
-        let mut resp = ToFlatOutputResponse { robot: self.map.robot.clone(), generation: self.generation, frame_id: self.frame_id.clone(), ..Default::default() };
+        let mut resp =
+            ToFlatOutputResponse { robot: self.map.robot.clone(), generation: self.generation, frame_id: self.frame_id.clone(), ..Default::default() };
         match self.flat_outputs(req) {
             Ok(p) => {
                 resp.success = true;
@@ -187,7 +188,10 @@ impl Served {
                             jp.velocities = joints.iter().map(|&c| st.qd[c]).collect();
                             jp.accelerations = joints.iter().map(|&c| st.qdd[c]).collect();
                             if let Some(ff) = ff {
-                                bp.transforms = vec![Transform { translation: Vector3 { x: st.q[ff[0]], y: 0.0, z: st.q[ff[1]] }, rotation: Quaternion::about_y(st.q[ff[2]]) }];
+                                bp.transforms = vec![Transform {
+                                    translation: Vector3 { x: st.q[ff[0]], y: 0.0, z: st.q[ff[1]] },
+                                    rotation: Quaternion::about_y(st.q[ff[2]]),
+                                }];
                                 bp.velocities = vec![Twist::planar(ff.map(|c| st.qd[c]))];
                                 bp.accelerations = vec![Twist::planar(ff.map(|c| st.qdd[c]))];
                             }
@@ -316,16 +320,16 @@ pub trait ServiceRequest: Sized {
 impl ServiceRequest for ToFlatOutputRequest {
     fn over_limit(&self, l: &Limits) -> Option<String> {
         let (c, b) = (self.configurations.len(), self.base_poses.len());
-        (c > l.max_batch || b > l.max_batch).then(|| {
-            format!("{c} configuration(s) and {} base pose(s): over the limit max_batch = {} (node parameter); split the batch", b, l.max_batch)
-        })
+        (c > l.max_batch || b > l.max_batch)
+            .then(|| format!("{c} configuration(s) and {} base pose(s): over the limit max_batch = {} (node parameter); split the batch", b, l.max_batch))
     }
 }
 
 impl ServiceRequest for LiftTrajectoryRequest {
     fn over_limit(&self, l: &Limits) -> Option<String> {
         let n = [self.trajectory.points.len(), self.jerks.len(), self.snaps.len()].into_iter().max().unwrap_or(0);
-        (n > l.max_lift_points).then(|| format!("{n} trajectory point(s): over the limit max_lift_points = {} (node parameter); split the trajectory", l.max_lift_points))
+        (n > l.max_lift_points)
+            .then(|| format!("{n} trajectory point(s): over the limit max_lift_points = {} (node parameter); split the trajectory", l.max_lift_points))
     }
 }
 
@@ -386,7 +390,10 @@ pub fn reply_bytes<Resp: serde::Serialize>(resp: &Resp) -> Result<usize, String>
 pub fn fit_reply<Resp: ServiceReply>(resp: Resp, limits: &Limits) -> Resp {
     match reply_bytes(&resp) {
         Ok(n) if n <= limits.max_reply_bytes => resp,
-        Ok(n) => Resp::refusal(format!("the reply would be {n} bytes: over the limit max_reply_bytes = {} (node parameter); ask for less per request", limits.max_reply_bytes)),
+        Ok(n) => Resp::refusal(format!(
+            "the reply would be {n} bytes: over the limit max_reply_bytes = {} (node parameter); ask for less per request",
+            limits.max_reply_bytes
+        )),
         Err(e) => Resp::refusal(format!("the reply cannot be encoded: {e}")),
     }
 }

@@ -71,14 +71,20 @@ pub fn spec(ev: &Evaluator, urdf: &str, flight: &[Recorded], description_at: Opt
     for r in flight {
         let mut pos: Vec<f64> = joints.iter().map(|&c| r.q[c]).collect();
         pos.push(0.25);
-        messages.push((r.stamp + 500_000, json!({"topic": "/joint_states", "time": r.stamp + 500_000,
-            "msg": {"header": {"stamp": stamp(r.stamp), "frame_id": ""}, "name": names, "position": pos}})));
+        messages.push((
+            r.stamp + 500_000,
+            json!({"topic": "/joint_states", "time": r.stamp + 500_000,
+            "msg": {"header": {"stamp": stamp(r.stamp), "frame_id": ""}, "name": names, "position": pos}}),
+        ));
         if free_flyer {
             let a = r.q[2];
-            messages.push((r.stamp + 300_000, json!({"topic": "/odom", "time": r.stamp + 300_000,
+            messages.push((
+                r.stamp + 300_000,
+                json!({"topic": "/odom", "time": r.stamp + 300_000,
                 "msg": {"header": {"stamp": stamp(r.stamp), "frame_id": "world"}, "child_frame_id": "base_link",
                         "pose": {"pose": {"position": {"x": r.q[0], "y": 0.0, "z": r.q[1]},
-                                          "orientation": geoflat::ros::msgs::Quaternion::about_y(a)}}}})));
+                                          "orientation": geoflat::ros::msgs::Quaternion::about_y(a)}}}}),
+            ));
         }
     }
     messages.sort_by_key(|(t, _)| *t);

@@ -164,7 +164,11 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
     let mut children: Vec<Vec<usize>> = vec![Vec::new(); raw.links.len()];
     for (ji, j) in raw.joints.iter().enumerate() {
         let find = |name: &str, kind: &'static str| {
-            by_name.get(name).copied().ok_or_else(|| Error::UnknownName { kind, name: name.to_string(), hint: format!(" in {}{}", where_joint(j), link_names()) })
+            by_name.get(name).copied().ok_or_else(|| Error::UnknownName {
+                kind,
+                name: name.to_string(),
+                hint: format!(" in {}{}", where_joint(j), link_names()),
+            })
         };
         let p = find(&j.parent, "parent link")?;
         let c = find(&j.child, "child link")?;
@@ -183,7 +187,10 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
             return Err(Error::Unsupported(format!("{} mimics joint '{m}': mimic joints are not supported (model it as its own joint)", where_joint(j))));
         }
         if j.kind == RawJointKind::Spherical {
-            return Err(Error::Unsupported(format!("{} is a ball (spherical) joint, which URDF does not define; model it as three revolute joints", where_joint(j))));
+            return Err(Error::Unsupported(format!(
+                "{} is a ball (spherical) joint, which URDF does not define; model it as three revolute joints",
+                where_joint(j)
+            )));
         }
     }
     let roots: Vec<usize> = (0..raw.links.len()).filter(|&i| parent_joint[i].is_none()).collect();

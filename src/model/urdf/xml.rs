@@ -131,11 +131,7 @@ pub fn read(text: &str) -> Result<RawRobot> {
     }
     let mut warnings = Vec::new();
     if !unknown.is_empty() {
-        warnings.push(format!(
-            "ignored unknown element{} <{}> in <robot>",
-            if unknown.len() > 1 { "s" } else { "" },
-            unknown.join(">, <")
-        ));
+        warnings.push(format!("ignored unknown element{} <{}> in <robot>", if unknown.len() > 1 { "s" } else { "" }, unknown.join(">, <")));
     }
     Ok(RawRobot { name, links, joints, warnings })
 }
@@ -272,10 +268,7 @@ fn read_joint(el: roxmltree::Node, line: u32) -> Result<RawJoint> {
         "planar" => RawJointKind::Planar,
         "spherical" | "ball" => RawJointKind::Spherical,
         other => {
-            return Err(Error::Urdf(format!(
-                "{}: type '{other}' is not a URDF joint type (revolute, continuous, prismatic, fixed, floating, planar)",
-                what()
-            )));
+            return Err(Error::Urdf(format!("{}: type '{other}' is not a URDF joint type (revolute, continuous, prismatic, fixed, floating, planar)", what())));
         }
     };
     let link_of = |tag: &str| -> Result<String> {
