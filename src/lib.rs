@@ -9,6 +9,10 @@
 //! to check a lift, [`spline`] (C⁴ fits of timed poses) and [`plan`] (the JSON shell of the lift).
 //! The command line is a thin shell in `main.rs`.
 
+// `!(x > y)` is how the numerical code says "not greater, or NaN"; index loops over several
+// parallel arrays (jets, derivatives, angles) read better than zipped iterators.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 pub mod bag;
 pub mod bundle;
 pub mod error;

@@ -245,7 +245,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                     geoflat::replay::ReplayProgress::Read { messages } => eprintln!("read {messages} messages from {bag} ({})", reader.storage().identifier()),
                     geoflat::replay::ReplayProgress::Solving { robot } => eprintln!("solving '{robot}'"),
                     geoflat::replay::ReplayProgress::Streaming { done, total } => {
-                        let pct = if total == 0 { 100 } else { done * 100 / total };
+                        let pct = (done * 100).checked_div(total).unwrap_or(100);
                         if pct != last_pct {
                             last_pct = pct;
                             let bar = "#".repeat(pct / 4) + &"-".repeat(25 - pct / 4);

@@ -414,13 +414,10 @@ impl Problem {
         if self.gravity.iter().any(|x| !x.is_finite()) {
             return Err(Error::Problem("gravity must be finite".into()));
         }
-        match (&self.base.joints, &self.base.free_flyer) {
-            (Some(_), Some(_)) => {
-                return Err(Error::Problem(
-                    "base needs one of `joints: [...]` or `free_flyer: planar|spatial`, not both (or leave `base` out to take it from the URDF)".into(),
-                ));
-            }
-            _ => {}
+        if let (Some(_), Some(_)) = (&self.base.joints, &self.base.free_flyer) {
+            return Err(Error::Problem(
+                "base needs one of `joints: [...]` or `free_flyer: planar|spatial`, not both (or leave `base` out to take it from the URDF)".into(),
+            ));
         }
         if self.actuators.is_empty() {
             return Err(Error::Problem("no actuators: at least one force, torque or joint effort is needed".into()));
@@ -442,10 +439,10 @@ impl Problem {
         if !(s.null_tolerance > 0.0 && s.null_tolerance < 1.0) {
             return Err(Error::Problem("solver.null_tolerance must be in (0, 1)".into()));
         }
-        if let Gauge::Pinned { shape, position, angle } = &s.gauge {
-            if !shape.is_finite() || !angle.is_finite() || position.iter().any(|x| !x.is_finite()) {
-                return Err(Error::Problem("solver.gauge must be finite".into()));
-            }
+        if let Gauge::Pinned { shape, position, angle } = &s.gauge
+            && (!shape.is_finite() || !angle.is_finite() || position.iter().any(|x| !x.is_finite()))
+        {
+            return Err(Error::Problem("solver.gauge must be finite".into()));
         }
         Ok(())
     }

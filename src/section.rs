@@ -197,18 +197,18 @@ impl<'a> Solver<'a> {
                 hint: format!(" in solver.reference_link (or auto){}", crate::error::known_names(bundle.model.links.iter().map(|l| l.name.as_str()))),
             });
         }
-        if let Some(l) = bundle.model.link_index(&options.reference_link) {
-            if !bundle.is_rigidly_moved(l) {
-                return Err(Error::Problem(format!(
-                    "solver.reference_link '{}' is not carried rigidly by the symmetry (it is not below the last symmetry joint), so it induces no trivialization",
-                    options.reference_link
-                )));
-            }
+        if let Some(l) = bundle.model.link_index(&options.reference_link)
+            && !bundle.is_rigidly_moved(l)
+        {
+            return Err(Error::Problem(format!(
+                "solver.reference_link '{}' is not carried rigidly by the symmetry (it is not below the last symmetry joint), so it induces no trivialization",
+                options.reference_link
+            )));
         }
-        if let (Gauge::Pinned { shape, .. }, ShapeDomain::Interval { lower, upper }) = (&options.gauge, bundle.domain) {
-            if *shape < lower || *shape > upper {
-                return Err(Error::Problem(format!("solver.gauge.shape = {shape} is outside the shape space [{lower}, {upper}]")));
-            }
+        if let (Gauge::Pinned { shape, .. }, ShapeDomain::Interval { lower, upper }) = (&options.gauge, bundle.domain)
+            && (*shape < lower || *shape > upper)
+        {
+            return Err(Error::Problem(format!("solver.gauge.shape = {shape} is outside the shape space [{lower}, {upper}]")));
         }
         Ok(Solver { bundle, options: options.clone(), cost: options.cost.clone() })
     }
@@ -497,21 +497,21 @@ impl<'a> Solver<'a> {
             if rate.abs() < min.0 {
                 min = (rate.abs(), s);
             }
-            if let Some((ps, pr)) = prev {
-                if pr * rate < 0.0 {
-                    let z = ps + (s - ps) * pr / (pr - rate);
-                    return (0.0, z);
-                }
+            if let Some((ps, pr)) = prev
+                && pr * rate < 0.0
+            {
+                let z = ps + (s - ps) * pr / (pr - rate);
+                return (0.0, z);
             }
             if first.is_none() {
                 first = Some((s, rate));
             }
             prev = Some((s, rate));
         }
-        if let (Some((_, fr)), Some((_, lr)), ShapeDomain::Circle) = (first, prev, b.domain) {
-            if fr * lr < 0.0 {
-                return (0.0, 0.0);
-            }
+        if let (Some((_, fr)), Some((_, lr)), ShapeDomain::Circle) = (first, prev, b.domain)
+            && fr * lr < 0.0
+        {
+            return (0.0, 0.0);
         }
         if min.0.is_finite() { min } else { (0.0, 0.0) }
     }

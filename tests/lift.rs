@@ -2,6 +2,7 @@
 //! (simulate under smooth random inputs, map q(t) to y(t), lift back, compare shapes and inputs),
 //! forward simulation of a lifted plan, the rocket's closed form b ∥ ÿ + g e_z, and plans that
 //! cannot be lifted.
+#![allow(clippy::needless_range_loop)] // coordinate loops index several parallel arrays
 mod common;
 use common::*;
 use geoflat::jet::Jet;

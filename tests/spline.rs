@@ -37,7 +37,7 @@ fn reproduces_quintics_with_derivatives() {
 fn interpolates_is_c4_and_converges_on_a_sine() {
     let t = times(101, 0.5);
     let f: Vec<f64> = t.iter().map(|x| (3.0 * x).sin()).collect();
-    let s = QuinticSpline::interpolate(&t, &[f.clone()]).unwrap();
+    let s = QuinticSpline::interpolate(&t, std::slice::from_ref(&f)).unwrap();
     for (x, y) in t.iter().zip(&f) {
         assert!((s.derivatives(*x)[0][0] - y).abs() < 1e-12);
     }
