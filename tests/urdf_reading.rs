@@ -195,6 +195,12 @@ fn a_symmetry_that_gravity_breaks_is_refused() {
         .map(|e| e.to_string())
         .unwrap_or_default();
     expect_all(&msg, &["gravity", "along y", "x–z plane"]);
+    // Zero or upward gravity: accepted, with a warning.
+    let rocket = rocket_urdf(1.0, 0.1, 0.3);
+    for (g, needle) in [("[0, 0, 0]", "gravity is zero"), ("[0, 0, 9.81]", "points up")] {
+        let b = build_bundle(&rocket, &Problem::parse(&format!("gravity: {g}\n{}", rocket_problem(0.3, 4, "auto"))).unwrap()).unwrap();
+        assert!(b.warnings.iter().any(|w| w.contains(needle)), "{g}: {:?}", b.warnings);
+    }
     // Gravity along a translation of G is absorbed (the cart-pole: along none, and invariant).
     assert!(build_bundle(&cartpole_urdf(1.0, 0.1, 0.008, 0.5), &Problem::parse(CARTPOLE_PROBLEM).unwrap()).is_ok());
     // The actuation must be G-equivariant: a push along a world axis with a rotation in G.
