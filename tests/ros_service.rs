@@ -240,6 +240,24 @@ mod payload_fuzz {
         b
     }
 
+    /// `req` encoded, mutated by `ops`, decoded as the node decodes requests, admitted under the
+    /// default limits and answered by `handler` (or refused).
+    fn answer_mutated<Req, Resp>(req: &Req, ops: &[(f64, u8, u8)], handler: impl Fn(&Req) -> Resp) -> Resp
+    where
+        Req: serde::Serialize + serde::de::DeserializeOwned + geoflat::ros::service::ServiceRequest,
+        Resp: geoflat::ros::service::ServiceReply,
+    {
+        let limits = Limits::default();
+        let mut bytes = Vec::new();
+        to_writer_with_rep_id(&mut bytes, req, Rep::CDR_LE).unwrap();
+        let b = mutate(bytes, ops);
+        let d = deserialize_from_cdr_with_rep_id::<Decoded<Req>>(&b, Rep::CDR_LE).map(|(d, _)| d).unwrap_or_else(|e| Decoded::Undecodable(e.to_string()));
+        match admit::<Req, Resp>(d, &limits) {
+            Ok(r) => fit_reply(handler(&r), &limits),
+            Err(refusal) => refusal,
+        }
+    }
+
     fn cases() -> u32 {
         std::env::var("GEOFLAT_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64)
     }
@@ -248,35 +266,17 @@ mod payload_fuzz {
         #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
         #[test]
         fn mutated_requests_are_answered(n in 1usize..6, ops in prop::collection::vec((0.0..1.0f64, any::<u8>(), any::<u8>()), 1..5), lift in any::<bool>()) {
-            let limits = Limits::default();
-            if lift {
+            let (success, message) = if lift {
                 let traj = LiftTrajectoryRequest { jerks: vec![Default::default(); n], ..Default::default() };
-                let mut bytes = Vec::new();
-                to_writer_with_rep_id(&mut bytes, &traj, Rep::CDR_LE).unwrap();
-                let b = mutate(bytes, &ops);
-                let d = deserialize_from_cdr_with_rep_id::<Decoded<LiftTrajectoryRequest>>(&b, Rep::CDR_LE).map(|(d, _)| d);
-                let d = d.unwrap_or_else(|e| Decoded::Undecodable(e.to_string()));
-                let resp = match admit::<_, LiftTrajectoryResponse>(d, &limits) {
-                    Ok(req) => fit_reply(served().lift_trajectory(&req), &limits),
-                    Err(refusal) => refusal,
-                };
-                prop_assert!(resp.success || !resp.message.is_empty(), "a refusal without a reason");
+                let r: LiftTrajectoryResponse = answer_mutated(&traj, &ops, |req| served().lift_trajectory(req));
+                (r.success, r.message)
             } else {
                 let req = ToFlatOutputRequest { configurations: (0..n).map(|k| config(&["arm_joint"], &[0.3 * k as f64])).collect(), base_poses: (0..n).map(|k| base(k as f64, 1.0, 0.2)).collect() };
-                let mut bytes = Vec::new();
-                to_writer_with_rep_id(&mut bytes, &req, Rep::CDR_LE).unwrap();
-                let b = mutate(bytes, &ops);
-                let d = deserialize_from_cdr_with_rep_id::<Decoded<ToFlatOutputRequest>>(&b, Rep::CDR_LE).map(|(d, _)| d);
-                let d = d.unwrap_or_else(|e| Decoded::Undecodable(e.to_string()));
-                let resp = match admit::<_, ToFlatOutputResponse>(d, &limits) {
-                    Ok(r) => fit_reply(served().to_flat_output(&r), &limits),
-                    Err(refusal) => refusal,
-                };
-                prop_assert!(resp.success || !resp.message.is_empty(), "a refusal without a reason");
-                if resp.success {
-                    prop_assert!(resp.flat_outputs.iter().all(|p| p.position.x.is_finite() && p.position.z.is_finite()));
-                }
-            }
+                let r: ToFlatOutputResponse = answer_mutated(&req, &ops, |req| served().to_flat_output(req));
+                prop_assert!(!r.success || r.flat_outputs.iter().all(|p| p.position.x.is_finite() && p.position.z.is_finite()));
+                (r.success, r.message)
+            };
+            prop_assert!(success || !message.is_empty(), "a refusal without a reason");
         }
     }
 }
