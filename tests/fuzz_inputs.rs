@@ -193,6 +193,32 @@ fn lift_bytes(map_json: &str, input: &[u8]) -> Vec<u8> {
     out
 }
 
+/// Bag bytes `whole` with the bytes at fractions `ms` overwritten (and cut at `cut` when
+/// `truncate`), written to `work` as a `.ext` file, opened, read and replayed within the bound:
+/// no panic, no hang, and every flat output finite.
+fn replay_mutated(whole: &[u8], ms: &[(f64, u8)], truncate: bool, cut: f64, work: &std::path::Path, ext: &str, what: &str) {
+    let mut b = whole.to_vec();
+    for (p, x) in ms {
+        let i = ((p * b.len() as f64) as usize).min(b.len() - 1);
+        b[i] = *x;
+    }
+    if truncate {
+        b.truncate((cut * b.len() as f64) as usize);
+    }
+    let f = work.join(format!("case-{}.{ext}", std::thread::current().name().unwrap_or("t").replace(':', "_")));
+    std::fs::write(&f, &b).unwrap();
+    let problem = Problem::parse(&std::fs::read_to_string("robots/planar_rocket.yaml").unwrap()).unwrap();
+    bounded(what, || {
+        let Ok(reader) = geoflat::bag::BagReader::open(&f) else { return };
+        let _ = reader.read(&[]);
+        if let Ok(r) = geoflat::replay::replay(&reader, None, &problem, &Default::default(), &mut |_| {}) {
+            for (_, s) in &r.outputs {
+                assert!(s.position.iter().chain(&s.orientation).all(|x| x.is_finite()), "{s:?}");
+            }
+        }
+    });
+}
+
 proptest! {
     #![proptest_config(config())]
 
@@ -366,26 +392,7 @@ proptest! {
             Some((std::fs::read(db).unwrap(), work))
         });
         let Some((whole, work)) = seed else { return Ok(()) };
-        let mut b = whole.clone();
-        for (p, x) in &ms {
-            let i = ((p * b.len() as f64) as usize).min(b.len() - 1);
-            b[i] = *x;
-        }
-        if truncate {
-            b.truncate((cut * b.len() as f64) as usize);
-        }
-        let f = work.join(format!("case-{}.db3", std::thread::current().name().unwrap_or("t").replace(':', "_")));
-        std::fs::write(&f, &b).unwrap();
-        let problem = Problem::parse(&std::fs::read_to_string("robots/planar_rocket.yaml").unwrap()).unwrap();
-        bounded("sqlite bag", || {
-            let Ok(reader) = geoflat::bag::BagReader::open(&f) else { return };
-            let _ = reader.read(&[]);
-            if let Ok(r) = geoflat::replay::replay(&reader, None, &problem, &Default::default(), &mut |_| {}) {
-                for (_, s) in &r.outputs {
-                    assert!(s.position.iter().chain(&s.orientation).all(|x| x.is_finite()), "{s:?}");
-                }
-            }
-        });
+        replay_mutated(whole, &ms, truncate, cut, work, "db3", "sqlite bag");
     }
 
     /// Bags: a replayable MCAP bag (robot_description + joint states of the rocket) mutated, then
@@ -417,26 +424,7 @@ proptest! {
             w.finish().unwrap();
             (std::fs::read(dir.join("seed_0.mcap")).unwrap(), work)
         });
-        let mut b = whole.clone();
-        for (p, x) in &ms {
-            let i = ((p * b.len() as f64) as usize).min(b.len() - 1);
-            b[i] = *x;
-        }
-        if truncate {
-            b.truncate((cut * b.len() as f64) as usize);
-        }
-        let f = work.join(format!("case-{}.mcap", std::thread::current().name().unwrap_or("t").replace(':', "_")));
-        std::fs::write(&f, &b).unwrap();
-        let problem = Problem::parse(&std::fs::read_to_string("robots/planar_rocket.yaml").unwrap()).unwrap();
-        bounded("bag", || {
-            let Ok(reader) = geoflat::bag::BagReader::open(&f) else { return };
-            let _ = reader.read(&[]);
-            if let Ok(r) = geoflat::replay::replay(&reader, None, &problem, &Default::default(), &mut |_| {}) {
-                for (_, s) in &r.outputs {
-                    assert!(s.position.iter().chain(&s.orientation).all(|x| x.is_finite()), "{s:?}");
-                }
-            }
-        });
+        replay_mutated(&whole, &ms, truncate, cut, &work, "mcap", "bag");
     }
 }
 
