@@ -424,7 +424,7 @@ proptest! {
             w.finish().unwrap();
             (std::fs::read(dir.join("seed_0.mcap")).unwrap(), work)
         });
-        replay_mutated(&whole, &ms, truncate, cut, &work, "mcap", "bag");
+        replay_mutated(whole, &ms, truncate, cut, work, "mcap", "bag");
     }
 }
 
