@@ -113,10 +113,8 @@ impl Mesh {
         let e = (x.floor() as isize).clamp(0, self.elements as isize - 1) as usize;
         let t = (s - T::c(self.lower() + e as f64 * h)) / T::c(h);
         let (v, d) = hermite(t);
-        let n0 = e;
-        let n1 = if self.periodic() { (e + 1) % self.elements } else { e + 1 };
         let scale = [1.0, h, h * h, 1.0, h, h * h];
-        let dofs = [3 * n0, 3 * n0 + 1, 3 * n0 + 2, 3 * n1, 3 * n1 + 1, 3 * n1 + 2];
+        let dofs = self.element_dofs(e);
         let mut value = v;
         let mut deriv = d;
         for k in 0..6 {
@@ -139,6 +137,27 @@ impl Mesh {
             }
         }
         (val, der)
+    }
+
+    /// The scalar degrees of freedom of element `e`, in the order of [`BasisAt::dofs`].
+    pub fn element_dofs(&self, e: usize) -> [usize; 6] {
+        let n0 = e;
+        let n1 = if self.periodic() { (e + 1) % self.elements } else { e + 1 };
+        [3 * n0, 3 * n0 + 1, 3 * n0 + 2, 3 * n1, 3 * n1 + 1, 3 * n1 + 2]
+    }
+
+    /// Quadrature points, weights and their element (p Gauss–Legendre points per element).
+    pub fn quadrature_points(&self, p: usize) -> Vec<(f64, f64, usize)> {
+        let (x, wt) = gauss_legendre(p);
+        let h = self.h();
+        let mut out = Vec::with_capacity(self.elements * p);
+        for e in 0..self.elements {
+            let a = self.lower() + e as f64 * h;
+            for i in 0..p {
+                out.push((a + 0.5 * h * (x[i] + 1.0), 0.5 * h * wt[i], e));
+            }
+        }
+        out
     }
 
     /// Quadrature points and weights (p Gauss–Legendre points per element).

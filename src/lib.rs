@@ -2,8 +2,8 @@
 //!
 //! Pipeline, one module each: [`model`] (URDF -> multibody tree, dynamics) -> [`bundle`] (symmetry,
 //! shape space, reference trivialization, actuation) -> [`geometry`] (metric blocks, locked inertia,
-//! connection, underactuation distribution) -> [`fem`] (Hermite elements, quadrature) -> [`qp`]
-//! (one lexicographic QP) -> [`section`] (re-linearization, candidates, gauge, verdict) -> [`map`]
+//! connection, underactuation distribution) -> [`fem`] (Hermite elements, quadrature) -> [`transcription`] (C and J over the mesh,
+//! sparse assembly) -> [`qp`] (the sparse lexicographic step) -> [`section`] (re-linearization, candidates, gauge, verdict) -> [`map`]
 //! (the flat-output map and its evaluation) -> [`lift`] (flat-output trajectory -> motion and
 //! feed-forward inputs, on Taylor jets [`jet`]), with [`simulate`] (RK4 on the equations of motion)
 //! to check a lift, [`spline`] (C⁴ fits of timed poses) and [`plan`] (the JSON shell of the lift).
@@ -35,5 +35,6 @@ pub mod section;
 pub mod simulate;
 pub mod spline;
 pub mod stream;
+pub mod transcription;
 
 pub use error::{Error, Result};

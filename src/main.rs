@@ -351,8 +351,15 @@ fn solve(
             Progress::Iteration { reference, winding, iteration, step, constraint_residual } => {
                 eprintln!("  {reference} (winding {winding:+}) iteration {iteration}: step {step:.2e}, C/∫√G = {constraint_residual:.3e}")
             }
-            Progress::Candidate { reference, winding, verdict, constraint_residual, cost } => {
-                eprintln!("  -> {reference} (winding {winding:+}): {verdict:?}, C/∫√G = {constraint_residual:.3e}, J = {cost:.6}")
+            Progress::Candidate { reference, winding, orthogonal, constraint_residual, cost } => {
+                let what = if orthogonal { "orthogonal" } else { "not orthogonal" };
+                eprintln!("  -> {reference} (winding {winding:+}): {what}, C/∫√G = {constraint_residual:.3e}, J = {cost:.6}")
+            }
+            Progress::Skipped { reference, winding, same_as, same_as_winding } => {
+                eprintln!("  {reference} (winding {winding:+}) skipped: the same homotopy class as {same_as} (winding {same_as_winding:+})")
+            }
+            Progress::Regularity { reference, winding, min_regularity } => {
+                eprintln!("  {reference} (winding {winding:+}): min regularity of the lift {min_regularity:.4}")
             }
         }
     };

@@ -125,7 +125,8 @@ pub struct SolverOptions {
     /// Maximum re-linearization iterations.
     #[serde(default = "default_iterations")]
     pub max_iterations: usize,
-    /// Relative eigenvalue threshold below which the stationarity constraint counts as null.
+    /// τ of the QP step: directions in which C curves less than τ relative to its stiffest one are
+    /// decided by the cost (see `qp`). Balances round-off (~1e-16/τ) against bias (~τ).
     #[serde(default = "default_null_tolerance")]
     pub null_tolerance: f64,
 }
@@ -143,7 +144,7 @@ fn default_iterations() -> usize {
     30
 }
 fn default_null_tolerance() -> f64 {
-    1e-10
+    1e-7
 }
 
 impl Default for SolverOptions {

@@ -1,90 +1,208 @@
-//! The lexicographic QP of one re-linearization step: minimize the cost J(δ) = ½δᵀAδ + bᵀδ among
-//! the minimizers of the orthogonality functional C(δ) = ½δᵀDδ + eᵀδ, i.e. subject to the
-//! stationarity constraint Dδ + e = 0.
+//! The lexicographic QP of one re-linearization step, sparse: minimize the cost J(δ) = ½δᵀAδ + bᵀδ
+//! among the minimizers of the orthogonality functional C(δ) = ½δᵀDδ + eᵀδ.
 //!
-//! D is rank-deficient when rank Δ < dim G, with near-null eigenvalues at round-off level (~1e-14
-//! λmax). Enforcing those would let round-off choose the free directions, so the constraint is
-//! solved rank-revealingly: eigenvalues below `null_tolerance · λmax` count as null, a particular
-//! solution δp = -D⁺e is taken in the range, and the cost is minimized over δp + Z z (Z the null
-//! basis) by Clarabel.
+//! D is positive semidefinite and numerically rank-deficient when rank Δ < dim G: its small
+//! eigenvalues decay continuously from round-off level (~1e-14 λmax) upwards, and enforcing the
+//! near-null ones would let round-off choose the free directions. The step is therefore the
+//! minimizer of the scalarization C + εJ,
+//!
+//!   (D + εA) δ = −(e + εb),   ε = τ · max diag D / max diag A,
+//!
+//! one sparse Cholesky factorization (faer, supernodal; the symbolic analysis is done once per
+//! pattern and reused across iterations and candidates). Directions in which C curves less than
+//! τ relative to its stiffest direction are decided by the cost, the others by C; as τ → 0 the
+//! solution tends to the lexicographic one, with an O(τ) bias. This is the soft form of the
+//! relative eigenvalue threshold τ (`solver.null_tolerance`) of a rank-revealing solve. Two steps
+//! of iterative refinement recover the accuracy that the condition number (~1/τ) costs.
+//!
+//! Matrices are symmetric, stored as their upper triangle in compressed sparse columns over a
+//! [`SymmetricPattern`] that the finite-element assembly builds from its element cliques.
 
 use crate::error::{Error, Result};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus};
-use nalgebra::{DMatrix, DVector};
+use faer::prelude::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{MatMut, Side};
+
+/// The sparsity pattern of a symmetric matrix: upper triangle (row ≤ column), compressed sparse
+/// columns with sorted row indices.
+#[derive(Clone, Debug)]
+pub struct SymmetricPattern {
+    n: usize,
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+}
+
+impl SymmetricPattern {
+    /// The pattern of Σ_k (dense block on clique k): every pair of indices within one clique is a
+    /// nonzero. Indices `None` (fixed degrees of freedom) are left out; all others must be < `n`.
+    pub fn from_cliques<'c>(n: usize, cliques: impl IntoIterator<Item = &'c [Option<usize>]>) -> SymmetricPattern {
+        let mut cols: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for clique in cliques {
+            for &gi in clique.iter().flatten() {
+                for &gj in clique.iter().flatten() {
+                    if gi <= gj {
+                        cols[gj].push(gi);
+                    }
+                }
+            }
+        }
+        // The diagonal is always stored (the regularized matrix is positive definite).
+        for (j, c) in cols.iter_mut().enumerate() {
+            c.push(j);
+            c.sort_unstable();
+            c.dedup();
+        }
+        let mut colptr = Vec::with_capacity(n + 1);
+        colptr.push(0);
+        let mut rowval = Vec::new();
+        for c in cols {
+            rowval.extend(c);
+            colptr.push(rowval.len());
+        }
+        SymmetricPattern { n, colptr, rowval }
+    }
+
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.rowval.len()
+    }
+
+    /// Position of entry (i, j) (either order) among the stored values.
+    pub fn index(&self, i: usize, j: usize) -> Option<usize> {
+        let (r, c) = if i <= j { (i, j) } else { (j, i) };
+        if c >= self.n {
+            return None;
+        }
+        let (lo, hi) = (self.colptr[c], self.colptr[c + 1]);
+        self.rowval[lo..hi].binary_search(&r).ok().map(|k| lo + k)
+    }
+
+    fn diagonal(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.n).map(|j| self.colptr[j + 1] - 1)
+    }
+
+    /// y = M x for the symmetric M whose upper triangle is `values`.
+    pub fn mul(&self, values: &[f64], x: &[f64]) -> Vec<f64> {
+        let mut y = vec![0.0; self.n];
+        for j in 0..self.n {
+            for k in self.colptr[j]..self.colptr[j + 1] {
+                let i = self.rowval[k];
+                y[i] += values[k] * x[j];
+                if i != j {
+                    y[j] += values[k] * x[i];
+                }
+            }
+        }
+        y
+    }
+
+    fn faer(&self) -> SymbolicSparseColMatRef<'_, usize> {
+        SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.colptr, None, &self.rowval)
+    }
+}
+
+/// Rounds of iterative refinement per solve.
+const REFINEMENTS: usize = 2;
+/// Multiplier updates per step (see [`StepSolver::solve`]).
+const MULTIPLIER_UPDATES: usize = 2;
 
 /// Outcome of one step.
 #[derive(Clone, Debug)]
 pub struct StepSolution {
-    pub delta: DVector<f64>,
-    /// Dimension of the numerical null space of D (the freedom the cost decides).
-    pub null_dim: usize,
-    /// Whether Clarabel was needed (null_dim > 0) and its status.
-    pub clarabel_status: Option<String>,
+    pub delta: Vec<f64>,
+    /// The weight ε of the cost in the scalarization.
+    pub epsilon: f64,
+    /// Relative residual ‖(D + εA)δ + e + εb‖ / ‖e + εb‖ after refinement.
+    pub residual: f64,
 }
 
-/// Upper triangle of a dense symmetric matrix as CSC.
-fn csc_upper(m: &DMatrix<f64>) -> CscMatrix<f64> {
-    let n = m.ncols();
-    let mut colptr = vec![0usize];
-    let mut rowval = Vec::new();
-    let mut nzval = Vec::new();
-    for j in 0..n {
-        for i in 0..=j {
-            let v = m[(i, j)];
-            if v != 0.0 {
-                rowval.push(i);
-                nzval.push(v);
+/// Sparse solver of the lexicographic step on one pattern (symbolic factorization reused).
+pub struct StepSolver {
+    pattern: SymmetricPattern,
+    symbolic: SymbolicLlt<usize>,
+    tolerance: f64,
+}
+
+impl StepSolver {
+    /// `tolerance`: τ, the relative curvature of C below which the cost decides a direction.
+    pub fn new(pattern: SymmetricPattern, tolerance: f64) -> Result<StepSolver> {
+        let symbolic = SymbolicLlt::try_new(pattern.faer(), Side::Upper).map_err(|e| Error::Numerical(format!("sparse Cholesky analysis: {e:?}")))?;
+        Ok(StepSolver { pattern, symbolic, tolerance })
+    }
+
+    pub fn pattern(&self) -> &SymmetricPattern {
+        &self.pattern
+    }
+
+    /// Solve the step for C = ½δᵀDδ + eᵀδ and J = ½δᵀAδ + bᵀδ (D, A as values over the pattern).
+    pub fn solve(&self, d: &[f64], e: &[f64], a: &[f64], b: &[f64]) -> Result<StepSolution> {
+        let p = &self.pattern;
+        let nnz = p.nnz();
+        if d.len() != nnz || a.len() != nnz || e.len() != p.n || b.len() != p.n {
+            return Err(Error::Numerical("QP step: matrix and pattern sizes differ".into()));
+        }
+        if d.iter().chain(e).chain(a).chain(b).any(|x| !x.is_finite()) {
+            return Err(Error::Numerical("the QP has non-finite entries (singular geometry on the mesh?)".into()));
+        }
+        let dmax = p.diagonal().map(|k| d[k]).fold(0.0, f64::max);
+        let amax = p.diagonal().map(|k| a[k]).fold(0.0, f64::max);
+        if !(amax > 0.0) {
+            return Err(Error::Numerical("the cost of the QP step is zero (no locked inertia?)".into()));
+        }
+        // With D = 0 (nothing to make orthogonal) the cost alone decides.
+        let epsilon = if dmax > 0.0 { self.tolerance * dmax / amax } else { 1.0 };
+        let h: Vec<f64> = d.iter().zip(a).map(|(x, y)| x + epsilon * y).collect();
+        let rhs: Vec<f64> = e.iter().zip(b).map(|(x, y)| -(x + epsilon * y)).collect();
+        let matrix = SparseColMatRef::new(p.faer(), &h);
+        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Upper)
+            .map_err(|e| Error::Numerical(format!("the QP step is not positive definite (sparse Cholesky: {e:?})")))?;
+        let solve = |v: &mut Vec<f64>| {
+            let n = v.len();
+            llt.solve_in_place(MatMut::from_column_major_slice_mut(v.as_mut_slice(), n, 1));
+        };
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // H δ = rhs with iterative refinement; returns δ and the relative residual.
+        let solve_refined = |rhs: &[f64]| {
+            let mut delta = rhs.to_vec();
+            solve(&mut delta);
+            let rnorm = norm(rhs).max(f64::MIN_POSITIVE);
+            let mut residual;
+            let mut round = 0;
+            loop {
+                let hd = p.mul(&h, &delta);
+                let mut r: Vec<f64> = rhs.iter().zip(&hd).map(|(x, y)| x - y).collect();
+                residual = norm(&r) / rnorm;
+                if residual < 1e-15 || round == REFINEMENTS {
+                    break;
+                }
+                solve(&mut r);
+                for (x, c) in delta.iter_mut().zip(&r) {
+                    *x += c;
+                }
+                round += 1;
             }
+            (delta, residual)
+        };
+        let (mut delta, mut residual) = solve_refined(&rhs);
+        // Method of multipliers on the stationarity Dδ + e = 0: μ ← μ + (Dδ + e)/ε, then
+        // (D + εA) δ = −(e + εb + εμ). Removes the O(τ) bias where C is stiff; where C curves
+        // less than about ε·A the cost keeps deciding.
+        let mut mu = vec![0.0; p.n];
+        for _ in 0..MULTIPLIER_UPDATES {
+            let dd = p.mul(d, &delta);
+            for ((m, x), y) in mu.iter_mut().zip(&dd).zip(e) {
+                *m += (x + y) / epsilon;
+            }
+            let rhs_mu: Vec<f64> = rhs.iter().zip(&mu).map(|(r, m)| r - epsilon * m).collect();
+            (delta, residual) = solve_refined(&rhs_mu);
         }
-        colptr.push(rowval.len());
-    }
-    CscMatrix::new(n, n, colptr, rowval, nzval)
-}
-
-/// Solve min ½δᵀAδ + bᵀδ s.t. Dδ + e = 0 (rank-revealing in D).
-pub fn solve_step(d: &DMatrix<f64>, e: &DVector<f64>, a: &DMatrix<f64>, b: &DVector<f64>, null_tolerance: f64) -> Result<StepSolution> {
-    let n = d.nrows();
-    if d.iter().chain(e.iter()).chain(a.iter()).chain(b.iter()).any(|x| !x.is_finite()) {
-        return Err(Error::Numerical("the QP has non-finite entries (singular geometry on the mesh?)".into()));
-    }
-    let eig = d.clone().symmetric_eigen();
-    let lmax = eig.eigenvalues.iter().cloned().fold(0.0, f64::max).max(1e-300);
-    let mut delta = DVector::zeros(n);
-    let mut null_cols = Vec::new();
-    for (i, lam) in eig.eigenvalues.iter().enumerate() {
-        let v = eig.eigenvectors.column(i);
-        if *lam > null_tolerance * lmax {
-            delta -= v * (v.dot(e) / lam);
-        } else {
-            null_cols.push(i);
+        if delta.iter().any(|x| !x.is_finite()) {
+            return Err(Error::Numerical("the QP step is not finite".into()));
         }
+        Ok(StepSolution { delta, epsilon, residual })
     }
-    if null_cols.is_empty() {
-        return Ok(StepSolution { delta, null_dim: 0, clarabel_status: None });
-    }
-    let z = DMatrix::from_columns(&null_cols.iter().map(|&i| eig.eigenvectors.column(i).into_owned()).collect::<Vec<_>>());
-    let mut p = z.transpose() * a * &z;
-    p = (&p + p.transpose()) * 0.5;
-    let q = z.transpose() * (a * &delta + b);
-    let k = z.ncols();
-    let pm = csc_upper(&p);
-    let am = CscMatrix::new(0, k, vec![0; k + 1], vec![], vec![]);
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .tol_gap_abs(1e-12)
-        .tol_gap_rel(1e-12)
-        .tol_feas(1e-12)
-        .build()
-        .map_err(|e| Error::Numerical(format!("Clarabel settings: {e:?}")))?;
-    let mut solver = DefaultSolver::new(&pm, q.as_slice(), &am, &[], &[], settings).map_err(|e| Error::Numerical(format!("Clarabel setup: {e:?}")))?;
-    solver.solve();
-    let status = solver.solution.status;
-    match status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        other => return Err(Error::Numerical(format!("Clarabel did not solve the cost QP: {other:?}"))),
-    }
-    let zs = DVector::from_column_slice(&solver.solution.x);
-    delta += z * zs;
-    Ok(StepSolution { delta, null_dim: k, clarabel_status: Some(format!("{status:?}")) })
 }

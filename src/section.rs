@@ -9,13 +9,11 @@
 use crate::bundle::{Bundle, ShapeDomain, planar_pose};
 use crate::error::{Error, Result};
 use crate::fem::Mesh;
-use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_column};
+use crate::geometry::{kernel_projector, ukernel_column};
 use crate::lie::{Group, Planar};
 use crate::problem::{Cost, Gauge, SolverOptions};
-use crate::qp::solve_step;
 use crate::real::Real;
-use nalgebra::{DMatrix, DVector};
-use num_dual::Dual64;
+use crate::transcription::{QuadPoint, Transcription, omega0};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -88,27 +86,46 @@ pub struct CandidateSummary {
     pub winding: i32,
     pub constraint_residual: f64,
     pub cost: f64,
-    pub min_regularity: f64,
-    pub verdict: VerdictKind,
+    /// Checked only while no better candidate has a regular lift (null: not checked).
+    pub min_regularity: Option<f64>,
+    /// Null where it depends on a regularity that was not checked.
+    pub verdict: Option<VerdictKind>,
 }
 
 /// Progress events for long solves.
 #[derive(Clone, Debug)]
 pub enum Progress {
-    Geometry { reference: String, points: usize },
-    Iteration { reference: String, winding: i32, iteration: usize, step: f64, constraint_residual: f64 },
-    Candidate { reference: String, winding: i32, verdict: VerdictKind, constraint_residual: f64, cost: f64 },
-}
-
-/// Quadrature point data for one reference trivialization.
-struct QuadPoint {
-    s: f64,
-    /// c_q / sqrt(G(s_q))
-    weight: f64,
-    sqrt_g_weight: f64,
-    geo: ShapeGeometry,
-    /// Connection in the cost (mechanical, or the chosen frame's flat connection).
-    cost_connection: Vec<f64>,
+    Geometry {
+        reference: String,
+        points: usize,
+    },
+    Iteration {
+        reference: String,
+        winding: i32,
+        iteration: usize,
+        step: f64,
+        constraint_residual: f64,
+    },
+    /// A candidate solved (its verdict needs the regularity, checked best first).
+    Candidate {
+        reference: String,
+        winding: i32,
+        orthogonal: bool,
+        constraint_residual: f64,
+        cost: f64,
+    },
+    /// A candidate in the same homotopy class as one already tried (the same section).
+    Skipped {
+        reference: String,
+        winding: i32,
+        same_as: String,
+        same_as_winding: i32,
+    },
+    Regularity {
+        reference: String,
+        winding: i32,
+        min_regularity: f64,
+    },
 }
 
 /// Transition map φ(s) = φ0(s) exp(ζ(s)) and its body velocity.
@@ -123,55 +140,37 @@ pub fn transition<T: Real>(group: &Group, mesh: &Mesh, w: &[f64], winding: i32, 
     }
 }
 
-fn omega0(group: &Group, winding: i32) -> Vec<f64> {
-    let mut o = vec![0.0; group.dim()];
-    if winding != 0 && group.has_rotation() {
-        o[2] = winding as f64;
-    }
-    o
-}
-
-/// Exact Ω at a point and its Jacobian with respect to (ζ, ζ').
-fn omega_jacobian(group: &Group, z: &[f64], dz: &[f64], o0: &[f64]) -> (Vec<f64>, DMatrix<f64>, DMatrix<f64>) {
-    let d = group.dim();
-    let om = group.omega(z, dz, o0);
-    let mut jz = DMatrix::zeros(d, d);
-    let mut jdz = DMatrix::zeros(d, d);
-    for k in 0..2 * d {
-        let zd: Vec<Dual64> = (0..d).map(|i| Dual64::new(z[i], if k == i { 1.0 } else { 0.0 })).collect();
-        let dzd: Vec<Dual64> = (0..d).map(|i| Dual64::new(dz[i], if k == d + i { 1.0 } else { 0.0 })).collect();
-        let od = group.omega(&zd, &dzd, o0);
-        for r in 0..d {
-            if k < d {
-                jz[(r, k)] = od[r].eps;
-            } else {
-                jdz[(r, k - d)] = od[r].eps;
-            }
-        }
-    }
-    (om, jz, jdz)
-}
-
-fn quad_c(q: &QuadPoint, om: &[f64]) -> f64 {
-    let d = om.len();
-    let mut v = DVector::zeros(d + 1);
-    v[0] = 1.0;
-    for k in 0..d {
-        v[k + 1] = om[k];
-    }
-    v.dot(&(&q.geo.k * &v))
-}
-
-fn quad_j(q: &QuadPoint, om: &[f64]) -> f64 {
-    let v = DVector::from_iterator(om.len(), om.iter().zip(&q.cost_connection).map(|(a, b)| a + b));
-    v.dot(&(&q.geo.locked_inertia * &v))
-}
-
+/// One solved candidate (reference link, winding of the initial map).
 struct CandidateResult {
     reference: usize,
     winding: i32,
     w: Vec<f64>,
-    verdict: Verdict,
+    constraint: f64,
+    cost: f64,
+    shape_length: f64,
+    iterations: usize,
+    converged: bool,
+    /// (minimum, where), once checked.
+    regularity: Option<(f64, f64)>,
+}
+
+impl CandidateResult {
+    fn residual(&self) -> f64 {
+        self.constraint / self.shape_length
+    }
+}
+
+/// The verdict word from the scale-free residual and, where it matters, the regularity.
+fn verdict_kind(cr: f64, regularity: Option<f64>) -> Option<VerdictKind> {
+    if cr > APPROX_C || !cr.is_finite() {
+        return Some(VerdictKind::None);
+    }
+    let regular = regularity? >= MIN_REGULARITY;
+    Some(match (cr <= FLAT_C, regular) {
+        (true, true) => VerdictKind::Flat,
+        (false, true) => VerdictKind::Approximate,
+        _ => VerdictKind::None,
+    })
 }
 
 /// The solver: a bundle and options.
@@ -228,237 +227,254 @@ impl<'a> Solver<'a> {
     }
 
     fn windings(&self) -> Vec<i32> {
-        if self.bundle.group.has_rotation() && self.bundle.domain == ShapeDomain::Circle { vec![0, 1, -1] } else { vec![0] }
+        if self.winds() { vec![0, 1, -1] } else { vec![0] }
     }
 
-    fn quad_points(&self, mesh: &Mesh, reference: usize) -> Vec<QuadPoint> {
+    /// Whether initial maps can wind: a rotation in G over a circle.
+    fn winds(&self) -> bool {
+        self.bundle.group.has_rotation() && self.bundle.domain == ShapeDomain::Circle
+    }
+
+    /// How many times `link` turns relative to `base` as the shape goes once around S (0 unless
+    /// initial maps can wind). A candidate (link, k) searches the sections whose flat output turns
+    /// `relative_winding(link, base) − k` times relative to `base`: its homotopy class.
+    fn relative_winding(&self, link: usize, base: usize) -> i32 {
+        if !self.winds() || link == base {
+            return 0;
+        }
+        let b = self.bundle;
+        let n = 64;
+        let mut total = 0.0;
+        let mut prev: Option<f64> = None;
+        let mut first = 0.0;
+        for i in 0..n {
+            let s = std::f64::consts::TAU * i as f64 / n as f64;
+            let q = b.configuration_at(s, &Planar::identity(), base);
+            let kin = b.model.kinematics(&q);
+            let a = planar_pose(&kin.rot[link], &kin.pos[link]).angle;
+            match prev {
+                Some(p) => total += crate::real::wrap_angle(a - p),
+                None => first = a,
+            }
+            prev = Some(a);
+        }
+        if let Some(p) = prev {
+            total += crate::real::wrap_angle(first - p);
+        }
+        (total / std::f64::consts::TAU).round() as i32
+    }
+
+    fn quad_points(&self, mesh: &Mesh, reference: usize) -> Result<Vec<QuadPoint>> {
         let frame = match &self.cost {
             Cost::Frame { frame } => self.bundle.model.link_index(frame),
             Cost::Momentum => None,
         };
-        mesh.quadrature(self.options.quadrature)
+        let quads: Vec<QuadPoint> = mesh
+            .quadrature_points(self.options.quadrature)
             .into_iter()
-            .map(|(s, c)| {
+            .map(|(s, c, element)| {
                 let geo = self.bundle.geometry(s, reference);
                 let sg = geo.shape_metric.max(1e-300).sqrt();
                 let cost_connection = match frame {
                     Some(l) => self.bundle.frame_connection(s, reference, l).1,
                     None => geo.connection.iter().cloned().collect(),
                 };
-                QuadPoint { s, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection }
+                QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
             })
-            .collect()
+            .collect();
+        if quads.iter().any(|q| !(q.geo.shape_metric > 0.0) || q.geo.k.iter().any(|x| !x.is_finite())) {
+            let name = &self.bundle.model.links[reference].name;
+            return Err(Error::Numerical(format!("degenerate geometry in the trivialization of '{name}' (horizontal shape metric not positive)")));
+        }
+        Ok(quads)
     }
 
-    /// Solve: try the candidates, keep the best.
+    /// Solve: try the candidates (one per homotopy class), verify the best, keep it.
     pub fn solve(&self, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
         let t0 = Instant::now();
         let mesh = Mesh::new(self.bundle.domain, self.options.elements);
         let mut timings = Timings::default();
-        let mut results = Vec::new();
-        for reference in self.reference_candidates() {
-            let rname = self.bundle.model.links[reference].name.clone();
-            progress(Progress::Geometry { reference: rname.clone(), points: mesh.elements * self.options.quadrature });
-            let tg = Instant::now();
-            let quads = self.quad_points(&mesh, reference);
-            timings.geometry += tg.elapsed().as_secs_f64() * 1e3;
-            if quads.iter().any(|q| !(q.geo.shape_metric > 0.0) || q.geo.k.iter().any(|x| !x.is_finite())) {
-                return Err(Error::Numerical(format!("degenerate geometry in the trivialization of '{rname}' (horizontal shape metric not positive)")));
+        let links = self.reference_candidates();
+        let Some(&base) = links.first() else {
+            return Err(Error::Model("no reference link to try".into()));
+        };
+        let name = |l: usize| self.bundle.model.links[l].name.clone();
+        // Quadrature points per reference link that has a candidate.
+        let mut quads: Vec<(usize, Vec<QuadPoint>)> = Vec::new();
+        let mut results: Vec<CandidateResult> = Vec::new();
+        let mut classes: Vec<(i32, usize, i32)> = Vec::new();
+        for link in links {
+            let rel = self.relative_winding(link, base);
+            let mut todo = Vec::new();
+            for k in self.windings() {
+                let class = rel - k;
+                if let Some((_, l0, k0)) = classes.iter().find(|c| c.0 == class) {
+                    progress(Progress::Skipped { reference: name(link), winding: k, same_as: name(*l0), same_as_winding: *k0 });
+                } else {
+                    classes.push((class, link, k));
+                    todo.push(k);
+                }
             }
-            for winding in self.windings() {
-                let r = self.solve_candidate(&mesh, &quads, reference, winding, &mut timings, progress)?;
+            if todo.is_empty() {
+                continue;
+            }
+            progress(Progress::Geometry { reference: name(link), points: mesh.elements * self.options.quadrature });
+            let tg = Instant::now();
+            let q = self.quad_points(&mesh, link)?;
+            timings.geometry += tg.elapsed().as_secs_f64() * 1e3;
+            let tr = Transcription::new(self.bundle.group, &mesh, &q, self.options.null_tolerance)?;
+            for winding in todo {
+                let r = self.solve_candidate(&tr, link, winding, &mut timings, progress)?;
                 progress(Progress::Candidate {
-                    reference: rname.clone(),
+                    reference: name(link),
                     winding,
-                    verdict: r.verdict.verdict,
-                    constraint_residual: r.verdict.constraint_residual,
-                    cost: r.verdict.cost,
+                    orthogonal: r.residual() <= FLAT_C,
+                    constraint_residual: r.residual(),
+                    cost: r.cost,
                 });
                 results.push(r);
             }
+            drop(tr);
+            quads.push((link, q));
         }
-        if results.is_empty() {
-            return Err(Error::Model("no reference link to try".into()));
-        }
-        let rank = |v: &Verdict| match v.verdict {
-            VerdictKind::Flat => 0,
-            VerdictKind::Approximate => 1,
-            VerdictKind::None => 2,
+        // Verification, best first: the orthogonal candidates by cost, then the nearly orthogonal
+        // ones by residual; the first with a regular lift wins. Otherwise the smallest residual.
+        let tv = Instant::now();
+        let by = |key: fn(&CandidateResult) -> f64, keep: fn(f64) -> bool, results: &[CandidateResult]| {
+            let mut v: Vec<usize> = (0..results.len()).filter(|&i| keep(results[i].residual())).collect();
+            v.sort_by(|&a, &b| key(&results[a]).total_cmp(&key(&results[b])));
+            v
         };
-        let best = (0..results.len())
-            .min_by(|&a, &b| {
-                let (va, vb) = (&results[a].verdict, &results[b].verdict);
-                rank(va).cmp(&rank(vb)).then_with(|| {
-                    if va.verdict == VerdictKind::Flat { va.cost.total_cmp(&vb.cost) } else { va.constraint_residual.total_cmp(&vb.constraint_residual) }
-                })
-            })
-            .unwrap_or(0);
+        let mut order = by(|r| r.cost, |cr| cr <= FLAT_C, &results);
+        order.extend(by(|r| r.residual(), |cr| cr > FLAT_C && cr <= APPROX_C, &results));
+        let mut chosen = None;
+        for i in order {
+            let reg = self.regularity(&mesh, results[i].reference, results[i].winding, &results[i].w);
+            results[i].regularity = Some(reg);
+            progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding, min_regularity: reg.0 });
+            if reg.0 >= MIN_REGULARITY {
+                chosen = Some(i);
+                break;
+            }
+        }
+        let chosen = match chosen {
+            Some(i) => i,
+            None => (0..results.len()).min_by(|&a, &b| results[a].residual().total_cmp(&results[b].residual())).unwrap_or(0),
+        };
+        if results[chosen].regularity.is_none() {
+            let r = &results[chosen];
+            results[chosen].regularity = Some(self.regularity(&mesh, r.reference, r.winding, &r.w));
+        }
         let candidates = results
             .iter()
             .map(|r| CandidateSummary {
-                reference_link: self.bundle.model.links[r.reference].name.clone(),
+                reference_link: name(r.reference),
                 winding: r.winding,
-                constraint_residual: r.verdict.constraint_residual,
-                cost: r.verdict.cost,
-                min_regularity: r.verdict.min_regularity,
-                verdict: r.verdict.verdict,
+                constraint_residual: r.residual(),
+                cost: r.cost,
+                min_regularity: r.regularity.map(|x| x.0),
+                verdict: verdict_kind(r.residual(), r.regularity.map(|x| x.0)),
             })
             .collect();
-        let chosen = results.swap_remove(best);
-        let gauge = self.gauge(&mesh, chosen.reference, chosen.winding, &chosen.w)?;
+        let best = results.swap_remove(chosen);
+        let ref_quads = quads.iter().find(|(l, _)| *l == best.reference).map(|(_, q)| q.as_slice()).unwrap_or(&[]);
+        let verdict = self.verdict(&best, ref_quads);
+        let gauge = self.gauge(&mesh, ref_quads, best.reference, best.winding, &best.w)?;
+        timings.verification += tv.elapsed().as_secs_f64() * 1e3;
         timings.total = t0.elapsed().as_secs_f64() * 1e3;
         Ok(Section {
-            reference_link: self.bundle.model.links[chosen.reference].name.clone(),
-            winding: chosen.winding,
+            reference_link: name(best.reference),
+            winding: best.winding,
             mesh,
             quadrature: self.options.quadrature,
-            coefficients: chosen.w,
+            coefficients: best.w,
             gauge,
-            verdict: chosen.verdict,
+            verdict,
             candidates,
             timings_ms: timings,
         })
     }
 
+    /// Re-linearization from the initial map: Gauss–Newton steps on the spline coefficients until
+    /// the step vanishes or the true C and J stop improving.
     fn solve_candidate(
         &self,
-        mesh: &Mesh,
-        quads: &[QuadPoint],
+        tr: &Transcription,
         reference: usize,
         winding: i32,
         timings: &mut Timings,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<CandidateResult> {
         let group = self.bundle.group;
-        let d = group.dim();
-        let nw = mesh.scalar_dofs() * d;
         let o0 = omega0(&group, winding);
-        let shape_length: f64 = quads.iter().map(|q| q.sqrt_g_weight).sum();
-        let mut w = vec![0.0; nw];
+        let shape_length = tr.shape_length();
+        let mut w = vec![0.0; tr.coefficients()];
+        let (mut c, mut j) = tr.functionals(&w, &o0);
         let mut iterations = 0;
         let mut converged = false;
         let rname = self.bundle.model.links[reference].name.clone();
         let max_it = if group.is_abelian() { 2 } else { self.options.max_iterations.max(1) };
         for it in 0..max_it {
             let ta = Instant::now();
-            let mut dm = DMatrix::zeros(nw, nw);
-            let mut ev = DVector::zeros(nw);
-            let mut am = DMatrix::zeros(nw, nw);
-            let mut bv = DVector::zeros(nw);
-            for q in quads {
-                let basis = mesh.basis(q.s);
-                let (z, dz) = mesh.eval(&w, d, q.s);
-                let (om, jz, jdz) = omega_jacobian(&group, &z, &dz, &o0);
-                // Local Jacobian of Ω w.r.t. the 6 d local coefficients.
-                let mut bl = DMatrix::zeros(d, 6 * d);
-                let mut idx = Vec::with_capacity(6 * d);
-                for i in 0..6 {
-                    for k in 0..d {
-                        let col = i * d + k;
-                        for r in 0..d {
-                            bl[(r, col)] = jz[(r, k)] * basis.value[i] + jdz[(r, k)] * basis.deriv[i];
-                        }
-                        idx.push(basis.dofs[i] * d + k);
-                    }
-                }
-                let omv = DVector::from_column_slice(&om);
-                let kgg = q.geo.k.view((1, 1), (d, d));
-                let ksg = q.geo.k.view((1, 0), (d, 1));
-                let grad_c = bl.transpose() * (ksg.column(0) + kgg * &omv) * (2.0 * q.weight);
-                let hess_c = bl.transpose() * kgg * &bl * (2.0 * q.weight);
-                let a = DVector::from_column_slice(&q.cost_connection);
-                let grad_j = bl.transpose() * (&q.geo.locked_inertia * (&omv + a)) * (2.0 * q.weight);
-                let hess_j = bl.transpose() * &q.geo.locked_inertia * &bl * (2.0 * q.weight);
-                for (li, &gi) in idx.iter().enumerate() {
-                    ev[gi] += grad_c[li];
-                    bv[gi] += grad_j[li];
-                    for (lj, &gj) in idx.iter().enumerate() {
-                        dm[(gi, gj)] += hess_c[(li, lj)];
-                        am[(gi, gj)] += hess_j[(li, lj)];
-                    }
-                }
-            }
-            // Gauge of the step: keep φ(s0) (node 0 values) fixed.
-            let free: Vec<usize> = (d..nw).collect();
-            let sub = |m: &DMatrix<f64>| DMatrix::from_fn(free.len(), free.len(), |i, j| m[(free[i], free[j])]);
-            let subv = |v: &DVector<f64>| DVector::from_fn(free.len(), |i, _| v[free[i]]);
-            let (dr, er, ar, br) = (sub(&dm), subv(&ev), sub(&am), subv(&bv));
+            let models = tr.models(&w, &o0);
             timings.assembly += ta.elapsed().as_secs_f64() * 1e3;
             let tq = Instant::now();
-            let step = solve_step(&dr, &er, &ar, &br, self.options.null_tolerance)?;
+            let step = tr.step(&models)?;
             timings.qp += tq.elapsed().as_secs_f64() * 1e3;
-            let mut smax: f64 = 0.0;
-            for (i, &gi) in free.iter().enumerate() {
-                w[gi] += step.delta[i];
-                smax = smax.max(step.delta[i].abs());
-            }
+            let smax = tr.apply(&mut w, &step.delta);
             iterations = it + 1;
-            let (c, _) = self.true_functionals(mesh, quads, &w, &o0);
-            progress(Progress::Iteration { reference: rname.clone(), winding, iteration: iterations, step: smax, constraint_residual: c / shape_length });
-            let wmax = w.iter().fold(0.0f64, |a, b| a.max(b.abs())).max(1.0);
-            if smax <= 1e-8 * wmax {
-                converged = true;
-                break;
-            }
             if !w.iter().all(|x| x.is_finite()) {
                 return Err(Error::Numerical("re-linearization diverged".into()));
             }
+            let (c_prev, j_prev) = (c, j);
+            (c, j) = tr.functionals(&w, &o0);
+            progress(Progress::Iteration { reference: rname.clone(), winding, iteration: iterations, step: smax, constraint_residual: c / shape_length });
+            let wmax = w.iter().fold(0.0f64, |a, b| a.max(b.abs())).max(1.0);
+            // C and J at round-off level of their quadrature sums: nothing left to improve.
+            let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
+            if smax <= 1e-8 * wmax || stalled {
+                converged = true;
+                break;
+            }
         }
-        let tv = Instant::now();
-        let (c, j) = self.true_functionals(mesh, quads, &w, &o0);
-        let ranks: Vec<usize> = quads.iter().map(|q| q.geo.rank_delta).collect();
-        let rank_min = *ranks.iter().min().unwrap_or(&0);
-        let rank_max = *ranks.iter().max().unwrap_or(&0);
-        let rank_changes = self.rank_changes(reference);
-        let (reg, reg_at) = self.regularity(mesh, reference, winding, &w);
-        let cr = c / shape_length;
-        let n = self.bundle.nq();
-        let (kind, reason) = if cr <= FLAT_C && reg >= MIN_REGULARITY {
-            (VerdictKind::Flat, format!("orthogonal section (C/∫√G = {cr:.2e}) with a regular lift (min regularity {reg:.3})"))
-        } else if cr <= FLAT_C {
-            (VerdictKind::None, format!("the section is orthogonal (C/∫√G = {cr:.2e}) but its lift is singular at s = {reg_at:.4} (regularity {reg:.2e})"))
-        } else if cr <= APPROX_C && reg >= MIN_REGULARITY {
-            (VerdictKind::Approximate, format!("no exactly orthogonal section on this mesh: C/∫√G = {cr:.2e} (small but not zero)"))
-        } else if rank_max == n {
-            (VerdictKind::None, format!("Δ has full rank {n} = dim Q (almost everywhere): no section can be orthogonal to it, C/∫√G = {cr:.3}"))
-        } else {
-            (VerdictKind::None, format!("the best section found is not orthogonal: C/∫√G = {cr:.3e}"))
-        };
-        timings.verification += tv.elapsed().as_secs_f64() * 1e3;
-        Ok(CandidateResult {
-            reference,
-            winding,
-            w,
-            verdict: Verdict {
-                verdict: kind,
-                reason,
-                constraint_residual: cr,
-                constraint: c,
-                shape_length,
-                cost: j,
-                rank_delta: rank_min,
-                rank_delta_max: rank_max,
-                rank_changes,
-                min_regularity: reg,
-                min_regularity_at: reg_at,
-                iterations,
-                converged,
-            },
-        })
+        Ok(CandidateResult { reference, winding, w, constraint: c, cost: j, shape_length, iterations, converged, regularity: None })
     }
 
-    /// True (nonlinear) C and J of the group-valued section.
-    fn true_functionals(&self, mesh: &Mesh, quads: &[QuadPoint], w: &[f64], o0: &[f64]) -> (f64, f64) {
-        let d = self.bundle.group.dim();
-        let mut c = 0.0;
-        let mut j = 0.0;
-        for q in quads {
-            let (z, dz) = mesh.eval(w, d, q.s);
-            let om = self.bundle.group.omega(&z, &dz, o0);
-            c += q.weight * quad_c(q, &om);
-            j += q.weight * quad_j(q, &om);
+    /// The chosen candidate's verdict (regularity already checked).
+    fn verdict(&self, r: &CandidateResult, quads: &[QuadPoint]) -> Verdict {
+        let rank_min = quads.iter().map(|q| q.geo.rank_delta).min().unwrap_or(0);
+        let rank_max = quads.iter().map(|q| q.geo.rank_delta).max().unwrap_or(0);
+        let rank_changes = self.rank_changes(r.reference);
+        let (reg, reg_at) = r.regularity.unwrap_or((0.0, 0.0));
+        let cr = r.residual();
+        let n = self.bundle.nq();
+        let kind = verdict_kind(cr, Some(reg)).unwrap_or(VerdictKind::None);
+        let reason = match kind {
+            VerdictKind::Flat => format!("orthogonal section (C/∫√G = {cr:.2e}) with a regular lift (min regularity {reg:.3})"),
+            VerdictKind::Approximate => format!("no exactly orthogonal section on this mesh: C/∫√G = {cr:.2e} (small but not zero)"),
+            VerdictKind::None if cr <= FLAT_C => {
+                format!("the section is orthogonal (C/∫√G = {cr:.2e}) but its lift is singular at s = {reg_at:.4} (regularity {reg:.2e})")
+            }
+            VerdictKind::None if rank_max == n => {
+                format!("Δ has full rank {n} = dim Q (almost everywhere): no section can be orthogonal to it, C/∫√G = {cr:.3}")
+            }
+            VerdictKind::None => format!("the best section found is not orthogonal: C/∫√G = {cr:.3e}"),
+        };
+        Verdict {
+            verdict: kind,
+            reason,
+            constraint_residual: cr,
+            constraint: r.constraint,
+            shape_length: r.shape_length,
+            cost: r.cost,
+            rank_delta: rank_min,
+            rank_delta_max: rank_max,
+            rank_changes,
+            min_regularity: reg,
+            min_regularity_at: reg_at,
+            iterations: r.iterations,
+            converged: r.converged,
         }
-        (c, j)
     }
 
     /// Shapes (on a dense grid) where rank Δ differs from its most common value.
@@ -487,7 +503,8 @@ impl<'a> Solver<'a> {
     /// manipulator is d(output angle)/dψ. A sign change over S means a singular lift (0).
     pub fn regularity(&self, mesh: &Mesh, reference: usize, winding: i32, w: &[f64]) -> (f64, f64) {
         let b = self.bundle;
-        let n = 256;
+        // Eight samples per element (the section's own resolution), at least 64.
+        let n = (8 * mesh.elements).clamp(64, 4096);
         let mut min = (f64::INFINITY, 0.0);
         let mut prev: Option<(f64, f64)> = None;
         let mut first: Option<(f64, f64)> = None;
@@ -558,7 +575,7 @@ impl<'a> Solver<'a> {
     /// The gauge h (y = g φ⁻¹ h): pinned by the user, or the default of pitfall 9 made intrinsic:
     /// flat-output origin at the √G-weighted mean of the COM over S, and zero mean rotation relative
     /// to the link whose orientation varies least (without winding) relative to the flat output.
-    fn gauge(&self, mesh: &Mesh, reference: usize, winding: i32, w: &[f64]) -> Result<Planar<f64>> {
+    fn gauge(&self, mesh: &Mesh, quads: &[QuadPoint], reference: usize, winding: i32, w: &[f64]) -> Result<Planar<f64>> {
         let b = self.bundle;
         let group = b.group;
         if let Gauge::Pinned { shape, position, angle } = &self.options.gauge {
@@ -566,17 +583,15 @@ impl<'a> Solver<'a> {
             let p = group.project(&Planar { angle: *angle, t: [position[0], position[2]] });
             return Ok(phi.compose(&p));
         }
-        let quads = mesh.quadrature(self.options.quadrature);
         let mut wsum = 0.0;
         let mut com = [0.0, 0.0];
         let nl = b.model.links.len();
         let mut angles: Vec<Vec<f64>> = vec![Vec::new(); nl];
         let mut weights = Vec::new();
-        for (s, c) in &quads {
-            let geo_g = b.geometry(*s, reference).shape_metric.max(0.0).sqrt();
-            let wt = c * geo_g;
-            let phi = transition(&group, mesh, w, winding, *s);
-            let q1 = b.configuration_at(*s, &phi, reference);
+        for qp in quads {
+            let wt = qp.sqrt_g_weight;
+            let phi = transition(&group, mesh, w, winding, qp.s);
+            let q1 = b.configuration_at(qp.s, &phi, reference);
             let kin = b.model.kinematics(&q1);
             let cm = b.model.com(&kin);
             com[0] += wt * cm.x;

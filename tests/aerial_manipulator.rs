@@ -67,14 +67,19 @@ fn momentum_cost_origin_is_com_and_same_answer_for_every_reference() {
             evs.push((reference, m, ev));
         }
     }
-    // Same flat output whatever the reference link.
-    // (discretization differs with the initial map: 1.2e-4 rad at m = 8, converging with h)
+    // Same flat output whatever the reference link, and converging with h to the answer on a fine
+    // mesh (m = 96). The discretization differs with the initial map; at m = 8 every reference is
+    // about 1e-3 rad from the fine answer, at m = 16 about 2.5e-5 rad.
+    let (_, fine) = solve(&urdf(), &am_problem(96, "momentum", "arm_link"));
     let mut rng = Lcg(5);
     for _ in 0..100 {
         let q = [rng.next(), rng.next(), 3.0 * rng.next(), 4.0 * rng.next()];
-        for (m, tp, ta) in [(8, 1e-5, 3e-4), (16, 1e-7, 1e-5)] {
+        let yf = fine.flat_output(&q);
+        for (m, tp, ta) in [(8, 1e-5, 2e-3), (16, 1e-7, 5e-5)] {
             let same: Vec<_> = evs.iter().filter(|e| e.1 == m).collect();
             let y0 = same[0].2.flat_output(&q);
+            let df = geoflat::real::wrap_angle(y0.angle - yf.angle).abs();
+            assert!(df <= ta, "m = {m}: auto is {df} rad from the answer at m = 96");
             for (name, _, ev) in &same[1..] {
                 let y = ev.flat_output(&q);
                 let dp = ((y.t[0] - y0.t[0]).powi(2) + (y.t[1] - y0.t[1]).powi(2)).sqrt();
