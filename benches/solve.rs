@@ -12,13 +12,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn main() {
     let urdf = std::fs::read_to_string("robots/planar_aerial_manipulator.urdf").expect("run from the repository root");
     let base = std::fs::read_to_string("robots/planar_aerial_manipulator.yaml").unwrap();
-    for (m, reference) in [(8, "arm_link"), (32, "arm_link"), (8, "auto")] {
+    for (m, reference) in [(8, "arm_link"), (8, "auto"), (32, "auto"), (64, "auto"), (128, "auto")] {
         let mut pr = Problem::parse(&base).unwrap();
         pr.solver.elements = m;
         pr.solver.reference_link = reference.into();
         let bundle = build_bundle(&urdf, &pr).unwrap();
         let solver = Solver::new(&bundle, &pr.solver).unwrap();
-        let runs = if m > 16 { 5 } else { 20 };
+        let runs = if m > 16 { 10 } else { 40 };
         let mut times = Vec::new();
         let mut last = None;
         for _ in 0..runs {

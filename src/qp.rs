@@ -19,10 +19,11 @@
 //! [`SymmetricPattern`] that the finite-element assembly builds from its element cliques.
 
 use crate::error::{Error, Result};
-use faer::prelude::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{MatMut, Side};
+use faer::{Conj, MatMut, Par, Side};
 
 /// The sparsity pattern of a symmetric matrix: upper triangle (row ≤ column), compressed sparse
 /// columns with sorted row indices.
@@ -106,7 +107,7 @@ impl SymmetricPattern {
 }
 
 /// Rounds of iterative refinement per solve.
-const REFINEMENTS: usize = 2;
+const REFINEMENTS: usize = 0;
 /// Multiplier updates per step (see [`StepSolver::solve`]).
 const MULTIPLIER_UPDATES: usize = 2;
 
@@ -123,14 +124,18 @@ pub struct StepSolution {
 /// Sparse solver of the lexicographic step on one pattern (symbolic factorization reused).
 pub struct StepSolver {
     pattern: SymmetricPattern,
-    symbolic: SymbolicLlt<usize>,
+    symbolic: SymbolicCholesky<usize>,
     tolerance: f64,
 }
 
 impl StepSolver {
     /// `tolerance`: τ, the relative curvature of C below which the cost decides a direction.
     pub fn new(pattern: SymmetricPattern, tolerance: f64) -> Result<StepSolver> {
-        let symbolic = SymbolicLlt::try_new(pattern.faer(), Side::Upper).map_err(|e| Error::Numerical(format!("sparse Cholesky analysis: {e:?}")))?;
+        // Supernodal always: the element cliques make dense blocks (BLAS-3 kernels), where the
+        // up-looking simplicial factorization spends its time on the elimination reach.
+        let params = CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL, ..Default::default() };
+        let symbolic = factorize_symbolic_cholesky(pattern.faer(), Side::Upper, SymmetricOrdering::Amd, params)
+            .map_err(|e| Error::Numerical(format!("sparse Cholesky analysis: {e:?}")))?;
         Ok(StepSolver { pattern, symbolic, tolerance })
     }
 
@@ -158,11 +163,22 @@ impl StepSolver {
         let h: Vec<f64> = d.iter().zip(a).map(|(x, y)| x + epsilon * y).collect();
         let rhs: Vec<f64> = e.iter().zip(b).map(|(x, y)| -(x + epsilon * y)).collect();
         let matrix = SparseColMatRef::new(p.faer(), &h);
-        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Upper)
+        let sym = &self.symbolic;
+        let scratch = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
+        let mut buffer = MemBuffer::try_new(scratch).map_err(|_| Error::Numerical("out of memory for the sparse Cholesky workspace".into()))?;
+        let mut values = vec![0.0; sym.len_val()];
+        let llt = sym
+            .factorize_numeric_llt(&mut values, matrix, Side::Upper, Default::default(), Par::Seq, MemStack::new(&mut buffer), Default::default())
             .map_err(|e| Error::Numerical(format!("the QP step is not positive definite (sparse Cholesky: {e:?})")))?;
+        let buffer = std::cell::RefCell::new(buffer);
         let solve = |v: &mut Vec<f64>| {
             let n = v.len();
-            llt.solve_in_place(MatMut::from_column_major_slice_mut(v.as_mut_slice(), n, 1));
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(v.as_mut_slice(), n, 1),
+                Par::Seq,
+                MemStack::new(&mut buffer.borrow_mut()),
+            );
         };
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         // H δ = rhs with iterative refinement; returns δ and the relative residual.

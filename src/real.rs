@@ -2,7 +2,7 @@
 //! forward-mode automatic differentiation (num-dual) gives exact derivatives of the same code.
 
 use nalgebra::RealField;
-use num_dual::{Dual2, Dual64};
+use num_dual::{Dual2, Dual64, DualSVec64};
 
 /// A real scalar: `f64` or a num-dual dual number. `re()` is the value without derivative parts.
 pub trait Real: RealField + Copy {
@@ -30,6 +30,14 @@ impl Real for Dual64 {
 }
 
 impl Real for Dual2<f64> {
+    #[inline]
+    fn re(&self) -> f64 {
+        self.re
+    }
+}
+
+/// Dual numbers carrying N directional derivatives at once (one pass for a whole Jacobian).
+impl<const N: usize> Real for DualSVec64<N> {
     #[inline]
     fn re(&self) -> f64 {
         self.re

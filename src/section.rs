@@ -299,9 +299,8 @@ impl<'a> Solver<'a> {
             return Err(Error::Model("no reference link to try".into()));
         };
         let name = |l: usize| self.bundle.model.links[l].name.clone();
-        // Quadrature points per reference link that has a candidate.
-        let mut quads: Vec<(usize, Vec<QuadPoint>)> = Vec::new();
-        let mut results: Vec<CandidateResult> = Vec::new();
+        // One candidate per homotopy class, in link order.
+        let mut plan: Vec<(usize, Vec<i32>)> = Vec::new();
         let mut classes: Vec<(i32, usize, i32)> = Vec::new();
         for link in links {
             let rel = self.relative_winding(link, base);
@@ -315,27 +314,57 @@ impl<'a> Solver<'a> {
                     todo.push(k);
                 }
             }
-            if todo.is_empty() {
-                continue;
+            if !todo.is_empty() {
+                plan.push((link, todo));
             }
-            progress(Progress::Geometry { reference: name(link), points: mesh.elements * self.options.quadrature });
-            let tg = Instant::now();
-            let q = self.quad_points(&mesh, link)?;
-            timings.geometry += tg.elapsed().as_secs_f64() * 1e3;
-            let tr = Transcription::new(self.bundle.group, &mesh, &q, self.options.null_tolerance)?;
-            for winding in todo {
-                let r = self.solve_candidate(&tr, link, winding, &mut timings, progress)?;
-                progress(Progress::Candidate {
+        }
+        // Geometry per reference link, then the candidates, each spread over the cores.
+        let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        // Geometry per reference link, beside the scan of rank Δ over S (a property of Δ ⊂ TQ,
+        // the same in every trivialization, so done once, in the first link's).
+        let mut geo_jobs: Vec<Option<usize>> = plan.iter().map(|(link, _)| Some(*link)).collect();
+        geo_jobs.push(None);
+        let geometry = parallel_map(&geo_jobs, threads, progress, |job, report| match job {
+            Some(link) => {
+                report(Progress::Geometry { reference: name(*link), points: mesh.elements * self.options.quadrature });
+                let tg = Instant::now();
+                let q = self.quad_points(&mesh, *link);
+                (Some(q), Vec::new(), tg.elapsed().as_secs_f64() * 1e3)
+            }
+            None => (None, self.rank_changes(base), 0.0),
+        });
+        let mut quads: Vec<(usize, Vec<QuadPoint>)> = Vec::with_capacity(plan.len());
+        let mut rank_changes = Vec::new();
+        for (job, (q, ranks, ms)) in geo_jobs.iter().zip(geometry) {
+            timings.geometry += ms;
+            match (job, q) {
+                (Some(link), Some(q)) => quads.push((*link, q?)),
+                _ => rank_changes = ranks,
+            }
+        }
+        let transcriptions =
+            quads.iter().map(|(_, q)| Transcription::new(self.bundle.group, &mesh, q, self.options.null_tolerance)).collect::<Result<Vec<_>>>()?;
+        let jobs: Vec<(usize, usize, i32)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, *k))).collect();
+        let solved = parallel_map(&jobs, threads, progress, |&(i, link, winding), report| {
+            let mut t = Timings::default();
+            let r = self.solve_candidate(&transcriptions[i], link, winding, &mut t, report);
+            if let Ok(r) = &r {
+                report(Progress::Candidate {
                     reference: name(link),
                     winding,
                     orthogonal: r.residual() <= FLAT_C,
                     constraint_residual: r.residual(),
                     cost: r.cost,
                 });
-                results.push(r);
             }
-            drop(tr);
-            quads.push((link, q));
+            (r, t)
+        });
+        drop(transcriptions);
+        let mut results: Vec<CandidateResult> = Vec::with_capacity(jobs.len());
+        for (r, t) in solved {
+            timings.assembly += t.assembly;
+            timings.qp += t.qp;
+            results.push(r?);
         }
         // Verification, best first: the orthogonal candidates by cost, then the nearly orthogonal
         // ones by residual; the first with a regular lift wins. Otherwise the smallest residual.
@@ -378,7 +407,7 @@ impl<'a> Solver<'a> {
             .collect();
         let best = results.swap_remove(chosen);
         let ref_quads = quads.iter().find(|(l, _)| *l == best.reference).map(|(_, q)| q.as_slice()).unwrap_or(&[]);
-        let verdict = self.verdict(&best, ref_quads);
+        let verdict = self.verdict(&best, ref_quads, rank_changes);
         let gauge = self.gauge(&mesh, ref_quads, best.reference, best.winding, &best.w)?;
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
         timings.total = t0.elapsed().as_secs_f64() * 1e3;
@@ -412,6 +441,7 @@ impl<'a> Solver<'a> {
         let (mut c, mut j) = tr.functionals(&w, &o0);
         let mut iterations = 0;
         let mut converged = false;
+        let mut last_step = f64::INFINITY;
         let rname = self.bundle.model.links[reference].name.clone();
         let max_it = if group.is_abelian() { 2 } else { self.options.max_iterations.max(1) };
         for it in 0..max_it {
@@ -430,9 +460,12 @@ impl<'a> Solver<'a> {
             (c, j) = tr.functionals(&w, &o0);
             progress(Progress::Iteration { reference: rname.clone(), winding, iteration: iterations, step: smax, constraint_residual: c / shape_length });
             let wmax = w.iter().fold(0.0f64, |a, b| a.max(b.abs())).max(1.0);
+            // A small step that shrank tenfold: the iteration contracts, what remains is far below it.
+            let small = smax <= 1e-6 * wmax && smax <= 0.1 * last_step;
             // C and J at round-off level of their quadrature sums: nothing left to improve.
             let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
-            if smax <= 1e-8 * wmax || stalled {
+            last_step = smax;
+            if small || stalled {
                 converged = true;
                 break;
             }
@@ -441,10 +474,9 @@ impl<'a> Solver<'a> {
     }
 
     /// The chosen candidate's verdict (regularity already checked).
-    fn verdict(&self, r: &CandidateResult, quads: &[QuadPoint]) -> Verdict {
+    fn verdict(&self, r: &CandidateResult, quads: &[QuadPoint], rank_changes: Vec<f64>) -> Verdict {
         let rank_min = quads.iter().map(|q| q.geo.rank_delta).min().unwrap_or(0);
         let rank_max = quads.iter().map(|q| q.geo.rank_delta).max().unwrap_or(0);
-        let rank_changes = self.rank_changes(r.reference);
         let (reg, reg_at) = r.regularity.unwrap_or((0.0, 0.0));
         let cr = r.residual();
         let n = self.bundle.nq();
@@ -637,4 +669,55 @@ impl<'a> Solver<'a> {
         }
         Ok(group.project(&Planar { angle, t }))
     }
+}
+
+/// `f` over `items` on up to `threads` scoped threads (a shared work index), results in item
+/// order; the workers' progress events reach `progress` on the calling thread as they happen.
+fn parallel_map<T: Sync, R: Send>(
+    items: &[T],
+    threads: usize,
+    progress: &mut dyn FnMut(Progress),
+    f: impl Fn(&T, &mut dyn FnMut(Progress)) -> R + Sync,
+) -> Vec<R> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let (tx, rx) = std::sync::mpsc::channel::<Progress>();
+    let mut out: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads.clamp(1, items.len().max(1)))
+            .map(|_| {
+                let (tx, next, f) = (tx.clone(), &next, &f);
+                scope.spawn(move || {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if i >= items.len() {
+                            break;
+                        }
+                        mine.push((
+                            i,
+                            f(&items[i], &mut |p| {
+                                let _ = tx.send(p);
+                            }),
+                        ));
+                    }
+                    mine
+                })
+            })
+            .collect();
+        drop(tx);
+        for p in rx {
+            progress(p);
+        }
+        for w in workers {
+            match w.join() {
+                Ok(done) => {
+                    for (i, r) in done {
+                        out[i] = Some(r);
+                    }
+                }
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        }
+    });
+    out.into_iter().flatten().collect()
 }

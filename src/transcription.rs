@@ -15,7 +15,8 @@ use crate::fem::{BasisAt, Mesh};
 use crate::geometry::ShapeGeometry;
 use crate::lie::Group;
 use crate::qp::{StepSolution, StepSolver, SymmetricPattern};
-use num_dual::Dual64;
+use nalgebra::SVector;
+use num_dual::{Derivative, DualSVec64};
 
 /// Largest Lie algebra handled by the fixed-size element kernels.
 const MAX_DIM: usize = 3;
@@ -144,65 +145,85 @@ impl<'q> Transcription<'q> {
 
     /// The quadratic models of C and J in the step δ at coefficients `w`, initial map velocity `o0`.
     pub fn models(&self, w: &[f64], o0: &[f64]) -> Models {
-        let d = self.dim;
-        let l = 6 * d;
+        match self.dim {
+            1 => self.models_of::<1>(w, o0),
+            2 => self.models_of::<2>(w, o0),
+            _ => self.models_of::<3>(w, o0),
+        }
+    }
+
+    /// [`Self::models`] for dim G = `D` (loops of known length).
+    fn models_of<const D: usize>(&self, w: &[f64], o0: &[f64]) -> Models {
+        let l = 6 * D;
         let p = self.solver.pattern();
         let mut out = Models { d: vec![0.0; p.nnz()], e: vec![0.0; p.n()], a: vec![0.0; p.nnz()], b: vec![0.0; p.n()] };
+        let mut hc = [0.0; MAX_LOCAL * MAX_LOCAL];
+        let mut hj = [0.0; MAX_LOCAL * MAX_LOCAL];
         for e in 0..self.mesh.elements {
-            let mut hc = [0.0; MAX_LOCAL * MAX_LOCAL];
-            let mut hj = [0.0; MAX_LOCAL * MAX_LOCAL];
+            hc[..l * l].fill(0.0);
+            hj[..l * l].fill(0.0);
             let mut gc = [0.0; MAX_LOCAL];
             let mut gj = [0.0; MAX_LOCAL];
             for q in &self.quads[self.element_start[e]..self.element_start[e + 1]] {
                 let (z, dz) = self.spline_at(q, w);
-                let (om, jz, jdz) = omega_jacobian(&self.group, &z[..d], &dz[..d], o0);
-                // B = ∂Ω/∂(local coefficients): d × l.
-                let mut bl = [[0.0; MAX_LOCAL]; MAX_DIM];
+                let (om, jz, jdz) = omega_jacobian(&self.group, &z[..D], &dz[..D], o0);
+                let w2 = 2.0 * q.weight;
+                // K_gs, K_gg, 𝕀 and 𝔸 of the point as fixed-size arrays.
+                let mut ksg = [0.0; D];
+                let mut kgg = [[0.0; D]; D];
+                let mut li = [[0.0; D]; D];
+                for r in 0..D {
+                    ksg[r] = q.geo.k[(r + 1, 0)];
+                    for c in 0..D {
+                        kgg[r][c] = q.geo.k[(r + 1, c + 1)];
+                        li[r][c] = q.geo.locked_inertia[(r, c)];
+                    }
+                }
+                // B = ∂Ω/∂(local coefficients): D × l.
+                let mut bl = [[0.0; MAX_LOCAL]; D];
                 for i in 0..6 {
-                    for k in 0..d {
-                        for r in 0..d {
-                            bl[r][i * d + k] = jz[r][k] * q.basis.value[i] + jdz[r][k] * q.basis.deriv[i];
+                    let (v, dv) = (q.basis.value[i], q.basis.deriv[i]);
+                    for k in 0..D {
+                        for r in 0..D {
+                            bl[r][i * D + k] = jz[r][k] * v + jdz[r][k] * dv;
                         }
                     }
                 }
-                let w2 = 2.0 * q.weight;
-                let kk = &q.geo.k;
-                let li = &q.geo.locked_inertia;
-                // Residual vectors: K_gs + K_gg Ω and 𝕀 (Ω + 𝔸).
-                let mut rc = [0.0; MAX_DIM];
-                let mut rj = [0.0; MAX_DIM];
-                for r in 0..d {
-                    rc[r] = kk[(r + 1, 0)];
-                    for c in 0..d {
-                        rc[r] += kk[(r + 1, c + 1)] * om[c];
-                        rj[r] += li[(r, c)] * (om[c] + q.cost_connection[c]);
-                    }
-                }
-                // K_gg B and 𝕀 B.
-                let mut kb = [[0.0; MAX_LOCAL]; MAX_DIM];
-                let mut ib = [[0.0; MAX_LOCAL]; MAX_DIM];
-                for r in 0..d {
-                    for c in 0..d {
-                        let (kv, iv) = (kk[(r + 1, c + 1)], li[(r, c)]);
+                // Residual vectors K_gs + K_gg Ω and 𝕀 (Ω + 𝔸), and K_gg B, 𝕀 B, all times 2 c/√G.
+                let mut rc = [0.0; D];
+                let mut rj = [0.0; D];
+                let mut kb = [[0.0; MAX_LOCAL]; D];
+                let mut ib = [[0.0; MAX_LOCAL]; D];
+                for r in 0..D {
+                    rc[r] = ksg[r];
+                    for c in 0..D {
+                        rc[r] += kgg[r][c] * om[c];
+                        rj[r] += li[r][c] * (om[c] + q.cost_connection[c]);
+                        let (kv, iv) = (w2 * kgg[r][c], w2 * li[r][c]);
                         for j in 0..l {
                             kb[r][j] += kv * bl[c][j];
                             ib[r][j] += iv * bl[c][j];
                         }
                     }
+                    rc[r] *= w2;
+                    rj[r] *= w2;
                 }
                 for i in 0..l {
-                    for r in 0..d {
-                        gc[i] += w2 * bl[r][i] * rc[r];
-                        gj[i] += w2 * bl[r][i] * rj[r];
+                    let mut bi = [0.0; D];
+                    for r in 0..D {
+                        bi[r] = bl[r][i];
+                        gc[i] += bi[r] * rc[r];
+                        gj[i] += bi[r] * rj[r];
                     }
+                    let (hci, hji) = (&mut hc[i * l..(i + 1) * l], &mut hj[i * l..(i + 1) * l]);
                     for j in i..l {
                         let (mut sc, mut sj) = (0.0, 0.0);
-                        for r in 0..d {
-                            sc += bl[r][i] * kb[r][j];
-                            sj += bl[r][i] * ib[r][j];
+                        for r in 0..D {
+                            sc += bi[r] * kb[r][j];
+                            sj += bi[r] * ib[r][j];
                         }
-                        hc[i * l + j] += w2 * sc;
-                        hj[i * l + j] += w2 * sj;
+                        hci[j] += sc;
+                        hji[j] += sj;
                     }
                 }
             }
@@ -275,16 +296,19 @@ fn omega_jacobian(group: &Group, z: &[f64], dz: &[f64], o0: &[f64]) -> ([f64; MA
         }
         return (om, jz, jdz);
     }
-    for k in 0..2 * d {
-        let zd: Vec<Dual64> = (0..d).map(|i| Dual64::new(z[i], if k == i { 1.0 } else { 0.0 })).collect();
-        let dzd: Vec<Dual64> = (0..d).map(|i| Dual64::new(dz[i], if k == d + i { 1.0 } else { 0.0 })).collect();
-        let od = group.omega(&zd, &dzd, o0);
-        for r in 0..d {
-            om[r] = od[r].re;
-            if k < d {
-                jz[r][k] = od[r].eps;
-            } else {
-                jdz[r][k - d] = od[r].eps;
+    // One pass with the 2·dim directions (ζ, ζ′) carried together.
+    let seed = |x: f64, k: usize| {
+        DualSVec64::<{ 2 * MAX_DIM }>::new(x, Derivative::some(SVector::<f64, { 2 * MAX_DIM }>::from_fn(|i, _| if i == k { 1.0 } else { 0.0 })))
+    };
+    let zd: Vec<_> = (0..d).map(|i| seed(z[i], i)).collect();
+    let dzd: Vec<_> = (0..d).map(|i| seed(dz[i], d + i)).collect();
+    let od = group.omega(&zd, &dzd, o0);
+    for r in 0..d {
+        om[r] = od[r].re;
+        if let Some(g) = &od[r].eps.0 {
+            for k in 0..d {
+                jz[r][k] = g[k];
+                jdz[r][k] = g[d + k];
             }
         }
     }
