@@ -28,12 +28,13 @@ fn main() {
         }
         let s = last.unwrap();
         println!(
-            "solve aerial manipulator m = {m:>2}, reference {reference:<8}: median {:8.2} ms  (geometry {:.2}, assembly {:.2}, qp {:.2}, verification {:.2} ms; {} iterations, {} candidates)",
+            "solve aerial manipulator m = {m:>2}, reference {reference:<8}: median {:8.2} ms  (geometry {:.2}, assembly {:.2}, qp {:.2}, verification {:.2}, error estimate {:.2} ms; {} iterations, {} candidates)",
             median(times),
             s.timings_ms.geometry,
             s.timings_ms.assembly,
             s.timings_ms.qp,
             s.timings_ms.verification,
+            s.timings_ms.error_estimate,
             s.verdict.iterations,
             s.candidates.len()
         );

@@ -361,6 +361,15 @@ fn solve(
             Progress::Regularity { reference, winding, min_regularity } => {
                 eprintln!("  {reference} (winding {winding:+}): min regularity of the lift {min_regularity:.4}")
             }
+            Progress::Refine { elements, estimate, tolerance, done } => {
+                let e = estimate.map_or("unknown".to_string(), |e| format!("{e:.2e}"));
+                if done {
+                    eprintln!("error estimate {e} > tolerance {tolerance:.2e}: refining to {elements} elements")
+                } else {
+                    eprintln!("error estimate {e} > tolerance {tolerance:.2e} at {elements} elements, the largest mesh: stopping there")
+                }
+            }
+            Progress::EstimateFailed { reason } => eprintln!("geoflat: warning: no error estimate: {reason}"),
         }
     };
     let section = solver.solve(&mut report)?;
@@ -393,6 +402,8 @@ fn solve(
             "elapsed_ms": s.timings_ms.total,
             "timings_ms": s.timings_ms,
             "candidates": s.candidates,
+            "error_estimate": s.error_estimate,
+            "tolerance": s.tolerance,
             "map": out,
             "warnings": bundle.warnings,
         });
@@ -422,6 +433,20 @@ fn solve(
             v.iterations,
             if v.converged { "" } else { " (not converged)" }
         );
+        match &s.error_estimate {
+            Some(e) => println!(
+                "error estimate   {:.1e} m, {:.1e} rad (against {} elements; order {:.1}{})",
+                e.position,
+                e.angle,
+                e.coarse_elements,
+                e.order,
+                if e.observed_order.is_some() { ", observed" } else { ", nominal" }
+            ),
+            None => println!("error estimate   none (a single element)"),
+        }
+        if let Some(t) = &s.tolerance {
+            println!("tolerance        {:.1e}: {}", t.tolerance, if t.met { "met" } else { "NOT met at the largest mesh" });
+        }
         println!("gauge h          angle {:.6} rad, t = ({:.6}, {:.6}) m", s.gauge.angle, s.gauge.t[0], s.gauge.t[1]);
         println!("time             {:.1} ms", s.timings_ms.total);
         if let Some(p) = &out {

@@ -99,6 +99,11 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
     };
     let verdict_color = if flat { "black" } else { "firebrick" };
     y = text(&mut o, 10.0, y, w - 20.0, 12.0, &format!(r#" fill="{verdict_color}""#), &verdict);
+    if let Some(e) = &ev.section.error_estimate {
+        let how = if e.observed_order.is_some() { "observed" } else { "nominal" };
+        let line = format!("error estimate: {:.1e} m, {:.1e} rad (against {} elements, order {:.1} {how})", e.position, e.angle, e.coarse_elements, e.order);
+        y = text(&mut o, 10.0, y, w - 20.0, 12.0, "", &line);
+    }
     let what = if flat { "with the flat output fixed at the origin" } else { "with the section's frame fixed at the origin" };
     text(&mut o, 10.0, y, 470.0, 12.0, "", &format!("robot over S {what} (x right, z up); frames: reference link '{}'", ev.section.reference_link));
     for (i, a, c) in &segs {

@@ -129,6 +129,10 @@ pub struct SolverOptions {
     /// decided by the cost (see `qp`). Balances round-off (~1e-16/τ) against bias (~τ).
     #[serde(default = "default_null_tolerance")]
     pub null_tolerance: f64,
+    /// Refine the mesh (double `elements`) until the error estimate of the flat output, in m and
+    /// rad, is at most this (up to 512 elements). Absent: solve on `elements` as given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
 }
 
 fn default_elements() -> usize {
@@ -157,6 +161,7 @@ impl Default for SolverOptions {
             gauge: Gauge::default(),
             max_iterations: default_iterations(),
             null_tolerance: default_null_tolerance(),
+            tolerance: None,
         }
     }
 }
@@ -436,6 +441,11 @@ impl Problem {
         }
         if !(2..=16).contains(&s.quadrature) {
             return Err(Error::Problem(format!("solver.quadrature = {} must be in 2..=16", s.quadrature)));
+        }
+        if let Some(t) = s.tolerance
+            && !(t > 0.0 && t.is_finite())
+        {
+            return Err(Error::Problem(format!("solver.tolerance = {t} must be a positive number (metres and radians of the flat output)")));
         }
         if !(s.null_tolerance > 0.0 && s.null_tolerance < 1.0) {
             return Err(Error::Problem("solver.null_tolerance must be in (0, 1)".into()));

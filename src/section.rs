@@ -69,6 +69,54 @@ pub struct Section {
     pub verdict: Verdict,
     pub candidates: Vec<CandidateSummary>,
     pub timings_ms: Timings,
+    /// How far the answer is from the mesh's limit (absent in maps of geoflat < 0.2).
+    #[serde(default)]
+    pub error_estimate: Option<ErrorEstimate>,
+    /// Present when `solver.tolerance` was given.
+    #[serde(default)]
+    pub tolerance: Option<ToleranceOutcome>,
+}
+
+/// The error bar of a map: the flat output y(s) = φ(s)⁻¹ h (reference trivialization, g = e)
+/// compared over a dense grid of S with the answer on a mesh half as fine (same reference link and
+/// winding, own gauge), Richardson-scaled: estimate = max difference / (2^p − 1), with p the
+/// observed convergence order (from a third mesh, a quarter as fine) clamped to [1, 6], or the
+/// element's nominal order 6 where the quarter mesh has fewer than 2 elements.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ErrorEstimate {
+    /// Estimated error of the flat output's position (m) and orientation (rad).
+    pub position: f64,
+    pub angle: f64,
+    /// Largest differences to the answer on the half-as-fine mesh (m, rad).
+    pub position_difference: f64,
+    pub angle_difference: f64,
+    /// Observed convergence order, where a quarter-fine mesh could be solved.
+    pub observed_order: Option<f64>,
+    /// The order used to scale the difference.
+    pub order: f64,
+    pub coarse_elements: usize,
+    pub samples: usize,
+}
+
+/// The outcome of refining to `solver.tolerance`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ToleranceOutcome {
+    pub tolerance: f64,
+    pub met: bool,
+    pub elements: usize,
+}
+
+/// Largest mesh the refinement goes to (the problem file's own limit).
+pub const MAX_ELEMENTS: usize = 512;
+/// The convergence order of the C² quintic Hermite element for the section's values.
+pub const NOMINAL_ORDER: f64 = 6.0;
+
+/// A solved section on one mesh, as the error estimate compares it.
+struct Answer<'m> {
+    mesh: &'m Mesh,
+    winding: i32,
+    w: &'m [f64],
+    gauge: Planar<f64>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -77,6 +125,8 @@ pub struct Timings {
     pub assembly: f64,
     pub qp: f64,
     pub verification: f64,
+    #[serde(default)]
+    pub error_estimate: f64,
     pub total: f64,
 }
 
@@ -125,6 +175,17 @@ pub enum Progress {
         reference: String,
         winding: i32,
         min_regularity: f64,
+    },
+    /// Refining to `solver.tolerance`: `done` false when the largest mesh is reached first.
+    Refine {
+        elements: usize,
+        estimate: Option<f64>,
+        tolerance: f64,
+        done: bool,
+    },
+    /// The error estimate could not be computed (the map is still valid).
+    EstimateFailed {
+        reason: String,
     },
 }
 
@@ -290,11 +351,47 @@ impl<'a> Solver<'a> {
     }
 
     /// Solve: try the candidates (one per homotopy class), verify the best, keep it.
+    ///
+    /// Every answer carries its error estimate (see [`ErrorEstimate`]); with `solver.tolerance`
+    /// the mesh is refined (elements doubled, the chosen candidate re-solved) until the estimate
+    /// is below it, or the mesh reaches the largest allowed size.
     pub fn solve(&self, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
         let t0 = Instant::now();
-        let mesh = Mesh::new(self.bundle.domain, self.options.elements);
+        let mut section = self.solve_on(self.options.elements, None, progress)?;
+        if let Some(tolerance) = self.options.tolerance {
+            loop {
+                let estimate = section.error_estimate.as_ref().map(|e| e.position.max(e.angle));
+                if estimate.is_some_and(|e| e <= tolerance) {
+                    break;
+                }
+                let elements = section.mesh.elements * 2;
+                if elements > MAX_ELEMENTS {
+                    progress(Progress::Refine { elements: section.mesh.elements, estimate, tolerance, done: false });
+                    break;
+                }
+                progress(Progress::Refine { elements, estimate, tolerance, done: true });
+                let (reference, winding) = (self.bundle.model.link_index(&section.reference_link).unwrap_or(0), section.winding);
+                let mut refined = self.solve_on(elements, Some((reference, winding)), progress)?;
+                refined.candidates = section.candidates.clone();
+                section = refined;
+            }
+            let met = section.error_estimate.as_ref().is_some_and(|e| e.position.max(e.angle) <= tolerance);
+            section.tolerance = Some(ToleranceOutcome { tolerance, met, elements: section.mesh.elements });
+        }
+        section.timings_ms.total = t0.elapsed().as_secs_f64() * 1e3;
+        Ok(section)
+    }
+
+    /// One solve on `elements` elements: every candidate (or only `only`), verified, with its
+    /// error estimate.
+    fn solve_on(&self, elements: usize, only: Option<(usize, i32)>, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
+        let t0 = Instant::now();
+        let mesh = Mesh::new(self.bundle.domain, elements);
         let mut timings = Timings::default();
-        let links = self.reference_candidates();
+        let links = match only {
+            Some((link, _)) => vec![link],
+            None => self.reference_candidates(),
+        };
         let Some(&base) = links.first() else {
             return Err(Error::Model("no reference link to try".into()));
         };
@@ -305,7 +402,11 @@ impl<'a> Solver<'a> {
         for link in links {
             let rel = self.relative_winding(link, base);
             let mut todo = Vec::new();
-            for k in self.windings() {
+            let windings = match only {
+                Some((_, k)) => vec![k],
+                None => self.windings(),
+            };
+            for k in windings {
                 let class = rel - k;
                 if let Some((_, l0, k0)) = classes.iter().find(|c| c.0 == class) {
                     progress(Progress::Skipped { reference: name(link), winding: k, same_as: name(*l0), same_as_winding: *k0 });
@@ -410,8 +511,20 @@ impl<'a> Solver<'a> {
         let verdict = self.verdict(&best, ref_quads, rank_changes);
         let gauge = self.gauge(&mesh, ref_quads, best.reference, best.winding, &best.w)?;
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
+        let te = Instant::now();
+        let answer = Answer { mesh: &mesh, winding: best.winding, w: &best.w, gauge };
+        let error_estimate = match self.error_estimate(&answer, best.reference) {
+            Ok(e) => e,
+            Err(e) => {
+                progress(Progress::EstimateFailed { reason: e.to_string() });
+                None
+            }
+        };
+        timings.error_estimate = te.elapsed().as_secs_f64() * 1e3;
         timings.total = t0.elapsed().as_secs_f64() * 1e3;
         Ok(Section {
+            error_estimate,
+            tolerance: None,
             reference_link: name(best.reference),
             winding: best.winding,
             mesh,
@@ -422,6 +535,74 @@ impl<'a> Solver<'a> {
             candidates,
             timings_ms: timings,
         })
+    }
+
+    /// The answer on `elements` elements for one candidate (no search, no verification).
+    fn coarse_answer(&self, elements: usize, reference: usize, winding: i32) -> Result<(Mesh, Vec<f64>, Planar<f64>)> {
+        let mesh = Mesh::new(self.bundle.domain, elements);
+        let quads = self.quad_points(&mesh, reference)?;
+        let tr = Transcription::new(self.bundle.group, &mesh, &quads, self.options.null_tolerance)?;
+        let r = self.solve_candidate(&tr, reference, winding, &mut Timings::default(), &mut |_| {})?;
+        let gauge = self.gauge(&mesh, &quads, reference, winding, &r.w)?;
+        Ok((mesh, r.w, gauge))
+    }
+
+    /// See [`ErrorEstimate`]. None when the mesh has a single element.
+    fn error_estimate(&self, fine: &Answer, reference: usize) -> Result<Option<ErrorEstimate>> {
+        let m = fine.mesh.elements;
+        if m < 2 {
+            return Ok(None);
+        }
+        let group = self.bundle.group;
+        let samples = (8 * m).clamp(64, 4096);
+        let grid: Vec<f64> = (0..samples).map(|i| fine.mesh.lower() + fine.mesh.length() * (i as f64 + 0.5) / samples as f64).collect();
+        let y = |a: &Answer, s: f64| transition(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
+        let yf: Vec<Planar<f64>> = grid.iter().map(|&s| y(fine, s)).collect();
+        let difference = |a: &Answer| {
+            let (mut dp, mut da) = (0.0f64, 0.0f64);
+            for (s, f) in grid.iter().zip(&yf) {
+                let c = y(a, *s);
+                dp = dp.max(((c.t[0] - f.t[0]).powi(2) + (c.t[1] - f.t[1]).powi(2)).sqrt());
+                da = da.max(crate::real::wrap_angle(c.angle - f.angle).abs());
+            }
+            (dp, da)
+        };
+        // The half and quarter meshes solved side by side.
+        let (half, quarter) = std::thread::scope(|scope| {
+            let quarter = scope.spawn(|| (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine.winding)));
+            let half = self.coarse_answer(m / 2, reference, fine.winding);
+            (half, quarter.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+        });
+        let (hm, hw, hg) = half?;
+        let half = Answer { mesh: &hm, winding: fine.winding, w: &hw, gauge: hg };
+        let (dp, da) = difference(&half);
+        // The observed order from the quarter mesh: per component above round-off, the smaller
+        // order (the larger estimate) counts.
+        let mut observed = None;
+        if let Some(quarter) = quarter {
+            let (qm, qw, qg) = quarter?;
+            let quarter = Answer { mesh: &qm, winding: fine.winding, w: &qw, gauge: qg };
+            let (mut qp, mut qa) = (0.0f64, 0.0f64);
+            for s in &grid {
+                let (a, b) = (y(&quarter, *s), y(&half, *s));
+                qp = qp.max(((a.t[0] - b.t[0]).powi(2) + (a.t[1] - b.t[1]).powi(2)).sqrt());
+                qa = qa.max(crate::real::wrap_angle(a.angle - b.angle).abs());
+            }
+            let order_of = |coarse: f64, fine_d: f64| (coarse > 1e-13 && fine_d > 1e-13).then(|| (coarse / fine_d).log2());
+            observed = [order_of(qp, dp), order_of(qa, da)].into_iter().flatten().reduce(f64::min);
+        }
+        let order = observed.map_or(NOMINAL_ORDER, |p| if p.is_finite() { p.clamp(1.0, NOMINAL_ORDER) } else { NOMINAL_ORDER });
+        let scale = 2f64.powf(order) - 1.0;
+        Ok(Some(ErrorEstimate {
+            position: dp / scale,
+            angle: da / scale,
+            position_difference: dp,
+            angle_difference: da,
+            observed_order: observed,
+            order,
+            coarse_elements: m / 2,
+            samples,
+        }))
     }
 
     /// Re-linearization from the initial map: Gauss–Newton steps on the spline coefficients until

@@ -5,6 +5,10 @@ use common::*;
 
 /// Max relative error of the offset y - COM against (J/(m r)) b over configurations.
 fn offset_error(m: f64, j: f64, r: f64, elements: usize, reference: &str) -> f64 {
+    offset_error_and_map(m, j, r, elements, reference).0
+}
+
+fn offset_error_and_map(m: f64, j: f64, r: f64, elements: usize, reference: &str) -> (f64, geoflat::map::FlatOutputMap) {
     let (map, ev) = solve(&rocket_urdf(m, j, r), &rocket_problem(r, elements, reference));
     assert_eq!(map.section.verdict.verdict, geoflat::section::VerdictKind::Flat, "{:?}", map.section.verdict);
     let d = j / (m * r);
@@ -17,7 +21,24 @@ fn offset_error(m: f64, j: f64, r: f64, elements: usize, reference: &str) -> f64
         let ez = z + d * th.cos();
         err = err.max(((y.t[0] - ex).powi(2) + (y.t[1] - ez).powi(2)).sqrt() / d);
     }
-    err
+    (err, map)
+}
+
+#[test]
+fn error_estimate_within_a_factor_ten_of_the_true_error() {
+    for (m, j, r) in [(0.5, 0.015, 0.3), (1.0, 0.2, 0.2)] {
+        for elements in [4, 8, 16] {
+            let (rel, map) = offset_error_and_map(m, j, r, elements, "auto");
+            let truth = rel * j / (m * r);
+            let e = map.section.error_estimate.clone().expect("an error estimate");
+            println!(
+                "m={m} J={j} r={r}, {elements} elements: true error {truth:.2e} m, estimate {:.2e} m (order {:.2}, observed {:?})",
+                e.position, e.order, e.observed_order
+            );
+            assert_eq!(e.angle, 0.0, "translations only: no angle error");
+            assert!(e.position <= 10.0 * truth && e.position >= 0.1 * truth, "{elements} elements: estimate {} for a true error {truth}", e.position);
+        }
+    }
 }
 
 #[test]
@@ -59,4 +80,31 @@ fn verdict_fields() {
     assert!(v.constraint_residual < 1e-9, "{v:?}");
     assert_eq!(v.rank_delta, 2);
     assert!((v.min_regularity - 1.0).abs() < 1e-6, "rocket regularity should be 1 (balance direction turns with the body): {v:?}");
+}
+
+#[test]
+fn tolerance_refines_the_mesh_until_the_estimate_is_below_it() {
+    let (m, j, r) = (0.5, 0.015, 0.3);
+    let tolerance = 1e-9;
+    let problem = rocket_problem(r, 4, "auto").replace("reference_link: auto}", &format!("reference_link: auto, tolerance: {tolerance:e}}}"));
+    let (map, ev) = solve(&rocket_urdf(m, j, r), &problem);
+    let s = &map.section;
+    let t = s.tolerance.as_ref().expect("the tolerance outcome");
+    let e = s.error_estimate.as_ref().expect("an error estimate");
+    assert!(t.met && e.position <= tolerance, "{t:?} {e:?}");
+    assert!(s.mesh.elements > 4 && s.mesh.elements == t.elements, "refined from 4 elements: {}", s.mesh.elements);
+    // The answer really is that accurate (closed form).
+    let d = j / (m * r);
+    let mut worst: f64 = 0.0;
+    for th in (0..100).map(|i| i as f64 * 0.0628) {
+        let y = ev.flat_output(&[0.0, 0.0, th]);
+        worst = worst.max(((y.t[0] - d * th.sin()).powi(2) + (y.t[1] - d * th.cos()).powi(2)).sqrt());
+    }
+    println!("tolerance {tolerance:e}: {} elements, estimate {:.2e} m, true error {worst:.2e} m", s.mesh.elements, e.position);
+    assert!(worst <= 10.0 * tolerance, "true error {worst} for tolerance {tolerance}");
+    // A tolerance that cannot be met stops at the largest mesh and says so.
+    let problem = rocket_problem(r, 256, "auto").replace("reference_link: auto}", "reference_link: auto, tolerance: 1e-300}");
+    let (map, _) = solve(&rocket_urdf(m, j, r), &problem);
+    let t = map.section.tolerance.expect("the tolerance outcome");
+    assert!(!t.met && t.elements == 512, "{t:?}");
 }
