@@ -1,0 +1,131 @@
+//! The sparse lexicographic step (src/qp.rs) against an independent solver: for random problems
+//! with an exactly rank-deficient D = V Vᵀ (V: n × r, r < n) and e = V c in its range, the
+//! lexicographic step is min ½δᵀAδ + bᵀδ subject to Vᵀδ = −c, which Clarabel solves as an
+//! equality-constrained QP. The scalarized step with multiplier updates must agree, and its KKT
+//! residuals (stationarity Dδ + e = 0, and Aδ + b in the range of D) must vanish.
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use geoflat::qp::{StepSolver, SymmetricPattern};
+use proptest::prelude::*;
+
+fn dense_csc(rows: usize, cols: usize, at: impl Fn(usize, usize) -> f64, upper: bool) -> CscMatrix<f64> {
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for j in 0..cols {
+        for i in 0..rows {
+            if upper && i > j {
+                continue;
+            }
+            let v = at(i, j);
+            if v != 0.0 {
+                rowval.push(i);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}
+
+fn clarabel_lexicographic(a: &[Vec<f64>], b: &[f64], v: &[Vec<f64>], c: &[f64]) -> Vec<f64> {
+    let (n, r) = (b.len(), c.len());
+    let p = dense_csc(n, n, |i, j| a[i][j], true);
+    let cons = dense_csc(r, n, |k, j| v[j][k], false);
+    let rhs: Vec<f64> = c.iter().map(|x| -x).collect();
+    let settings = DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-13).tol_gap_rel(1e-13).tol_feas(1e-13).build().unwrap();
+    let mut solver = DefaultSolver::new(&p, b, &cons, &rhs, &[SupportedConeT::ZeroConeT(r)], settings).unwrap();
+    solver.solve();
+    assert!(matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved), "{:?}", solver.solution.status);
+    solver.solution.x.clone()
+}
+
+/// A random instance: n unknowns, D = V Vᵀ of rank r, A = W Wᵀ + I/10 (positive definite).
+fn instance(n: usize, r: usize, raw: &[f64]) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
+    let mut it = raw.iter().cycle();
+    let mut next = || *it.next().unwrap();
+    let v: Vec<Vec<f64>> = (0..n).map(|_| (0..r).map(|_| next()).collect()).collect();
+    let w: Vec<Vec<f64>> = (0..n).map(|_| (0..n).map(|_| next()).collect()).collect();
+    let a = (0..n).map(|i| (0..n).map(|j| (0..n).map(|k| w[i][k] * w[j][k]).sum::<f64>() + if i == j { 0.1 } else { 0.0 }).collect()).collect();
+    let b = (0..n).map(|_| next()).collect();
+    let c = (0..r).map(|_| next()).collect();
+    (v, a, b, c)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn step_is_the_lexicographic_minimizer(n in 2usize..14, rank_frac in 0.0f64..1.0, raw in proptest::collection::vec(-1.0f64..1.0, 64..256)) {
+        let r = ((n as f64 * rank_frac) as usize).clamp(1, n - 1);
+        let (v, a, b, c) = instance(n, r, &raw);
+        // D must be of rank r for the comparison to be well posed.
+        let d: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| (0..r).map(|k| v[i][k] * v[j][k]).sum()).collect()).collect();
+        let e: Vec<f64> = (0..n).map(|i| (0..r).map(|k| v[i][k] * c[k]).sum()).collect();
+        let gram_det_ok = {
+            // smallest singular value of V via the Gram matrix's Cholesky pivots
+            let g: Vec<Vec<f64>> = (0..r).map(|p| (0..r).map(|q| (0..n).map(|i| v[i][p] * v[i][q]).sum()).collect()).collect();
+            let m = nalgebra::DMatrix::from_fn(r, r, |i, j| g[i][j]);
+            m.symmetric_eigen().eigenvalues.min() > 1e-3
+        };
+        prop_assume!(gram_det_ok);
+        let all: Vec<Option<usize>> = (0..n).map(Some).collect();
+        let pattern = SymmetricPattern::from_cliques(n, [all.as_slice()]);
+        let upper = |m: &Vec<Vec<f64>>| {
+            let mut vals = vec![0.0; pattern.nnz()];
+            for i in 0..n {
+                for j in i..n {
+                    vals[pattern.index(i, j).unwrap()] = m[i][j];
+                }
+            }
+            vals
+        };
+        let (dv, av) = (upper(&d), upper(&a));
+        let solver = StepSolver::new(pattern.clone(), 1e-7).unwrap();
+        let step = solver.solve(&dv, &e, &av, &b).unwrap();
+        let truth = clarabel_lexicographic(&a, &b, &v, &c);
+        let scale = truth.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        for (x, y) in step.delta.iter().zip(&truth) {
+            prop_assert!((x - y).abs() <= 1e-6 * scale, "step {:?} vs Clarabel {:?}", step.delta, truth);
+        }
+        // KKT: Dδ + e = 0, and Aδ + b = −Dλ lies in range(D) = range(V): orthogonal to null(Vᵀ).
+        let dd = pattern.mul(&dv, &step.delta);
+        let stat = dd.iter().zip(&e).map(|(x, y)| (x + y).abs()).fold(0.0, f64::max);
+        prop_assert!(stat <= 1e-8 * (1.0 + e.iter().fold(0.0f64, |m, x| m.max(x.abs()))), "stationarity residual {stat}");
+        let g: Vec<f64> = pattern.mul(&av, &step.delta).iter().zip(&b).map(|(x, y)| x + y).collect();
+        let vm = nalgebra::DMatrix::from_fn(n, r, |i, k| v[i][k]);
+        let q = vm.clone().qr().q();
+        let gv = nalgebra::DVector::from_column_slice(&g);
+        let off_range = &gv - &q * (q.transpose() * &gv);
+        prop_assert!(off_range.amax() <= 1e-6 * (1.0 + gv.amax()), "cost gradient outside range(D): {}", off_range.amax());
+    }
+}
+
+#[test]
+fn full_rank_step_solves_the_constraint_exactly() {
+    // D positive definite: the cost has no say, δ = −D⁻¹e.
+    let n = 5;
+    let all: Vec<Option<usize>> = (0..n).map(Some).collect();
+    let pattern = SymmetricPattern::from_cliques(n, [all.as_slice()]);
+    let mut d = vec![0.0; pattern.nnz()];
+    let mut a = vec![0.0; pattern.nnz()];
+    for i in 0..n {
+        d[pattern.index(i, i).unwrap()] = (i + 1) as f64;
+        a[pattern.index(i, i).unwrap()] = 1.0;
+    }
+    let e: Vec<f64> = (0..n).map(|i| i as f64 - 2.0).collect();
+    let b = vec![1.0; n];
+    let step = StepSolver::new(pattern, 1e-7).unwrap().solve(&d, &e, &a, &b).unwrap();
+    for i in 0..n {
+        let want = -e[i] / (i + 1) as f64;
+        assert!((step.delta[i] - want).abs() <= 1e-12, "{i}: {} vs {want}", step.delta[i]);
+    }
+}
+
+#[test]
+fn non_finite_or_mismatched_input_is_an_error() {
+    let all = [Some(0), Some(1)];
+    let pattern = SymmetricPattern::from_cliques(2, [all.as_slice()]);
+    let solver = StepSolver::new(pattern, 1e-7).unwrap();
+    assert!(solver.solve(&[1.0, 0.0, 1.0], &[f64::NAN, 0.0], &[1.0, 0.0, 1.0], &[0.0, 0.0]).is_err());
+    assert!(solver.solve(&[1.0, 0.0], &[0.0, 0.0], &[1.0, 0.0, 1.0], &[0.0, 0.0]).is_err());
+    assert!(solver.solve(&[1.0, 0.0, 1.0], &[0.0, 0.0], &[0.0, 0.0, 0.0], &[0.0, 0.0]).is_err());
+}
