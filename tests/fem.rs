@@ -65,7 +65,7 @@ proptest! {
     }
 
     #[test]
-    fn circle_wraps(raw in proptest::collection::vec(-1.0f64..1.0, 24), m in 1usize..9, s in 0.0f64..6.28, turns in -3i32..4) {
+    fn circle_wraps(raw in proptest::collection::vec(-1.0f64..1.0, 24), m in 1usize..9, s in 0.0f64..std::f64::consts::TAU, turns in -3i32..4) {
         let mesh = Mesh::new(ShapeDomain::Circle, m);
         let w: Vec<f64> = (0..mesh.scalar_dofs()).map(|i| raw[i % raw.len()]).collect();
         let (v0, d0) = mesh.eval(&w, 1, s);

@@ -38,8 +38,11 @@ fn clarabel_lexicographic(a: &[Vec<f64>], b: &[f64], v: &[Vec<f64>], c: &[f64]) 
     solver.solution.x.clone()
 }
 
+/// (V, A, b, c) of one instance.
+type Instance = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>);
+
 /// A random instance: n unknowns, D = V Vᵀ of rank r, A = W Wᵀ + I/10 (positive definite).
-fn instance(n: usize, r: usize, raw: &[f64]) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
+fn instance(n: usize, r: usize, raw: &[f64]) -> Instance {
     let mut it = raw.iter().cycle();
     let mut next = || *it.next().unwrap();
     let v: Vec<Vec<f64>> = (0..n).map(|_| (0..r).map(|_| next()).collect()).collect();
