@@ -117,9 +117,9 @@ fn full_rank_step_solves_the_constraint_exactly() {
     let e: Vec<f64> = (0..n).map(|i| i as f64 - 2.0).collect();
     let b = vec![1.0; n];
     let step = StepSolver::new(pattern, 1e-7).unwrap().solve(&d, &e, &a, &b).unwrap();
-    for i in 0..n {
-        let want = -e[i] / (i + 1) as f64;
-        assert!((step.delta[i] - want).abs() <= 1e-12, "{i}: {} vs {want}", step.delta[i]);
+    for (i, (x, ei)) in step.delta.iter().zip(&e).enumerate() {
+        let want = -ei / (i + 1) as f64;
+        assert!((x - want).abs() <= 1e-12, "{i}: {x} vs {want}");
     }
 }
 
