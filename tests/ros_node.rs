@@ -112,7 +112,8 @@ fn bench_large_replies_and_map() {
 /// The same scenarios with real rclpy (ROS 2 Kilted wheels, default RMW Fast DDS), plus the mixed
 /// test (a Fast DDS and a Cyclone DDS client, 1000 calls each at once) and nothing lost at
 /// discovery (latched description before the node, bursts from new writers) and the parameter
-/// services (from rclpy, and get_parameters from a Cyclone client): tests/ros/test_rclpy.py
+/// services (from rclpy, and get_parameters from a Cyclone client) and the REP-2011 type hashes
+/// of every endpoint (equal to rclpy's own endpoints' of the same types): tests/ros/test_rclpy.py
 /// with the Python `GEOFLAT_RCLPY_PYTHON` and geoflat_msgs under `GEOFLAT_RCLPY_PREFIX`, both
 /// made by tests/ros/build_rclpy_env.sh (.ci/test sets them). Prints how many checks ran.
 #[test]
@@ -128,8 +129,14 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
         )
     };
     let envs = [("LD_LIBRARY_PATH", format!("{prefix}/lib")), ("PYTHONPATH", format!("{prefix}/lib/python3.11/site-packages"))];
-    let out =
-        common::netns::run_script(&py, "tests/ros/test_rclpy.py", &["all", "mixed", "discovery", "params"], &envs, Duration::from_secs(600), "rclpy scenarios");
+    let out = common::netns::run_script(
+        &py,
+        "tests/ros/test_rclpy.py",
+        &["all", "mixed", "discovery", "params", "type_hashes"],
+        &envs,
+        Duration::from_secs(600),
+        "rclpy scenarios",
+    );
     // The whole suite skips with a line "skipped: ..." (no rclpy, no messages); a scenario that
     // needs what this transport lacks (raw-byte calls: i, j, k) says so indented, and scenario l
     // covers large replies through rclpy's own client.
@@ -147,7 +154,7 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
     println!("{summary}");
     // .ci/test prints it after the run (cargo test hides a passing test's output)
     let _ = std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/target/rclpy_suite_summary.txt"), format!("{summary}\n"));
-    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "mixed", "discovery", "params"], "{out}");
+    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "mixed", "discovery", "params", "type_hashes"], "{out}");
     assert!(out.lines().any(|l| l.starts_with("ok   [l] typed reply of 10 MB")), "large replies to rclpy not checked:\n{out}");
     assert!(checks >= 300, "only {checks} checks ran:\n{out}");
 }

@@ -15,6 +15,7 @@ use super::msgs::*;
 use super::params::{self, Params};
 use super::rpc::{Payload, RawAdapter, RawRequest, RpcError, ServiceEndpoints, decode_body, decode_request, request_mapping};
 use super::service::{Decoded, Limits, LogLimiter, Served, ServiceReply, ServiceRequest, admit, fit_reply};
+use super::type_hash;
 use crate::error::{Error, Result};
 use crate::map::{FlatOutputMap, build_bundle};
 use crate::problem::Problem;
@@ -108,7 +109,10 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(|e| Error::Dds(format!("cannot install the signal handler: {e}")))?;
     }
 
-    let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| dds_err("the DDS context", e))?;
+    // Every topic of the context announces its REP-2011 type hash (USER_DATA `typehash=...;`, as
+    // rmw does): the node's topics, /parameter_events, /rosout and ros_discovery_info.
+    let context =
+        Context::with_options(ContextOptions::new().domain_id(domain).type_hashes(type_hash::rihs01_of_dds_type)).map_err(|e| dds_err("the DDS context", e))?;
     let mut node = context
         .new_node(
             NodeName::new(&namespace, &node_name).map_err(|e| Error::Input(format!("node name: {e:?}")))?,
@@ -387,7 +391,8 @@ fn publish_fresh<M: serde::Serialize>(node: &mut ros2_client::Node, topic: &rust
 }
 
 /// The request reader and reply writer of the service `pkg/srv/<srv>` named `name`, on raw
-/// payloads (see [`super::rpc`]: each request is answered in the mapping it came in).
+/// payloads (see [`super::rpc`]: each request is answered in the mapping it came in). Like rmw's,
+/// the request topic announces the request type's REP-2011 hash, the reply topic the response's.
 fn service_endpoints(
     context: &Context,
     node: &NodeName,
@@ -397,8 +402,13 @@ fn service_endpoints(
 ) -> std::result::Result<ServiceEndpoints, rustdds::dds::result::CreateError> {
     let dp = context.domain_participant();
     let qos: rustdds::QosPolicies = service_qos().into();
-    let rq = dp.create_topic(name.to_dds_name("rq", node, "Request"), format!("{pkg}::srv::dds_::{srv}_Request_"), &qos, rustdds::TopicKind::NoKey)?;
-    let rr = dp.create_topic(name.to_dds_name("rr", node, "Reply"), format!("{pkg}::srv::dds_::{srv}_Response_"), &qos, rustdds::TopicKind::NoKey)?;
+    let announced = |dds_type: &str| match type_hash::user_data(dds_type) {
+        Some(value) => qos.clone().with_user_data(rustdds::policy::UserData { value }),
+        None => qos.clone(),
+    };
+    let (rq_type, rr_type) = (format!("{pkg}::srv::dds_::{srv}_Request_"), format!("{pkg}::srv::dds_::{srv}_Response_"));
+    let rq = dp.create_topic(name.to_dds_name("rq", node, "Request"), rq_type.clone(), &announced(&rq_type), rustdds::TopicKind::NoKey)?;
+    let rr = dp.create_topic(name.to_dds_name("rr", node, "Reply"), rr_type.clone(), &announced(&rr_type), rustdds::TopicKind::NoKey)?;
     let requests = dp.create_subscriber(&qos)?.create_simple_datareader_no_key::<Payload, RawAdapter>(&rq, Some(qos.clone()))?;
     let replies = dp.create_publisher(&qos)?.create_datawriter_no_key::<Payload, RawAdapter>(&rr, Some(qos))?;
     Ok(ServiceEndpoints::new(requests, replies))

@@ -479,10 +479,108 @@ def scenario_params(h):
         cy.close()
 
 
+def scenario_type_hashes(h):
+    """REP-2011 type hashes: every endpoint of the node (topics, the service request and reply
+    topics, /parameter_events, /rosout) announces the hash rclpy's own endpoint of the same type
+    has (rosidl's), none INVALID; tf2_msgs/TFMessage (no wheel) against rosidl run over its .msg."""
+    import json
+    import subprocess
+    from nav_msgs.msg import Odometry
+    from geometry_msgs.msg import PoseStamped
+    from rcl_interfaces.msg import Log, ParameterEvent
+    from rcl_interfaces.srv import DescribeParameters, GetParameters, GetParameterTypes, ListParameters, SetParameters, SetParametersAtomically
+
+    h.open()
+    node, _desc, _status, _maps, _m = h.serving_node(h.read(S.AM + ".urdf"), h.path(S.AM + ".yaml"), "gf_hash")
+    rn = h.dds.node
+    probe_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)
+
+    def endpoints(topic, kind, dds=False):
+        get = rn.get_publishers_info_by_topic if kind == "pub" else rn.get_subscriptions_info_by_topic
+        return get(topic, no_mangle=dds)
+
+    # The node's participant: the GUID prefix (first 12 bytes of the endpoint GID) of its status
+    # writer. Every endpoint of that participant counts, also those ros2-client does not list
+    # under the node's name (its own /parameter_events writer, ros_discovery_info).
+    status_eps = [e for e in endpoints(node.fqn + "/status", "pub") if e.node_name == node.name]
+    h.require(status_eps, "the node's status writer is in rclpy's graph", repr(endpoints(node.fqn + "/status", "pub")))
+    participant = bytes(status_eps[0].endpoint_gid[:12])
+
+    def node_hashes(topic, kind, dds=False, want=1, timeout_s=5.0):
+        """The hashes (str) of the node's endpoints of `kind` on `topic`, waiting for `want` of them."""
+        end = time.monotonic() + timeout_s
+        while True:
+            mine = [str(e.topic_type_hash) for e in endpoints(topic, kind, dds) if bytes(e.endpoint_gid[:12]) == participant]
+            if len(mine) >= want or time.monotonic() > end:
+                return mine
+            time.sleep(0.1)
+
+    def rclpy_hash(typ, probe):
+        """The hash rclpy's own publisher of `typ` announces (a probe topic of this node)."""
+        rn.create_publisher(typ, probe, probe_qos)
+        infos = [e for e in rn.get_publishers_info_by_topic(probe) if e.node_name == rn.get_name()]
+        return str(infos[0].topic_type_hash) if infos else "none"
+
+    # rosidl's hash of tf2_msgs/TFMessage: its generator run over the upstream definition
+    share = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(sys.executable))), "share")
+    gen = subprocess.run([sys.executable, os.path.join(HERE, "rosidl_type_hash.py"), share, "tf2_msgs/msg/TFMessage"],
+                         input="geometry_msgs/TransformStamped[] transforms\n", capture_output=True, text=True, timeout=60)
+    tf_hash = json.loads(gen.stdout)["type_hashes"][0]["hash_string"] if gen.returncode == 0 else f"rosidl failed: {gen.stderr[-300:]}"
+
+    # The live stream's endpoints exist once the node has matched nothing yet: subscriptions at
+    # start, the flat output and /tf publishers too.
+    f = node.fqn
+    topics = [
+        ("/robot_description", "sub", String, "String"),
+        (f + "/status", "pub", String, "String"),
+        (f + "/flat_output_map", "pub", FlatOutputMap, "FlatOutputMap"),
+        ("/joint_states", "sub", JointState, "JointState"),
+        ("/odom", "sub", Odometry, "Odometry"),
+        (f + "/flat_output", "pub", PoseStamped, "PoseStamped"),
+        ("/parameter_events", "pub", ParameterEvent, "ParameterEvent"),
+        ("/rosout", "pub", Log, "Log"),
+    ]
+    for topic, kind, typ, label in topics:
+        want = rclpy_hash(typ, f"/type_hash_probe/{label}")
+        # /parameter_events: ros2-client's own writer and the node's
+        got = node_hashes(topic, kind, want=2 if label == "ParameterEvent" else 1)
+        h.check(want.startswith("RIHS01_") and got and all(g == want for g in got),
+                f"{topic} ({label}, the node's {'publishers' if kind == 'pub' else 'subscription'}): type hash = rclpy's {want[:18]}...",
+                f"node's {got}, rclpy's {want}")
+    got = node_hashes("/tf", "pub")
+    h.check(tf_hash.startswith("RIHS01_") and got and all(g == tf_hash for g in got),
+            f"/tf (TFMessage): type hash = rosidl's {tf_hash[:18]}...", f"node's {got}, rosidl's {tf_hash}")
+    # ros_discovery_info (rmw_dds_common/ParticipantEntitiesInfo): rclpy's participant writes it too
+    ours = [str(e.topic_type_hash) for e in endpoints("ros_discovery_info", "pub", True) if bytes(e.endpoint_gid[:12]) != participant]
+    got = node_hashes("ros_discovery_info", "pub", True)
+    h.check(ours and ours[0].startswith("RIHS01_") and got and all(g == ours[0] for g in got),
+            "ros_discovery_info (ParticipantEntitiesInfo): type hash = rclpy's participant's", f"node's {got}, rclpy's {ours}")
+
+    # Services: the request reader carries the request type's hash, the reply writer the
+    # response type's, as rclpy's own client's request writer and reply reader do.
+    services = [("to_flat_output", ToFlatOutput), ("lift_trajectory", LiftTrajectory), ("list_parameters", ListParameters),
+                ("get_parameters", GetParameters), ("get_parameter_types", GetParameterTypes),
+                ("describe_parameters", DescribeParameters), ("set_parameters", SetParameters),
+                ("set_parameters_atomically", SetParametersAtomically)]
+    for name, srv in services:
+        cli = rn.create_client(srv, f + "/" + name)
+        h.require(cli.wait_for_service(timeout_sec=15.0), f"~/{name} available")
+        rq, rr = "rq" + f + "/" + name + "Request", "rr" + f + "/" + name + "Reply"
+        ours_rq = [str(e.topic_type_hash) for e in endpoints(rq, "pub", True) if e.node_name == rn.get_name()]
+        ours_rr = [str(e.topic_type_hash) for e in endpoints(rr, "sub", True) if e.node_name == rn.get_name()]
+        got_rq, got_rr = node_hashes(rq, "sub", True), node_hashes(rr, "pub", True)
+        h.check(ours_rq and ours_rq[0].startswith("RIHS01_") and got_rq == ours_rq[:1] and ours_rr and got_rr == ours_rr[:1]
+                and ours_rq[0] != ours_rr[0],
+                f"~/{name} ({srv.__name__}): request reader and reply writer hashes = rclpy's client's (request, response types)",
+                f"node's {got_rq} / {got_rr}, rclpy client's {ours_rq} / {ours_rr}")
+
+
 def main():
     rclpy.init(args=None)
     try:
-        return S.run(Transport(), M, extra={"mixed": scenario_mixed, "discovery": scenario_discovery, "params": scenario_params}, description=__doc__)
+        return S.run(Transport(), M, extra={"mixed": scenario_mixed, "discovery": scenario_discovery, "params": scenario_params,
+                                           "type_hashes": scenario_type_hashes}, description=__doc__)
     finally:
         if rclpy.ok():
             rclpy.shutdown()
