@@ -21,7 +21,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 struct Env {
-    python: Option<PathBuf>,
+    /// The ROS 2 environment's Python (it runs rosidl's generator).
+    python: PathBuf,
+    /// `share/` of the wheels' venv, then of geoflat_msgs' install prefix (if there).
     shares: Vec<PathBuf>,
 }
 
@@ -45,7 +47,7 @@ fn env() -> Option<Env> {
         assert!(s.join("geoflat_msgs").is_dir(), "{} has no share/geoflat_msgs (tests/ros/build_rclpy_env.sh builds it)", p.display());
         shares.push(s);
     }
-    Some(Env { python: Some(python), shares })
+    Some(Env { python, shares })
 }
 
 /// (type name, file) of every `.msg`/`.srv` in `shares` that has rosidl's `.json` beside it.
@@ -183,7 +185,7 @@ fn announced_types_are_rosidls() {
         truth.extend(rosidl_says(&read_json(&f.with_extension("json"))));
     }
     // ... and from rosidl run over upstream's TFMessage.msg (no wheel ships tf2_msgs)
-    let python = env.python.as_ref().unwrap();
+    let python = &env.python;
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ros/rosidl_type_hash.py");
     let mut child = std::process::Command::new(python)
         .arg(&script)
