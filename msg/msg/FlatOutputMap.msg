@@ -12,6 +12,8 @@ string reason               # why (for "approximate" and "none")
 float64 constraint_residual # C / integral of sqrt(G) over S (0 for an exact flat output)
 float64 cost                # J, the momentum perturbation of the section
 float64 min_regularity      # smallest regularity of the lift over S
+float64 error_estimate_position # estimated error of the flat output's position (m); NaN: none
+float64 error_estimate_angle    # estimated error of its orientation (rad); NaN: none
 string group                # symmetry group: "R1", "R2" or "SE2"
 string[] shape_joints       # the shape coordinates (joint names)
 string[] coordinates        # all generalized coordinates in model order (free-flyer: free_flyer_x/z/pitch)

@@ -276,6 +276,9 @@ pub struct FlatOutputMapMsg {
     pub constraint_residual: f64,
     pub cost: f64,
     pub min_regularity: f64,
+    /// m and rad; NaN without an estimate.
+    pub error_estimate_position: f64,
+    pub error_estimate_angle: f64,
     pub group: String,
     pub shape_joints: Vec<String>,
     pub coordinates: Vec<String>,

@@ -51,6 +51,8 @@ impl Served {
             constraint_residual: v.constraint_residual,
             cost: v.cost,
             min_regularity: v.min_regularity,
+            error_estimate_position: m.section.error_estimate.as_ref().map_or(f64::NAN, |e| e.position),
+            error_estimate_angle: m.section.error_estimate.as_ref().map_or(f64::NAN, |e| e.angle),
             group: m.group.name().into(),
             shape_joints: vec![m.shape_joint.clone()],
             coordinates: m.coordinates.clone(),

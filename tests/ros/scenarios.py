@@ -609,6 +609,9 @@ def scenario_a(h):
     h.check(m.verdict == v.get("verdict") and m.reason == v.get("reason"), "verdict/reason match map_json", f"{m.verdict!r}/{m.reason!r} vs {v.get('verdict')!r}/{v.get('reason')!r}")
     for k in ("constraint_residual", "cost", "min_regularity"):
         h.check(getattr(m, k) == v.get(k), f"{k} matches map_json", f"{getattr(m, k)!r} vs {v.get(k)!r}")
+    est = sec.get("error_estimate") or {}
+    h.check(m.error_estimate_position == est.get("position") and m.error_estimate_angle == est.get("angle"), "error estimate matches map_json", f"{m.error_estimate_position!r}, {m.error_estimate_angle!r} vs {est}")
+    h.check(0.0 < m.error_estimate_position < 1e-4 and 0.0 <= m.error_estimate_angle < 1.0, "error estimate is present and small", f"{m.error_estimate_position!r} m, {m.error_estimate_angle!r} rad")
     h.check(m.group == map_group_name(mapd) == "SE2", "group", f"{m.group!r} (map_json {mapd['group']})")
     h.check(list(m.shape_joints) == [mapd["shape_joint"]], "shape_joints", f"{list(m.shape_joints)} vs {mapd['shape_joint']!r}")
     h.check(list(m.coordinates) == mapd["coordinates"], "coordinates in model order", f"{list(m.coordinates)} vs {mapd['coordinates']}")
