@@ -16,6 +16,9 @@ fn main() {
         let mut pr = Problem::parse(&base).unwrap();
         pr.solver.elements = m;
         pr.solver.reference_link = reference.into();
+        if let Ok(t) = std::env::var("GEOFLAT_BENCH_THREADS") {
+            pr.solver.threads = t.parse().ok();
+        }
         let bundle = build_bundle(&urdf, &pr).unwrap();
         let solver = Solver::new(&bundle, &pr.solver).unwrap();
         let runs = if m > 16 { 10 } else { 40 };

@@ -133,6 +133,9 @@ pub struct SolverOptions {
     /// rad, is at most this (up to 512 elements). Absent: solve on `elements` as given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<f64>,
+    /// Threads for the geometry and the candidates (absent: every core).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threads: Option<usize>,
 }
 
 fn default_elements() -> usize {
@@ -162,6 +165,7 @@ impl Default for SolverOptions {
             max_iterations: default_iterations(),
             null_tolerance: default_null_tolerance(),
             tolerance: None,
+            threads: None,
         }
     }
 }
@@ -446,6 +450,11 @@ impl Problem {
             && !(t > 0.0 && t.is_finite())
         {
             return Err(Error::Problem(format!("solver.tolerance = {t} must be a positive number (metres and radians of the flat output)")));
+        }
+        if let Some(t) = s.threads
+            && !(1..=256).contains(&t)
+        {
+            return Err(Error::Problem(format!("solver.threads = {t} must be in 1..=256 (leave it out for every core)")));
         }
         if !(s.null_tolerance > 0.0 && s.null_tolerance < 1.0) {
             return Err(Error::Problem("solver.null_tolerance must be in (0, 1)".into()));

@@ -420,7 +420,7 @@ impl<'a> Solver<'a> {
             }
         }
         // Geometry per reference link, then the candidates, each spread over the cores.
-        let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let threads = self.options.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
         // Geometry per reference link, beside the scan of rank Δ over S (a property of Δ ⊂ TQ,
         // the same in every trivialization, so done once, in the first link's).
         let mut geo_jobs: Vec<Option<usize>> = plan.iter().map(|(link, _)| Some(*link)).collect();
@@ -568,11 +568,16 @@ impl<'a> Solver<'a> {
             (dp, da)
         };
         // The half and quarter meshes solved side by side.
-        let (half, quarter) = std::thread::scope(|scope| {
-            let quarter = scope.spawn(|| (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine.winding)));
-            let half = self.coarse_answer(m / 2, reference, fine.winding);
-            (half, quarter.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-        });
+        let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine.winding));
+        let (half, quarter) = if self.options.threads == Some(1) {
+            (self.coarse_answer(m / 2, reference, fine.winding), quarter())
+        } else {
+            std::thread::scope(|scope| {
+                let quarter = scope.spawn(quarter);
+                let half = self.coarse_answer(m / 2, reference, fine.winding);
+                (half, quarter.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            })
+        };
         let (hm, hw, hg) = half?;
         let half = Answer { mesh: &hm, winding: fine.winding, w: &hw, gauge: hg };
         let (dp, da) = difference(&half);
