@@ -6,6 +6,9 @@
 
 use crate::real::Real;
 
+pub mod groups;
+pub use groups::LieGroup;
+
 /// A planar rigid motion (angle about +y, translation (x, z)).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Planar<T> {

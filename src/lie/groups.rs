@@ -1,0 +1,318 @@
+//! One Lie-group interface for every symmetry group geoflat handles, each a subgroup of the rigid
+//! motions SE(3) of the world: translations Rⁿ (n = 1, 2, 3, along given orthonormal axes), SE(2)
+//! (the world x–z plane, angles about +y, as [`super::Planar`]), SO(3) (unit quaternions) and SE(3)
+//! (isometries).
+//!
+//! Conventions: an element g = (R, t) acts on world points by p ↦ R p + t. Lie-algebra coordinates
+//! ξ ∈ R^dim map to a world twist (v, ω) (p ↦ ω × p + v): Rⁿ: ξ = the translation along the axes;
+//! SE(2): [v_x, v_z, ω_y]; SO(3): ω; SE(3): [v, ω]. Ad and ad are those of SE(3) restricted to
+//! the subalgebra (closed under both). dexp_ξ = Σ_k ad_ξ^k / (k+1)!, so that the body velocity of a
+//! curve exp(ξ(t)) is exp(ξ)⁻¹ d/dt exp(ξ) = dexp_{−ξ} ξ̇.
+//!
+//! Every function is generic over the scalar (`f64` or dual numbers) except `log`.
+
+use super::Planar;
+use crate::real::Real;
+use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
+
+/// A Lie group acting on the world by rigid motions.
+pub trait LieGroup {
+    /// An element with scalar `T`.
+    type Element<T: Real>: Clone + std::fmt::Debug;
+
+    /// Dimension of the group (and of ξ).
+    fn dim(&self) -> usize;
+    fn identity<T: Real>(&self) -> Self::Element<T>;
+    fn compose<T: Real>(&self, a: &Self::Element<T>, b: &Self::Element<T>) -> Self::Element<T>;
+    fn inverse<T: Real>(&self, a: &Self::Element<T>) -> Self::Element<T>;
+    /// The world motion (R, t) of an element.
+    fn pose<T: Real>(&self, g: &Self::Element<T>) -> (Matrix3<T>, Vector3<T>);
+    fn exp<T: Real>(&self, xi: &[T]) -> Self::Element<T>;
+    /// Inverse of `exp` (rotation angles in (−π, π]).
+    fn log(&self, g: &Self::Element<f64>) -> Vec<f64>;
+    /// The world twist (v, ω) of algebra coordinates.
+    fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>);
+    /// Algebra coordinates of a twist in the subalgebra (the orthogonal projection otherwise).
+    fn coordinates_of_twist<T: Real>(&self, v: &Vector3<T>, w: &Vector3<T>) -> Vec<T>;
+
+    /// g · p.
+    fn act<T: Real>(&self, g: &Self::Element<T>, p: &Vector3<T>) -> Vector3<T> {
+        let (r, t) = self.pose(g);
+        r * p + t
+    }
+
+    /// Ad_g ξ: the twist of g exp(sξ) g⁻¹ at s = 0.
+    fn adjoint<T: Real>(&self, g: &Self::Element<T>, xi: &[T]) -> Vec<T> {
+        let (r, t) = self.pose(g);
+        let (v, w) = self.twist(xi);
+        let rw = r * w;
+        self.coordinates_of_twist(&(r * v + t.cross(&rw)), &rw)
+    }
+
+    /// ad_ξ η = [ξ, η].
+    fn ad<T: Real>(&self, xi: &[T], eta: &[T]) -> Vec<T> {
+        let ((v1, w1), (v2, w2)) = (self.twist(xi), self.twist(eta));
+        self.coordinates_of_twist(&(w1.cross(&v2) - w2.cross(&v1)), &w1.cross(&w2))
+    }
+
+    /// dexp_ξ η = Σ_k ad_ξ^k η / (k+1)! (summed until the terms stop mattering; accurate for
+    /// rotation angles up to a few π, where the terms grow at most like e^|ω|).
+    fn dexp<T: Real>(&self, xi: &[T], eta: &[T]) -> Vec<T> {
+        let mut term: Vec<T> = eta.to_vec();
+        let mut sum = term.clone();
+        for k in 1..60 {
+            term = self.ad(xi, &term).into_iter().map(|x| x / T::c((k + 1) as f64)).collect();
+            for (s, t) in sum.iter_mut().zip(&term) {
+                *s += *t;
+            }
+            let size = term.iter().fold(0.0f64, |m, x| m.max(x.re().abs()));
+            let scale = sum.iter().fold(0.0f64, |m, x| m.max(x.re().abs()));
+            if size <= 1e-18 * scale.max(f64::MIN_POSITIVE) || size == 0.0 {
+                break;
+            }
+        }
+        sum
+    }
+
+    /// dexp_ξ⁻¹ η (the dim × dim matrix of dexp_ξ, solved). None where dexp_ξ is singular
+    /// (rotation angles 2πk, k ≠ 0).
+    fn dexp_inv(&self, xi: &[f64], eta: &[f64]) -> Option<Vec<f64>> {
+        let n = self.dim();
+        let mut m = nalgebra::DMatrix::zeros(n, n);
+        for j in 0..n {
+            let e: Vec<f64> = (0..n).map(|i| if i == j { 1.0 } else { 0.0 }).collect();
+            m.set_column(j, &nalgebra::DVector::from_vec(self.dexp(xi, &e)));
+        }
+        m.lu().solve(&nalgebra::DVector::from_column_slice(eta)).map(|x| x.iter().copied().collect())
+    }
+}
+
+/// Translations along 1 to 3 orthonormal world axes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Translations {
+    axes: Vec<Vector3<f64>>,
+}
+
+impl Translations {
+    /// `axes`: 1 to 3 world directions; they are orthonormalized (Gram–Schmidt). None when
+    /// they are dependent or there are none or more than 3.
+    pub fn new(axes: &[Vector3<f64>]) -> Option<Translations> {
+        if axes.is_empty() || axes.len() > 3 {
+            return None;
+        }
+        let mut out: Vec<Vector3<f64>> = Vec::new();
+        for a in axes {
+            let mut u = *a;
+            for b in &out {
+                u -= b * b.dot(&u);
+            }
+            let n = u.norm();
+            if !(n > 1e-9 * a.norm().max(1e-300)) {
+                return None;
+            }
+            out.push(u / n);
+        }
+        Some(Translations { axes: out })
+    }
+
+    /// The translations of the world x–z plane (as the planar robots use them).
+    pub fn planar() -> Translations {
+        Translations { axes: vec![Vector3::x(), Vector3::z()] }
+    }
+
+    pub fn spatial() -> Translations {
+        Translations { axes: vec![Vector3::x(), Vector3::y(), Vector3::z()] }
+    }
+
+    fn axis<T: Real>(&self, i: usize) -> Vector3<T> {
+        self.axes[i].map(T::c)
+    }
+}
+
+impl LieGroup for Translations {
+    type Element<T: Real> = Vector3<T>;
+
+    fn dim(&self) -> usize {
+        self.axes.len()
+    }
+    fn identity<T: Real>(&self) -> Vector3<T> {
+        Vector3::zeros()
+    }
+    fn compose<T: Real>(&self, a: &Vector3<T>, b: &Vector3<T>) -> Vector3<T> {
+        a + b
+    }
+    fn inverse<T: Real>(&self, a: &Vector3<T>) -> Vector3<T> {
+        -a
+    }
+    fn pose<T: Real>(&self, g: &Vector3<T>) -> (Matrix3<T>, Vector3<T>) {
+        (Matrix3::identity(), *g)
+    }
+    fn exp<T: Real>(&self, xi: &[T]) -> Vector3<T> {
+        (0..self.dim()).fold(Vector3::zeros(), |acc, i| acc + self.axis::<T>(i) * xi[i])
+    }
+    fn log(&self, g: &Vector3<f64>) -> Vec<f64> {
+        self.axes.iter().map(|a| a.dot(g)).collect()
+    }
+    fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>) {
+        (self.exp(xi), Vector3::zeros())
+    }
+    fn coordinates_of_twist<T: Real>(&self, v: &Vector3<T>, _w: &Vector3<T>) -> Vec<T> {
+        (0..self.dim()).map(|i| self.axis::<T>(i).dot(v)).collect()
+    }
+}
+
+/// Rigid motions of the world x–z plane (rotations about +y), elements as [`Planar`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Se2;
+
+/// R_y(a) in 3-D: (x, z) ↦ (cos a x + sin a z, −sin a x + cos a z), as [`Planar::rotate`].
+fn rotation_y<T: Real>(a: T) -> Matrix3<T> {
+    let (s, c) = a.sin_cos();
+    let (o, l) = (T::zero(), T::one());
+    Matrix3::new(c, o, s, o, l, o, -s, o, c)
+}
+
+impl LieGroup for Se2 {
+    type Element<T: Real> = Planar<T>;
+
+    fn dim(&self) -> usize {
+        3
+    }
+    fn identity<T: Real>(&self) -> Planar<T> {
+        Planar::identity()
+    }
+    fn compose<T: Real>(&self, a: &Planar<T>, b: &Planar<T>) -> Planar<T> {
+        a.compose(b)
+    }
+    fn inverse<T: Real>(&self, a: &Planar<T>) -> Planar<T> {
+        a.inverse()
+    }
+    fn pose<T: Real>(&self, g: &Planar<T>) -> (Matrix3<T>, Vector3<T>) {
+        (rotation_y(g.angle), Vector3::new(g.t[0], T::zero(), g.t[1]))
+    }
+    fn exp<T: Real>(&self, xi: &[T]) -> Planar<T> {
+        super::Group::Se2.exp(xi)
+    }
+    fn log(&self, g: &Planar<f64>) -> Vec<f64> {
+        super::Group::Se2.log(g)
+    }
+    fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>) {
+        (Vector3::new(xi[0], T::zero(), xi[1]), Vector3::new(T::zero(), xi[2], T::zero()))
+    }
+    fn coordinates_of_twist<T: Real>(&self, v: &Vector3<T>, w: &Vector3<T>) -> Vec<T> {
+        vec![v.x, v.z, w.y]
+    }
+}
+
+/// ω̂ (the cross-product matrix).
+fn hat<T: Real>(w: &Vector3<T>) -> Matrix3<T> {
+    let o = T::zero();
+    Matrix3::new(o, -w.z, w.y, w.z, o, -w.x, -w.y, w.x, o)
+}
+
+/// (sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³) from θ² (series near 0, dual-safe: no √0).
+fn rotation_coefficients<T: Real>(theta2: T) -> (T, T, T) {
+    let c = T::c;
+    if theta2.re() < 1e-6 {
+        let t2 = theta2;
+        let t4 = t2 * t2;
+        (T::one() - t2 / c(6.0) + t4 / c(120.0), c(0.5) - t2 / c(24.0) + t4 / c(720.0), c(1.0 / 6.0) - t2 / c(120.0) + t4 / c(5040.0))
+    } else {
+        let t = theta2.sqrt();
+        let (s, co) = t.sin_cos();
+        (s / t, (T::one() - co) / theta2, (t - s) / (theta2 * t))
+    }
+}
+
+/// exp of a rotation vector as a unit quaternion (dual-safe at 0).
+fn quaternion_exp<T: Real>(w: &Vector3<T>) -> UnitQuaternion<T> {
+    // q = (cos(θ/2), sin(θ/2)/θ · ω); sin(θ/2)/θ = ½ sinc(θ/2).
+    let h = w * T::c(0.5);
+    let h2 = h.norm_squared();
+    let (sinc, _, _) = rotation_coefficients(h2);
+    let cos = if h2.re() < 1e-6 { T::one() - h2 / T::c(2.0) + h2 * h2 / T::c(24.0) } else { h2.sqrt().cos() };
+    UnitQuaternion::new_unchecked(Quaternion::new(cos, h.x * sinc, h.y * sinc, h.z * sinc))
+}
+
+/// Rotations of the world (unit quaternions).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct So3;
+
+impl LieGroup for So3 {
+    type Element<T: Real> = UnitQuaternion<T>;
+
+    fn dim(&self) -> usize {
+        3
+    }
+    fn identity<T: Real>(&self) -> UnitQuaternion<T> {
+        UnitQuaternion::identity()
+    }
+    fn compose<T: Real>(&self, a: &UnitQuaternion<T>, b: &UnitQuaternion<T>) -> UnitQuaternion<T> {
+        a * b
+    }
+    fn inverse<T: Real>(&self, a: &UnitQuaternion<T>) -> UnitQuaternion<T> {
+        a.inverse()
+    }
+    fn pose<T: Real>(&self, g: &UnitQuaternion<T>) -> (Matrix3<T>, Vector3<T>) {
+        (g.to_rotation_matrix().into_inner(), Vector3::zeros())
+    }
+    fn exp<T: Real>(&self, xi: &[T]) -> UnitQuaternion<T> {
+        quaternion_exp(&Vector3::new(xi[0], xi[1], xi[2]))
+    }
+    fn log(&self, g: &UnitQuaternion<f64>) -> Vec<f64> {
+        let w = g.scaled_axis();
+        vec![w.x, w.y, w.z]
+    }
+    fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>) {
+        (Vector3::zeros(), Vector3::new(xi[0], xi[1], xi[2]))
+    }
+    fn coordinates_of_twist<T: Real>(&self, _v: &Vector3<T>, w: &Vector3<T>) -> Vec<T> {
+        vec![w.x, w.y, w.z]
+    }
+}
+
+/// Rigid motions of the world (isometries: a unit quaternion and a translation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Se3;
+
+/// V(ω) = I + (1 − cos θ)/θ² ω̂ + (θ − sin θ)/θ³ ω̂² (the translation part of SE(3)'s exp).
+fn se3_v<T: Real>(w: &Vector3<T>) -> Matrix3<T> {
+    let (_, b, c) = rotation_coefficients(w.norm_squared());
+    let wh = hat(w);
+    Matrix3::identity() + wh * b + wh * wh * c
+}
+
+impl LieGroup for Se3 {
+    type Element<T: Real> = Isometry3<T>;
+
+    fn dim(&self) -> usize {
+        6
+    }
+    fn identity<T: Real>(&self) -> Isometry3<T> {
+        Isometry3::identity()
+    }
+    fn compose<T: Real>(&self, a: &Isometry3<T>, b: &Isometry3<T>) -> Isometry3<T> {
+        a * b
+    }
+    fn inverse<T: Real>(&self, a: &Isometry3<T>) -> Isometry3<T> {
+        a.inverse()
+    }
+    fn pose<T: Real>(&self, g: &Isometry3<T>) -> (Matrix3<T>, Vector3<T>) {
+        (g.rotation.to_rotation_matrix().into_inner(), g.translation.vector)
+    }
+    fn exp<T: Real>(&self, xi: &[T]) -> Isometry3<T> {
+        let (v, w) = (Vector3::new(xi[0], xi[1], xi[2]), Vector3::new(xi[3], xi[4], xi[5]));
+        Isometry3::from_parts(Translation3::from(se3_v(&w) * v), quaternion_exp(&w))
+    }
+    fn log(&self, g: &Isometry3<f64>) -> Vec<f64> {
+        let w = g.rotation.scaled_axis();
+        let v = se3_v(&w).lu().solve(&g.translation.vector).unwrap_or_else(Vector3::zeros);
+        vec![v.x, v.y, v.z, w.x, w.y, w.z]
+    }
+    fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>) {
+        (Vector3::new(xi[0], xi[1], xi[2]), Vector3::new(xi[3], xi[4], xi[5]))
+    }
+    fn coordinates_of_twist<T: Real>(&self, v: &Vector3<T>, w: &Vector3<T>) -> Vec<T> {
+        vec![v.x, v.y, v.z, w.x, w.y, w.z]
+    }
+}
