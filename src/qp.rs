@@ -10,10 +10,12 @@
 //!
 //! one sparse Cholesky factorization (faer, supernodal; the symbolic analysis is done once per
 //! pattern and reused across iterations and candidates). Directions in which C curves less than
-//! τ relative to its stiffest direction are decided by the cost, the others by C; as τ → 0 the
-//! solution tends to the lexicographic one, with an O(τ) bias. This is the soft form of the
-//! relative eigenvalue threshold τ (`solver.null_tolerance`) of a rank-revealing solve. Two steps
-//! of iterative refinement recover the accuracy that the condition number (~1/τ) costs.
+//! about τ relative to its stiffest direction are decided by the cost, the others by C: the soft
+//! form of the relative eigenvalue threshold τ (`solver.null_tolerance`) of a rank-revealing
+//! solve. Alone it leaves an O(τ) bias where C is stiff; two multiplier updates (method of
+//! multipliers on Dδ + e = 0, each one more solve with the same factor) remove it. Round-off in
+//! the directions the cost decides grows like 1e-16/τ, the bias like τ: τ = 1e-7 balances them (a
+//! study over 1e-14..3e-7 is in the commit that introduced this solver).
 //!
 //! Matrices are symmetric, stored as their upper triangle in compressed sparse columns over a
 //! [`SymmetricPattern`] that the finite-element assembly builds from its element cliques.
@@ -106,7 +108,8 @@ impl SymmetricPattern {
     }
 }
 
-/// Rounds of iterative refinement per solve.
+/// Rounds of iterative refinement per solve (none needed: the multiplier updates and the outer
+/// re-linearization correct what a round would).
 const REFINEMENTS: usize = 0;
 /// Multiplier updates per step (see [`StepSolver::solve`]).
 const MULTIPLIER_UPDATES: usize = 2;
@@ -117,7 +120,7 @@ pub struct StepSolution {
     pub delta: Vec<f64>,
     /// The weight ε of the cost in the scalarization.
     pub epsilon: f64,
-    /// Relative residual ‖(D + εA)δ + e + εb‖ / ‖e + εb‖ after refinement.
+    /// Relative residual of the last solve, ‖H δ − rhs‖ / ‖rhs‖.
     pub residual: f64,
 }
 
