@@ -162,16 +162,7 @@ impl Mesh {
 
     /// Quadrature points and weights (p Gauss–Legendre points per element).
     pub fn quadrature(&self, p: usize) -> Vec<(f64, f64)> {
-        let (x, wt) = gauss_legendre(p);
-        let h = self.h();
-        let mut out = Vec::with_capacity(self.elements * p);
-        for e in 0..self.elements {
-            let a = self.lower() + e as f64 * h;
-            for i in 0..p {
-                out.push((a + 0.5 * h * (x[i] + 1.0), 0.5 * h * wt[i]));
-            }
-        }
-        out
+        self.quadrature_points(p).into_iter().map(|(s, w, _)| (s, w)).collect()
     }
 
     /// Node positions.
