@@ -97,6 +97,14 @@ fn k_soak_several_clients_swaps_bad_requests_kill_9() {
     harness("k");
 }
 
+/// A client keeping 50 requests outstanding beside 3 calling one at a time: every call of the 3
+/// answered (RustDDS's reliable reader served the writer with the lowest GUID first, and the
+/// others' requests were evicted unread: vendor/rustdds/PATCHES.md, patch 6).
+#[test]
+fn m_a_busy_client_does_not_starve_the_others() {
+    harness("m");
+}
+
 #[test]
 #[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench"]
 fn bench_to_flat_output_round_trip() {
@@ -147,7 +155,7 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
     println!("{summary}");
     // .ci/test prints it after the run (cargo test hides a passing test's output)
     let _ = std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/target/rclpy_suite_summary.txt"), format!("{summary}\n"));
-    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "mixed", "discovery", "params"], "{out}");
+    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "m", "mixed", "discovery", "params"], "{out}");
     assert!(out.lines().any(|l| l.starts_with("ok   [l] typed reply of 10 MB")), "large replies to rclpy not checked:\n{out}");
     assert!(checks >= 300, "only {checks} checks ran:\n{out}");
 }

@@ -252,12 +252,37 @@ class Client:
         """A call with a pre-serialized request (`template`: req.serialize(use_version_2=False)):
         only the header is patched and only the reply's header parsed, so the round trip measures
         the node and DDS rather than Python's CDR codec. Returns the reply's bytes or None."""
+        self.send_raw(template)
+        return self._await_raw(timeout_s)
+
+    def send_raw(self, template):
+        """Write a request like call_raw without waiting for its reply; returns its sequence number
+        (the replies of several outstanding requests: take_raw)."""
         self.seq += 1
         buf = bytearray(template)
         buf += b"\0" * (-len(buf) % 4)
         struct.pack_into("<Qq" if buf[1] == 1 else ">Qq", buf, 4, self.guid, self.seq)
         ddspy_write(self.writer._ref, bytes(buf))
-        return self._await_raw(timeout_s)
+        return self.seq
+
+    def take_raw(self, timeout_s=0.0):
+        """The replies to this client's requests that arrived (waiting up to timeout_s for one):
+        a list of (sequence number, reply bytes)."""
+        if timeout_s > 0:
+            self.ws.wait(duration(seconds=timeout_s))
+        ret = ddspy_take(self.reader._ref, ANY, 1000)
+        if isinstance(ret, int):
+            raise RuntimeError(f"dds take failed: {ret}")
+        mine = []
+        for data, info in ret:
+            if not info.valid_data:
+                continue
+            g, q = struct.unpack_from("<Qq" if data[1] == 1 else ">Qq", data, 4)
+            if g == self.guid:
+                mine.append((q, data))
+            else:
+                self.foreign += 1
+        return mine
 
     def _await_raw(self, timeout_s):
         """The bytes of the reply to request self.seq, or None after timeout_s."""

@@ -2044,8 +2044,86 @@ def scenario_l(h):
     h.teardown()
 
 
+def scenario_m(h, seconds=None):
+    """Fairness between clients (issue 13, the soak's lost calls): one client keeps a window of
+    requests outstanding, so that the node always has one of its requests waiting, while three
+    others call one at a time. Every call of the three is answered: the busy client is not served
+    first (its request writer has the lowest GUID of the four, which RustDDS's reliable reader
+    used to serve first whenever it had a sample), and their requests are not evicted from the
+    node's request history (depth 200) while they wait."""
+    seconds = float(os.environ.get("GEOFLAT_FAIRNESS_SECONDS", "6")) if seconds is None else seconds
+    h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_m")
+    probe, _ = h.clients(node)
+    if not hasattr(probe, "call_raw") or not hasattr(probe, "send_raw"):
+        h.info("skipped: this transport cannot send raw request bytes")
+        return
+    sessions = [h.transport.open() for _ in range(4)]
+    clients = [s.client(node.fqn + "/to_flat_output", "ToFlatOutput") for s in sessions]
+    h.require(all(c.wait_matched(15) for c in clients), "fairness: 4 clients matched")
+    # served first by a reader that goes through its writers in GUID order
+    clients.sort(key=lambda c: c.writer.guid)
+    busy, calm = clients[0], clients[1:]
+    pool, _ = rocket_pool(random.Random(1616), 200)
+    heavy = tfo_raw_request(pool, 200)  # some work for the node per request
+    light = tfo_raw_request(pool, 1)
+    window = 50  # well inside the node's request history (200)
+    stop = threading.Event()
+    busy_stats = {"answered": 0, "outstanding": set()}
+    calm_stats = [{"answered": 0, "lost": [], "worst": 0.0} for _ in calm]
+
+    def flood():
+        out = busy_stats["outstanding"]
+        while not stop.is_set():
+            while len(out) < window:
+                out.add(busy.send_raw(heavy))
+            for q, _data in busy.take_raw(0.5):
+                if q in out:
+                    out.discard(q)
+                    busy_stats["answered"] += 1
+        end = time.monotonic() + 10.0
+        while out and time.monotonic() < end:
+            for q, _data in busy.take_raw(0.5):
+                if q in out:
+                    out.discard(q)
+                    busy_stats["answered"] += 1
+
+    def calm_client(i):
+        c, st = calm[i], calm_stats[i]
+        while not stop.is_set():
+            t0 = time.monotonic()
+            data = c.call_raw(light, 10.0)
+            dt = time.monotonic() - t0
+            if data is None or not tfo_raw_reply(data)[0]:
+                st["lost"].append(f"call {st['answered']} at {t0 - t_start:.2f} s: " + ("no reply within 10 s" if data is None else "refused"))
+                return
+            st["answered"] += 1
+            st["worst"] = max(st["worst"], dt)
+            time.sleep(0.005)
+
+    ths = [threading.Thread(target=flood, daemon=True)] + [threading.Thread(target=calm_client, args=(i,), daemon=True) for i in range(len(calm))]
+    t_start = time.monotonic()
+    for t in ths:
+        t.start()
+    while time.monotonic() - t_start < seconds and all(t.is_alive() for t in ths):
+        time.sleep(0.05)
+    stop.set()
+    for t in ths:
+        t.join(30)
+    lost = [x for st in calm_stats for x in st["lost"]]
+    h.check(not lost and all(st["answered"] > 0 for st in calm_stats),
+            f"fairness: every call of the 3 calm clients answered ({', '.join(str(st['answered']) for st in calm_stats)} calls, "
+            f"slowest {max(st['worst'] for st in calm_stats):.2f} s) beside a client with {window} requests always outstanding",
+            str(lost))
+    h.check(not busy_stats["outstanding"] and busy_stats["answered"] > 0,
+            f"fairness: the busy client's {busy_stats['answered']} requests all answered", f"{len(busy_stats['outstanding'])} unanswered")
+    for sess in sessions:
+        sess.close()
+    h.teardown()
+
+
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
-             "i": scenario_i, "j": scenario_j, "k": scenario_k, "l": scenario_l}
+             "i": scenario_i, "j": scenario_j, "k": scenario_k, "l": scenario_l, "m": scenario_m}
 EXTRA = {"bench": scenario_bench, "bench_large": scenario_bench_large, "soak_victim": scenario_soak_victim}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
