@@ -86,13 +86,10 @@ fn j_every_request_answered_limits_named() {
 
 /// Soak (issue 13 item 6): 3 clients calling back to back, a 4th sending undecodable and oversized
 /// requests, the robot swapped every 2 s, client processes killed with SIGKILL mid-reply; every
-/// answer checked against `geoflat eval` of the map it names. `GEOFLAT_SOAK_SECONDS` (default 20).
-/// Not in CI: it finds requests that RustDDS's reader acknowledges to the client but never hands
-/// to the node (two clients' requests at the same moment). On ros2-client's `Server` 2 of 3 runs
-/// lost 2 calls; on the raw-endpoint services (src/ros/rpc.rs) 0 lost in 4 runs alone, 2 lost in 1
-/// of 3 runs beside the rest of this file's tests.
+/// answer checked against `geoflat eval` of the map it names, and every call of a live client
+/// answered within 10 s. `GEOFLAT_SOAK_SECONDS` (default 20). It used to lose calls that RustDDS
+/// had acknowledged: vendor/rustdds/PATCHES.md, patches 6 and 7.
 #[test]
-#[ignore = "finds a RustDDS reader loss (acknowledged requests never delivered): cargo test --release --test ros_node -- --ignored --nocapture k_soak"]
 fn k_soak_several_clients_swaps_bad_requests_kill_9() {
     harness("k");
 }

@@ -1871,6 +1871,7 @@ def scenario_k(h, seconds=None):
     reqs = [tfo_raw_request(pool[k:k + batch], batch) for k in range(0, len(pool), batch)]
     stop = threading.Event()
     records = [[] for _ in range(3)]  # (request index, success, message, robot, generation, poses)
+    slowest = [0.0] * 3  # seconds, the slowest answered call of each good client
     lost = [[] for _ in range(4)]
     wrong_refusals = []
     refusals = [0]
@@ -1893,6 +1894,7 @@ def scenario_k(h, seconds=None):
                                + (f", acknowledged by the node: {c.writer.wait_for_acks(duration_s(1.0))}" if hasattr(c.writer, "wait_for_acks") else "")
                                + "]")
                 return
+            slowest[i] = max(slowest[i], time.monotonic() - t_call)
             records[i].append((k % len(reqs),) + tfo_raw_reply(data)[:4] + (tfo_raw_reply(data)[5],))
             k += 1
 
@@ -1990,6 +1992,9 @@ def scenario_k(h, seconds=None):
     gens = sorted(by_gen)
     robots_served = {by_gen[g].robot for g in gens}
     h.check(not any(lost), "soak: no call lost (every request of a live client answered within 10 s)", str(lost))
+    # A client killed mid-call must not hold up the others until its lease runs out (RustDDS
+    # patches 7 and 8: the reply writer used to wait for its acknowledgements, calls took 4-6 s).
+    h.check(max(slowest) < 3.0, f"soak: every answered call within 3 s (slowest {max(slowest):.2f} s)", str(slowest))
     h.check(not wrong and not unknown, f"soak: 0 wrong answers in {n_calls} good calls", "; ".join((wrong + unknown)[:5]))
     h.check(not wrong_refusals and refusals[0] > 0, f"soak: {refusals[0]} undecodable / oversized requests all refused with the right reason",
             str(wrong_refusals[:3]))
@@ -2005,7 +2010,7 @@ def scenario_k(h, seconds=None):
     r = probe.call_raw(reqs[0], 10.0)
     h.check(r is not None and tfo_raw_reply(r)[0], "soak: a fresh call after the soak is answered")
     print(f"soak: {elapsed:.1f} s, {n_calls} good calls ({', '.join(str(len(x)) for x in records)} per client, "
-          f"{n_calls / elapsed:.0f}/s), {refusals[0]} refused bad requests, {swaps} swaps ({len(gens)} maps), {kills} clients killed; "
+          f"{n_calls / elapsed:.0f}/s, slowest {max(slowest):.2f} s), {refusals[0]} refused bad requests, {swaps} swaps ({len(gens)} maps), {kills} clients killed; "
           f"lost {sum(len(x) for x in lost)}, wrong {len(wrong) + len(unknown) + len(wrong_refusals)}", flush=True)
     for sess in sessions:
         sess.close()
