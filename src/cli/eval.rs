@@ -1,0 +1,17 @@
+//! `geoflat eval`: configurations on stdin, one JSON line each; flat-output poses on stdout.
+
+use super::read_map;
+use geoflat::error::Error;
+
+#[derive(clap::Args)]
+pub struct Args {
+    pub map: String,
+}
+
+pub fn run(a: Args) -> Result<(), Error> {
+    let Args { map } = a;
+    let m = read_map(&map)?;
+    let ev = m.evaluator()?;
+    geoflat::lines::serve_lines(&mut std::io::stdin().lock(), &mut std::io::stdout().lock(), |line| geoflat::lines::eval_line(&ev, line))?;
+    Ok(())
+}

@@ -1,0 +1,21 @@
+//! `geoflat plot`: the section and the flat-output frame over S as SVG.
+
+use super::read_map;
+use geoflat::error::Error;
+
+#[derive(clap::Args)]
+pub struct Args {
+    pub map: String,
+    #[arg(long, default_value = "flat_output.svg")]
+    pub out: String,
+}
+
+pub fn run(a: Args) -> Result<(), Error> {
+    let Args { map, out } = a;
+    let m = read_map(&map)?;
+    let ev = m.evaluator()?;
+    let title = format!("{}: flat-output map over {} (C/∫√G = {:.1e})", m.robot, m.shape_joint, m.section.verdict.constraint_residual);
+    std::fs::write(&out, geoflat::plot::svg(&ev, &title)).map_err(|e| Error::Io { path: out.clone(), source: e })?;
+    eprintln!("wrote {out}");
+    Ok(())
+}
