@@ -419,8 +419,8 @@ impl<'a> Solver<'a> {
                 plan.push((link, todo));
             }
         }
-        // Geometry per reference link, then the candidates, each spread over the cores.
-        // Below 16 elements a thread costs more than it saves (measured: m = 8 is 10 % slower on 2).
+        // Geometry, then the candidates, each spread over the cores. Below 16 elements a thread
+        // costs more than it saves (measured: m = 8 is 10 % slower on 2).
         let cores = || if elements < 16 { 1 } else { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) };
         let threads = self.options.threads.unwrap_or_else(cores);
         // Geometry per reference link, beside the scan of rank Δ over S (a property of Δ ⊂ TQ,
