@@ -160,11 +160,6 @@ impl Mesh {
         out
     }
 
-    /// Quadrature points and weights (p Gauss–Legendre points per element).
-    pub fn quadrature(&self, p: usize) -> Vec<(f64, f64)> {
-        self.quadrature_points(p).into_iter().map(|(s, w, _)| (s, w)).collect()
-    }
-
     /// Node positions.
     pub fn node_positions(&self) -> Vec<f64> {
         (0..self.nodes()).map(|i| self.lower() + i as f64 * self.h()).collect()

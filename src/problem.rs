@@ -238,8 +238,44 @@ impl<'de> Deserialize<'de> for Symmetry {
     }
 }
 
-/// `momentum` or `{frame: LINK}`; an unknown key inside the mapping is refused by name (an
-/// untagged enum would only say that no variant matched).
+/// A value (`what`, for messages) written either as one keyword (`keyword` → `word`) or as a mapping read into `M`
+/// (with `deny_unknown_fields`, so an unknown key is refused by name, where an untagged enum would
+/// only say that no variant matched) and converted by `from_map`.
+fn keyword_or_mapping<'de, D, M, T>(
+    d: D,
+    what: &'static str,
+    keyword: &'static str,
+    word: T,
+    expecting: &'static str,
+    from_map: fn(M) -> T,
+) -> std::result::Result<T, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    M: Deserialize<'de>,
+{
+    struct V<M, T> {
+        what: &'static str,
+        keyword: &'static str,
+        word: T,
+        expecting: &'static str,
+        from_map: fn(M) -> T,
+    }
+    impl<'de, M: Deserialize<'de>, T> serde::de::Visitor<'de> for V<M, T> {
+        type Value = T;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "`{}` or `{}`", self.keyword, self.expecting)
+        }
+        fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<T, E> {
+            if s == self.keyword { Ok(self.word) } else { Err(E::custom(format!("unknown {} '{s}' (use {} or {})", self.what, self.keyword, self.expecting))) }
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> std::result::Result<T, A::Error> {
+            M::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(self.from_map)
+        }
+    }
+    d.deserialize_any(V { what, keyword, word, expecting, from_map })
+}
+
+/// `momentum` or `{frame: LINK}`.
 impl<'de> Deserialize<'de> for Cost {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         #[derive(Deserialize)]
@@ -247,25 +283,11 @@ impl<'de> Deserialize<'de> for Cost {
         struct Frame {
             frame: String,
         }
-        struct V;
-        impl<'de> serde::de::Visitor<'de> for V {
-            type Value = Cost;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("`momentum` or `{frame: LINK}`")
-            }
-            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<Cost, E> {
-                if s == "momentum" { Ok(Cost::Momentum) } else { Err(E::custom(format!("unknown cost '{s}' (use momentum or {{frame: LINK}})"))) }
-            }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> std::result::Result<Cost, A::Error> {
-                let f = Frame::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
-                Ok(Cost::Frame { frame: f.frame })
-            }
-        }
-        d.deserialize_any(V)
+        keyword_or_mapping(d, "cost", "momentum", Cost::Momentum, "{frame: LINK}", |f: Frame| Cost::Frame { frame: f.frame })
     }
 }
 
-/// `auto` or `{shape, position, angle}`; unknown keys refused by name, as for [`Cost`].
+/// `auto` or `{shape, position, angle}`.
 impl<'de> Deserialize<'de> for Gauge {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         #[derive(Deserialize)]
@@ -277,21 +299,11 @@ impl<'de> Deserialize<'de> for Gauge {
             #[serde(default)]
             angle: f64,
         }
-        struct V;
-        impl<'de> serde::de::Visitor<'de> for V {
-            type Value = Gauge;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("`auto` or `{shape, position, angle}`")
-            }
-            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<Gauge, E> {
-                if s == "auto" { Ok(Gauge::Auto) } else { Err(E::custom(format!("unknown gauge '{s}' (use auto or {{shape, position, angle}})"))) }
-            }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> std::result::Result<Gauge, A::Error> {
-                let p = Pinned::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
-                Ok(Gauge::Pinned { shape: p.shape, position: p.position, angle: p.angle })
-            }
-        }
-        d.deserialize_any(V)
+        keyword_or_mapping(d, "gauge", "auto", Gauge::Auto, "{shape, position, angle}", |p: Pinned| Gauge::Pinned {
+            shape: p.shape,
+            position: p.position,
+            angle: p.angle,
+        })
     }
 }
 

@@ -108,9 +108,6 @@ impl SymmetricPattern {
     }
 }
 
-/// Rounds of iterative refinement per solve (none needed: the multiplier updates and the outer
-/// re-linearization correct what a round would).
-const REFINEMENTS: usize = 0;
 /// Multiplier updates per step (see [`StepSolver::solve`]).
 const MULTIPLIER_UPDATES: usize = 2;
 
@@ -118,10 +115,6 @@ const MULTIPLIER_UPDATES: usize = 2;
 #[derive(Clone, Debug)]
 pub struct StepSolution {
     pub delta: Vec<f64>,
-    /// The weight ε of the cost in the scalarization.
-    pub epsilon: f64,
-    /// Relative residual of the last solve, ‖H δ − rhs‖ / ‖rhs‖.
-    pub residual: f64,
 }
 
 /// Sparse solver of the lexicographic step on one pattern (symbolic factorization reused).
@@ -174,7 +167,8 @@ impl StepSolver {
             .factorize_numeric_llt(&mut values, matrix, Side::Upper, Default::default(), Par::Seq, MemStack::new(&mut buffer), Default::default())
             .map_err(|e| Error::Numerical(format!("the QP step is not positive definite (sparse Cholesky: {e:?})")))?;
         let buffer = std::cell::RefCell::new(buffer);
-        let solve = |v: &mut Vec<f64>| {
+        let solve = |rhs: &[f64]| {
+            let mut v = rhs.to_vec();
             let n = v.len();
             llt.solve_in_place_with_conj(
                 Conj::No,
@@ -182,31 +176,9 @@ impl StepSolver {
                 Par::Seq,
                 MemStack::new(&mut buffer.borrow_mut()),
             );
+            v
         };
-        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        // H δ = rhs with iterative refinement; returns δ and the relative residual.
-        let solve_refined = |rhs: &[f64]| {
-            let mut delta = rhs.to_vec();
-            solve(&mut delta);
-            let rnorm = norm(rhs).max(f64::MIN_POSITIVE);
-            let mut residual;
-            let mut round = 0;
-            loop {
-                let hd = p.mul(&h, &delta);
-                let mut r: Vec<f64> = rhs.iter().zip(&hd).map(|(x, y)| x - y).collect();
-                residual = norm(&r) / rnorm;
-                if residual < 1e-15 || round == REFINEMENTS {
-                    break;
-                }
-                solve(&mut r);
-                for (x, c) in delta.iter_mut().zip(&r) {
-                    *x += c;
-                }
-                round += 1;
-            }
-            (delta, residual)
-        };
-        let (mut delta, mut residual) = solve_refined(&rhs);
+        let mut delta = solve(&rhs);
         // Method of multipliers on the stationarity Dδ + e = 0: μ ← μ + (Dδ + e)/ε, then
         // (D + εA) δ = −(e + εb + εμ). Removes the O(τ) bias where C is stiff; where C curves
         // less than about ε·A the cost keeps deciding.
@@ -217,11 +189,11 @@ impl StepSolver {
                 *m += (x + y) / epsilon;
             }
             let rhs_mu: Vec<f64> = rhs.iter().zip(&mu).map(|(r, m)| r - epsilon * m).collect();
-            (delta, residual) = solve_refined(&rhs_mu);
+            delta = solve(&rhs_mu);
         }
         if delta.iter().any(|x| !x.is_finite()) {
             return Err(Error::Numerical("the QP step is not finite".into()));
         }
-        Ok(StepSolution { delta, epsilon, residual })
+        Ok(StepSolution { delta })
     }
 }

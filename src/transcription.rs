@@ -121,14 +121,6 @@ impl<'q> Transcription<'q> {
         self.mesh.scalar_dofs() * self.dim
     }
 
-    pub fn mesh(&self) -> &Mesh {
-        &self.mesh
-    }
-
-    pub fn quads(&self) -> &'q [QuadPoint] {
-        self.quads
-    }
-
     /// ζ and ζ′ at a quadrature point.
     fn spline_at(&self, q: &QuadPoint, w: &[f64]) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
         let mut z = [0.0; MAX_DIM];

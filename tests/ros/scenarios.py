@@ -1709,24 +1709,24 @@ def scenario_j(h):
         w.u64(0)
         w.u32(0xFFFFFFF0)  # configurations: 4 billion, then nothing
         opaque("/to_flat_output", "ToFlatOutput", tfo, bytes(w.b), "a configuration count of 4294967280 with no data")
-        w = CdrOut()
-        w.u64(0)
-        w.u64(0)
-        w.u32(1)
-        w.u32(0)
-        w.u32(0)
-        w.string("")
+        def one_joint_state():
+            """The Cyclone header (client 0, sequence 0), one configuration, its JointState header
+            (stamp 0, frame ""): what follows is the joint names."""
+            w = CdrOut()
+            w.u64(0)
+            w.u64(0)
+            w.u32(1)
+            w.u32(0)
+            w.u32(0)
+            w.string("")
+            return w
+
+        w = one_joint_state()
         w.u32(0x7FFFFFFF)  # names: 2^31 - 1 strings
         w.u32(6)
         w.b += b"base_x\0\0"
         opaque("/to_flat_output", "ToFlatOutput", tfo, bytes(w.b), "a joint-name count of 2147483647")
-        w = CdrOut()
-        w.u64(0)
-        w.u64(0)
-        w.u32(1)
-        w.u32(0)
-        w.u32(0)
-        w.string("")
+        w = one_joint_state()
         w.u32(3)
         w.u32(5)
         w.b += b"\xff\xfe\xfd\xfc\0"  # a joint name that is not UTF-8
