@@ -102,6 +102,13 @@ fn m_a_busy_client_does_not_starve_the_others() {
     harness("m");
 }
 
+/// A request written before the node has matched the client's reply reader (the reader created
+/// 250 ms after the request) is answered once the reader is matched, not written to nobody.
+#[test]
+fn n_a_reply_waits_for_the_clients_reply_reader() {
+    harness("n");
+}
+
 #[test]
 #[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench"]
 fn bench_to_flat_output_round_trip() {
@@ -143,7 +150,7 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
         "rclpy scenarios",
     );
     // The whole suite skips with a line "skipped: ..." (no rclpy, no messages); a scenario that
-    // needs what this transport lacks (raw-byte calls: i, j, k) says so indented, and scenario l
+    // needs what this transport lacks (raw-byte calls: i, j, k, m, n) says so indented, and scenario l
     // covers large replies through rclpy's own client.
     assert!(!out.lines().any(|l| l.starts_with("skipped")), "the rclpy suite did not run:\n{out}");
     let checks = out.lines().filter(|l| l.starts_with("ok ")).count();
@@ -159,7 +166,7 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
     println!("{summary}");
     // .ci/test prints it after the run (cargo test hides a passing test's output)
     let _ = std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/target/rclpy_suite_summary.txt"), format!("{summary}\n"));
-    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "m", "mixed", "discovery", "params", "type_hashes"], "{out}");
+    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "m", "n", "mixed", "discovery", "params", "type_hashes"], "{out}");
     assert!(out.lines().any(|l| l.starts_with("ok   [l] typed reply of 10 MB")), "large replies to rclpy not checked:\n{out}");
     assert!(checks >= 300, "only {checks} checks ran:\n{out}");
 }

@@ -424,16 +424,17 @@ where
     ep.requests
         .as_async_stream()
         .for_each(|r| async {
-            match r {
-                Ok(sample) => match decode_request::<Req>(&RawRequest::from_sample(sample)) {
-                    Ok((mapping, req)) => {
-                        if let Err(e) = ep.reply(&mapping, &answer(req)).await {
-                            eprintln!("[geoflat] {name}: {e}");
-                        }
+            let raw = match r {
+                Ok(sample) => RawRequest::from_sample(sample),
+                Err(e) => return eprintln!("[geoflat] {name}: unreadable request: {e:?}"),
+            };
+            match decode_request::<Req>(&raw) {
+                Ok((mapping, req)) => {
+                    if let Err(e) = ep.reply(&mapping, raw.writer, &answer(req)).await {
+                        eprintln!("[geoflat] {name}: {e}");
                     }
-                    Err(e) => eprintln!("[geoflat] {name}: {e}"),
-                },
-                Err(e) => eprintln!("[geoflat] {name}: unreadable request: {e:?}"),
+                }
+                Err(e) => eprintln!("[geoflat] {name}: {e}"),
             }
         })
         .await
@@ -489,7 +490,7 @@ where
             let mut attempts = 0;
             let failed = loop {
                 attempts += 1;
-                match ep.reply(&mapping, &resp).await {
+                match ep.reply(&mapping, raw.writer, &resp).await {
                     Ok(()) => break None,
                     Err(RpcError::Write(_)) if attempts < 20 => smol::Timer::after(std::time::Duration::from_millis(100)).await,
                     Err(e) => break Some(e),
@@ -497,7 +498,7 @@ where
             };
             if let Some(e) = failed {
                 log(&refused_log, format!("cannot send a reply after {attempts} attempt(s) ({e}); sending a refusal instead"));
-                let _ = ep.reply(&mapping, &Resp::refusal(format!("the reply could not be sent: {e}"))).await;
+                let _ = ep.reply(&mapping, raw.writer, &Resp::refusal(format!("the reply could not be sent: {e}"))).await;
             }
         })
         .await

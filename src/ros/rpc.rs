@@ -23,7 +23,7 @@ use rustdds::no_key::{DataWriter, Decode, DefaultDecoder, DeserializerAdapter, S
 use rustdds::rpc::SampleIdentity;
 use rustdds::{GUID, RepresentationIdentifier, SequenceNumber, StatusEvented, WriteOptionsBuilder, bytes::Bytes};
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
 /// eProsima's RTPS vendor id (Fast DDS), the first two bytes of its GUID prefixes.
@@ -196,20 +196,27 @@ impl SerializerAdapter<Payload> for RawAdapter {
     }
 }
 
-/// How long a Fast DDS reply waits for its client's reply reader to be matched (rmw_fastrtps's
-/// own servers wait up to 100 ms); after that it is written anyway.
+/// How long a reply waits for its client's reply reader to be matched (rmw_fastrtps's own servers
+/// wait up to 100 ms); after that it is written anyway.
 const MATCH_WAIT: Duration = Duration::from_millis(500);
+
+/// How long a client participant whose reply reader was not matched within [`MATCH_WAIT`] is
+/// answered without waiting (a request writer without a reply reader beside it must not stall the
+/// service for every request).
+const DEAF_FOR: Duration = Duration::from_secs(10);
 
 /// One service: the request reader and the reply writer, on raw payloads.
 pub struct ServiceEndpoints {
     pub requests: SimpleDataReader<Payload, RawAdapter>,
     pub replies: DataWriter<Payload, RawAdapter>,
     matched: std::cell::RefCell<HashSet<GUID>>,
+    /// Client participants (GUID prefixes) that had no matched reply reader after a wait, and when.
+    deaf: std::cell::RefCell<HashMap<[u8; 12], Instant>>,
 }
 
 impl ServiceEndpoints {
     pub fn new(requests: SimpleDataReader<Payload, RawAdapter>, replies: DataWriter<Payload, RawAdapter>) -> ServiceEndpoints {
-        ServiceEndpoints { requests, replies, matched: Default::default() }
+        ServiceEndpoints { requests, replies, matched: Default::default(), deaf: Default::default() }
     }
 
     /// Folds the reply writer's match events into the set of matched reply readers.
@@ -226,19 +233,42 @@ impl ServiceEndpoints {
         }
     }
 
-    /// Writes `resp` as the reply to a request in `mapping`. A Fast DDS client names its reply
-    /// reader: wait (a bounded time) until it is matched, or a volatile reply would be lost.
-    pub async fn reply<Resp: Serialize>(&self, mapping: &Mapping, resp: &Resp) -> Result<(), RpcError> {
+    /// Is the reply reader of the client that wrote a request from `client` (in `mapping`)
+    /// matched? A Fast DDS request may name that reader; otherwise it is any reader of the
+    /// client's participant (the request writer's GUID prefix), as with every Cyclone client.
+    fn client_matched(&self, mapping: &Mapping, client: GUID) -> bool {
+        self.update_matched();
+        let matched = self.matched.borrow();
+        match mapping {
+            Mapping::FastDds { reader: Some(r), .. } => matched.contains(r),
+            _ => matched.iter().any(|g| g.prefix == client.prefix),
+        }
+    }
+
+    /// Writes `resp` as the reply to a request in `mapping` written by `client`. Replies are
+    /// volatile: one written before the client's reply reader is matched would be lost (a client
+    /// that has just discovered the service can ask before the service has discovered its reader),
+    /// so wait, a bounded time, until it is matched. A client participant that had no reply
+    /// reader after one such wait is not waited for again during [`DEAF_FOR`] unless a Fast DDS
+    /// request names its reader.
+    pub async fn reply<Resp: Serialize>(&self, mapping: &Mapping, client: GUID, resp: &Resp) -> Result<(), RpcError> {
         let (payload, related) = encode_reply(mapping, resp)?;
-        if let Mapping::FastDds { reader: Some(r), .. } = mapping {
-            let t0 = Instant::now();
-            loop {
-                self.update_matched();
-                if self.matched.borrow().contains(r) || t0.elapsed() > MATCH_WAIT {
-                    break;
-                }
-                smol::Timer::after(Duration::from_millis(2)).await;
-            }
+        let mut prefix = [0u8; 12];
+        prefix.copy_from_slice(&client.to_bytes()[..12]);
+        let named = matches!(mapping, Mapping::FastDds { reader: Some(_), .. });
+        let t0 = Instant::now();
+        let deaf = !named && self.deaf.borrow().get(&prefix).is_some_and(|t| t.elapsed() < DEAF_FOR);
+        let mut matched = self.client_matched(mapping, client);
+        while !matched && !deaf && t0.elapsed() < MATCH_WAIT {
+            smol::Timer::after(Duration::from_millis(2)).await;
+            matched = self.client_matched(mapping, client);
+        }
+        if matched {
+            self.deaf.borrow_mut().remove(&prefix);
+        } else if !named && !deaf {
+            let mut d = self.deaf.borrow_mut();
+            d.retain(|_, t| t.elapsed() < DEAF_FOR);
+            d.insert(prefix, Instant::now());
         }
         let mut opts = WriteOptionsBuilder::new().source_timestamp(rustdds::Timestamp::now());
         if let Some(si) = related {

@@ -335,6 +335,41 @@ class Client:
             self.ws.wait(duration(seconds=min(left, 0.5)))
 
 
+class LateReaderClient(Client):
+    """A Cyclone-mapped client whose reply reader is created only when `attach_reader` is called:
+    a request written before that is one the node must not answer into the void (replies are
+    volatile), as a client that has just discovered the service can ask before the node has
+    discovered its reader."""
+
+    def __init__(self, dds, service, req_t, resp_t):
+        self.service = service
+        self.req_t, self.resp_t = req_t, resp_t
+        self._dds = dds
+        self.writer = DataWriter(dds.dp, dds.topic(f"rq{service}Request", req_t), qos=service_qos())
+        self.reader = None
+        self.guid = random.getrandbits(63) | 1
+        self.seq = 0
+        self.foreign = 0
+
+    def wait_writer_matched(self, timeout_s=10.0):
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if self.writer.get_matched_subscriptions():
+                return True
+            time.sleep(0.005)
+        return False
+
+    def attach_reader(self):
+        self.reader = DataReader(self._dds.dp, self._dds.topic(f"rr{self.service}Reply", self.resp_t), qos=service_qos())
+        self.ws = WaitSet(self._dds.dp)
+        self.rc = ReadCondition(self.reader, ANY)
+        self.ws.attach(self.rc)
+
+    def await_reply(self, timeout_s):
+        """The bytes of the reply to the last request, or None after timeout_s."""
+        return self._await_raw(timeout_s)
+
+
 class Transport:
     name = "Cyclone DDS Python"
 

@@ -2130,8 +2130,48 @@ def scenario_m(h, seconds=None):
     h.teardown()
 
 
+def scenario_n(h, trials=5, delay_s=0.25):
+    """A request that arrives before the node has matched the client's reply reader is answered
+    once that reader appears, not written to nobody: each trial's client writes its request as
+    soon as its request writer is matched and creates its reply reader `delay_s` later (inside
+    the node's 500 ms match wait). The reply must come, and be the right one."""
+    h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(ROCKET + ".urdf"), h.path(ROCKET + ".yaml"), "gf_n")
+    probe, _ = h.clients(node)
+    if not hasattr(probe, "send_raw"):
+        h.info("skipped: this transport cannot send raw request bytes")
+        return
+    from harness import LateReaderClient
+    import ros_types as rt
+
+    pool, lines = rocket_pool(random.Random(1717), 1)
+    import numpy as np
+
+    ref = h.cli_eval(m.map_json, lines)[0]
+    want = np.array([*ref["position"], *ref["orientation"]])
+    req = tfo_raw_request(pool, 1)
+    req_t, resp_t = rt.REGISTRY.services["geoflat_msgs/ToFlatOutput"]
+    answered = 0
+    for trial in range(trials):
+        session = h.transport.open()
+        c = LateReaderClient(session, node.fqn + "/to_flat_output", req_t, resp_t)
+        h.require(c.wait_writer_matched(15), f"late reader {trial}: request writer matched")
+        c.send_raw(req)
+        time.sleep(delay_s)
+        c.attach_reader()
+        data = c.await_reply(5.0)
+        if data is not None:
+            ok, msg, _robot, _gen, _frame, poses = tfo_raw_reply(data)
+            h.require(ok and len(poses) == 1, f"late reader {trial}: the reply is a success with one pose", msg)
+            h.require(float(np.max(np.abs(poses[0] - want))) <= 1e-12, f"late reader {trial}: the pose agrees with `geoflat eval`",
+                      f"{poses[0]} vs {want}")
+            answered += 1
+        session.close()
+    h.require(answered == trials, f"{answered} of {trials} requests asked before the reply reader existed were answered")
+
+
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
-             "i": scenario_i, "j": scenario_j, "k": scenario_k, "l": scenario_l, "m": scenario_m}
+             "i": scenario_i, "j": scenario_j, "k": scenario_k, "l": scenario_l, "m": scenario_m, "n": scenario_n}
 EXTRA = {"bench": scenario_bench, "bench_large": scenario_bench_large, "soak_victim": scenario_soak_victim}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
