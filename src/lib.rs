@@ -26,6 +26,7 @@ pub mod map;
 pub mod model;
 pub mod plan;
 pub mod plot;
+pub mod pose;
 pub mod problem;
 pub mod qp;
 pub mod real;

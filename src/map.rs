@@ -10,6 +10,7 @@ use crate::bundle::Bundle;
 use crate::error::{Error, Result};
 use crate::lie::{Group, Planar};
 use crate::model::urdf::{BaseRequest, FREE_FLYER_JOINTS, FreeFlyer, read};
+use crate::pose::WorldPose;
 use crate::problem::{FreeFlyerKind, Problem};
 use crate::real::Real;
 use crate::section::{Section, transition};
@@ -183,24 +184,6 @@ pub struct PoseInput {
     pub orientation: [f64; 4],
 }
 
-/// Angle about +y of a quaternion [qx, qy, qz, qw] that must be a rotation about +y (planar robots).
-pub fn planar_angle(q: &[f64]) -> std::result::Result<f64, String> {
-    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if !(n >= 1e-9) || q.len() != 4 {
-        return Err("orientation quaternion has zero norm".into());
-    }
-    let (x, y, z, w) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
-    if x.abs() > 1e-6 || z.abs() > 1e-6 {
-        return Err(format!("orientation [{}, {}, {}, {}] is not a rotation about +y (planar robots move in the x–z plane)", q[0], q[1], q[2], q[3]));
-    }
-    Ok(2.0 * y.atan2(w))
-}
-
-/// The quaternion [qx, qy, qz, qw] of a rotation by `angle` about +y (inverse of [`planar_angle`]).
-pub fn y_quaternion(angle: f64) -> [f64; 4] {
-    [0.0, (0.5 * angle).sin(), 0.0, (0.5 * angle).cos()]
-}
-
 /// The flat output as a world pose, with time derivatives of (x, z, angle) when asked.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FlatOutputPose {
@@ -239,9 +222,8 @@ impl Evaluator {
     }
 
     /// World pose of the flat output.
-    pub fn pose(&self, y: &Planar<f64>) -> ([f64; 3], [f64; 4]) {
-        let a = if self.bundle.group.has_rotation() { y.angle } else { 0.0 };
-        ([y.t[0], 0.0, y.t[1]], y_quaternion(a))
+    pub fn pose(&self, y: &Planar<f64>) -> WorldPose {
+        WorldPose::of_flat_output(&self.bundle.group, y)
     }
 
     /// y, dy/dt, d²y/dt² of (x, z, angle) along q(t) = q + q̇ t + q̈ t²/2 at t = 0.
@@ -292,7 +274,7 @@ impl Evaluator {
             if p.position.iter().chain(p.orientation.iter()).any(|x| !x.is_finite()) {
                 return Err(Error::Input("base pose is not finite".into()));
             }
-            let pitch = planar_angle(&p.orientation).map_err(|e| Error::Input(format!("base pose: {e}")))?;
+            let pitch = crate::pose::planar_angle(&p.orientation).map_err(|e| Error::Input(format!("base pose: {e}")))?;
             for (c, v) in ff.into_iter().zip([p.position[0], p.position[2], pitch]) {
                 q[c] = v;
             }
@@ -342,13 +324,13 @@ impl Evaluator {
         let q = self.coordinates(c)?;
         if c.joint_velocities.is_none() && c.joint_accelerations.is_none() {
             let y = self.flat_output(&q);
-            let (position, orientation) = self.pose(&y);
+            let WorldPose { position, orientation } = self.pose(&y);
             return Ok(FlatOutputPose { position, orientation, velocity: None, acceleration: None });
         }
         let qd = self.rates(c.joint_velocities.as_ref().unwrap_or(&BTreeMap::new()))?;
         let qdd = self.rates(c.joint_accelerations.as_ref().unwrap_or(&BTreeMap::new()))?;
         let (y, yd, ydd) = self.along_motion(&q, &qd, &qdd);
-        let (position, orientation) = self.pose(&Planar { angle: y[2], t: [y[0], y[1]] });
+        let WorldPose { position, orientation } = self.pose(&Planar { angle: y[2], t: [y[0], y[1]] });
         Ok(FlatOutputPose { position, orientation, velocity: Some(yd), acceleration: Some(ydd) })
     }
 }

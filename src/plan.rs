@@ -12,8 +12,7 @@
 use crate::bundle::Bundle;
 use crate::lie::Group;
 use crate::lift::{FlatSample, LiftedSample, Lifter};
-pub use crate::map::planar_angle;
-use crate::map::y_quaternion;
+use crate::pose::{WorldPose, planar_angle};
 use crate::spline::QuinticSpline;
 use serde_json::{Map, Value, json};
 
@@ -67,7 +66,7 @@ pub fn parse_sample(v: &Value, group: &Group) -> Result<PlanSample, String> {
         Some(q) => {
             let q = numbers(q, "pose.orientation", 4)?;
             if rot {
-                let angle = planar_angle(&q)?;
+                let angle = planar_angle(&[q[0], q[1], q[2], q[3]]).map_err(|e| e.to_string())?;
                 let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
                 if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
                     return Err(format!("`pose.orientation` {q:?} has norm {norm:.4}: a unit quaternion is required (within {QUATERNION_NORM_TOLERANCE:e})"));
@@ -289,7 +288,8 @@ pub fn lifted_json(bundle: &Bundle, t: f64, r: &Result<LiftedSample, String>) ->
         let joints = m.joint_coords();
         let named = |v: &[f64]| -> Map<String, Value> { joints.iter().map(|&c| (m.coord_name(c).to_string(), json!(v[c]))).collect() };
         if let Some(idx) = m.free_flyer_coords() {
-            o.insert("base".into(), json!({"position": [st.q[idx[0]], 0.0, st.q[idx[1]]], "orientation": y_quaternion(st.q[idx[2]])}));
+            let base = WorldPose::planar(idx.map(|i| st.q[i]));
+            o.insert("base".into(), json!({"position": base.position, "orientation": base.orientation}));
             o.insert("base_velocity".into(), json!(idx.map(|i| st.qd[i])));
             o.insert("base_acceleration".into(), json!(idx.map(|i| st.qdd[i])));
         }

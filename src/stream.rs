@@ -11,7 +11,8 @@
 //! output are dropped, each with a reason. Names the model does not know are ignored (joint_states
 //! often carry joints of other parts).
 
-use crate::map::{Evaluator, planar_angle};
+use crate::map::Evaluator;
+use crate::pose::{WorldPose, planar_angle};
 use std::collections::VecDeque;
 
 /// Default pairing tolerance between joint states and base poses (s).
@@ -233,7 +234,7 @@ impl FlatOutputStream {
             }
             Ok(q) => {
                 let y = ev.flat_output(&q);
-                let (position, orientation) = ev.pose(&y);
+                let WorldPose { position, orientation } = ev.pose(&y);
                 self.last_output = j.stamp;
                 self.stats.published += 1;
                 StreamEvent::Output(FlatOutputSample { stamp: j.stamp, tag: j.tag, position, orientation })

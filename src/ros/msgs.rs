@@ -1,6 +1,7 @@
 //! ROS 2 message types as serde structs (CDR field order = declaration order), matching the standard
 //! definitions (ROS 2 Jazzy) and `msg/` (geoflat_msgs) field for field.
 
+use crate::pose::{WorldPose, WorldTwist};
 use ros2_client::Message;
 use serde::{Deserialize, Serialize};
 
@@ -93,7 +94,7 @@ impl Default for Quaternion {
 impl Quaternion {
     /// Rotation by `angle` about +y.
     pub fn about_y(angle: f64) -> Quaternion {
-        let [x, y, z, w] = crate::map::y_quaternion(angle);
+        let [x, y, z, w] = crate::pose::about_y(angle);
         Quaternion { x, y, z, w }
     }
     pub fn to_array(&self) -> [f64; 4] {
@@ -118,13 +119,64 @@ pub struct Twist {
 impl Twist {
     /// Planar rates (x, z, angle about +y) as a world-frame twist.
     pub fn planar(v: [f64; 3]) -> Twist {
-        Twist { linear: Vector3 { x: v[0], y: 0.0, z: v[1] }, angular: Vector3 { x: 0.0, y: v[2], z: 0.0 } }
+        Twist::from(WorldTwist::planar(v))
     }
     pub fn to_planar(&self) -> [f64; 3] {
-        [self.linear.x, self.linear.z, self.angular.y]
+        WorldTwist::from(*self).to_planar()
     }
     pub fn is_finite(&self) -> bool {
         [self.linear.x, self.linear.y, self.linear.z, self.angular.x, self.angular.y, self.angular.z].iter().all(|v| v.is_finite())
+    }
+}
+
+impl Point {
+    pub fn to_array(&self) -> [f64; 3] {
+        [self.x, self.y, self.z]
+    }
+    pub fn from_array([x, y, z]: [f64; 3]) -> Point {
+        Point { x, y, z }
+    }
+}
+
+impl Quaternion {
+    pub fn from_array([x, y, z, w]: [f64; 4]) -> Quaternion {
+        Quaternion { x, y, z, w }
+    }
+}
+
+impl From<WorldPose> for Pose {
+    fn from(p: WorldPose) -> Pose {
+        Pose { position: Point::from_array(p.position), orientation: Quaternion::from_array(p.orientation) }
+    }
+}
+
+impl From<Pose> for WorldPose {
+    fn from(p: Pose) -> WorldPose {
+        WorldPose { position: p.position.to_array(), orientation: p.orientation.to_array() }
+    }
+}
+
+impl From<WorldPose> for Transform {
+    fn from(p: WorldPose) -> Transform {
+        Transform { translation: Point::from_array(p.position), rotation: Quaternion::from_array(p.orientation) }
+    }
+}
+
+impl From<Transform> for WorldPose {
+    fn from(t: Transform) -> WorldPose {
+        WorldPose { position: t.translation.to_array(), orientation: t.rotation.to_array() }
+    }
+}
+
+impl From<WorldTwist> for Twist {
+    fn from(t: WorldTwist) -> Twist {
+        Twist { linear: Point::from_array(t.linear), angular: Point::from_array(t.angular) }
+    }
+}
+
+impl From<Twist> for WorldTwist {
+    fn from(t: Twist) -> WorldTwist {
+        WorldTwist { linear: t.linear.to_array(), angular: t.angular.to_array() }
     }
 }
 

@@ -5,7 +5,8 @@
 use super::msgs::*;
 use crate::lift::{LiftOptions, Lifter};
 use crate::map::{ConfigurationInput, Evaluator, FlatOutputMap, PoseInput};
-use crate::plan::{PlanSample, lift_plan, planar_angle, sequence};
+use crate::plan::{PlanSample, lift_plan, sequence};
+use crate::pose::{WorldPose, WorldTwist};
 use crate::section::VerdictKind;
 use std::collections::BTreeMap;
 
@@ -93,21 +94,16 @@ impl Served {
         for (i, js) in req.configurations.iter().enumerate() {
             let joints = named(&js.name, &js.position).map_err(|e| format!("configuration {i}: {e}"))?;
             let base = if ff {
-                let p = &req.base_poses[i];
-                let o = p.orientation.to_array();
-                planar_angle(&o).map_err(|e| format!("configuration {i}: base pose: {e}"))?;
-                Some(PoseInput { position: [p.position.x, p.position.y, p.position.z], orientation: o })
+                let p = WorldPose::from(req.base_poses[i]);
+                p.to_planar().map_err(|e| format!("configuration {i}: base pose: {e}"))?;
+                Some(PoseInput { position: p.position, orientation: p.orientation })
             } else {
                 None
             };
             let c = ConfigurationInput { base, joints, joint_velocities: None, joint_accelerations: None };
             let q = ev.coordinates(&c).map_err(|e| format!("configuration {i}: {e}"))?;
             let y = ev.flat_output(&q);
-            let (position, orientation) = ev.pose(&y);
-            out.push(Pose {
-                position: Point { x: position[0], y: position[1], z: position[2] },
-                orientation: Quaternion { x: orientation[0], y: orientation[1], z: orientation[2], w: orientation[3] },
-            });
+            out.push(Pose::from(ev.pose(&y)));
         }
         Ok(out)
     }
@@ -137,17 +133,17 @@ impl Served {
         } else {
             Some(ev.shape_seed(&named(&req.seed.name, &req.seed.position).map_err(|e| format!("seed: {e}"))?).map_err(|e| format!("seed: {e}"))?)
         };
-        let rot = ev.bundle.group.has_rotation();
+        let group = &ev.bundle.group;
         let samples: Vec<Result<PlanSample, String>> = pts
             .iter()
             .enumerate()
             .map(|(k, p)| {
                 let tr = p.transforms.first().ok_or_else(|| format!("point {k} has no transform"))?;
-                let v = tr.translation;
-                if ![v.x, v.y, v.z].iter().all(|x| x.is_finite()) {
+                let pose = WorldPose::from(*tr);
+                if !pose.position.iter().all(|x| x.is_finite()) {
                     return Err(format!("point {k}: translation is not finite"));
                 }
-                let angle = if rot { planar_angle(&tr.rotation.to_array()).map_err(|e| format!("point {k}: {e}"))? } else { 0.0 };
+                let pose = pose.to_flat_output(group).map_err(|e| format!("point {k}: {e}"))?;
                 let mut derivatives = [None; 4];
                 let given = [p.velocities.first(), p.accelerations.first(), req.jerks.get(k), req.snaps.get(k)];
                 for (i, d) in given.iter().enumerate() {
@@ -155,14 +151,10 @@ impl Served {
                         if !tw.is_finite() {
                             return Err(format!("point {k}: {} is not finite", ["velocity", "acceleration", "jerk", "snap"][i]));
                         }
-                        let mut v = tw.to_planar();
-                        if !rot {
-                            v[2] = 0.0;
-                        }
-                        derivatives[i] = Some(v);
+                        derivatives[i] = Some(WorldTwist::from(**tw).to_flat_output(group));
                     }
                 }
-                Ok(PlanSample { t: p.time_from_start.secs(), pose: [v.x, v.z, angle], derivatives })
+                Ok(PlanSample { t: p.time_from_start.secs(), pose, derivatives })
             })
             .collect();
         let lifted = lift_plan(&lifter, sequence(samples), seed);
@@ -190,12 +182,9 @@ impl Served {
                             jp.velocities = joints.iter().map(|&c| st.qd[c]).collect();
                             jp.accelerations = joints.iter().map(|&c| st.qdd[c]).collect();
                             if let Some(ff) = ff {
-                                bp.transforms = vec![Transform {
-                                    translation: Vector3 { x: st.q[ff[0]], y: 0.0, z: st.q[ff[1]] },
-                                    rotation: Quaternion::about_y(st.q[ff[2]]),
-                                }];
-                                bp.velocities = vec![Twist::planar(ff.map(|c| st.qd[c]))];
-                                bp.accelerations = vec![Twist::planar(ff.map(|c| st.qdd[c]))];
+                                bp.transforms = vec![Transform::from(WorldPose::planar(ff.map(|c| st.q[c])))];
+                                bp.velocities = vec![Twist::from(WorldTwist::planar(ff.map(|c| st.qd[c])))];
+                                bp.accelerations = vec![Twist::from(WorldTwist::planar(ff.map(|c| st.qdd[c])))];
                             }
                             (st.inputs.clone(), st.input_residual)
                         }
