@@ -35,7 +35,7 @@ fn main() {
             let t = Instant::now();
             let lifted = lifter.lift(&samples, None);
             times.push(t.elapsed().as_secs_f64() * 1e3);
-            ok = lifted.iter().filter(|l| l.ok).count();
+            ok = lifted.iter().filter(|l| l.ok()).count();
         }
         println!("lift {name}: 1000 samples with derivatives: median {:.2} ms ({ok} ok)", median(times));
         let poses: Vec<PlanSample> =
@@ -46,7 +46,7 @@ fn main() {
             let fitted: Vec<FlatSample> = complete(poses.iter().cloned().map(Ok).collect()).into_iter().filter_map(Result::ok).collect();
             let lifted = lifter.lift(&fitted, None);
             times.push(t.elapsed().as_secs_f64() * 1e3);
-            ok = lifted.iter().filter(|l| l.ok).count();
+            ok = lifted.iter().filter(|l| l.ok()).count();
         }
         println!("lift {name}: 1000 timed poses (spline fit + lift): median {:.2} ms ({ok} ok)", median(times));
     }

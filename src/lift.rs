@@ -90,8 +90,42 @@ pub struct LiftedState {
     pub shape: [f64; 3],
 }
 
-/// One sample of a lifted trajectory. `ok` is false when the sample could not be lifted, or was
-/// lifted but is near-singular or unconverged; `message` says which.
+/// How a sample's lift went. Only [`LiftStatus::Lifted`] is a trusted sample; its `Display` is
+/// the explanation users see (the CLI's and the services' `message`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LiftStatus {
+    #[error("lifted")]
+    Lifted,
+    #[error("the sample is not finite (NaN or infinite time, pose or derivative)")]
+    NotFinite,
+    #[error("t = {t} is not after the previous sample's t = {previous}: samples must be in increasing time; this one was skipped")]
+    NotIncreasing { t: f64, previous: f64 },
+    #[error(
+        "no shape satisfies the unactuated equations for this flat-output acceleration: the plan cannot be realised by the actuators ({shape} = any value)"
+    )]
+    NoRoot { shape: String },
+    #[error("the lift gave non-finite values: the sample is out of range (too large a pose, rate or time step)")]
+    OutOfRange,
+    #[error("the feed-forward inputs could not be computed (least squares did not converge)")]
+    InputsUnsolved,
+    #[error(
+        "near-singular lift: regularity {regularity:.2e} < {min_regularity:.0e}, the unactuated equations barely depend on the shape here (e.g. free fall: no force to orient the robot), so {shape} is not determined"
+    )]
+    NearSingular { regularity: f64, min_regularity: f64, shape: String },
+    #[error("the lift did not converge (residual {residual:.2e}, tolerance {tolerance:.0e})")]
+    Unconverged { residual: f64, tolerance: f64 },
+    #[error(
+        "inconsistent with its neighbours: {shape} = {value:.4}, but the Taylor prediction from the last trusted sample (t = {from}) is {predicted:.4} (another branch of the shape equation, or an outlier in the plan); not trusted: the next samples continue from t = {from}"
+    )]
+    Inconsistent { shape: String, value: f64, predicted: f64, from: f64 },
+    #[error(
+        "{jumps} samples since the last trusted one (t = {from}) disagree with it: the plan has moved to another branch ({shape} = {value:.4}, predicted {predicted:.4}); continuing from this sample"
+    )]
+    BranchChanged { jumps: usize, shape: String, value: f64, predicted: f64, from: f64 },
+}
+
+/// One sample of a lifted trajectory: the motion where one was found (also for flagged samples
+/// that are near-singular, unconverged or off-branch), and the status.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LiftedSample {
     pub t: f64,
@@ -99,13 +133,22 @@ pub struct LiftedSample {
     /// |e| at the returned shape.
     pub residual: Option<f64>,
     pub regularity: Option<f64>,
-    pub ok: bool,
-    pub message: Option<String>,
+    pub status: LiftStatus,
 }
 
 impl LiftedSample {
-    fn failed(t: f64, message: String) -> LiftedSample {
-        LiftedSample { t, state: None, residual: None, regularity: None, ok: false, message: Some(message) }
+    fn failed(t: f64, status: LiftStatus) -> LiftedSample {
+        LiftedSample { t, state: None, residual: None, regularity: None, status }
+    }
+
+    /// Lifted, regular, converged and consistent with its neighbours.
+    pub fn ok(&self) -> bool {
+        self.status == LiftStatus::Lifted
+    }
+
+    /// Why the sample is flagged (None when it is ok).
+    pub fn message(&self) -> Option<String> {
+        (!self.ok()).then(|| self.status.to_string())
     }
 }
 
@@ -301,7 +344,7 @@ impl<'a> Lifter<'a> {
     fn lift_one(&self, sample: &FlatSample, guess: [f64; 3], global: bool, hint: Option<Jet<3>>) -> (LiftedSample, Option<Jet<3>>) {
         let t = sample.t;
         if !t.is_finite() || sample.y.iter().any(|j| j.c.iter().any(|x| !x.is_finite())) {
-            return (LiftedSample::failed(t, "the sample is not finite (NaN or infinite time, pose or derivative)".into()), None);
+            return (LiftedSample::failed(t, LiftStatus::NotFinite), None);
         }
         let mut guess = guess;
         if global {
@@ -323,13 +366,7 @@ impl<'a> Lifter<'a> {
     }
 
     fn no_root(&self, sample: &FlatSample) -> LiftedSample {
-        LiftedSample::failed(
-            sample.t,
-            format!(
-                "no shape satisfies the unactuated equations for this flat-output acceleration: the plan cannot be realised by the actuators ({} = any value)",
-                self.ev.bundle.shape_name()
-            ),
-        )
+        LiftedSample::failed(sample.t, LiftStatus::NoRoot { shape: self.ev.bundle.shape_name().to_string() })
     }
 
     fn finish(&self, t: f64, sol: Solved) -> LiftedSample {
@@ -348,7 +385,7 @@ impl<'a> Lifter<'a> {
             && sol.residual.is_finite()
             && sol.regularity.is_finite())
         {
-            return LiftedSample::failed(t, "the lift gave non-finite values: the sample is out of range (too large a pose, rate or time step)".into());
+            return LiftedSample::failed(t, LiftStatus::OutOfRange);
         }
         // A bounded SVD (nalgebra's unbounded one may iterate forever on extreme entries).
         let solved = f.clone().try_svd(true, true, f64::EPSILON, 1000).and_then(|svd| svd.solve(&tau, 1e-12).ok());
@@ -357,29 +394,23 @@ impl<'a> Lifter<'a> {
                 let r = (&f * &u - &tau).norm() / tau.norm().max(self.force_floor);
                 (u.as_slice().to_vec(), r)
             }
-            _ => return LiftedSample::failed(t, "the feed-forward inputs could not be computed (least squares did not converge)".into()),
+            _ => return LiftedSample::failed(t, LiftStatus::InputsUnsolved),
         };
         let regular = sol.regularity >= self.options.min_regularity;
         let within = sol.residual <= self.options.tolerance;
-        let message = if !regular {
-            Some(format!(
-                "near-singular lift: regularity {:.2e} < {:.0e}, the unactuated equations barely depend on the shape here (e.g. free fall: no force to orient the robot), so {} is not determined",
-                sol.regularity,
-                self.options.min_regularity,
-                b.shape_name()
-            ))
+        let status = if !regular {
+            LiftStatus::NearSingular { regularity: sol.regularity, min_regularity: self.options.min_regularity, shape: b.shape_name().to_string() }
         } else if !sol.converged || !within {
-            Some(format!("the lift did not converge (residual {:.2e}, tolerance {:.0e})", sol.residual, self.options.tolerance))
+            LiftStatus::Unconverged { residual: sol.residual, tolerance: self.options.tolerance }
         } else {
-            None
+            LiftStatus::Lifted
         };
         LiftedSample {
             t,
             state: Some(LiftedState { q, qd, qdd, inputs, input_residual, shape: sol.shape }),
             residual: Some(sol.residual),
             regularity: Some(sol.regularity),
-            ok: message.is_none(),
-            message,
+            status,
         }
     }
 
@@ -428,7 +459,7 @@ struct Trusted {
 /// trusted samples) and its Newton Jacobian moved in time, falling back to the global search near
 /// the prediction when Newton loses the branch. A sample that converges but lands more than
 /// [`MAX_SHAPE_JUMP`] from the prediction (another root of the shape equation, typically after an
-/// outlier in the plan) is flagged (`ok: false`) and not trusted; the [`REANCHOR_AFTER`]-th such
+/// outlier in the plan) is flagged ([`LiftStatus::Inconsistent`]) and not trusted; the [`REANCHOR_AFTER`]-th such
 /// sample since the last trusted one is trusted: the lift takes the new branch (flagged too, with a
 /// message saying so).
 pub struct LiftStream<'l, 'a> {
@@ -446,10 +477,7 @@ impl LiftStream<'_, '_> {
     pub fn push(&mut self, sample: &FlatSample) -> LiftedSample {
         let lifter = self.lifter;
         if sample.t.is_finite() && sample.t <= self.last_t {
-            return LiftedSample::failed(
-                sample.t,
-                format!("t = {} is not after the previous sample's t = {}: samples must be in increasing time; this one was skipped", sample.t, self.last_t),
-            );
+            return LiftedSample::failed(sample.t, LiftStatus::NotIncreasing { t: sample.t, previous: self.last_t });
         }
         let mut predicted = None;
         let (mut lifted, d) = match &self.last {
@@ -476,35 +504,30 @@ impl LiftStream<'_, '_> {
         if sample.t.is_finite() {
             self.last_t = sample.t;
         }
+        let lifted_ok = lifted.ok();
         let Some(st) = lifted.state.as_mut() else {
             return lifted;
         };
         if let Some(tr) = &self.last {
             lifter.unwrap_continuous(&mut st.q, &tr.q);
         }
-        let mut trust = lifted.ok;
-        if let (Some(p), true) = (predicted, lifted.ok) {
+        let mut trust = lifted_ok;
+        if let (Some(p), true) = (predicted, lifted_ok) {
             let mut jump = st.shape[0] - p;
             if matches!(lifter.ev.bundle.domain, ShapeDomain::Circle) {
                 jump -= TAU * (jump / TAU).round();
             }
             if jump.abs() > MAX_SHAPE_JUMP {
                 self.jumps += 1;
-                let shape = lifter.ev.bundle.shape_name();
+                let shape = lifter.ev.bundle.shape_name().to_string();
                 let from = self.last.as_ref().map_or(f64::NAN, |tr| tr.t);
-                lifted.ok = false;
-                if self.jumps < REANCHOR_AFTER {
+                let value = st.shape[0];
+                lifted.status = if self.jumps < REANCHOR_AFTER {
                     trust = false;
-                    lifted.message = Some(format!(
-                        "inconsistent with its neighbours: {shape} = {:.4}, but the Taylor prediction from the last trusted sample (t = {from}) is {p:.4} (another branch of the shape equation, or an outlier in the plan); not trusted: the next samples continue from t = {from}",
-                        st.shape[0]
-                    ));
+                    LiftStatus::Inconsistent { shape, value, predicted: p, from }
                 } else {
-                    lifted.message = Some(format!(
-                        "{} samples since the last trusted one (t = {from}) disagree with it: the plan has moved to another branch ({shape} = {:.4}, predicted {p:.4}); continuing from this sample",
-                        self.jumps, st.shape[0]
-                    ));
-                }
+                    LiftStatus::BranchChanged { jumps: self.jumps, shape, value, predicted: p, from }
+                };
             }
         }
         if trust {

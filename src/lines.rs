@@ -209,7 +209,7 @@ pub struct LiftCounts {
 
 impl LiftCounts {
     fn add(&mut self, r: &std::result::Result<crate::lift::LiftedSample, String>) {
-        if r.as_ref().is_ok_and(|s| s.ok) {
+        if r.as_ref().is_ok_and(|s| s.ok()) {
             self.ok += 1;
         } else {
             self.flagged += 1;

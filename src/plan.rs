@@ -307,8 +307,8 @@ pub fn lifted_json(bundle: &Bundle, t: f64, r: &Result<LiftedSample, String>) ->
     }
     o.insert("residual".into(), json!(s.residual));
     o.insert("regularity".into(), json!(s.regularity));
-    o.insert("ok".into(), json!(s.ok));
-    if let Some(msg) = &s.message {
+    o.insert("ok".into(), json!(s.ok()));
+    if let Some(msg) = s.message() {
         o.insert("message".into(), json!(msg));
     }
     Value::Object(o)

@@ -344,8 +344,8 @@ fn lift_at_extreme_times_answers_at_once() {
     let samples: Vec<_> = [0.0, 0.1, 1e308, f64::MAX, f64::INFINITY].iter().map(|&t| geoflat::lift::FlatSample::from_derivatives(t, &d)).collect();
     let lifted = lifter.lift(&samples, None);
     assert_eq!(lifted.len(), 5);
-    assert!(lifted[0].ok && lifted[1].ok, "{lifted:?}");
-    assert!(!lifted[4].ok);
+    assert!(lifted[0].ok() && lifted[1].ok(), "{lifted:?}");
+    assert!(!lifted[4].ok());
 }
 
 fn write(name: &str, text: &str) -> String {

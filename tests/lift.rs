@@ -89,7 +89,7 @@ fn check_round_trip(name: &str, ev: &Evaluator, flight: &Flight) {
     let lifted = lifter.lift(&flight.samples, Some(seed));
     let (mut shape_err, mut rate_err, mut input_err) = (0.0f64, 0.0f64, 0.0f64);
     for ((l, x), u) in lifted.iter().zip(&flight.states).zip(&flight.inputs) {
-        assert!(l.ok, "{name}: sample at t = {} not ok: {:?}", l.t, l.message);
+        assert!(l.ok(), "{name}: sample at t = {} not ok: {:?}", l.t, l.message());
         let st = l.state.as_ref().unwrap();
         shape_err = shape_err.max((st.q[sc] - x.q[sc]).abs());
         rate_err = rate_err.max(rel(&st.qd, &x.qd));
@@ -110,7 +110,7 @@ fn check_round_trip(name: &str, ev: &Evaluator, flight: &Flight) {
     let lifted = lifter.lift(&fitted, Some(seed));
     let mut pose_err = 0.0f64;
     for (l, x) in lifted.iter().zip(&flight.states) {
-        assert!(l.ok, "{name}: poses-only sample at t = {} not ok: {:?}", l.t, l.message);
+        assert!(l.ok(), "{name}: poses-only sample at t = {} not ok: {:?}", l.t, l.message());
         pose_err = pose_err.max((l.state.as_ref().unwrap().q[sc] - x.q[sc]).abs());
     }
     println!("{name}: poses only, shape error {pose_err:.2e} rad");
@@ -163,7 +163,7 @@ fn forward_deviation(ev: &Evaluator, amp: [[f64; 2]; 3], seed: f64) -> f64 {
     let samples: Vec<FlatSample> = (0..=2 * steps).map(|k| planned(k as f64 * 0.5 * dt, amp)).collect();
     let lifter = Lifter::new(ev, LiftOptions::default()).unwrap();
     let lifted = lifter.lift(&samples, Some(seed));
-    assert!(lifted.iter().all(|l| l.ok), "{:?}", lifted.iter().find(|l| !l.ok));
+    assert!(lifted.iter().all(|l| l.ok()), "{:?}", lifted.iter().find(|l| !l.ok()));
     let st0 = lifted[0].state.as_ref().unwrap();
     let inputs: Vec<Vec<f64>> = lifted.iter().map(|l| l.state.as_ref().unwrap().inputs.clone()).collect();
     let u = |t: f64| inputs[((t / (0.5 * dt)).round() as usize).min(inputs.len() - 1)].clone();
@@ -207,7 +207,7 @@ fn rocket_heading_is_along_the_specific_force() {
     let lifted = lifter.lift(&samples, None);
     let mut worst = 0.0f64;
     for (l, s) in lifted.iter().zip(&samples) {
-        assert!(l.ok, "{:?}", l.message);
+        assert!(l.ok(), "{:?}", l.message());
         let th = l.state.as_ref().unwrap().q[2];
         let f = [2.0 * s.y[0].c[2], 2.0 * s.y[1].c[2] + 9.81];
         let cross = (th.sin() * f[1] - th.cos() * f[0]) / (f[0].hypot(f[1]));
@@ -233,12 +233,12 @@ fn unliftable_plans_are_flagged_and_the_rest_is_lifted() {
     let lifted: Vec<LiftedSample> = lifter.lift(&samples, None);
     assert_eq!(lifted.len(), samples.len());
     for (k, l) in lifted.iter().enumerate() {
-        let msg = l.message.clone().unwrap_or_default();
+        let msg = l.message().unwrap_or_default();
         match k {
-            10..=14 => assert!(!l.ok && msg.contains("near-singular"), "{k}: {msg}"),
-            20 => assert!(!l.ok && msg.contains("not finite"), "{k}: {msg}"),
-            25 => assert!(!l.ok && msg.contains("increasing time"), "{k}: {msg}"),
-            _ => assert!(l.ok, "{k}: {msg}"),
+            10..=14 => assert!(!l.ok() && msg.contains("near-singular"), "{k}: {msg}"),
+            20 => assert!(!l.ok() && msg.contains("not finite"), "{k}: {msg}"),
+            25 => assert!(!l.ok() && msg.contains("increasing time"), "{k}: {msg}"),
+            _ => assert!(l.ok(), "{k}: {msg}"),
         }
     }
 }

@@ -94,7 +94,7 @@ fn lift_agrees_with_the_library_and_flags_bad_points() {
     let lib = Lifter::new(&ev, LiftOptions::default()).unwrap().lift(&samples, None);
     for (k, l) in lib.iter().enumerate() {
         let st = l.state.as_ref().unwrap();
-        assert!(r.points[k].ok && l.ok);
+        assert!(r.points[k].ok && l.ok());
         assert!((r.joint_trajectory.points[k].positions[0] - st.q[3]).abs() < 1e-12);
         assert!((r.joint_trajectory.points[k].accelerations[0] - st.qdd[3]).abs() < 1e-9);
         assert!((r.base_trajectory.points[k].transforms[0].translation.x - st.q[0]).abs() < 1e-12);

@@ -190,12 +190,12 @@ impl Served {
                         }
                         None => (Vec::new(), f64::NAN),
                     };
-                    if s.ok {
+                    if s.ok() {
                         ok += 1;
                     }
                     LiftPoint {
-                        ok: s.ok,
-                        message: s.message.clone().unwrap_or_default(),
+                        ok: s.ok(),
+                        message: s.message().unwrap_or_default(),
                         residual: s.residual.unwrap_or(f64::NAN),
                         regularity: s.regularity.unwrap_or(f64::NAN),
                         input_residual,
