@@ -5,12 +5,11 @@
 
 use crate::error::{Error, Result, known_names};
 use crate::lie::{Group, Planar};
-use crate::model::planar::{PlanarFrames, rotate};
 use crate::model::urdf::FREE_FLYER_JOINTS;
-use crate::model::{JointKind, Model};
+use crate::model::{Data, JointKind, Model};
 use crate::problem::{ActuatorKind, FreeFlyerKind, Problem, Symmetry, SymmetryKind};
 use crate::real::Real;
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 use num_dual::Dual64;
 
 /// The domain of the (one-dimensional) shape coordinate.
@@ -106,7 +105,7 @@ fn check_gravity(model: &Model, sym: &[usize], g: &Vector3<f64>) -> Result<Vec<S
     let mut basis: Vec<Vector3<f64>> = Vec::new();
     for &c in sym {
         if model.coord_kind(c) == JointKind::Prismatic {
-            let mut a = kin0.axis[c];
+            let mut a = kin0.s[c].fixed_rows::<3>(3).into_owned();
             for b in &basis {
                 a -= *b * b.dot(&a);
             }
@@ -127,9 +126,9 @@ fn check_gravity(model: &Model, sym: &[usize], g: &Vector3<f64>) -> Result<Vec<S
     let mut worst: Option<(usize, f64, Vec<f64>)> = None;
     for trial in 0..4 {
         let q: Vec<f64> = (0..model.nq()).map(|c| ((c * 7 + trial * 13) % 17) as f64 / 17.0 * 2.0 - 1.0 + 0.1 * trial as f64).collect();
-        let kin = model.kinematics(&q);
+        let mut kin = model.kinematics(&q);
         let scale = total_mass * g_perp.norm() * kin.pos.iter().map(|p| p.norm()).fold(1.0, f64::max);
-        let tau = model.inverse_dynamics(&kin, &zeros, &zeros, &g_perp);
+        let tau = model.inverse_dynamics(&mut kin, &zeros, &zeros, &g_perp);
         for &c in sym {
             let r = tau[c].abs() / scale;
             if r > 1e-9 && worst.as_ref().is_none_or(|w| r > w.1) {
@@ -163,7 +162,7 @@ impl Bundle {
         let coord_named = |name: &str, what: &str| -> Result<usize> {
             match model.joint_index(name) {
                 None => Err(Error::UnknownName { kind: "joint", name: name.into(), hint: format!(" in {what}{}", joint_names()) }),
-                Some(j) => model.joints[j].coord.ok_or_else(|| Error::Problem(format!("joint '{name}' in {what} is fixed: it has no motion"))),
+                Some(j) => model.joints[j].coord().ok_or_else(|| Error::Problem(format!("joint '{name}' in {what} is fixed: it has no motion"))),
             }
         };
         // Base coordinates and symmetry coordinates.
@@ -253,7 +252,7 @@ impl Bundle {
                     if sym_revolute.is_some() {
                         return Err(Error::Unsupported("a rotation symmetry joint must come after the translation joints".into()));
                     }
-                    let a = kin.axis[c];
+                    let a = kin.s[c].fixed_rows::<3>(3).into_owned();
                     sym_axes.push([a.x, a.z]);
                 }
                 _ => {
@@ -486,8 +485,8 @@ impl Bundle {
     fn check_inertia(&self) -> Result<()> {
         for s in self.sample_shapes(3) {
             let q = self.configuration(s, &Planar::identity());
-            let kin = self.model.kinematics(&q);
-            let m = self.model.mass_matrix(&kin);
+            let mut kin = self.model.kinematics(&q);
+            let m = self.model.mass_matrix(&mut kin);
             let scale = m.diagonal().max().max(1e-300);
             let ev = m.clone().symmetric_eigen();
             let (imin, vmin) = ev.eigenvalues.iter().enumerate().fold((0, f64::INFINITY), |a, (i, v)| if *v < a.1 { (i, *v) } else { a });
@@ -547,7 +546,8 @@ impl Bundle {
 
     /// Group component of link `link` at configuration `q`: the trivialization that link induces.
     pub fn link_group_component<T: Real>(&self, q: &[T], link: usize) -> Planar<T> {
-        self.group.project(&self.model.planar_link_pose(q, link))
+        let (r, p) = self.model.link_pose(q, link);
+        self.group.project(&planar_pose(&r, &p))
     }
 
     /// Configuration with shape `s` whose reference-link group component is `g`: q = g · q0(s).
@@ -565,59 +565,71 @@ impl Bundle {
 
     /// Generalized forces of all inputs, as columns (nq x inputs).
     pub fn input_matrix<T: Real>(&self, q: &[T]) -> DMatrix<T> {
-        let kin = self.model.kinematics(q);
-        let n = self.n_inputs();
-        let mut f = DMatrix::zeros(self.nq(), n);
-        let mut k = 0;
-        for a in &self.actuators {
-            for inp in &a.inputs {
-                match inp {
-                    Input::Force { link, point, dir } => {
-                        let j = self.model.point_jacobian(&kin, *link, point);
-                        let d = kin.rot[*link] * dir.map(T::c);
-                        f.set_column(k, &(j.transpose() * d));
+        self.input_matrix_at(&self.model.kinematics(q))
+    }
+
+    /// World wrench (moment about the origin first) of input `inp` per unit input, with
+    /// kinematics in `d`, and the link that carries it (None for joint efforts).
+    fn input_wrench<T: Real>(&self, d: &Data<T>, inp: &Input) -> Option<(usize, Vector6<T>)> {
+        match inp {
+            Input::Force { link, point, dir } => {
+                let p = d.pos[*link] + d.rot[*link] * point.map(T::c);
+                let f = d.rot[*link] * dir.map(T::c);
+                let n = p.cross(&f);
+                Some((*link, Vector6::new(n.x, n.y, n.z, f.x, f.y, f.z)))
+            }
+            Input::Torque { link, axis } => {
+                let a = d.rot[*link] * axis.map(T::c);
+                Some((*link, Vector6::new(a.x, a.y, a.z, T::zero(), T::zero(), T::zero())))
+            }
+            Input::Joint { .. } => None,
+        }
+    }
+
+    fn inputs(&self) -> impl Iterator<Item = &Input> {
+        self.actuators.iter().flat_map(|a| a.inputs.iter())
+    }
+
+    /// [`Bundle::input_matrix`] from kinematics in `d`: column entries S_x · W of each input's
+    /// world wrench W over the coordinates x supporting its link.
+    pub fn input_matrix_at<T: Real>(&self, d: &Data<T>) -> DMatrix<T> {
+        let mut f = DMatrix::zeros(self.nq(), self.n_inputs());
+        for (k, inp) in self.inputs().enumerate() {
+            match (inp, self.input_wrench(d, inp)) {
+                (Input::Joint { coord }, _) => f[(*coord, k)] = T::one(),
+                (_, Some((link, w))) => {
+                    for &x in &self.model.support[link] {
+                        f[(x, k)] = d.s[x].dot(&w);
                     }
-                    Input::Torque { link, axis } => {
-                        let j = self.model.angular_jacobian(&kin, *link);
-                        let d = kin.rot[*link] * axis.map(T::c);
-                        f.set_column(k, &(j.transpose() * d));
-                    }
-                    Input::Joint { coord } => f[(*coord, k)] = T::one(),
                 }
-                k += 1;
+                _ => {}
             }
         }
         f
     }
 
-    /// The generalized forces of all inputs from planar frames (same columns as
-    /// [`Bundle::input_matrix`]; the robot is planar, so out-of-plane components contribute nothing).
-    pub fn planar_input_matrix<T: Real>(&self, fr: &PlanarFrames<T>) -> DMatrix<T> {
+    /// ∂F/∂q_k for every coordinate k (`out[k]`), with kinematics in `d`: the wrench moves with its
+    /// link, so ∂(S_x · W)/∂q_k = −(S_k ×ₘ S_x) · W when k moves the link but not S_x.
+    pub fn input_matrix_derivatives_into(&self, d: &Data<f64>, out: &mut [DMatrix<f64>]) {
+        for o in out.iter_mut() {
+            o.fill(0.0);
+        }
         let m = &self.model;
-        let mut f = DMatrix::zeros(self.nq(), self.n_inputs());
-        let mut k = 0;
-        for a in &self.actuators {
-            for inp in &a.inputs {
-                match inp {
-                    Input::Force { link, point, dir } => {
-                        let p = m.planar_point(fr, *link, point);
-                        let d = rotate(fr.angle[*link], [T::c(dir.x), T::c(dir.z)]);
-                        for &c in &m.support[*link] {
-                            let v = m.planar_point_velocity(fr, c, &p);
-                            f[(c, k)] = v[0] * d[0] + v[1] * d[1];
-                        }
+        for (col, inp) in self.inputs().enumerate() {
+            let Some((link, w)) = self.input_wrench(d, inp) else { continue };
+            for &k in &m.support[link] {
+                for &x in &m.support[link] {
+                    if !m.moves(k, x) {
+                        let sk = &d.s[k];
+                        let sx = &d.s[x];
+                        let (a, b, c, e) = (sk.fixed_rows::<3>(0), sk.fixed_rows::<3>(3), sx.fixed_rows::<3>(0), sx.fixed_rows::<3>(3));
+                        let top = a.cross(&c);
+                        let bottom = a.cross(&e) + b.cross(&c);
+                        out[k][(x, col)] = -(top.dot(&w.fixed_rows::<3>(0)) + bottom.dot(&w.fixed_rows::<3>(3)));
                     }
-                    Input::Torque { link, axis } => {
-                        for &c in &m.support[*link] {
-                            f[(c, k)] = T::c(fr.joint_axis[c].angle_rate() * axis.y);
-                        }
-                    }
-                    Input::Joint { coord } => f[(*coord, k)] = T::one(),
                 }
-                k += 1;
             }
         }
-        f
     }
 
     /// Infinitesimal generators of the Lie algebra basis at q (nq x dim G), by dual numbers.

@@ -9,7 +9,6 @@ use crate::bundle::{Bundle, planar_pose};
 use crate::lie::Planar;
 use crate::real::Real;
 use nalgebra::{DMatrix, DVector};
-use num_dual::Dual64;
 
 /// Relative eigenvalue threshold for the rank of Delta.
 pub const RANK_TOL: f64 = 1e-9;
@@ -57,6 +56,18 @@ pub fn ukernel_column(f: &DMatrix<f64>) -> usize {
     best.0
 }
 
+/// Column `col` of ∂P along ∂F = `df` for P = I − F A Fᵀ, A = (FᵀF)⁻¹ (see [`kernel_projector`]):
+/// ∂P = −(∂F B + Bᵀ ∂Fᵀ − Bᵀ (∂Fᵀ F + Fᵀ ∂F) B) with B = A Fᵀ.
+fn kernel_projector_column_derivative(f: &DMatrix<f64>, df: &DMatrix<f64>, col: usize) -> DVector<f64> {
+    let ftf = f.transpose() * f;
+    let a = ftf.clone().try_inverse().unwrap_or_else(|| DMatrix::zeros(ftf.nrows(), ftf.ncols()));
+    let b = &a * f.transpose();
+    let bc = b.column(col).into_owned();
+    let dfr = df.row(col).transpose();
+    let sym = df.transpose() * (f * &bc) + f.transpose() * (df * &bc);
+    -(df * &bc + b.transpose() * dfr - b.transpose() * sym)
+}
+
 /// Euclidean projector onto ker F^T (F: nq x inputs, columns are generalized forces).
 pub fn kernel_projector<T: Real>(f: &DMatrix<T>) -> DMatrix<T> {
     let n = f.nrows();
@@ -78,21 +89,19 @@ impl Bundle {
             t[(i, 0)] = qd[i].eps;
         }
         t.view_mut((0, 1), (n, dim_g)).copy_from(&self.generators(&q));
-        // M, dM/dq_j, F, dF/dq_j by one dual pass per coordinate.
-        let kin = self.model.kinematics(&q);
-        let mm = self.model.mass_matrix(&kin);
-        let f = self.input_matrix(&q);
+        // M, ∂M/∂q_j, F, ∂F/∂q_j in closed form from one kinematics pass (see model::crba).
+        let model = &self.model;
+        let mut kin = model.kinematics(&q);
+        let mut mm = DMatrix::zeros(n, n);
+        model.mass_matrix_into(&mut kin, &mut mm);
+        let mut dm = vec![DMatrix::zeros(n, n); n];
+        model.mass_matrix_derivatives_into(&kin, &mut dm);
+        let f = self.input_matrix_at(&kin);
+        let mut df = vec![DMatrix::zeros(n, f.ncols()); n];
+        self.input_matrix_derivatives_into(&kin, &mut df);
         let col = ukernel_column(&f);
         let x = kernel_projector(&f).column(col).into_owned();
-        let mut dm = Vec::with_capacity(n);
-        let mut dx = Vec::with_capacity(n);
-        for j in 0..n {
-            let qj: Vec<Dual64> = q.iter().enumerate().map(|(i, v)| Dual64::new(*v, if i == j { 1.0 } else { 0.0 })).collect();
-            let kj = self.model.kinematics(&qj);
-            dm.push(self.model.mass_matrix(&kj).map(|v| v.eps));
-            let fj = self.input_matrix(&qj);
-            dx.push(kernel_projector(&fj).column(col).map(|v| v.eps));
-        }
+        let dx: Vec<DVector<f64>> = df.iter().map(|dfj| kernel_projector_column_derivative(&f, dfj, col)).collect();
         // Christoffel symbols of the first kind contracted with X: C_l(j) = Gamma_{l, j i} X^i.
         let minv_rhs = |rhs: &DMatrix<f64>| solve(&mm, rhs).unwrap_or_else(|| DMatrix::zeros(n, rhs.ncols()));
         let mut span = DMatrix::zeros(n, n + 1);
@@ -135,7 +144,7 @@ impl Bundle {
         let ia = metric.view((1, 0), (dim_g, 1)).into_owned();
         let connection = solve(&locked_inertia, &ia).unwrap_or_else(|| DMatrix::zeros(dim_g, 1)).column(0).into_owned();
         let shape_metric = m - ia.column(0).dot(&connection);
-        let c = self.model.com(&kin);
+        let c = model.com(&kin);
         ShapeGeometry { s, q, t, metric, m, locked_inertia, connection, shape_metric, rank_delta, k, com: [c.x, c.z] }
     }
 
@@ -150,4 +159,43 @@ impl Bundle {
         let a = self.group.spatial_velocity(&re, chi.angle.eps, [chi.t[0].eps, chi.t[1].eps]);
         (re, a)
     }
+}
+
+/// The kernel direction N of Fᵀ (F: nq × k generalized-force columns) as a smooth function of F:
+/// for k = nq − 1 the generalized cross product (cofactors, N_i = (−1)ⁱ det F without row i),
+/// otherwise the column of the projector I − F (FᵀF)⁻¹ Fᵀ chosen at the value part.
+pub fn kernel_vector<T: Real>(f: &DMatrix<T>) -> Vec<T> {
+    let (n, k) = f.shape();
+    if k + 1 == n && n <= 4 {
+        // Cofactors by explicit minors (no allocation).
+        return (0..n)
+            .map(|i| {
+                let mut r = [0usize; 3];
+                for (slot, row) in r.iter_mut().zip((0..n).filter(|&row| row != i)) {
+                    *slot = row;
+                }
+                let e = |a: usize, b: usize| f[(r[a], b)];
+                let d = match k {
+                    1 => e(0, 0),
+                    2 => e(0, 0) * e(1, 1) - e(0, 1) * e(1, 0),
+                    _ => {
+                        e(0, 0) * (e(1, 1) * e(2, 2) - e(1, 2) * e(2, 1)) - e(0, 1) * (e(1, 0) * e(2, 2) - e(1, 2) * e(2, 0))
+                            + e(0, 2) * (e(1, 0) * e(2, 1) - e(1, 1) * e(2, 0))
+                    }
+                };
+                if i % 2 == 0 { d } else { -d }
+            })
+            .collect();
+    }
+    if k + 1 == n {
+        return (0..n)
+            .map(|i| {
+                let d = f.clone().remove_row(i).determinant();
+                if i % 2 == 0 { d } else { -d }
+            })
+            .collect();
+    }
+    let p = kernel_projector(f);
+    let col = ukernel_column(&f.map(|x| x.re()));
+    p.column(col).iter().copied().collect()
 }

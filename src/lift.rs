@@ -17,11 +17,11 @@
 
 use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
+use crate::geometry::kernel_vector;
 use crate::jet::Jet;
 use crate::lie::{Group, Planar};
 use crate::map::Evaluator;
 use crate::model::JointKind;
-use crate::model::planar::kernel_vector;
 use crate::real::Real;
 use crate::section::VerdictKind;
 use nalgebra::DMatrix;
@@ -226,9 +226,12 @@ impl<'a> Lifter<'a> {
             c[2] = 0.5 * s[2];
         }
         let q = self.ev.configuration(Jet::new(c), &self.flat_element(y));
-        let frames = b.model.planar_frames(&q);
-        let tau = b.model.inverse_dynamics_along(&frames, &b.gravity);
-        let f = b.planar_input_matrix(&frames);
+        // τ(t) by the RNEA on the jets q(t), q̇(t) = q', q̈(t) = q'' (coefficients k ≤ N − 3 exact).
+        let qd: Vec<Jet<N>> = q.iter().map(|x| x.shift()).collect();
+        let qdd: Vec<Jet<N>> = qd.iter().map(|x| x.shift()).collect();
+        let mut data = b.model.kinematics(&q);
+        let tau = b.model.inverse_dynamics(&mut data, &qd, &qdd, &b.gravity);
+        let f = b.input_matrix(&q);
         let n = kernel_vector(&f);
         let tau_re: Vec<f64> = tau.iter().map(|x| x.re()).collect();
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();

@@ -166,12 +166,12 @@ fn mass_matrix(model: &Model, line: &str) -> std::result::Result<Value, String> 
         Ok(Some(r))
     };
     let q = vector("q")?.ok_or_else(|| format!("`q` ({n} numbers in the order of `coordinates`) is required"))?;
-    let kin = model.kinematics(&q);
-    let m = model.mass_matrix(&kin);
+    let mut kin = model.kinematics(&q);
+    let m = model.mass_matrix(&mut kin);
     let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| m.row(i).iter().cloned().collect()).collect();
     Ok(match (vector("qd")?, vector("qdd")?) {
         (Some(qd), Some(qdd)) => {
-            let tau = model.inverse_dynamics(&kin, &qd, &qdd, &nalgebra::Vector3::new(0.0, 0.0, -9.81));
+            let tau = model.inverse_dynamics(&mut kin, &qd, &qdd, &nalgebra::Vector3::new(0.0, 0.0, -9.81));
             json!({"M": rows, "tau": tau.as_slice()})
         }
         (None, None) => json!({"M": rows}),

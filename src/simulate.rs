@@ -44,11 +44,11 @@ impl<'a> Simulator<'a> {
                 b.n_inputs()
             )));
         }
-        let kin = b.model.kinematics(q);
+        let mut kin = b.model.kinematics(q);
         let tau = b.input_matrix(q) * DVector::from_column_slice(u);
         let qdd = b
             .model
-            .forward_dynamics(&kin, qd, &tau, &b.gravity)
+            .forward_dynamics(&mut kin, qd, &tau, &b.gravity)
             .ok_or_else(|| Error::Numerical("the mass matrix is not positive definite at this configuration".into()))?;
         Ok(qdd.as_slice().to_vec())
     }

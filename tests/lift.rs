@@ -258,8 +258,8 @@ fn simulator_conserves_energy_and_motion_jets_match_the_integrator() {
     let sim = Simulator::new(b);
     let x0 = State { t: 0.0, q: vec![0.1, 0.2, 0.3, 0.9], qd: vec![0.4, -0.2, 1.0, -2.0] };
     let energy = |x: &State| {
-        let kin = b.model.kinematics(&x.q);
-        let m = b.model.mass_matrix(&kin);
+        let mut kin = b.model.kinematics(&x.q);
+        let m = b.model.mass_matrix(&mut kin);
         let v = nalgebra::DVector::from_column_slice(&x.qd);
         0.5 * v.dot(&(&m * &v)) + b.model.potential(&kin, &b.gravity)
     };

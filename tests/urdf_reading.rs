@@ -39,7 +39,7 @@ fn same_model(a: &Model, b: &Model) {
     }
     for (x, y) in a.joints.iter().zip(&b.joints) {
         assert_eq!(x.name, y.name);
-        assert_eq!((x.kind, x.parent, x.child, x.coord, x.is_virtual), (y.kind, y.parent, y.child, y.coord, y.is_virtual), "joint {}", x.name);
+        assert_eq!((x.kind, x.parent, x.child, x.coord(), x.is_virtual), (y.kind, y.parent, y.child, y.coord(), y.is_virtual), "joint {}", x.name);
         assert_eq!((x.origin_rot, x.origin_pos, x.axis, x.limits), (y.origin_rot, y.origin_pos, y.axis, y.limits), "joint {}", x.name);
     }
     assert_eq!(a.support, b.support);

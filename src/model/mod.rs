@@ -3,16 +3,30 @@
 //! over the scalar (`T: Real`) so that dual numbers differentiate them exactly.
 //!
 //! Conventions: world frame fixed, gravity given in it; link frames as in the URDF (child frame =
-//! parent frame · joint origin · joint motion, axis in the joint frame); one generalized coordinate
-//! per revolute / continuous (rad) / prismatic (m) joint, in tree order. A planar free-flyer is three
-//! virtual joints `free_flyer_x`, `free_flyer_z` (prismatic) and `free_flyer_pitch` (continuous about
-//! +y) between a virtual `world` link and the URDF root.
+//! parent frame · joint origin · joint motion, axis in the joint frame). Each joint has `nq`
+//! configuration coordinates at `idx_q` and `nv` velocity coordinates at `idx_v`, in tree order
+//! (Pinocchio's layout): one each for a revolute / continuous (rad) or prismatic (m) joint, none
+//! for a fixed one, three (x, z, pitch; q̇ = v) for a planar joint in its frame's x–z plane, and
+//! seven (translation, unit quaternion x, y, z, w) with six velocities (linear, angular, in the
+//! child frame) for a floating joint. A planar free-flyer is three virtual joints `free_flyer_x`,
+//! `free_flyer_z` (prismatic) and `free_flyer_pitch` (continuous about +y) between a virtual `world`
+//! link and the URDF root; a spatial one is one floating joint `free_flyer`.
+//!
+//! [`Model`] is immutable; [`Data`] is the reusable workspace of the algorithms, one per file:
+//! [`kinematics`] (poses and motion subspaces), [`crba`] (mass matrix and its derivatives),
+//! [`rnea`] (inverse and forward dynamics), [`jacobian`] (point and angular Jacobians), [`com`]
+//! (centre of mass, momentum, gravity). Spatial vectors are in the world frame at the world origin,
+//! angular part first (Featherstone's ordering).
 
-mod dynamics;
-pub mod planar;
+pub mod com;
+pub mod crba;
+pub mod jacobian;
+pub mod kinematics;
+pub mod rnea;
+mod spatial;
 pub mod urdf;
 
-pub use dynamics::Kinematics;
+pub use kinematics::{Data, axis_angle};
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -23,6 +37,11 @@ pub enum JointKind {
     Continuous,
     Prismatic,
     Fixed,
+    /// Translation along the joint frame's x and z and rotation about its y: q = (x, z, pitch).
+    Planar,
+    /// Translation and rotation in space: q = (x, y, z, qx, qy, qz, qw) with a unit quaternion
+    /// (normalized when used), v = (linear, angular velocity in the child frame).
+    Floating,
 }
 
 impl JointKind {
@@ -33,6 +52,18 @@ impl JointKind {
             JointKind::Continuous => "continuous",
             JointKind::Prismatic => "prismatic",
             JointKind::Fixed => "fixed",
+            JointKind::Planar => "planar",
+            JointKind::Floating => "floating",
+        }
+    }
+
+    /// Numbers of configuration and velocity coordinates (nq, nv).
+    pub fn dims(self) -> (usize, usize) {
+        match self {
+            JointKind::Revolute | JointKind::Continuous | JointKind::Prismatic => (1, 1),
+            JointKind::Fixed => (0, 0),
+            JointKind::Planar => (3, 3),
+            JointKind::Floating => (7, 6),
         }
     }
 }
@@ -65,12 +96,23 @@ pub struct Joint {
     pub axis: Vector3<f64>,
     /// Position limits (lower, upper) for revolute and prismatic joints.
     pub limits: Option<(f64, f64)>,
-    /// Index of its generalized coordinate (None for fixed joints).
-    pub coord: Option<usize>,
+    /// Numbers of its configuration and velocity coordinates and the index of the first of each.
+    pub nq: usize,
+    pub nv: usize,
+    pub idx_q: usize,
+    pub idx_v: usize,
     /// Added by geoflat (free-flyer), not in the URDF.
     pub is_virtual: bool,
     /// Line of its `<joint>` in the URDF (None for virtual joints).
     pub line: Option<u32>,
+}
+
+impl Joint {
+    /// Index of its generalized coordinate for a one-coordinate joint (None for fixed joints; the
+    /// first coordinate of a planar or floating joint).
+    pub fn coord(&self) -> Option<usize> {
+        (self.nq > 0).then_some(self.idx_q)
+    }
 }
 
 /// The immutable model. Links are stored parents-first (`links[0]` is the root).
@@ -79,16 +121,51 @@ pub struct Model {
     pub name: String,
     pub links: Vec<Link>,
     pub joints: Vec<Joint>,
-    /// Joint index of each generalized coordinate, in tree order.
+    /// Joint index of each configuration coordinate, in tree order.
     pub coords: Vec<usize>,
-    /// For each link, the coordinates on the path from the root to it (ascending).
+    /// Joint index of each velocity coordinate, in tree order.
+    pub dofs: Vec<usize>,
+    /// Name of each configuration coordinate: the joint's for one-coordinate joints, with a
+    /// suffix (`_x`, `_z`, `_pitch`; `_x` … `_qw`) for planar and floating joints.
+    pub coord_names: Vec<String>,
+    /// For each link, the velocity coordinates on the path from the root to it (ascending).
     pub support: Vec<Vec<usize>>,
 }
 
 impl Model {
-    /// Number of generalized coordinates.
+    /// Assemble a model from links (parents first) and joints whose `nq`, `nv` are set: fills
+    /// `idx_q`, `idx_v`, the coordinate lists and the supports.
+    pub fn new(name: String, links: Vec<Link>, mut joints: Vec<Joint>) -> Model {
+        let (mut coords, mut dofs, mut coord_names) = (Vec::new(), Vec::new(), Vec::new());
+        let mut support = vec![Vec::new(); links.len()];
+        for li in 0..links.len() {
+            let Some(ji) = links[li].parent_joint else { continue };
+            let j = &mut joints[ji];
+            (j.nq, j.nv) = j.kind.dims();
+            j.idx_q = coords.len();
+            j.idx_v = dofs.len();
+            coords.extend(std::iter::repeat_n(ji, j.nq));
+            dofs.extend(std::iter::repeat_n(ji, j.nv));
+            match j.kind {
+                JointKind::Planar => coord_names.extend(["x", "z", "pitch"].map(|s| format!("{}_{s}", j.name))),
+                JointKind::Floating => coord_names.extend(["x", "y", "z", "qx", "qy", "qz", "qw"].map(|s| format!("{}_{s}", j.name))),
+                _ => coord_names.extend(std::iter::repeat_n(j.name.clone(), j.nq)),
+            }
+            let mut s = support[j.parent].clone();
+            s.extend(j.idx_v..j.idx_v + j.nv);
+            support[li] = s;
+        }
+        Model { name, links, joints, coords, dofs, coord_names, support }
+    }
+
+    /// Number of configuration coordinates.
     pub fn nq(&self) -> usize {
         self.coords.len()
+    }
+
+    /// Number of velocity coordinates.
+    pub fn nv(&self) -> usize {
+        self.dofs.len()
     }
 
     pub fn link_index(&self, name: &str) -> Option<usize> {
@@ -101,11 +178,11 @@ impl Model {
 
     /// Coordinate index of the joint named `name`, if it is movable.
     pub fn coord_of_joint(&self, name: &str) -> Option<usize> {
-        self.joint_index(name).and_then(|j| self.joints[j].coord)
+        self.joint_index(name).and_then(|j| self.joints[j].coord())
     }
 
     pub fn coord_name(&self, c: usize) -> &str {
-        &self.joints[self.coords[c]].name
+        &self.coord_names[c]
     }
 
     pub fn coord_kind(&self, c: usize) -> JointKind {
@@ -176,6 +253,7 @@ impl Model {
                         a.z
                     ));
                 }
+                JointKind::Floating => return Err(format!("{} is floating: it moves in space", at())),
                 JointKind::Prismatic if a.dot(&y).abs() > tol => {
                     return Err(format!(
                         "{} (prismatic) slides along ({:.3}, {:.3}, {:.3}): prismatic axes of a planar robot are perpendicular to y",
@@ -223,12 +301,10 @@ impl Model {
         }
         let mut new_index = vec![usize::MAX; n];
         let mut links = Vec::new();
-        let mut support = Vec::new();
         for li in 0..n {
             if !prunable[li] {
                 new_index[li] = links.len();
                 links.push(self.links[li].clone());
-                support.push(self.support[li].clone());
             }
         }
         let mut joints = Vec::new();
@@ -245,8 +321,7 @@ impl Model {
         for l in &mut links {
             l.parent_joint = l.parent_joint.map(|j| new_joint[j]);
         }
-        let coords = self.coords.iter().map(|&j| new_joint[j]).collect();
-        Model { name: self.name.clone(), links, joints, coords, support }
+        Model::new(self.name.clone(), links, joints)
     }
 }
 

@@ -77,3 +77,38 @@ impl Lcg {
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
 }
+
+/// A random 3-D tree: revolute, continuous and prismatic joints about random axes, random offsets,
+/// rotations and inertias (the root link is the body).
+pub fn spatial_tree(rng: &mut Lcg, n: usize) -> String {
+    let inertial = |rng: &mut Lcg| {
+        let a = [0.05 + 0.04 * rng.next(), 0.05 + 0.04 * rng.next(), 0.05 + 0.04 * rng.next()];
+        format!(
+            r#"<inertial><origin xyz="{} {} {}" rpy="{} {} {}"/><mass value="{}"/><inertia ixx="{}" ixy="0" ixz="0" iyy="{}" iyz="0" izz="{}"/></inertial>"#,
+            0.2 * rng.next(),
+            0.2 * rng.next(),
+            0.2 * rng.next(),
+            rng.next(),
+            rng.next(),
+            rng.next(),
+            1.0 + 0.5 * rng.next(),
+            a[1] + a[2],
+            a[0] + a[2],
+            a[0] + a[1]
+        )
+    };
+    let mut links = vec![format!(r#"<link name="base_link">{}</link>"#, inertial(rng))];
+    let mut joints = Vec::new();
+    for i in 0..n {
+        let parent = if i == 0 { "base_link".to_string() } else { format!("l{}", (rng.next().abs() * i as f64) as usize) };
+        let kind = ["revolute", "continuous", "prismatic"][((rng.next() + 1.0) * 1.5) as usize % 3];
+        let lim = if kind == "continuous" { "" } else { r#"<limit lower="-3" upper="3" effort="1" velocity="1"/>"# };
+        links.push(format!(r#"<link name="l{i}">{}</link>"#, inertial(rng)));
+        joints.push(format!(
+            r#"<joint name="j{i}" type="{kind}"><parent link="{parent}"/><child link="l{i}"/><origin xyz="{} {} {}" rpy="{} {} {}"/><axis xyz="{} {} {}"/>{lim}</joint>"#,
+            0.3 * rng.next(), 0.3 * rng.next(), 0.3 * rng.next(), rng.next(), rng.next(), rng.next(),
+            rng.next(), rng.next(), 0.5 + rng.next()
+        ));
+    }
+    format!("<robot name=\"spatial_tree\">{}{}</robot>", links.join(""), joints.join(""))
+}

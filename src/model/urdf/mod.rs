@@ -23,7 +23,8 @@ use xml::{RawJoint, RawJointKind, RawLink, RawRobot};
 pub enum FreeFlyer {
     /// x–z plane translation and rotation about +y: virtual joints free_flyer_x/z/pitch.
     Planar,
-    /// Translation and rotation in space (SE(3)); not modelled by this version.
+    /// Translation and rotation in space (SE(3)): one floating joint `free_flyer` (see
+    /// [`read_spatial`]; the solver does not take it yet).
     Spatial,
 }
 
@@ -67,6 +68,18 @@ pub fn parse(text: &str, free_flyer: Option<FreeFlyer>) -> Result<Model> {
 pub fn read(text: &str, request: BaseRequest) -> Result<Urdf> {
     let raw = xml::read(text)?;
     from_raw(raw, request)
+}
+
+/// Name of the spatial free-flyer's floating joint (coordinates `free_flyer_x` … `free_flyer_qw`).
+pub const SPATIAL_FREE_FLYER_JOINT: &str = "free_flyer";
+
+/// Parse URDF text into a model with a spatial free-flyer: one floating joint `free_flyer` from a
+/// virtual `world` to the body (the child of a floating / planar root joint, or the root link),
+/// whose coordinates are the body's pose in the world. For the dynamics of SE(3) robots; the
+/// solver takes planar robots only.
+pub fn read_spatial(text: &str) -> Result<Urdf> {
+    let raw = xml::read(text)?;
+    build(raw, BaseRequest::FreeFlyer(FreeFlyer::Spatial), true)
 }
 
 /// Smallest mass accepted for a link that has one (kg); below it a mass is a units slip, and a
@@ -136,7 +149,11 @@ fn check_origin(o: &xml::Origin, what: &dyn Fn() -> String) -> Result<()> {
 }
 
 /// Build the model from a read URDF.
-pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
+pub fn from_raw(raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
+    build(raw, request, false)
+}
+
+fn build(mut raw: RawRobot, request: BaseRequest, spatial: bool) -> Result<Urdf> {
     let mut warnings = std::mem::take(&mut raw.warnings);
     if raw.links.is_empty() {
         return Err(Error::Urdf("the URDF has no links".into()));
@@ -258,22 +275,42 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
         }
         (BaseRequest::Joints | BaseRequest::FromUrdf, None) => (None, root, None),
     };
-    if free_flyer == Some(FreeFlyer::Spatial) {
+    if free_flyer == Some(FreeFlyer::Spatial) && !spatial {
         return Err(Error::Unsupported(
             "spatial free-flyers (SE(3) symmetry) are not supported by this version: it solves planar robots (x–z plane); declare `base: {free_flyer: planar}` to solve the robot's motion in the x–z plane".into(),
         ));
     }
     let mut links: Vec<Link> = Vec::new();
     let mut joints: Vec<Joint> = Vec::new();
-    let mut coords: Vec<usize> = Vec::new();
-    let mut support: Vec<Vec<usize>> = Vec::new();
+    let joint = |name: &str, kind, parent, child, axis| Joint {
+        name: name.into(),
+        kind,
+        parent,
+        child,
+        origin_rot: Matrix3::identity(),
+        origin_pos: Vector3::zeros(),
+        axis,
+        limits: None,
+        nq: 0,
+        nv: 0,
+        idx_q: 0,
+        idx_v: 0,
+        is_virtual: true,
+        line: None,
+    };
+    let virtual_link = |name: String, parent_joint| Link { name, mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros(), parent_joint, line: None };
+    if free_flyer.is_some() && raw.links[body].name == "world" {
+        return Err(Error::Urdf(format!(
+            "{} is the root and holds the robot by joints: a free-flyer needs the robot's body as the root (or a floating joint from `world` to it)",
+            where_link(&raw.links[body])
+        )));
+    }
+    if free_flyer == Some(FreeFlyer::Spatial) {
+        links.push(virtual_link("world".into(), None));
+        links.push(virtual_link(raw.links[body].name.clone(), Some(0)));
+        joints.push(joint(SPATIAL_FREE_FLYER_JOINT, JointKind::Floating, 0, 1, Vector3::z()));
+    }
     if free_flyer == Some(FreeFlyer::Planar) {
-        if raw.links[body].name == "world" {
-            return Err(Error::Urdf(format!(
-                "{} is the root and holds the robot by joints: a free-flyer needs the robot's body as the root (or a floating joint from `world` to it)",
-                where_link(&raw.links[body])
-            )));
-        }
         if let Some(ji) = replaced {
             let j = &raw.joints[ji];
             if j.origin != xml::Origin::default() {
@@ -296,27 +333,12 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
         }
         let axes = [Vector3::x(), Vector3::z(), Vector3::y()];
         let kinds = [JointKind::Prismatic, JointKind::Prismatic, JointKind::Continuous];
-        links.push(Link { name: "world".into(), mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros(), parent_joint: None, line: None });
-        support.push(Vec::new());
+        links.push(virtual_link("world".into(), None));
         for (k, name) in FREE_FLYER_JOINTS.iter().enumerate() {
             let child = links.len();
             let link_name = if k < 2 { format!("free_flyer_link_{k}") } else { raw.links[body].name.clone() };
-            links.push(Link { name: link_name, mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros(), parent_joint: Some(joints.len()), line: None });
-            coords.push(joints.len());
-            support.push((0..=k).collect());
-            joints.push(Joint {
-                name: (*name).into(),
-                kind: kinds[k],
-                parent: child - 1,
-                child,
-                origin_rot: Matrix3::identity(),
-                origin_pos: Vector3::zeros(),
-                axis: axes[k],
-                limits: None,
-                coord: Some(k),
-                is_virtual: true,
-                line: None,
-            });
+            links.push(virtual_link(link_name, Some(joints.len())));
+            joints.push(joint(name, kinds[k], child - 1, child, axes[k]));
         }
     }
     // Breadth-first from the body: parents before children; replaced joints and the links above
@@ -336,7 +358,6 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
             idx
         } else {
             links.push(Link { name: l.name.clone(), mass, com, inertia, parent_joint: None, line });
-            support.push(Vec::new());
             links.len() - 1
         };
         model_index[ul] = Some(mi);
@@ -375,15 +396,6 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
                 }
                 _ => None,
             };
-            let coord = if kind == JointKind::Fixed {
-                None
-            } else {
-                coords.push(joints.len());
-                Some(coords.len() - 1)
-            };
-            let mut sup = support[parent].clone();
-            sup.extend(coord);
-            support[mi] = sup;
             links[mi].parent_joint = Some(joints.len());
             joints.push(Joint {
                 name: j.name.clone(),
@@ -394,7 +406,10 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
                 origin_pos: Vector3::from(j.origin.xyz),
                 axis: if an > 0.0 { axis / an } else { Vector3::x() },
                 limits,
-                coord,
+                nq: 0,
+                nv: 0,
+                idx_q: 0,
+                idx_v: 0,
                 is_virtual: false,
                 line: Some(j.line),
             });
@@ -405,7 +420,7 @@ pub fn from_raw(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
             }
         }
     }
-    let model = Model { name: raw.name.clone(), links, joints, coords, support };
+    let model = Model::new(raw.name.clone(), links, joints);
     if model.total_mass() <= 0.0 {
         let massless: Vec<&str> = raw.links.iter().map(|l| l.name.as_str()).take(10).collect();
         return Err(Error::Urdf(format!(
