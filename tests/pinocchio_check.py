@@ -1,11 +1,58 @@
 """Cross-check geoflat's mass matrix (CRBA) and inverse dynamics (RNEA) against Pinocchio on the shipped URDFs and on random
-trees, at random configurations. Usage: python pinocchio_check.py GEOFLAT_BINARY WORKDIR."""
+trees, at random configurations. Usage: python pinocchio_check.py GEOFLAT_BINARY WORKDIR; or python pinocchio_check.py
+--floating JSON for models with a floating base (see check_floating)."""
 import json, subprocess, sys, os
 import numpy as np
 import pinocchio as pin
 
-geoflat, work = sys.argv[1], sys.argv[2]
 rng = np.random.default_rng(1)
+
+def check_floating(path):
+    """geoflat's spatial free-flyer models (written by tests/pinocchio.rs: URDFs whose root link is
+    the body, configurations, and geoflat's link poses, M and tau) against Pinocchio with a
+    JointModelFreeFlyer root (same q = (x, y, z, qx, qy, qz, qw) and v = (linear, angular) in the
+    body frame)."""
+    robots = json.load(open(path))
+    worst = {"pose": 0.0, "M": 0.0, "tau": 0.0}
+    for r in robots:
+        model = pin.buildModelFromUrdf(r["urdf"], pin.JointModelFreeFlyer())
+        data = model.createData()
+        for c in r["cases"]:
+            q, v, a = (np.array(c[k]) for k in ("q", "v", "a"))
+            qp, vp, ap = pin.neutral(model), np.zeros(model.nv), np.zeros(model.nv)
+            perm = np.zeros(len(v), dtype=int)
+            for j in r["joints"]:
+                pj = model.joints[model.getJointId("root_joint" if j["kind"] == "floating" else j["name"])]
+                if j["kind"] == "floating":
+                    qp[pj.idx_q:pj.idx_q + 7] = q[j["idx_q"]:j["idx_q"] + 7]
+                elif pj.nq == 2:  # continuous: (cos, sin)
+                    qp[pj.idx_q], qp[pj.idx_q + 1] = np.cos(q[j["idx_q"]]), np.sin(q[j["idx_q"]])
+                else:
+                    qp[pj.idx_q] = q[j["idx_q"]]
+                for k in range(pj.nv):
+                    perm[j["idx_v"] + k] = pj.idx_v + k
+            vp[perm], ap[perm] = v, a
+            pin.framesForwardKinematics(model, data, qp)
+            for name, pose in c["poses"].items():
+                f = data.oMf[model.getFrameId(name, pin.BODY)]
+                R = np.array(pose["R"]).reshape(3, 3)
+                worst["pose"] = max(worst["pose"], np.abs(R - f.rotation).max(), np.abs(np.array(pose["p"]) - f.translation).max())
+            M = pin.crba(model, data, qp)
+            M = (np.triu(M) + np.triu(M, 1).T)[np.ix_(perm, perm)]
+            worst["M"] = max(worst["M"], np.abs(np.array(c["M"]) - M).max() / np.abs(M).max())
+            tau = pin.rnea(model, data, qp, vp, ap)[perm]
+            worst["tau"] = max(worst["tau"], np.abs(np.array(c["tau"]) - tau).max() / max(np.abs(tau).max(), 1e-12))
+    print(f"floating base: {len(robots)} robots, max difference poses {worst['pose']:.2e}, M {worst['M']:.2e} (relative), tau {worst['tau']:.2e} (relative)")
+    bad = {k: w for k, w in worst.items() if w > 1e-10}
+    if bad:
+        raise SystemExit(f"floating base differs from Pinocchio: {bad}")
+    print("ok")
+
+if sys.argv[1] == "--floating":
+    check_floating(sys.argv[2])
+    sys.exit(0)
+
+geoflat, work = sys.argv[1], sys.argv[2]
 
 def random_tree(n):
     links = ['<link name="world"/>']
