@@ -56,16 +56,21 @@ pub fn ukernel_column(f: &DMatrix<f64>) -> usize {
     best.0
 }
 
-/// Column `col` of ∂P along ∂F = `df` for P = I − F A Fᵀ, A = (FᵀF)⁻¹ (see [`kernel_projector`]):
-/// ∂P = −(∂F B + Bᵀ ∂Fᵀ − Bᵀ (∂Fᵀ F + Fᵀ ∂F) B) with B = A Fᵀ.
-fn kernel_projector_column_derivative(f: &DMatrix<f64>, df: &DMatrix<f64>, col: usize) -> DVector<f64> {
+/// Column `col` of ∂P along each ∂F in `df` for P = I − F A Fᵀ, A = (FᵀF)⁻¹ (see
+/// [`kernel_projector`]): ∂P = −(∂F B + Bᵀ ∂Fᵀ − Bᵀ (∂Fᵀ F + Fᵀ ∂F) B) with B = A Fᵀ.
+fn kernel_projector_column_derivatives(f: &DMatrix<f64>, df: &[DMatrix<f64>], col: usize) -> Vec<DVector<f64>> {
     let ftf = f.transpose() * f;
     let a = ftf.clone().try_inverse().unwrap_or_else(|| DMatrix::zeros(ftf.nrows(), ftf.ncols()));
     let b = &a * f.transpose();
     let bc = b.column(col).into_owned();
-    let dfr = df.row(col).transpose();
-    let sym = df.transpose() * (f * &bc) + f.transpose() * (df * &bc);
-    -(df * &bc + b.transpose() * dfr - b.transpose() * sym)
+    let fbc = f * &bc;
+    df.iter()
+        .map(|dfj| {
+            let dbc = dfj * &bc;
+            let sym = dfj.tr_mul(&fbc) + f.tr_mul(&dbc);
+            -(dbc + b.tr_mul(&(dfj.row(col).transpose() - sym)))
+        })
+        .collect()
 }
 
 /// Euclidean projector onto ker F^T (F: nq x inputs, columns are generalized forces).
@@ -101,7 +106,7 @@ impl Bundle {
         self.input_matrix_derivatives_into(&kin, &mut df);
         let col = ukernel_column(&f);
         let x = kernel_projector(&f).column(col).into_owned();
-        let dx: Vec<DVector<f64>> = df.iter().map(|dfj| kernel_projector_column_derivative(&f, dfj, col)).collect();
+        let dx = kernel_projector_column_derivatives(&f, &df, col);
         // Christoffel symbols of the first kind contracted with X: C_l(j) = Gamma_{l, j i} X^i.
         let minv_rhs = |rhs: &DMatrix<f64>| solve(&mm, rhs).unwrap_or_else(|| DMatrix::zeros(n, rhs.ncols()));
         let mut span = DMatrix::zeros(n, n + 1);

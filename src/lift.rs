@@ -231,7 +231,7 @@ impl<'a> Lifter<'a> {
         let qdd: Vec<Jet<N>> = qd.iter().map(|x| x.shift()).collect();
         let mut data = b.model.kinematics(&q);
         let tau = b.model.inverse_dynamics(&mut data, &qd, &qdd, &b.gravity);
-        let f = b.input_matrix(&q);
+        let f = b.input_matrix_at(&data);
         let n = kernel_vector(&f);
         let tau_re: Vec<f64> = tau.iter().map(|x| x.re()).collect();
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();

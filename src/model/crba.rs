@@ -12,22 +12,24 @@
 use super::spatial::{Inertia, cross_motion};
 use super::{Data, Model};
 use crate::real::Real;
-use nalgebra::{DMatrix, Matrix3};
+use nalgebra::DMatrix;
 
 impl Model {
-    /// World inertias of every link and the composite inertias of every subtree, into `d`
-    /// (kinematics must be current).
-    pub(super) fn composite_inertias<T: Real>(&self, d: &mut Data<T>) {
+    /// World inertias of every link into `d` (kinematics must be current).
+    pub(super) fn link_inertias<T: Real>(&self, d: &mut Data<T>) {
         for (li, l) in self.links.iter().enumerate() {
-            d.inertia[li] = if l.mass == 0.0 && l.inertia == Matrix3::zeros() {
+            d.inertia[li] = if l.is_massless() {
                 Inertia::zero() // a massless frame (common: sensor, tool and world links)
             } else {
-                let r = d.rot[li];
-                let c = d.pos[li] + r * l.com.map(T::c);
-                Inertia::from_com(T::c(l.mass), &c, &(r * l.inertia.map(T::c) * r.transpose()))
+                Inertia::of_link(l.mass, &l.com, &l.inertia, &d.rot[li], &d.pos[li])
             };
-            d.composite[li] = d.inertia[li];
         }
+    }
+
+    /// World inertias of every link and the composite inertias of every subtree, into `d`.
+    pub(super) fn composite_inertias<T: Real>(&self, d: &mut Data<T>) {
+        self.link_inertias(d);
+        d.composite.copy_from_slice(&d.inertia);
         for li in (1..self.links.len()).rev() {
             if let Some(ji) = self.links[li].parent_joint {
                 let add = d.composite[li];
@@ -67,34 +69,56 @@ impl Model {
         for o in out.iter_mut() {
             o.fill(T::zero());
         }
-        let child = |k: usize| self.joints[self.dofs[k]].child;
-        // a's joint is b's or on the path to it.
-        let above = |a: usize, b: usize| self.support[child(b)].contains(&a);
-        let on_path = |a: usize, b: usize| above(a, b) || above(b, a);
+        let child: Vec<usize> = self.dofs.iter().map(|&j| self.joints[j].child).collect();
+        let depth: Vec<usize> = child.iter().map(|&c| self.support[c].len()).collect();
+        // above[a n + b]: a's joint is b's or on the path to it; moves as in Model::moves.
+        let mut above = vec![false; n * n];
+        let mut moves = vec![false; n * n];
+        for b in 0..n {
+            for &a in &self.support[child[b]] {
+                above[a * n + b] = true;
+            }
+            for a in 0..n {
+                moves[a * n + b] = self.moves(a, b);
+            }
+        }
+        let on_path = |a: usize, b: usize| above[a * n + b] || above[b * n + a];
+        // ics[x n + y] = I^c(child of x) S_y, cross[k n + i] = S_k ×ₘ S_i.
+        let mut ics = vec![nalgebra::Vector6::zeros(); n * n];
+        let mut cross = vec![nalgebra::Vector6::zeros(); n * n];
+        for x in 0..n {
+            for y in 0..n {
+                if on_path(x, y) {
+                    ics[x * n + y] = d.composite[child[x]].apply(&d.s[y]);
+                    cross[x * n + y] = cross_motion(&d.s[x], &d.s[y]);
+                }
+            }
+        }
         for k in 0..n {
             for i in 0..n {
                 if !on_path(k, i) {
                     continue;
                 }
-                let ki = cross_motion(&d.s[k], &d.s[i]);
-                let mi = self.moves(k, i);
+                let mi = moves[k * n + i];
                 for j in 0..=i {
-                    if !on_path(k, j) || !on_path(i, j) {
-                        continue;
-                    }
-                    let mj = self.moves(k, j);
-                    if mi && mj {
+                    let mj = moves[k * n + j];
+                    if (mi && mj) || !on_path(k, j) || !on_path(i, j) {
                         continue;
                     }
                     // The links moved by all three: the subtree of the deepest one's joint.
-                    let deepest = [i, j, k].into_iter().max_by_key(|&x| self.support[child(x)].len()).unwrap_or(k);
-                    let ic = &d.composite[child(deepest)];
+                    let deepest = if depth[k] >= depth[i].max(depth[j]) {
+                        k
+                    } else if depth[i] >= depth[j] {
+                        i
+                    } else {
+                        j
+                    };
                     let mut v = T::zero();
                     if !mi {
-                        v -= ki.dot(&ic.apply(&d.s[j]));
+                        v -= cross[k * n + i].dot(&ics[deepest * n + j]);
                     }
                     if !mj {
-                        v -= cross_motion(&d.s[k], &d.s[j]).dot(&ic.apply(&d.s[i]));
+                        v -= cross[k * n + j].dot(&ics[deepest * n + i]);
                     }
                     out[k][(i, j)] = v;
                     out[k][(j, i)] = v;

@@ -63,6 +63,26 @@ pub fn axis_angle<T: Real>(axis: &Vector3<f64>, angle: T) -> Matrix3<T> {
     Matrix3::identity() + kx * s + kx * kx * (T::one() - c)
 }
 
+/// `r` · Rot(axis, angle): by columns for an axis along ±x, ±y or ±z (most URDF joints), else
+/// by Rodrigues.
+#[inline]
+fn rotated<T: Real>(r: &Matrix3<T>, axis: &Vector3<f64>, angle: T) -> Matrix3<T> {
+    let i = match (axis.x != 0.0, axis.y != 0.0, axis.z != 0.0) {
+        (true, false, false) => 0,
+        (false, true, false) => 1,
+        (false, false, true) => 2,
+        _ => return r * axis_angle(axis, angle),
+    };
+    let (s, c) = if axis[i] > 0.0 { angle.sin_cos() } else { (-angle).sin_cos() };
+    // Rot(e_i, θ) takes e_a to c e_a + s e_b and e_b to −s e_a + c e_b, (i, a, b) cyclic.
+    let (a, b) = ((i + 1) % 3, (i + 2) % 3);
+    let (ca, cb) = (r.column(a).into_owned(), r.column(b).into_owned());
+    let mut out = *r;
+    out.set_column(a, &(ca * c + cb * s));
+    out.set_column(b, &(cb * c - ca * s));
+    out
+}
+
 /// Rotation about y by `angle`.
 fn rot_y<T: Real>(angle: T) -> Matrix3<T> {
     let (s, c) = (angle.sin(), angle.cos());
@@ -92,11 +112,37 @@ impl Model {
         let j = &self.joints[ji];
         let q = &q[j.idx_q..j.idx_q + j.nq];
         match j.kind {
-            JointKind::Revolute | JointKind::Continuous => (axis_angle(&j.axis, q[0]), Vector3::zeros()),
+            JointKind::Revolute | JointKind::Continuous => (rotated(&Matrix3::identity(), &j.axis, q[0]), Vector3::zeros()),
             JointKind::Prismatic => (Matrix3::identity(), castv::<T>(&j.axis) * q[0]),
             JointKind::Fixed => (Matrix3::identity(), Vector3::zeros()),
             JointKind::Planar => (rot_y(q[2]), Vector3::new(q[0], T::zero(), q[1])),
             JointKind::Floating => (quaternion_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
+        }
+    }
+
+    /// The joint frame's world pose from its parent's (rotation and position of the parent).
+    #[inline]
+    fn joint_frame<T: Real>(&self, ji: usize, rp: &Matrix3<T>, pp: &Vector3<T>) -> (Matrix3<T>, Vector3<T>) {
+        let j = &self.joints[ji];
+        // Most origins have no rotation, virtual joints not even an offset.
+        let rj = if j.origin_rot == Matrix3::identity() { *rp } else { rp * cast3::<T>(&j.origin_rot) };
+        let pj = if j.origin_pos == Vector3::zeros() { *pp } else { pp + rp * castv::<T>(&j.origin_pos) };
+        (rj, pj)
+    }
+
+    /// The child's world pose from the joint frame's (rj, pj) at coordinates `q`.
+    #[inline]
+    fn child_pose<T: Real>(&self, ji: usize, rj: &Matrix3<T>, pj: &Vector3<T>, q: &[T]) -> (Matrix3<T>, Vector3<T>) {
+        let j = &self.joints[ji];
+        let c = j.idx_q;
+        match j.kind {
+            JointKind::Revolute | JointKind::Continuous => (rotated(rj, &j.axis, q[c]), *pj),
+            JointKind::Prismatic => (*rj, pj + rj * castv::<T>(&j.axis) * q[c]),
+            JointKind::Fixed => (*rj, *pj),
+            _ => {
+                let (rm, pm) = self.joint_motion(ji, q);
+                (rj * rm, pj + rj * pm)
+            }
         }
     }
 
@@ -111,11 +157,8 @@ impl Model {
                 continue;
             };
             let j = &self.joints[ji];
-            let (rp, pp) = (d.rot[j.parent], d.pos[j.parent]);
-            let rj = rp * cast3::<T>(&j.origin_rot);
-            let pj = pp + rp * castv::<T>(&j.origin_pos);
-            let (rm, pm) = self.joint_motion(ji, q);
-            let (r, p) = (rj * rm, pj + rj * pm);
+            let (rj, pj) = self.joint_frame(ji, &d.rot[j.parent], &d.pos[j.parent]);
+            let (r, p) = self.child_pose(ji, &rj, &pj, q);
             let k = j.idx_v;
             let zero = Vector3::zeros();
             match j.kind {
@@ -151,15 +194,12 @@ impl Model {
         let mut li = link;
         // Compose from the link upwards: X_world_link = X_1 X_2 ... X_k.
         while let Some(ji) = self.links[li].parent_joint {
-            let j = &self.joints[ji];
-            let (rm, pm) = self.joint_motion(ji, q);
-            let ro = cast3::<T>(&j.origin_rot);
-            // X_joint = (Ro, po) * (Rm, pm)
-            let rj = ro * rm;
-            let pj = castv::<T>(&j.origin_pos) + ro * pm;
+            // X_joint = (Ro, po) * (Rm, pm), the joint's pose in its parent's frame.
+            let (ro, po) = self.joint_frame(ji, &Matrix3::identity(), &Vector3::zeros());
+            let (rj, pj) = self.child_pose(ji, &ro, &po, q);
             p = pj + rj * p;
             r = rj * r;
-            li = j.parent;
+            li = self.joints[ji].parent;
         }
         (r, p)
     }

@@ -82,6 +82,13 @@ pub struct Link {
     pub line: Option<u32>,
 }
 
+impl Link {
+    /// No mass and no inertia: a frame (sensor, tool, world and virtual links).
+    pub fn is_massless(&self) -> bool {
+        self.mass == 0.0 && self.inertia == Matrix3::zeros()
+    }
+}
+
 /// A joint of the tree.
 #[derive(Clone, Debug)]
 pub struct Joint {
@@ -277,13 +284,12 @@ impl Model {
     /// coordinates are unchanged. Links keep their order (parents first).
     pub fn without_massless_leaves(&self, keep: &[&str]) -> Model {
         let n = self.links.len();
-        let massless = |l: &Link| l.mass == 0.0 && l.inertia == Matrix3::zeros();
         // prunable[l]: l and its whole subtree can go (children come after parents).
         let mut prunable = vec![true; n];
         for li in (0..n).rev() {
             let l = &self.links[li];
             let fixed_leaf = l.parent_joint.is_some_and(|j| self.joints[j].kind == JointKind::Fixed && !self.joints[j].is_virtual);
-            if !(prunable[li] && fixed_leaf && massless(l) && !keep.contains(&l.name.as_str())) {
+            if !(prunable[li] && fixed_leaf && l.is_massless() && !keep.contains(&l.name.as_str())) {
                 prunable[li] = false;
                 // An ancestor with a kept descendant is kept too.
                 let mut cur = li;

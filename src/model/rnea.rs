@@ -21,7 +21,7 @@ impl Model {
     /// [`Model::inverse_dynamics`] into `tau` (length `nv()`).
     pub fn inverse_dynamics_into<T: Real>(&self, d: &mut Data<T>, qd: &[T], qdd: &[T], g: &Vector3<f64>, tau: &mut [T]) {
         let nl = self.links.len();
-        self.composite_inertias(d);
+        self.link_inertias(d);
         d.v[0] = Vector6::zeros();
         d.a[0] = join(&Vector3::zeros(), &(-g.map(T::c)));
         for li in 1..nl {
@@ -51,7 +51,7 @@ impl Model {
                 }
             }
             let inertia = &d.inertia[li];
-            d.f[li] = inertia.apply(&ai) + cross_force(&vi, &inertia.apply(&vi));
+            d.f[li] = if self.links[li].is_massless() { Vector6::zeros() } else { inertia.apply(&ai) + cross_force(&vi, &inertia.apply(&vi)) };
             d.v[li] = vi;
             d.a[li] = ai;
         }

@@ -51,8 +51,36 @@ impl<T: Real> Inertia<T> {
 
     /// The inertia of mass `m` with centre `c` and rotational inertia `ic` about it (world axes).
     pub fn from_com(m: T, c: &Vector3<T>, ic: &Matrix3<T>) -> Self {
-        let cx = skew(c);
-        Inertia { m, h: c * m, i: ic - cx * cx * m }
+        let h = c * m;
+        // I_o = I_c − m [c]×² = I_c + (|c|² 1 − c cᵀ) m, symmetric.
+        let cc = h.dot(c);
+        let mut i = *ic;
+        for a in 0..3 {
+            i[(a, a)] += cc;
+            for b in 0..=a {
+                let v = i[(a, b)] - h[a] * c[b];
+                i[(a, b)] = v;
+                i[(b, a)] = v;
+            }
+        }
+        Inertia { m, h, i }
+    }
+
+    /// The inertia of a link of mass `m`, centre `com` and rotational inertia `ic` (about the
+    /// centre, link axes) at world pose (r, p).
+    pub fn of_link(m: f64, com: &Vector3<f64>, ic: &Matrix3<f64>, r: &Matrix3<T>, p: &Vector3<T>) -> Self {
+        let c = p + r * com.map(T::c);
+        // R I Rᵀ, symmetric: (R I) row a · R row b.
+        let ri = r * ic.map(T::c);
+        let mut iw = Matrix3::zeros();
+        for a in 0..3 {
+            for b in 0..=a {
+                let v = ri.row(a).dot(&r.row(b));
+                iw[(a, b)] = v;
+                iw[(b, a)] = v;
+            }
+        }
+        Self::from_com(T::c(m), &c, &iw)
     }
 
     /// The momentum I v of twist v (angular momentum about the origin first).
@@ -67,9 +95,4 @@ impl<T: Real> Inertia<T> {
         self.h += o.h;
         self.i += o.i;
     }
-}
-
-#[inline]
-pub fn skew<T: Real>(v: &Vector3<T>) -> Matrix3<T> {
-    Matrix3::new(T::zero(), -v.z, v.y, v.z, T::zero(), -v.x, -v.y, v.x, T::zero())
 }
