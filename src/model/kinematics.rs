@@ -189,14 +189,18 @@ impl Model {
 
     /// World pose of one link, walking up the tree only (no allocation).
     pub fn link_pose<T: Real>(&self, q: &[T], link: usize) -> (Matrix3<T>, Vector3<T>) {
-        let mut r = Matrix3::<T>::identity();
-        let mut p = Vector3::<T>::zeros();
-        let mut li = link;
+        let (i, o) = (Matrix3::<T>::identity(), Vector3::<T>::zeros());
+        let Some(first) = self.links[link].parent_joint else { return (i, o) };
+        // The joint's pose in its parent's frame: X_joint = (Ro, po) · (Rm, pm).
+        let local = |ji: usize| {
+            let (ro, po) = self.joint_frame(ji, &i, &o);
+            self.child_pose(ji, &ro, &po, q)
+        };
         // Compose from the link upwards: X_world_link = X_1 X_2 ... X_k.
+        let (mut r, mut p) = local(first);
+        let mut li = self.joints[first].parent;
         while let Some(ji) = self.links[li].parent_joint {
-            // X_joint = (Ro, po) * (Rm, pm), the joint's pose in its parent's frame.
-            let (ro, po) = self.joint_frame(ji, &Matrix3::identity(), &Vector3::zeros());
-            let (rj, pj) = self.child_pose(ji, &ro, &po, q);
+            let (rj, pj) = local(ji);
             p = pj + rj * p;
             r = rj * r;
             li = self.joints[ji].parent;
