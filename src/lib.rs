@@ -2,7 +2,7 @@
 //!
 //! Pipeline, one module each: [`model`] (URDF -> multibody tree, dynamics) -> [`bundle`] (symmetry,
 //! shape space, reference trivialization, actuation) -> [`geometry`] (metric blocks, locked inertia,
-//! connection, underactuation distribution) -> [`fem`] (Hermite elements, quadrature) -> [`transcription`] (C and J over the mesh,
+//! connection, underactuation distribution) -> [`fem`] (Hermite elements and their tensor products over shape spaces, quadrature) -> [`transcription`] (C and J over the mesh,
 //! sparse assembly) -> [`qp`] (the sparse lexicographic step) -> [`section`] (re-linearization, candidates, gauge, verdict) -> [`map`]
 //! (the flat-output map and its evaluation) -> [`lift`] (flat-output trajectory -> motion and
 //! feed-forward inputs, on Taylor jets [`jet`]), with [`simulate`] (RK4 on the equations of motion)

@@ -1,9 +1,9 @@
-//! Finite elements on a one-dimensional shape space: C^2 quintic Hermite elements on S^1 (periodic)
-//! or on an interval, and Gauss–Legendre quadrature. Each node carries three scalar degrees of
-//! freedom (value, first and second derivative in s); a Lie-algebra-valued spline has `dim`
-//! coefficients per scalar degree of freedom, index `dof * dim + k`. A tensor-product mesh for higher
-//! dimensional shape spaces would reuse `Element1d` per coordinate.
+//! The mesh of one shape coordinate: C² quintic Hermite elements on S¹ (periodic) or on an
+//! interval (clamped). Node i carries the scalar degrees of freedom 3i, 3i + 1, 3i + 2 (value, first
+//! and second derivative in s); element e has the nodes e and e + 1 (mod the node count on S¹).
 
+use super::hermite::{LOCAL, PER_NODE, hermite, hermite_second};
+use super::quadrature::gauss_legendre;
 use crate::bundle::ShapeDomain;
 use crate::real::Real;
 use serde::{Deserialize, Serialize};
@@ -15,39 +15,12 @@ pub struct Mesh {
     pub elements: usize,
 }
 
-/// Quintic Hermite shape functions on t in [0, 1] and their first derivatives in t, for
-/// (f0, f0', f0'', f1, f1', f1'') with derivative dofs scaled by h and h^2.
-fn hermite<T: Real>(t: T) -> ([T; 6], [T; 6]) {
-    let c = T::c;
-    let t2 = t * t;
-    let t3 = t2 * t;
-    let t4 = t3 * t;
-    let t5 = t4 * t;
-    let v = [
-        T::one() - t3 * c(10.0) + t4 * c(15.0) - t5 * c(6.0),
-        t - t3 * c(6.0) + t4 * c(8.0) - t5 * c(3.0),
-        (t2 - t3 * c(3.0) + t4 * c(3.0) - t5) * c(0.5),
-        t3 * c(10.0) - t4 * c(15.0) + t5 * c(6.0),
-        -t3 * c(4.0) + t4 * c(7.0) - t5 * c(3.0),
-        (t3 - t4 * c(2.0) + t5) * c(0.5),
-    ];
-    let d = [
-        -t2 * c(30.0) + t3 * c(60.0) - t4 * c(30.0),
-        T::one() - t2 * c(18.0) + t3 * c(32.0) - t4 * c(15.0),
-        (t * c(2.0) - t2 * c(9.0) + t3 * c(12.0) - t4 * c(5.0)) * c(0.5),
-        t2 * c(30.0) - t3 * c(60.0) + t4 * c(30.0),
-        -t2 * c(12.0) + t3 * c(28.0) - t4 * c(15.0),
-        (t2 * c(3.0) - t3 * c(8.0) + t4 * c(5.0)) * c(0.5),
-    ];
-    (v, d)
-}
-
 /// The nonzero basis functions at one point: scalar dof indices, values and s-derivatives.
 #[derive(Clone, Copy, Debug)]
 pub struct BasisAt<T> {
-    pub dofs: [usize; 6],
-    pub value: [T; 6],
-    pub deriv: [T; 6],
+    pub dofs: [usize; LOCAL],
+    pub value: [T; LOCAL],
+    pub deriv: [T; LOCAL],
 }
 
 impl Mesh {
@@ -83,7 +56,7 @@ impl Mesh {
 
     /// Number of scalar degrees of freedom.
     pub fn scalar_dofs(&self) -> usize {
-        3 * self.nodes()
+        PER_NODE * self.nodes()
     }
 
     /// Reduce s into the domain (periodic wrap; clamp for an interval) keeping derivative parts.
@@ -105,23 +78,52 @@ impl Mesh {
         }
     }
 
-    /// Basis functions at s.
-    pub fn basis<T: Real>(&self, s: T) -> BasisAt<T> {
+    /// The element holding s (the last one at the upper end) and s in its coordinate t ∈ [0, 1].
+    fn locate<T: Real>(&self, s: T) -> (usize, T) {
         let h = self.h();
         let s = self.reduce(s);
         let x = (s.re() - self.lower()) / h;
         let e = (x.floor() as isize).clamp(0, self.elements as isize - 1) as usize;
-        let t = (s - T::c(self.lower() + e as f64 * h)) / T::c(h);
+        (e, (s - T::c(self.lower() + e as f64 * h)) / T::c(h))
+    }
+
+    /// The element holding s (circle: wrapped; interval: clamped, the last one at the upper end).
+    pub fn element_of<T: Real>(&self, s: T) -> usize {
+        self.locate(s).0
+    }
+
+    /// Basis functions at s.
+    pub fn basis<T: Real>(&self, s: T) -> BasisAt<T> {
+        let h = self.h();
+        let (e, t) = self.locate(s);
         let (v, d) = hermite(t);
         let scale = [1.0, h, h * h, 1.0, h, h * h];
         let dofs = self.element_dofs(e);
         let mut value = v;
         let mut deriv = d;
-        for k in 0..6 {
+        for k in 0..LOCAL {
             value[k] *= T::c(scale[k]);
             deriv[k] *= T::c(scale[k] / h);
         }
         BasisAt { dofs, value, deriv }
+    }
+
+    /// The `order`-th s-derivative (0, 1 or 2; 0 beyond) of the basis functions at s, and their dofs.
+    pub fn basis_derivative<T: Real>(&self, s: T, order: usize) -> ([usize; LOCAL], [T; LOCAL]) {
+        let h = self.h();
+        let (e, t) = self.locate(s);
+        let (v, d) = hermite(t);
+        let mut out = match order {
+            0 => v,
+            1 => d,
+            2 => hermite_second(t),
+            _ => [T::zero(); LOCAL],
+        };
+        let scale = [1.0, h, h * h, 1.0, h, h * h];
+        for k in 0..LOCAL {
+            out[k] *= T::c(scale[k] / h.powi(order as i32));
+        }
+        (self.element_dofs(e), out)
     }
 
     /// Value and s-derivative of a Lie-algebra spline with `dim` components at s.
@@ -129,7 +131,7 @@ impl Mesh {
         let b = self.basis(s);
         let mut val = vec![T::zero(); dim];
         let mut der = vec![T::zero(); dim];
-        for i in 0..6 {
+        for i in 0..LOCAL {
             for k in 0..dim {
                 let c = T::c(w[b.dofs[i] * dim + k]);
                 val[k] += b.value[i] * c;
@@ -140,7 +142,7 @@ impl Mesh {
     }
 
     /// The scalar degrees of freedom of element `e`, in the order of [`BasisAt::dofs`].
-    pub fn element_dofs(&self, e: usize) -> [usize; 6] {
+    pub fn element_dofs(&self, e: usize) -> [usize; LOCAL] {
         let n0 = e;
         let n1 = if self.periodic() { (e + 1) % self.elements } else { e + 1 };
         [3 * n0, 3 * n0 + 1, 3 * n0 + 2, 3 * n1, 3 * n1 + 1, 3 * n1 + 2]
@@ -164,32 +166,4 @@ impl Mesh {
     pub fn node_positions(&self) -> Vec<f64> {
         (0..self.nodes()).map(|i| self.lower() + i as f64 * self.h()).collect()
     }
-}
-
-/// Gauss–Legendre points and weights on [-1, 1] (Newton iteration on P_p).
-pub fn gauss_legendre(p: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut x = vec![0.0; p];
-    let mut w = vec![0.0; p];
-    for i in 0..p {
-        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (p as f64 + 0.5)).cos();
-        let mut dp = 1.0;
-        for _ in 0..100 {
-            let (mut p0, mut p1) = (1.0, z);
-            for k in 2..=p {
-                let pk = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
-                p0 = p1;
-                p1 = pk;
-            }
-            let pp = if p == 1 { 1.0 } else { p as f64 * (z * p1 - p0) / (z * z - 1.0) };
-            dp = pp;
-            let dz = p1 / pp;
-            z -= dz;
-            if dz.abs() < 1e-16 {
-                break;
-            }
-        }
-        x[p - 1 - i] = z;
-        w[p - 1 - i] = 2.0 / ((1.0 - z * z) * dp * dp);
-    }
-    (x, w)
 }
