@@ -10,6 +10,8 @@
 //! C = Σ_q c_q / √G(s_q) · [1, Ω]ᵀ K(s_q) [1, Ω] and J = Σ_q c_q / √G(s_q) · (Ω + 𝔸)ᵀ 𝕀 (Ω + 𝔸),
 //! with Ω = φ⁻¹ φ′ the body velocity of the section along s (pitfall 2 for the weights).
 
+pub mod nd;
+
 use crate::error::Result;
 use crate::fem::{BasisAt, Mesh};
 use crate::geometry::ShapeGeometry;

@@ -1,0 +1,287 @@
+//! The transcription over a d-dimensional shape space (src/transcription/nd.rs): at d = 1 it is
+//! the 1-D transcription (quadratic models and functionals to round-off), and a 1-D problem
+//! embedded as a 2-D one with a trivial second factor (geometry independent of s², 𝔾 = diag(G, 1),
+//! no Δ or connection along ∂₂) has the same answer: ζ(s¹, s²) = ζ(s¹), C and J equal.
+mod common;
+use common::*;
+use geoflat::bundle::{Bundle, ShapeDomain};
+use geoflat::fem::{Basis, Mesh, ShapeSpace, TensorMesh};
+use geoflat::map::build_bundle;
+use geoflat::problem::Problem;
+use geoflat::transcription::nd::{ShapeQuadPoint, ShapeTranscription};
+use geoflat::transcription::{QuadPoint, Transcription, omega0};
+use nalgebra::DMatrix;
+
+const TAU: f64 = 1e-7;
+const P: usize = 6;
+
+fn am_bundle() -> Bundle {
+    let pr = Problem::parse(&am_problem(8, "momentum", "base_link")).unwrap();
+    build_bundle(&am_urdf(1.0, 0.02, 0.3, 0.005, 0.1, 0.25), &pr).unwrap()
+}
+
+fn rocket_bundle() -> Bundle {
+    let pr = Problem::parse(&rocket_problem(0.3, 8, "base_link")).unwrap();
+    build_bundle(&rocket_urdf(0.5, 0.015, 0.3), &pr).unwrap()
+}
+
+fn reference(b: &Bundle) -> usize {
+    b.model.link_index("base_link").unwrap()
+}
+
+/// The 1-D quadrature points as the solver makes them (momentum cost).
+fn quads_1d(b: &Bundle, mesh: &Mesh) -> Vec<QuadPoint> {
+    mesh.quadrature_points(P)
+        .into_iter()
+        .map(|(s, c, element)| {
+            let geo = b.geometry(s, reference(b));
+            let sg = geo.shape_metric.sqrt();
+            let cost_connection = geo.connection.iter().cloned().collect();
+            QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
+        })
+        .collect()
+}
+
+/// The points of `mesh` (factor 0: the bundle's shape space; any further factors trivial).
+fn quads_nd(b: &Bundle, mesh: &impl Basis) -> Vec<ShapeQuadPoint> {
+    let (d, dim) = (mesh.shape_dim(), b.group.dim());
+    mesh.quadrature(P)
+        .iter()
+        .map(|q| {
+            let geo = b.geometry(q.s[0], reference(b));
+            let mut g = DMatrix::identity(d, d);
+            g[(0, 0)] = geo.shape_metric;
+            // K over (s¹, …, s^d, 𝔤): the 1-D K on (s¹, 𝔤), zero along the trivial directions.
+            let mut k = DMatrix::zeros(d + dim, d + dim);
+            let at = |i: usize| if i == 0 { 0 } else { i + d - 1 };
+            for i in 0..=dim {
+                for j in 0..=dim {
+                    k[(at(i), at(j))] = geo.k[(i, j)];
+                }
+            }
+            let mut a = DMatrix::zeros(dim, d);
+            a.column_mut(0).copy_from(&geo.connection);
+            ShapeQuadPoint::new(mesh, q, &g, k, geo.locked_inertia.clone(), a).unwrap()
+        })
+        .collect()
+}
+
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+fn max_abs(x: &[f64]) -> f64 {
+    x.iter().fold(0.0, |m, v| m.max(v.abs()))
+}
+
+fn close(a: &[f64], b: &[f64], rel: f64) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let scale = max_abs(a).max(max_abs(b)).max(1e-300);
+    let worst = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(worst <= rel * scale, "differ by {worst:e} (scale {scale:e})");
+    worst / scale
+}
+
+/// The coefficient each reduced unknown moves (through `apply`, so that the test does not depend
+/// on how a transcription numbers its unknowns).
+fn coefficient_of(apply: impl Fn(&mut [f64], &[f64]) -> f64, unknowns: usize, coefficients: usize) -> Vec<usize> {
+    (0..unknowns)
+        .map(|i| {
+            let (mut w, mut delta) = (vec![0.0; coefficients], vec![0.0; unknowns]);
+            delta[i] = 1.0;
+            apply(&mut w, &delta);
+            w.iter().position(|x| *x == 1.0).unwrap()
+        })
+        .collect()
+}
+
+/// A vector over reduced unknowns as one over coefficients.
+fn to_coefficients(x: &[f64], at: &[usize], coefficients: usize) -> Vec<f64> {
+    let mut out = vec![0.0; coefficients];
+    for (v, c) in x.iter().zip(at) {
+        out[*c] = *v;
+    }
+    out
+}
+
+#[test]
+fn one_dimensional_models_and_functionals_are_the_1d_transcriptions() {
+    for (name, b, winding) in [("aerial manipulator", am_bundle(), 0), ("aerial manipulator", am_bundle(), 1), ("rocket", rocket_bundle(), 1)] {
+        let mesh = Mesh::new(b.domain, 8);
+        let q1 = quads_1d(&b, &mesh);
+        let t1 = Transcription::new(b.group, &mesh, &q1, TAU).unwrap();
+        let (nc, dim) = (t1.coefficients(), b.group.dim());
+        let at1 = coefficient_of(|w, d| t1.apply(w, d), nc - dim, nc);
+        // Both ways to the d-dimensional points: from the 1-D ones, and from 𝔾 (1 × 1) and the basis.
+        let from_1d: Vec<ShapeQuadPoint> = q1.iter().map(ShapeQuadPoint::from_1d).collect();
+        let from_g = quads_nd(&b, &mesh);
+        let o0 = omega0(&b.group, winding);
+        let mut rng = Lcg(3);
+        let w: Vec<f64> = (0..nc).map(|i| if i < dim { 0.0 } else { 0.2 * rng.next() }).collect();
+        let m1 = t1.models(&w, &o0);
+        let s1 = to_coefficients(&t1.step(&m1).unwrap().delta, &at1, nc);
+        let (c1, j1) = t1.functionals(&w, &o0);
+        for quads in [&from_1d, &from_g] {
+            let tn = ShapeTranscription::new(b.group, &mesh, quads, TAU).unwrap();
+            assert_eq!(tn.coefficients(), nc);
+            let atn = coefficient_of(|w, d| tn.apply(w, d), nc - dim, nc);
+            let mn = tn.models(&w, std::slice::from_ref(&o0));
+            // Gradients of C and J per coefficient, and the step (a solve regularized at τ = 1e-7,
+            // whose round-off grows like 1e-16/τ: 1e-6 relative).
+            let worst = [
+                close(&to_coefficients(&m1.e, &at1, nc), &to_coefficients(&mn.e, &atn, nc), 1e-12),
+                close(&to_coefficients(&m1.b, &at1, nc), &to_coefficients(&mn.b, &atn, nc), 1e-12),
+            ]
+            .into_iter()
+            .fold(0.0, f64::max);
+            let step = close(&s1, &to_coefficients(&tn.step(&mn).unwrap().delta, &atn, nc), 1e-6);
+            let (cn, jn) = tn.functionals(&w, std::slice::from_ref(&o0));
+            println!("{name}, winding {winding}: gradients differ by ≤ {worst:.1e}, steps by {step:.1e} (relative), C {c1:e} vs {cn:e}, J {j1:e} vs {jn:e}");
+            assert!((c1 - cn).abs() <= 1e-12 * c1.abs().max(1e-300) && (j1 - jn).abs() <= 1e-12 * j1.abs());
+            assert!((t1.shape_length() - tn.shape_volume()).abs() <= 1e-14 * t1.shape_length());
+        }
+    }
+}
+
+/// Gauss–Newton from ζ = 0 as the solver runs it, 30 steps; returns the last 3 step sizes.
+fn relinearize(coefficients: usize, mut models_step: impl FnMut(&[f64]) -> Vec<f64>, dim: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut w = vec![0.0; coefficients];
+    let mut steps = Vec::new();
+    for _ in 1..=30 {
+        let delta = models_step(&w);
+        for (i, x) in delta.iter().enumerate() {
+            w[dim + i] += x;
+        }
+        steps.push(max_abs(&delta));
+    }
+    (w, steps[27..].to_vec())
+}
+
+#[test]
+fn a_1d_problem_embedded_as_2d_with_a_trivial_second_factor_has_the_same_answer() {
+    for (name, b, winding, m2) in [("aerial manipulator", am_bundle(), 0, 2), ("rocket", rocket_bundle(), 1, 3)] {
+        let dim = b.group.dim();
+        let o0 = omega0(&b.group, winding);
+        // 1-D.
+        let mesh = Mesh::new(b.domain, 8);
+        let q1 = quads_1d(&b, &mesh);
+        let t1 = Transcription::new(b.group, &mesh, &q1, TAU).unwrap();
+        let (w1, it1) = relinearize(t1.coefficients(), |w| t1.step(&t1.models(w, &o0)).unwrap().delta, dim);
+        let (c1, j1) = t1.functionals(&w1, &o0);
+        // 2-D: S × [0, 1], the second factor trivial (its initial map velocity zero).
+        let space = ShapeSpace::new(vec![b.domain, ShapeDomain::Interval { lower: 0.0, upper: 1.0 }]).unwrap();
+        let mesh2 = TensorMesh::new(&space, &[8, m2]).unwrap();
+        let q2 = quads_nd(&b, &mesh2);
+        let t2 = ShapeTranscription::new(b.group, &mesh2, &q2, TAU).unwrap();
+        let o02 = [o0.clone(), vec![0.0; dim]];
+        let (w2, it2) = relinearize(t2.coefficients(), |w| t2.step(&t2.models(w, &o02)).unwrap().delta, dim);
+        let (c2, j2) = t2.functionals(&w2, &o02);
+        // Same section everywhere (and constant along s²).
+        let mut worst: f64 = 0.0;
+        for i in 0..32 {
+            let s1 = mesh.lower() + mesh.length() * (i as f64 + 0.5) / 32.0;
+            let (z1, _) = mesh.eval(&w1, dim, s1);
+            for s2 in [0.0, 0.31, 0.5, 1.0] {
+                let (z2, dz2) = mesh2.eval_at(&w2, dim, &[s1, s2]);
+                for k in 0..dim {
+                    worst = worst.max((z1[k] - z2[k]).abs()).max(dz2[dim + k].abs());
+                }
+            }
+        }
+        let size = max_abs(&w1).max(1.0);
+        println!(
+            "{name}: 1-D steps {it1:?}, C {c1:.3e}, J {j1:.6e}; 2-D ({} unknowns) steps {it2:?}, C {c2:.3e}, J {j2:.6e}; max |ζ₂ − ζ₁|, |∂₂ζ₂| = {worst:.2e}",
+            t2.coefficients() - dim
+        );
+        assert!(worst <= 1e-8 * size, "{name}: the embedded answer differs by {worst:e}");
+        assert!((j1 - j2).abs() <= 1e-9 * j1.abs() && (c1 - c2).abs() <= 1e-9 * j1.abs(), "{name}: C {c1} vs {c2}, J {j1} vs {j2}");
+    }
+}
+
+/// Random geometry at the quadrature points of `mesh`: 𝔾 = LLᵀ + I, K = PᵀP (P: 2 × (d + dim G)),
+/// 𝕀 = MMᵀ + I, 𝔸 arbitrary.
+fn synthetic_quads(mesh: &TensorMesh, dim: usize, rng: &mut Lcg) -> Vec<ShapeQuadPoint> {
+    let d = mesh.shape_dim();
+    let mut rand = |r: usize, c: usize| DMatrix::from_fn(r, c, |_, _| rng.next());
+    mesh.quadrature(3)
+        .iter()
+        .map(|q| {
+            let l = rand(d, d);
+            let p = rand(2, d + dim);
+            let m = rand(dim, dim);
+            let g = &l * l.transpose() + DMatrix::identity(d, d);
+            ShapeQuadPoint::new(mesh, q, &g, p.transpose() * &p, &m * m.transpose() + DMatrix::identity(dim, dim), rand(dim, d)).unwrap()
+        })
+        .collect()
+}
+
+/// δᵀ X δ for X stored as the upper triangle over `tr`'s pattern.
+fn quadratic(tr: &ShapeTranscription, x: &[f64], delta: &[f64]) -> f64 {
+    let p = tr.pattern();
+    let mut acc = 0.0;
+    for i in 0..p.n() {
+        for j in i..p.n() {
+            if let Some(k) = p.index(i, j) {
+                acc += if i == j { 1.0 } else { 2.0 } * x[k] * delta[i] * delta[j];
+            }
+        }
+    }
+    acc
+}
+
+#[test]
+fn models_are_the_taylor_expansions_of_c_and_j_in_two_and_three_dimensions() {
+    // Gradients e, b: exact derivatives of C and J (central differences); D, A: their exact
+    // Hessians for a translation group (Ω affine in the coefficients), Gauss–Newton ones for SE(2).
+    use geoflat::lie::Group;
+    let mut rng = Lcg(17);
+    let interval = ShapeDomain::Interval { lower: -0.5, upper: 1.0 };
+    for (factors, elements) in [(vec![ShapeDomain::Circle, interval], vec![3, 2]), (vec![interval, ShapeDomain::Circle, interval], vec![2, 1, 2])] {
+        let space = ShapeSpace::new(factors).unwrap();
+        let mesh = TensorMesh::new(&space, &elements).unwrap();
+        let d = mesh.shape_dim();
+        for group in [Group::Translation2, Group::Se2] {
+            let dim = group.dim();
+            let quads = synthetic_quads(&mesh, dim, &mut rng);
+            let tr = ShapeTranscription::new(group, &mesh, &quads, TAU).unwrap();
+            let o0: Vec<Vec<f64>> = (0..d).map(|_| (0..dim).map(|_| rng.next()).collect()).collect();
+            let w: Vec<f64> = (0..tr.coefficients()).map(|i| if i < dim { 0.0 } else { 0.3 * rng.next() }).collect();
+            let models = tr.models(&w, &o0);
+            let n = tr.coefficients() - dim;
+            let shifted = |i: usize, h: f64| {
+                let mut v = w.clone();
+                v[dim + i] += h;
+                tr.functionals(&v, &o0)
+            };
+            let h = 1e-6;
+            let (mut ge, mut gb) = (0.0f64, 0.0f64);
+            for i in 0..n {
+                let (cp, jp) = shifted(i, h);
+                let (cm, jm) = shifted(i, -h);
+                ge = ge.max(((cp - cm) / (2.0 * h) - models.e[i]).abs());
+                gb = gb.max(((jp - jm) / (2.0 * h) - models.b[i]).abs());
+            }
+            let (se, sb) = (max_abs(&models.e), max_abs(&models.b));
+            assert!(ge <= 1e-6 * se && gb <= 1e-6 * sb, "d = {d}, {group:?}: gradients off by {ge:e} (of {se:e}), {gb:e} (of {sb:e})");
+            let delta: Vec<f64> = (0..n).map(|_| 1e-3 * rng.next()).collect();
+            let mut moved = w.clone();
+            for (i, x) in delta.iter().enumerate() {
+                moved[dim + i] += x;
+            }
+            let ((c0, j0), (c1, j1)) = (tr.functionals(&w, &o0), tr.functionals(&moved, &o0));
+            let dot = |g: &[f64]| g.iter().zip(&delta).map(|(a, b)| a * b).sum::<f64>();
+            let rc = c1 - c0 - dot(&models.e) - 0.5 * quadratic(&tr, &models.d, &delta);
+            let rj = j1 - j0 - dot(&models.b) - 0.5 * quadratic(&tr, &models.a, &delta);
+            println!(
+                "d = {d}, {group:?}: {n} unknowns, gradient errors {ge:.1e} / {gb:.1e}, second-order remainders {rc:.1e} / {rj:.1e} (C − C0 = {:.1e})",
+                c1 - c0
+            );
+            let tol = if group.is_abelian() { 1e-10 * c0.abs().max(j0.abs()) } else { 1e-3 * (c1 - c0).abs().max((j1 - j0).abs()) };
+            assert!(rc.abs() <= tol && rj.abs() <= tol, "d = {d}, {group:?}: remainders {rc:e}, {rj:e} (tol {tol:e})");
+        }
+    }
+}
