@@ -148,16 +148,14 @@ fn one_dimensional_models_and_functionals_are_the_1d_transcriptions() {
 }
 
 /// Gauss–Newton from ζ = 0 as the solver runs it, 30 steps; returns the last 3 step sizes.
-fn relinearize(coefficients: usize, mut models_step: impl FnMut(&[f64]) -> Vec<f64>, dim: usize) -> (Vec<f64>, Vec<f64>) {
+fn relinearize(coefficients: usize, mut step: impl FnMut(&[f64]) -> Vec<f64>, apply: impl Fn(&mut [f64], &[f64]) -> f64) -> (Vec<f64>, Vec<f64>) {
     let mut w = vec![0.0; coefficients];
-    let mut steps = Vec::new();
-    for _ in 1..=30 {
-        let delta = models_step(&w);
-        for (i, x) in delta.iter().enumerate() {
-            w[dim + i] += x;
-        }
-        steps.push(max_abs(&delta));
-    }
+    let steps: Vec<f64> = (0..30)
+        .map(|_| {
+            let delta = step(&w);
+            apply(&mut w, &delta)
+        })
+        .collect();
     (w, steps[27..].to_vec())
 }
 
@@ -170,7 +168,7 @@ fn a_1d_problem_embedded_as_2d_with_a_trivial_second_factor_has_the_same_answer(
         let mesh = Mesh::new(b.domain, 8);
         let q1 = quads_1d(&b, &mesh);
         let t1 = Transcription::new(b.group, &mesh, &q1, TAU).unwrap();
-        let (w1, it1) = relinearize(t1.coefficients(), |w| t1.step(&t1.models(w, &o0)).unwrap().delta, dim);
+        let (w1, it1) = relinearize(t1.coefficients(), |w| t1.step(&t1.models(w, &o0)).unwrap().delta, |w, d| t1.apply(w, d));
         let (c1, j1) = t1.functionals(&w1, &o0);
         // 2-D: S × [0, 1], the second factor trivial (its initial map velocity zero).
         let space = ShapeSpace::new(vec![b.domain, ShapeDomain::Interval { lower: 0.0, upper: 1.0 }]).unwrap();
@@ -178,7 +176,7 @@ fn a_1d_problem_embedded_as_2d_with_a_trivial_second_factor_has_the_same_answer(
         let q2 = quads_nd(&b, &mesh2);
         let t2 = ShapeTranscription::new(b.group, &mesh2, &q2, TAU).unwrap();
         let o02 = [o0.clone(), vec![0.0; dim]];
-        let (w2, it2) = relinearize(t2.coefficients(), |w| t2.step(&t2.models(w, &o02)).unwrap().delta, dim);
+        let (w2, it2) = relinearize(t2.coefficients(), |w| t2.step(&t2.models(w, &o02)).unwrap().delta, |w, d| t2.apply(w, d));
         let (c2, j2) = t2.functionals(&w2, &o02);
         // Same section everywhere (and constant along s²).
         let mut worst: f64 = 0.0;
@@ -248,7 +246,10 @@ fn models_are_the_taylor_expansions_of_c_and_j_in_two_and_three_dimensions() {
             let dim = group.dim();
             let quads = synthetic_quads(&mesh, dim, &mut rng);
             let tr = ShapeTranscription::new(group, &mesh, &quads, TAU).unwrap();
-            let o0: Vec<Vec<f64>> = (0..d).map(|_| (0..dim).map(|_| rng.next()).collect()).collect();
+            // Initial maps as the solver makes them: a rotation rate about +y per direction for SE(2)
+            // (winding), any constant velocity for translations.
+            let o0: Vec<Vec<f64>> =
+                (0..d).map(|_| (0..dim).map(|k| if group.is_abelian() || k == 2 { (3.0 * rng.next()).round() } else { 0.0 }).collect()).collect();
             let w: Vec<f64> = (0..tr.coefficients()).map(|i| if i < dim { 0.0 } else { 0.3 * rng.next() }).collect();
             let models = tr.models(&w, &o0);
             let n = tr.coefficients() - dim;
