@@ -13,7 +13,7 @@
 
 use super::{Models, QuadPoint, omega_jacobian};
 use crate::error::{Error, Result};
-use crate::fem::{Basis, LocalBasis, QuadraturePoint};
+use crate::fem::{Basis, LocalBasis, MAX_SHAPE_DIM, QuadraturePoint};
 use crate::lie::Group;
 use crate::qp::{StepSolution, StepSolver, SymmetricPattern};
 use nalgebra::DMatrix;
@@ -174,16 +174,16 @@ impl<'q> ShapeTranscription<'q> {
         self.scalar_dofs * self.dim
     }
 
-    /// ζ and ∂_r ζ (direction-major, dz[r][k]) at a quadrature point.
-    fn spline_at(&self, q: &ShapeQuadPoint, w: &[f64]) -> ([f64; MAX_DIM], Vec<[f64; MAX_DIM]>) {
+    /// ζ and ∂_r ζ (dz[r][k], r < d) at a quadrature point.
+    fn spline_at(&self, q: &ShapeQuadPoint, w: &[f64]) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_SHAPE_DIM]) {
         let (l, dim) = (q.basis.len(), self.dim);
         let mut z = [0.0; MAX_DIM];
-        let mut dz = vec![[0.0; MAX_DIM]; self.shape_dim];
+        let mut dz = [[0.0; MAX_DIM]; MAX_SHAPE_DIM];
         for i in 0..l {
             for k in 0..dim {
                 let c = w[q.basis.dofs[i] * dim + k];
                 z[k] += q.basis.value[i] * c;
-                for (r, dzr) in dz.iter_mut().enumerate() {
+                for (r, dzr) in dz[..self.shape_dim].iter_mut().enumerate() {
                     dzr[k] += q.basis.deriv[r * l + i] * c;
                 }
             }
@@ -194,7 +194,7 @@ impl<'q> ShapeTranscription<'q> {
     /// Ω_r along every shape direction at a quadrature point.
     fn omegas(&self, q: &ShapeQuadPoint, w: &[f64], o0: &[Vec<f64>]) -> Vec<Vec<f64>> {
         let (z, dz) = self.spline_at(q, w);
-        dz.iter().zip(o0).map(|(dzr, o)| self.group.omega(&z[..self.dim], &dzr[..self.dim], o)).collect()
+        dz[..self.shape_dim].iter().zip(o0).map(|(dzr, o)| self.group.omega(&z[..self.dim], &dzr[..self.dim], o)).collect()
     }
 
     /// The quadratic models of C and J in the step δ at coefficients `w`; `o0[i]` is the initial
@@ -231,7 +231,7 @@ impl<'q> ShapeTranscription<'q> {
             for q in &self.quads[self.element_start[e]..self.element_start[e + 1]] {
                 let (z, dz) = self.spline_at(q, w);
                 let nl = q.basis.len();
-                let mut om = vec![[0.0; G]; d];
+                let mut om = [[0.0; G]; MAX_SHAPE_DIM];
                 for r in 0..d {
                     let (o, jz, jdz) = omega_jacobian(&self.group, &z[..G], &dz[r][..G], &o0[r]);
                     om[r].copy_from_slice(&o[..G]);
@@ -248,8 +248,8 @@ impl<'q> ShapeTranscription<'q> {
                 let kgg = |a: usize, b: usize| q.k[(d + a, d + b)];
                 let li = |a: usize, b: usize| q.locked_inertia[(a, b)];
                 // Residuals: rc_i = 2 Σ_j W_ij (K_g,j + K_gg Ω_j), rj_i = 2 Σ_j W_ij 𝕀 (Ω_j + 𝔸_j).
-                let mut rc = vec![[0.0; G]; d];
-                let mut rj = vec![[0.0; G]; d];
+                let mut rc = [[0.0; G]; MAX_SHAPE_DIM];
+                let mut rj = [[0.0; G]; MAX_SHAPE_DIM];
                 for j in 0..d {
                     let mut kc = [0.0; G];
                     let mut ic = [0.0; G];
