@@ -8,8 +8,10 @@
 //!
 //!   (D + εA) δ = −(e + εb),   ε = τ · max diag D / max diag A,
 //!
-//! one sparse Cholesky factorization (faer, supernodal; the symbolic analysis is done once per
-//! pattern and reused across iterations and candidates). Directions in which C curves less than
+//! one sparse Cholesky factorization: an envelope (profile) factorization in the pattern's order
+//! where the envelope is within a few times the nonzeros (the banded matrices of a 1-D mesh,
+//! O(n·band²), no per-factorization overhead), else faer's supernodal one (symbolic analysis done
+//! once per pattern and reused across iterations and candidates). Directions in which C curves less than
 //! about τ relative to its stiffest direction are decided by the cost, the others by C: the soft
 //! form of the relative eigenvalue threshold τ (`solver.null_tolerance`) of a rank-revealing
 //! solve. Alone it leaves an O(τ) bias where C is stiff; two multiplier updates (method of
@@ -92,13 +94,16 @@ impl SymmetricPattern {
     pub fn mul(&self, values: &[f64], x: &[f64]) -> Vec<f64> {
         let mut y = vec![0.0; self.n];
         for j in 0..self.n {
-            for k in self.colptr[j]..self.colptr[j + 1] {
-                let i = self.rowval[k];
-                y[i] += values[k] * x[j];
-                if i != j {
-                    y[j] += values[k] * x[i];
-                }
+            let (lo, hi) = (self.colptr[j], self.colptr[j + 1]);
+            // The diagonal is the column's last entry.
+            let (rows, vals) = (&self.rowval[lo..hi - 1], &values[lo..hi - 1]);
+            let xj = x[j];
+            let mut yj = values[hi - 1] * xj;
+            for (&i, &v) in rows.iter().zip(vals) {
+                y[i] += v * xj;
+                yj += v * x[i];
             }
+            y[j] += yj;
         }
         y
     }
@@ -117,26 +122,154 @@ pub struct StepSolution {
     pub delta: Vec<f64>,
 }
 
-/// Sparse solver of the lexicographic step on one pattern (symbolic factorization reused).
+/// The Cholesky factor of the step's matrix, by the pattern's shape.
+enum Factorization {
+    /// Envelope (profile) Cholesky in the pattern's own order: row i of L is stored densely from
+    /// its first nonzero column to the diagonal (Cholesky fill stays inside that envelope). For
+    /// the banded patterns of a 1-D mesh (with the periodic wrap's unknowns numbered last) this is
+    /// O(n·b²) with no per-factorization overhead.
+    Envelope(Envelope),
+    /// Supernodal sparse Cholesky (faer) with a fill-reducing ordering, for patterns whose
+    /// envelope is much larger than their nonzeros; the symbolic analysis is done once.
+    Supernodal(Box<SymbolicCholesky<usize>>),
+}
+
+/// The envelope of a symmetric pattern by rows of its lower triangle.
+struct Envelope {
+    /// First column of row i's envelope.
+    first: Vec<usize>,
+    /// Offset of row i in the envelope values (row i holds columns first[i]..=i).
+    start: Vec<usize>,
+    /// For each stored value of the pattern (upper triangle, column j row i): its envelope position.
+    position: Vec<usize>,
+}
+
+/// The envelope is used while it holds at most this many times the pattern's nonzeros.
+const ENVELOPE_FILL: usize = 4;
+
+impl Envelope {
+    fn new(p: &SymmetricPattern) -> Envelope {
+        // Upper-triangle column j is lower-triangle row j; its rows are sorted, so the first one
+        // is the row's first column.
+        let first: Vec<usize> = (0..p.n).map(|j| p.rowval[p.colptr[j]]).collect();
+        let mut start = Vec::with_capacity(p.n + 1);
+        start.push(0);
+        for (j, f) in first.iter().enumerate() {
+            start.push(start[j] + j + 1 - f);
+        }
+        let mut position = vec![0; p.nnz()];
+        for j in 0..p.n {
+            for (k, pos) in position.iter_mut().enumerate().take(p.colptr[j + 1]).skip(p.colptr[j]) {
+                *pos = start[j] + p.rowval[k] - first[j];
+            }
+        }
+        Envelope { first, start, position }
+    }
+
+    fn len(&self) -> usize {
+        self.start[self.start.len() - 1]
+    }
+
+    /// Factor in place: `l` holds the matrix's envelope on entry and L's on return.
+    fn factorize(&self, l: &mut [f64]) -> Result<()> {
+        let n = self.first.len();
+        for i in 0..n {
+            let (fi, si) = (self.first[i], self.start[i]);
+            let (done, row) = l.split_at_mut(si);
+            let row = &mut row[..i + 1 - fi];
+            for j in fi..i {
+                let (fj, sj) = (self.first[j], self.start[j]);
+                // Row j of L over columns k0..=j (its last entry is the pivot).
+                let k0 = fi.max(fj);
+                let lj = &done[sj + k0 - fj..sj + j + 1 - fj];
+                let (head, rest) = row.split_at_mut(j - fi);
+                let li = &head[k0 - fi..];
+                rest[0] = (rest[0] - dot(li, lj)) / lj[lj.len() - 1];
+            }
+            let (li, d) = row.split_at_mut(i - fi);
+            let pivot = d[0] - dot(li, li);
+            if !(pivot > 0.0) {
+                return Err(Error::Numerical(format!("the QP step is not positive definite (pivot {pivot:.3e} at unknown {i})")));
+            }
+            d[0] = pivot.sqrt();
+        }
+        Ok(())
+    }
+
+    /// x ← (L Lᵀ)⁻¹ x.
+    fn solve_in_place(&self, l: &[f64], x: &mut [f64]) {
+        let n = self.first.len();
+        for i in 0..n {
+            let (fi, si) = (self.first[i], self.start[i]);
+            let row = &l[si..si + i + 1 - fi];
+            x[i] = (x[i] - dot(&row[..i - fi], &x[fi..i])) / row[i - fi];
+        }
+        for i in (0..n).rev() {
+            let (fi, si) = (self.first[i], self.start[i]);
+            let row = &l[si..si + i + 1 - fi];
+            x[i] /= row[i - fi];
+            let xi = x[i];
+            for (xk, a) in x[fi..i].iter_mut().zip(&row[..i - fi]) {
+                *xk -= a * xi;
+            }
+        }
+    }
+}
+
+/// a · b over the shorter length, with two partial sums.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let (mut s0, mut s1) = (0.0, 0.0);
+    let mut pa = a.chunks_exact(2);
+    let mut pb = b.chunks_exact(2);
+    for (x, y) in (&mut pa).zip(&mut pb) {
+        s0 += x[0] * y[0];
+        s1 += x[1] * y[1];
+    }
+    if let (Some(x), Some(y)) = (pa.remainder().first(), pb.remainder().first()) {
+        s0 += x * y;
+    }
+    s0 + s1
+}
+
+/// Sparse solver of the lexicographic step on one pattern (analysis done once).
 pub struct StepSolver {
     pattern: SymmetricPattern,
-    symbolic: SymbolicCholesky<usize>,
+    factorization: Factorization,
     tolerance: f64,
 }
 
 impl StepSolver {
     /// `tolerance`: τ, the relative curvature of C below which the cost decides a direction.
     pub fn new(pattern: SymmetricPattern, tolerance: f64) -> Result<StepSolver> {
-        // Supernodal always: the element cliques make dense blocks (BLAS-3 kernels), where the
-        // up-looking simplicial factorization spends its time on the elimination reach.
-        let params = CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL, ..Default::default() };
-        let symbolic = factorize_symbolic_cholesky(pattern.faer(), Side::Upper, SymmetricOrdering::Amd, params)
-            .map_err(|e| Error::Numerical(format!("sparse Cholesky analysis: {e:?}")))?;
-        Ok(StepSolver { pattern, symbolic, tolerance })
+        let envelope = Envelope::new(&pattern);
+        let use_envelope = envelope.len() <= ENVELOPE_FILL * pattern.nnz();
+        StepSolver::with(pattern, tolerance, use_envelope.then_some(envelope))
+    }
+
+    /// With the envelope factorization if given, else the supernodal one.
+    fn with(pattern: SymmetricPattern, tolerance: f64, envelope: Option<Envelope>) -> Result<StepSolver> {
+        let factorization = if let Some(envelope) = envelope {
+            Factorization::Envelope(envelope)
+        } else {
+            // Supernodal always: the element cliques make dense blocks (BLAS-3 kernels), where
+            // the up-looking simplicial factorization spends its time on the elimination reach.
+            let params = CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL, ..Default::default() };
+            let symbolic = factorize_symbolic_cholesky(pattern.faer(), Side::Upper, SymmetricOrdering::Amd, params)
+                .map_err(|e| Error::Numerical(format!("sparse Cholesky analysis: {e:?}")))?;
+            Factorization::Supernodal(Box::new(symbolic))
+        };
+        Ok(StepSolver { pattern, factorization, tolerance })
     }
 
     pub fn pattern(&self) -> &SymmetricPattern {
         &self.pattern
+    }
+
+    /// Whether the envelope factorization is used (else the supernodal one).
+    pub fn uses_envelope(&self) -> bool {
+        matches!(self.factorization, Factorization::Envelope(_))
     }
 
     /// Solve the step for C = ½δᵀDδ + eᵀδ and J = ½δᵀAδ + bᵀδ (D, A as values over the pattern).
@@ -156,29 +289,39 @@ impl StepSolver {
         }
         // With D = 0 (nothing to make orthogonal) the cost alone decides.
         let epsilon = if dmax > 0.0 { self.tolerance * dmax / amax } else { 1.0 };
-        let h: Vec<f64> = d.iter().zip(a).map(|(x, y)| x + epsilon * y).collect();
         let rhs: Vec<f64> = e.iter().zip(b).map(|(x, y)| -(x + epsilon * y)).collect();
-        let matrix = SparseColMatRef::new(p.faer(), &h);
-        let sym = &self.symbolic;
-        let scratch = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
-        let mut buffer = MemBuffer::try_new(scratch).map_err(|_| Error::Numerical("out of memory for the sparse Cholesky workspace".into()))?;
-        let mut values = vec![0.0; sym.len_val()];
-        let llt = sym
-            .factorize_numeric_llt(&mut values, matrix, Side::Upper, Default::default(), Par::Seq, MemStack::new(&mut buffer), Default::default())
-            .map_err(|e| Error::Numerical(format!("the QP step is not positive definite (sparse Cholesky: {e:?})")))?;
-        let buffer = std::cell::RefCell::new(buffer);
-        let solve = |rhs: &[f64]| {
-            let mut v = rhs.to_vec();
-            let n = v.len();
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(v.as_mut_slice(), n, 1),
-                Par::Seq,
-                MemStack::new(&mut buffer.borrow_mut()),
-            );
-            v
-        };
-        let mut delta = solve(&rhs);
+        let h = d.iter().zip(a).map(|(x, y)| x + epsilon * y);
+        match &self.factorization {
+            Factorization::Envelope(env) => {
+                let mut l = vec![0.0; env.len()];
+                for (&pos, v) in env.position.iter().zip(h) {
+                    l[pos] = v;
+                }
+                env.factorize(&mut l)?;
+                self.finish(d, e, epsilon, rhs, |v: &mut [f64]| env.solve_in_place(&l, v))
+            }
+            Factorization::Supernodal(sym) => {
+                let h: Vec<f64> = h.collect();
+                let matrix = SparseColMatRef::new(p.faer(), &h);
+                let scratch = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
+                let mut buffer = MemBuffer::try_new(scratch).map_err(|_| Error::Numerical("out of memory for the sparse Cholesky workspace".into()))?;
+                let mut values = vec![0.0; sym.len_val()];
+                let llt = sym
+                    .factorize_numeric_llt(&mut values, matrix, Side::Upper, Default::default(), Par::Seq, MemStack::new(&mut buffer), Default::default())
+                    .map_err(|e| Error::Numerical(format!("the QP step is not positive definite (sparse Cholesky: {e:?})")))?;
+                self.finish(d, e, epsilon, rhs, |v: &mut [f64]| {
+                    let n = v.len();
+                    llt.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(v, n, 1), Par::Seq, MemStack::new(&mut buffer));
+                })
+            }
+        }
+    }
+
+    /// The first solve and the multiplier updates, given the factor's solve.
+    fn finish(&self, d: &[f64], e: &[f64], epsilon: f64, rhs: Vec<f64>, mut solve: impl FnMut(&mut [f64])) -> Result<StepSolution> {
+        let p = &self.pattern;
+        let mut delta = rhs.clone();
+        solve(&mut delta);
         // Method of multipliers on the stationarity Dδ + e = 0: μ ← μ + (Dδ + e)/ε, then
         // (D + εA) δ = −(e + εb + εμ). Removes the O(τ) bias where C is stiff; where C curves
         // less than about ε·A the cost keeps deciding.
@@ -188,12 +331,57 @@ impl StepSolver {
             for ((m, x), y) in mu.iter_mut().zip(&dd).zip(e) {
                 *m += (x + y) / epsilon;
             }
-            let rhs_mu: Vec<f64> = rhs.iter().zip(&mu).map(|(r, m)| r - epsilon * m).collect();
-            delta = solve(&rhs_mu);
+            for ((x, r), m) in delta.iter_mut().zip(&rhs).zip(&mu) {
+                *x = r - epsilon * m;
+            }
+            solve(&mut delta);
         }
         if delta.iter().any(|x| !x.is_finite()) {
             return Err(Error::Numerical("the QP step is not finite".into()));
         }
         Ok(StepSolution { delta })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The envelope and the supernodal factorizations give the same step on the pattern of a
+    /// periodic chain of cliques (the 1-D mesh's shape, border last) and on an arrow pattern.
+    #[test]
+    fn envelope_and_supernodal_agree() {
+        let chain = |n: usize, width: usize| -> Vec<Vec<Option<usize>>> { (0..n / 3).map(|e| (0..width).map(|k| Some((3 * e + k) % n)).collect()).collect() };
+        let arrow = |n: usize| -> Vec<Vec<Option<usize>>> { (1..n).map(|k| vec![Some(0), Some(k)]).collect() };
+        for (n, cliques) in [(30, chain(30, 6)), (45, chain(45, 9)), (20, arrow(20))] {
+            let pattern = SymmetricPattern::from_cliques(n, cliques.iter().map(|c| c.as_slice()));
+            // D: a rank-deficient Gram matrix of per-clique vectors; A: diagonally dominant.
+            let (mut d, mut a) = (vec![0.0; pattern.nnz()], vec![0.0; pattern.nnz()]);
+            for (c, clique) in cliques.iter().enumerate() {
+                let idx: Vec<usize> = clique.iter().flatten().copied().collect();
+                for (x, &i) in idx.iter().enumerate() {
+                    for (y, &j) in idx.iter().enumerate() {
+                        let k = pattern.index(i, j).unwrap();
+                        if i <= j && (i < j || x == y) {
+                            d[k] += ((c + x) as f64 * 0.37).sin() * ((c + y) as f64 * 0.37).sin();
+                            a[k] += if i == j { 4.0 } else { 0.1 * ((i * 7 + j * 3) % 5) as f64 / 5.0 };
+                        }
+                    }
+                }
+            }
+            let e: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).cos()).collect();
+            let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+            let env = StepSolver::with(pattern.clone(), 1e-7, Some(Envelope::new(&pattern))).unwrap();
+            let sup = StepSolver::with(pattern.clone(), 1e-7, None).unwrap();
+            assert!(env.uses_envelope() && !sup.uses_envelope());
+            let (x, y) = (env.solve(&d, &e, &a, &b).unwrap().delta, sup.solve(&d, &e, &a, &b).unwrap().delta);
+            let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (u, v) in x.iter().zip(&y) {
+                assert!((u - v).abs() <= 1e-8 * scale, "n = {n}: {u} vs {v}");
+            }
+        }
+        // The arrow's envelope is quadratic: the automatic choice is the supernodal one.
+        let p = SymmetricPattern::from_cliques(40, arrow(40).iter().map(|c| c.as_slice()));
+        assert!(!StepSolver::new(p, 1e-7).unwrap().uses_envelope());
     }
 }

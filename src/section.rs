@@ -450,7 +450,7 @@ impl<'a> Solver<'a> {
         let jobs: Vec<(usize, usize, i32)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, *k))).collect();
         let solved = parallel_map(&jobs, threads, progress, |&(i, link, winding), report| {
             let mut t = Timings::default();
-            let r = self.solve_candidate(&transcriptions[i], link, winding, &mut t, report);
+            let r = self.solve_candidate(&transcriptions[i], link, winding, None, &mut t, report);
             if let Ok(r) = &r {
                 report(Progress::Candidate {
                     reference: name(link),
@@ -515,7 +515,7 @@ impl<'a> Solver<'a> {
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
         let te = Instant::now();
         let answer = Answer { mesh: &mesh, winding: best.winding, w: &best.w, gauge };
-        let error_estimate = match self.error_estimate(&answer, best.reference) {
+        let error_estimate = match self.error_estimate(&answer, best.reference, ref_quads) {
             Ok(e) => e,
             Err(e) => {
                 progress(Progress::EstimateFailed { reason: e.to_string() });
@@ -539,18 +539,41 @@ impl<'a> Solver<'a> {
         })
     }
 
-    /// The answer on `elements` elements for one candidate (no search, no verification).
-    fn coarse_answer(&self, elements: usize, reference: usize, winding: i32) -> Result<(Mesh, Vec<f64>, Planar<f64>)> {
+    /// The answer on `elements` elements for one candidate (no search, no verification), from
+    /// the answer `fine` on a mesh that nests it (`fine_quads` its quadrature points).
+    ///
+    /// Where the fine mesh subdivides this one, its quadrature points serve as a composite rule
+    /// (the fine elements' Gauss points inside each coarse element: at least as exact as the
+    /// coarse element's own rule, with no new geometry), and the re-linearization starts from the
+    /// fine answer's nodal values at the shared nodes (its restriction), which is within the
+    /// discretization error of the coarse answer, so few steps remain. Otherwise the coarse mesh
+    /// gets its own quadrature points and starts from the initial map.
+    fn coarse_answer(&self, elements: usize, reference: usize, fine: &Answer, fine_quads: &[QuadPoint]) -> Result<(Mesh, Vec<f64>, Planar<f64>)> {
         let mesh = Mesh::new(self.bundle.domain, elements);
-        let quads = self.quad_points(&mesh, reference)?;
+        let ratio = fine.mesh.elements / elements;
+        let nested = ratio >= 1 && fine.mesh.elements.is_multiple_of(elements) && fine_quads.len() == fine.mesh.elements * self.options.quadrature;
+        let (quads, start) = if nested {
+            let quads: Vec<QuadPoint> = fine_quads.iter().map(|q| QuadPoint { element: q.element / ratio, basis: mesh.basis(q.s), ..q.clone() }).collect();
+            let dim = self.bundle.group.dim();
+            // Node j of the coarse mesh is node j·ratio of the fine one; both carry (value, first,
+            // second derivative in s) per Lie-algebra component.
+            let mut w = vec![0.0; mesh.scalar_dofs() * dim];
+            for (c, x) in w.iter_mut().enumerate() {
+                let (node, rest) = (c / (3 * dim), c % (3 * dim));
+                *x = fine.w[node * ratio * 3 * dim + rest];
+            }
+            (quads, Some(w))
+        } else {
+            (self.quad_points(&mesh, reference)?, None)
+        };
         let tr = Transcription::new(self.bundle.group, &mesh, &quads, self.options.null_tolerance)?;
-        let r = self.solve_candidate(&tr, reference, winding, &mut Timings::default(), &mut |_| {})?;
-        let gauge = self.gauge(&mesh, &quads, reference, winding, &r.w)?;
+        let r = self.solve_candidate(&tr, reference, fine.winding, start, &mut Timings::default(), &mut |_| {})?;
+        let gauge = self.gauge(&mesh, &quads, reference, fine.winding, &r.w)?;
         Ok((mesh, r.w, gauge))
     }
 
     /// See [`ErrorEstimate`]. None when the mesh has a single element.
-    fn error_estimate(&self, fine: &Answer, reference: usize) -> Result<Option<ErrorEstimate>> {
+    fn error_estimate(&self, fine: &Answer, reference: usize, quads: &[QuadPoint]) -> Result<Option<ErrorEstimate>> {
         let m = fine.mesh.elements;
         if m < 2 {
             return Ok(None);
@@ -570,13 +593,13 @@ impl<'a> Solver<'a> {
             (dp, da)
         };
         // The half and quarter meshes solved side by side.
-        let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine.winding));
+        let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine, quads));
         let (half, quarter) = if self.options.threads == Some(1) || m < 16 {
-            (self.coarse_answer(m / 2, reference, fine.winding), quarter())
+            (self.coarse_answer(m / 2, reference, fine, quads), quarter())
         } else {
             std::thread::scope(|scope| {
                 let quarter = scope.spawn(quarter);
-                let half = self.coarse_answer(m / 2, reference, fine.winding);
+                let half = self.coarse_answer(m / 2, reference, fine, quads);
                 (half, quarter.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
             })
         };
@@ -612,20 +635,21 @@ impl<'a> Solver<'a> {
         }))
     }
 
-    /// Re-linearization from the initial map: Gauss–Newton steps on the spline coefficients until
+    /// Re-linearization from `start` (default: the initial map, ζ = 0): Gauss–Newton steps on the spline coefficients until
     /// the step vanishes or the true C and J stop improving.
     fn solve_candidate(
         &self,
         tr: &Transcription,
         reference: usize,
         winding: i32,
+        start: Option<Vec<f64>>,
         timings: &mut Timings,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<CandidateResult> {
         let group = self.bundle.group;
         let o0 = omega0(&group, winding);
         let shape_length = tr.shape_length();
-        let mut w = vec![0.0; tr.coefficients()];
+        let mut w = start.filter(|w| w.len() == tr.coefficients()).unwrap_or_else(|| vec![0.0; tr.coefficients()]);
         let (mut c, mut j) = tr.functionals(&w, &o0);
         let mut iterations = 0;
         let mut converged = false;

@@ -15,8 +15,9 @@ pub mod nd;
 use crate::error::Result;
 use crate::fem::{BasisAt, Mesh};
 use crate::geometry::ShapeGeometry;
-use crate::lie::Group;
+use crate::lie::{Group, vcoef};
 use crate::qp::{StepSolution, StepSolver, SymmetricPattern};
+use crate::real::Real;
 use nalgebra::SVector;
 use num_dual::{Derivative, DualSVec64};
 
@@ -63,6 +64,8 @@ pub struct Transcription<'q> {
     mesh: Mesh,
     quads: &'q [QuadPoint],
     dim: usize,
+    /// Coefficient index -> reduced unknown (None: fixed by the gauge).
+    unknown: Vec<Option<usize>>,
     /// Unknowns per element, local index i·dim + k -> reduced global index (None: fixed by the gauge).
     cliques: Vec<Vec<Option<usize>>>,
     /// Per element: value positions of (local i, local j), usize::MAX where the entry is not stored
@@ -78,6 +81,17 @@ impl<'q> Transcription<'q> {
     pub fn new(group: Group, mesh: &Mesh, quads: &'q [QuadPoint], null_tolerance: f64) -> Result<Transcription<'q>> {
         let dim = group.dim();
         let n = mesh.scalar_dofs() * dim - dim;
+        // Unknowns in coefficient order, except that on a circle the first node's free
+        // coefficients (its derivatives, shared with the last element) come last: the step's
+        // matrix is then banded with a narrow border, whose envelope is O(n·band).
+        let wrap = if mesh.periodic() && mesh.elements > 1 { 2 * dim } else { 0 };
+        let unknown: Vec<Option<usize>> = (0..mesh.scalar_dofs() * dim)
+            .map(|g| match g {
+                g if g < dim => None,
+                g if g < dim + wrap => Some(n - wrap + g - dim),
+                g => Some(g - dim - wrap),
+            })
+            .collect();
         let mut element_start = vec![0; mesh.elements + 1];
         for q in quads {
             element_start[q.element + 1] += 1;
@@ -91,8 +105,7 @@ impl<'q> Transcription<'q> {
                 let mut c = Vec::with_capacity(6 * dim);
                 for dof in dofs {
                     for k in 0..dim {
-                        let g = dof * dim + k;
-                        c.push(if g < dim { None } else { Some(g - dim) });
+                        c.push(unknown[dof * dim + k]);
                     }
                 }
                 c
@@ -115,7 +128,7 @@ impl<'q> Transcription<'q> {
             })
             .collect();
         let solver = StepSolver::new(pattern, null_tolerance)?;
-        Ok(Transcription { group, mesh: mesh.clone(), quads, dim, cliques, scatter, element_start, solver })
+        Ok(Transcription { group, mesh: mesh.clone(), quads, dim, unknown, cliques, scatter, element_start, solver })
     }
 
     /// Number of spline coefficients (including the fixed first node's values).
@@ -249,9 +262,11 @@ impl<'q> Transcription<'q> {
     /// Apply a reduced step to the coefficients; returns the largest change.
     pub fn apply(&self, w: &mut [f64], delta: &[f64]) -> f64 {
         let mut smax: f64 = 0.0;
-        for (i, x) in delta.iter().enumerate() {
-            w[self.dim + i] += x;
-            smax = smax.max(x.abs());
+        for (wg, u) in w.iter_mut().zip(&self.unknown) {
+            if let Some(i) = u {
+                *wg += delta[*i];
+                smax = smax.max(delta[*i].abs());
+            }
         }
         smax
     }
@@ -262,9 +277,14 @@ impl<'q> Transcription<'q> {
         let (mut c, mut j) = (0.0, 0.0);
         for q in self.quads {
             let (z, dz) = self.spline_at(q, w);
-            let om = self.group.omega(&z[..d], &dz[..d], o0);
-            c += q.weight * quad_c(q, &om);
-            j += q.weight * quad_j(q, &om);
+            let mut om = [0.0; MAX_DIM];
+            match self.group {
+                Group::Se2 => om = se2_omega(z, dz, o0[2]),
+                _ => om[..d].copy_from_slice(&self.group.omega(&z[..d], &dz[..d], o0)),
+            }
+            let om = &om[..d];
+            c += q.weight * quad_c(q, om);
+            j += q.weight * quad_j(q, om);
         }
         (c, j)
     }
@@ -290,13 +310,11 @@ fn omega_jacobian(group: &Group, z: &[f64], dz: &[f64], o0: &[f64]) -> ([f64; MA
         }
         return (om, jz, jdz);
     }
-    // One pass with the 2·dim directions (ζ, ζ′) carried together.
+    // SE(2), the one non-abelian group: one pass with the 2·dim directions (ζ, ζ′) together.
     let seed = |x: f64, k: usize| {
         DualSVec64::<{ 2 * MAX_DIM }>::new(x, Derivative::some(SVector::<f64, { 2 * MAX_DIM }>::from_fn(|i, _| if i == k { 1.0 } else { 0.0 })))
     };
-    let zd: Vec<_> = (0..d).map(|i| seed(z[i], i)).collect();
-    let dzd: Vec<_> = (0..d).map(|i| seed(dz[i], d + i)).collect();
-    let od = group.omega(&zd, &dzd, o0);
+    let od = se2_omega([seed(z[0], 0), seed(z[1], 1), seed(z[2], 2)], [seed(dz[0], 3), seed(dz[1], 4), seed(dz[2], 5)], o0[2]);
     for r in 0..d {
         om[r] = od[r].re;
         if let Some(g) = &od[r].eps.0 {
@@ -307,6 +325,29 @@ fn omega_jacobian(group: &Group, z: &[f64], dz: &[f64], o0: &[f64]) -> ([f64; MA
         }
     }
     (om, jz, jdz)
+}
+
+/// [`Group::omega`] for SE(2) on fixed-size arrays (no allocation; the element kernels call it
+/// once per quadrature point and step): Ω = Ad_{exp(−ζ)} Ω0 + exp(ζ)⁻¹ (exp ζ)′ with Ω0 =
+/// (0, 0, `winding_rate`) and exp(ζ) = (ζ₃, V(ζ₃) (ζ₁, ζ₂)), V = s₁ I + s₂ J.
+fn se2_omega<T: Real>(z: [T; 3], dz: [T; 3], winding_rate: f64) -> [T; 3] {
+    let (s1, s2, d1, d2) = vcoef(z[2]);
+    let (v, dv, w1) = ([z[0], z[1]], [dz[0], dz[1]], dz[2]);
+    let (jv, jdv) = ([v[1], -v[0]], [dv[1], -dv[0]]);
+    // t′ = V′(w) w′ v + V(w) v′, and the body velocity R(−w) t′.
+    let dt = [(v[0] * d1 + jv[0] * d2) * w1 + dv[0] * s1 + jdv[0] * s2, (v[1] * d1 + jv[1] * d2) * w1 + dv[1] * s1 + jdv[1] * s2];
+    let (sn, cs) = z[2].sin_cos();
+    let mut out = [cs * dt[0] - sn * dt[1], sn * dt[0] + cs * dt[1], w1];
+    if winding_rate != 0.0 {
+        // Ad_{exp(ζ)⁻¹} (0, 0, k) = (−k J t⁻, k) with t⁻ = −R(−w) t the inverse's translation.
+        let t = [v[0] * s1 + jv[0] * s2, v[1] * s1 + jv[1] * s2];
+        let ti = [-(cs * t[0] - sn * t[1]), -(sn * t[0] + cs * t[1])];
+        let k = T::c(winding_rate);
+        out[0] -= k * ti[1];
+        out[1] += k * ti[0];
+        out[2] += k;
+    }
+    out
 }
 
 fn quad_c(q: &QuadPoint, om: &[f64]) -> f64 {
@@ -332,4 +373,26 @@ fn quad_j(q: &QuadPoint, om: &[f64]) -> f64 {
         }
     }
     acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fixed-size SE(2) Ω is the group's, at small and large angles, with and without winding.
+    #[test]
+    fn se2_omega_matches_the_group() {
+        let g = Group::Se2;
+        for (i, w) in [0.0, 3e-3, -0.4, 1.7, -2.9].into_iter().enumerate() {
+            let z = [0.3 - 0.1 * i as f64, -0.7 + 0.2 * i as f64, w];
+            let dz = [1.1, -0.4 * i as f64, 0.6 - 0.3 * i as f64];
+            for k in [0.0, 1.0, -1.0] {
+                let a = se2_omega(z, dz, k);
+                let b = g.omega(&z, &dz, &[0.0, 0.0, k]);
+                for r in 0..3 {
+                    assert!((a[r] - b[r]).abs() <= 1e-14 * (1.0 + b[r].abs()), "w = {w}, k = {k}: {a:?} vs {b:?}");
+                }
+            }
+        }
+    }
 }

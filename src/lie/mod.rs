@@ -56,7 +56,7 @@ fn jmul<T: Real>(v: [T; 2]) -> [T; 2] {
 }
 
 /// sin(w)/w, (1 - cos w)/w and their derivatives, with series near 0.
-fn vcoef<T: Real>(w: T) -> (T, T, T, T) {
+pub(crate) fn vcoef<T: Real>(w: T) -> (T, T, T, T) {
     if w.re().abs() < 1e-2 {
         let w2 = w * w;
         let c = T::c;
