@@ -9,7 +9,7 @@
 use crate::bundle::{Bundle, ShapeDomain, planar_pose};
 use crate::error::{Error, Result};
 use crate::fem::Mesh;
-use crate::geometry::{kernel_projector, ukernel_column};
+use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_column};
 use crate::lie::{Group, Planar};
 use crate::problem::{Cost, Gauge, SolverOptions};
 use crate::real::Real;
@@ -326,28 +326,108 @@ impl<'a> Solver<'a> {
     }
 
     fn quad_points(&self, mesh: &Mesh, reference: usize) -> Result<Vec<QuadPoint>> {
-        let frame = match &self.cost {
-            Cost::Frame { frame } => self.bundle.model.link_index(frame),
-            Cost::Momentum => None,
-        };
-        let quads: Vec<QuadPoint> = mesh
+        let quads = mesh
             .quadrature_points(self.options.quadrature)
             .into_iter()
-            .map(|(s, c, element)| {
-                let geo = self.bundle.geometry(s, reference);
-                let sg = geo.shape_metric.max(1e-300).sqrt();
-                let cost_connection = match frame {
-                    Some(l) => self.bundle.frame_connection(s, reference, l).1,
-                    None => geo.connection.iter().cloned().collect(),
-                };
-                QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
-            })
+            .map(|(s, c, e)| self.quad_point(mesh, s, c, e, reference, self.bundle.geometry(s, reference)))
             .collect();
+        self.checked(quads, reference)
+    }
+
+    /// A quadrature point (weight c, element e) with its geometry in `reference`'s trivialization.
+    fn quad_point(&self, mesh: &Mesh, s: f64, c: f64, element: usize, reference: usize, geo: ShapeGeometry) -> QuadPoint {
+        let sg = geo.shape_metric.max(1e-300).sqrt();
+        let cost_connection = match &self.cost {
+            Cost::Frame { frame } => match self.bundle.model.link_index(frame) {
+                Some(l) => self.bundle.frame_connection(s, reference, l).1,
+                None => geo.connection.iter().cloned().collect(),
+            },
+            Cost::Momentum => geo.connection.iter().cloned().collect(),
+        };
+        QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
+    }
+
+    fn checked(&self, quads: Vec<QuadPoint>, reference: usize) -> Result<Vec<QuadPoint>> {
         if quads.iter().any(|q| !(q.geo.shape_metric > 0.0) || q.geo.k.iter().any(|x| !x.is_finite())) {
             let name = &self.bundle.model.links[reference].name;
             return Err(Error::Numerical(format!("degenerate geometry in the trivialization of '{name}' (horizontal shape metric not positive)")));
         }
         Ok(quads)
+    }
+
+    /// The quadrature points of `link`'s trivialization from those of `base`'s, by the change of
+    /// trivialization instead of the geometry anew. With g_link = g χ(s) (χ and a = χ′χ⁻¹ from
+    /// [`Bundle::frame_connection`]), body velocities are ξ = Ad_χ ξ′ − a ṡ, so every quadratic
+    /// form on (ṡ, ξ) — the metric, K — is pulled back by J = [[1, 0], [−a, Ad_χ]]; the locked
+    /// inertia, connection and m follow from the metric, G and rank Δ are invariant. Checked at the
+    /// first point against the geometry computed in `link`'s trivialization (any disagreement
+    /// beyond round-off, e.g. a model whose projection onto G is not equivariant: computed anew).
+    fn retrivialized(&self, mesh: &Mesh, base_quads: &[QuadPoint], base: usize, link: usize) -> Result<Vec<QuadPoint>> {
+        let points = mesh.quadrature_points(self.options.quadrature);
+        let moved: Option<Vec<QuadPoint>> = (points.len() == base_quads.len())
+            .then(|| {
+                points
+                    .into_iter()
+                    .zip(base_quads)
+                    .map(|((s, c, e), q)| Some(self.quad_point(mesh, s, c, e, link, self.change_trivialization(&q.geo, base, link)?)))
+                    .collect()
+            })
+            .flatten();
+        let agrees = match (&moved, base_quads.first()) {
+            (Some(m), Some(q)) => {
+                let direct = self.bundle.geometry(q.s, link);
+                let close = |a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>| (a - b).amax() <= 1e-9 * b.amax().max(1e-300);
+                close(&m[0].geo.k, &direct.k)
+                    && close(&m[0].geo.locked_inertia, &direct.locked_inertia)
+                    && (&m[0].geo.connection - &direct.connection).amax() <= 1e-9 * direct.connection.amax().max(1.0)
+                    && (m[0].geo.shape_metric - direct.shape_metric).abs() <= 1e-9 * direct.shape_metric.abs()
+            }
+            _ => false,
+        };
+        match moved {
+            Some(m) if agrees => self.checked(m, link),
+            _ => self.quad_points(mesh, link),
+        }
+    }
+
+    /// See [`Self::retrivialized`]; None where the coordinates are not (ṡ, Lie algebra).
+    fn change_trivialization(&self, geo: &ShapeGeometry, base: usize, link: usize) -> Option<ShapeGeometry> {
+        let b = self.bundle;
+        let group = b.group;
+        let dim = group.dim();
+        let n = dim + 1;
+        if geo.metric.nrows() != n || geo.k.nrows() != n || geo.t.ncols() != n {
+            return None;
+        }
+        let (chi, a) = b.frame_connection(geo.s, base, link);
+        let mut jc = nalgebra::DMatrix::zeros(n, n);
+        jc[(0, 0)] = 1.0;
+        for k in 0..dim {
+            let mut e = vec![0.0; dim];
+            e[k] = 1.0;
+            let col = group.adjoint(&chi, &e);
+            for r in 0..dim {
+                jc[(r + 1, k + 1)] = col[r];
+            }
+            jc[(k + 1, 0)] = -a[k];
+        }
+        let metric = jc.transpose() * &geo.metric * &jc;
+        let k = jc.transpose() * &geo.k * &jc;
+        let locked_inertia = metric.view((1, 1), (dim, dim)).into_owned();
+        let ia = metric.view((1, 0), (dim, 1)).column(0).into_owned();
+        let connection = locked_inertia.clone().cholesky()?.solve(&ia);
+        let m = metric[(0, 0)];
+        let shape_metric = m - ia.dot(&connection);
+        let com = chi.inverse().apply(geo.com);
+        // T′ = [dq0′/ds | generators at q0′] at the link's own q0′(s) (kinematics only).
+        let qd = b.configuration_at(crate::real::variable(geo.s), &Planar::identity(), link);
+        let q: Vec<f64> = qd.iter().map(|x| x.re).collect();
+        let mut t = nalgebra::DMatrix::zeros(n, n);
+        for (i, x) in qd.iter().enumerate() {
+            t[(i, 0)] = x.eps;
+        }
+        t.view_mut((0, 1), (n, dim)).copy_from(&b.generators(&q));
+        Some(ShapeGeometry { s: geo.s, q, t, metric, m, locked_inertia, connection, shape_metric, rank_delta: geo.rank_delta, k, com })
     }
 
     /// Solve: try the candidates (one per homotopy class), verify the best, keep it.
@@ -423,28 +503,35 @@ impl<'a> Solver<'a> {
         // costs more than it saves (measured: m = 8 is 10 % slower on 2).
         let cores = || if elements < 16 { 1 } else { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) };
         let threads = self.options.threads.unwrap_or_else(cores);
-        // Geometry per reference link, beside the scan of rank Δ over S (a property of Δ ⊂ TQ,
-        // the same in every trivialization, so done once, in the first link's).
-        let mut geo_jobs: Vec<Option<usize>> = plan.iter().map(|(link, _)| Some(*link)).collect();
+        // Geometry in the first link's trivialization, its points in chunks beside the scan of
+        // rank Δ over S (a property of Δ ⊂ TQ, the same in every trivialization, so done once);
+        // the other links' by the change of trivialization (a kinematic evaluation per point).
+        let tg = Instant::now();
+        let (first, p) = (plan[0].0, self.options.quadrature);
+        report_geometry(progress, name(first), mesh.elements * p);
+        let points = mesh.quadrature_points(p);
+        let chunk = points.len().div_ceil(if threads > 1 { 2 * threads } else { 1 }).max(1);
+        let mut geo_jobs: Vec<Option<&[QuadratureNode]>> = points.chunks(chunk).map(Some).collect();
         geo_jobs.push(None);
-        let geometry = parallel_map(&geo_jobs, threads, progress, |job, report| match job {
-            Some(link) => {
-                report(Progress::Geometry { reference: name(*link), points: mesh.elements * self.options.quadrature });
-                let tg = Instant::now();
-                let q = self.quad_points(&mesh, *link);
-                (Some(q), Vec::new(), tg.elapsed().as_secs_f64() * 1e3)
-            }
-            None => (None, self.rank_changes(base), 0.0),
+        let geometry = parallel_map(&geo_jobs, threads, progress, |job, _| match job {
+            Some(pts) => (pts.iter().map(|&(s, c, e)| self.quad_point(&mesh, s, c, e, first, self.bundle.geometry(s, first))).collect(), Vec::new()),
+            None => (Vec::new(), self.rank_changes(base)),
         });
-        let mut quads: Vec<(usize, Vec<QuadPoint>)> = Vec::with_capacity(plan.len());
+        let mut first_quads = Vec::with_capacity(points.len());
         let mut rank_changes = Vec::new();
-        for (job, (q, ranks, ms)) in geo_jobs.iter().zip(geometry) {
-            timings.geometry += ms;
-            match (job, q) {
-                (Some(link), Some(q)) => quads.push((*link, q?)),
-                _ => rank_changes = ranks,
+        for (job, (q, ranks)) in geo_jobs.iter().zip(geometry) {
+            match job {
+                Some(_) => first_quads.extend(q),
+                None => rank_changes = ranks,
             }
         }
+        let mut quads: Vec<(usize, Vec<QuadPoint>)> = vec![(first, self.checked(first_quads, first)?)];
+        for (link, _) in &plan[1..] {
+            report_geometry(progress, name(*link), mesh.elements * p);
+            let moved = self.retrivialized(&mesh, &quads[0].1, first, *link)?;
+            quads.push((*link, moved));
+        }
+        timings.geometry += tg.elapsed().as_secs_f64() * 1e3;
         let transcriptions =
             quads.iter().map(|(_, q)| Transcription::new(self.bundle.group, &mesh, q, self.options.null_tolerance)).collect::<Result<Vec<_>>>()?;
         let jobs: Vec<(usize, usize, i32)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, *k))).collect();
@@ -883,6 +970,13 @@ impl<'a> Solver<'a> {
     }
 }
 
+/// (s, weight, element) of one quadrature point, as [`Mesh::quadrature_points`] gives them.
+type QuadratureNode = (f64, f64, usize);
+
+fn report_geometry(progress: &mut dyn FnMut(Progress), reference: String, points: usize) {
+    progress(Progress::Geometry { reference, points });
+}
+
 /// `f` over `items` on up to `threads` scoped threads (a shared work index), results in item
 /// order; the workers' progress events reach `progress` on the calling thread as they happen.
 fn parallel_map<T: Sync, R: Send>(
@@ -932,4 +1026,35 @@ fn parallel_map<T: Sync, R: Send>(
         }
     });
     out.into_iter().flatten().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The change of trivialization gives the geometry computed in the other link's
+    /// trivialization, over the whole shape space (the solve checks one point only).
+    #[test]
+    fn change_of_trivialization_is_the_geometry_of_the_other_link() {
+        let urdf = std::fs::read_to_string("robots/planar_aerial_manipulator.urdf").unwrap();
+        let problem = crate::problem::Problem::parse(&std::fs::read_to_string("robots/planar_aerial_manipulator.yaml").unwrap()).unwrap();
+        let bundle = crate::map::build_bundle(&urdf, &problem).unwrap();
+        let solver = Solver::new(&bundle, &problem.solver).unwrap();
+        let (base, arm) = (bundle.model.link_index("base_link").unwrap(), bundle.model.link_index("arm_link").unwrap());
+        for i in 0..12 {
+            let s = 0.1 + std::f64::consts::TAU * i as f64 / 12.0;
+            let moved = solver.change_trivialization(&bundle.geometry(s, base), base, arm).unwrap();
+            let direct = bundle.geometry(s, arm);
+            for (a, b) in [(&moved.k, &direct.k), (&moved.metric, &direct.metric), (&moved.locked_inertia, &direct.locked_inertia), (&moved.t, &direct.t)] {
+                assert!((a - b).amax() <= 1e-11 * b.amax(), "s = {s}: {a} vs {b}");
+            }
+            assert!((&moved.connection - &direct.connection).amax() <= 1e-11, "s = {s}");
+            assert!((moved.shape_metric - direct.shape_metric).abs() <= 1e-11 * direct.shape_metric, "s = {s}");
+            assert!((moved.com[0] - direct.com[0]).abs() + (moved.com[1] - direct.com[1]).abs() <= 1e-12, "s = {s}");
+            assert_eq!(moved.rank_delta, direct.rank_delta);
+            for (a, b) in moved.q.iter().zip(&direct.q) {
+                assert!((a - b).abs() <= 1e-12, "s = {s}");
+            }
+        }
+    }
 }

@@ -18,8 +18,7 @@ use crate::geometry::ShapeGeometry;
 use crate::lie::{Group, vcoef};
 use crate::qp::{StepSolution, StepSolver, SymmetricPattern};
 use crate::real::Real;
-use nalgebra::SVector;
-use num_dual::{Derivative, DualSVec64};
+use num_dual::Dual64;
 
 /// Largest Lie algebra handled by the fixed-size element kernels.
 const MAX_DIM: usize = 3;
@@ -295,35 +294,65 @@ impl<'q> Transcription<'q> {
     }
 }
 
-/// Exact Ω at a point and its Jacobians with respect to ζ and ζ′ (forward-mode duals).
+/// Exact Ω at a point and its Jacobians with respect to ζ and ζ′.
 #[allow(clippy::type_complexity)]
 fn omega_jacobian(group: &Group, z: &[f64], dz: &[f64], o0: &[f64]) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM]) {
-    let d = z.len();
+    if !group.is_abelian() {
+        // SE(2), the one non-abelian group.
+        return se2_omega_jacobian([z[0], z[1], z[2]], [dz[0], dz[1], dz[2]], o0[2]);
+    }
+    // Ω = ζ′ + Ω0.
+    let mut om = [0.0; MAX_DIM];
+    let mut jdz = [[0.0; MAX_DIM]; MAX_DIM];
+    for k in 0..z.len() {
+        om[k] = dz[k] + o0[k];
+        jdz[k][k] = 1.0;
+    }
+    (om, [[0.0; MAX_DIM]; MAX_DIM], jdz)
+}
+
+type Mat2<T> = [[T; 2]; 2];
+
+fn mul2<T: Real>(a: &Mat2<T>, b: &Mat2<T>) -> Mat2<T> {
+    let e = |i: usize, j: usize| a[i][0] * b[0][j] + a[i][1] * b[1][j];
+    [[e(0, 0), e(0, 1)], [e(1, 0), e(1, 1)]]
+}
+
+/// Ω of SE(2) ([`se2_omega`]) and its Jacobians with respect to ζ and ζ′. With v = (ζ₁, ζ₂),
+/// w = ζ₃ and winding rate k, Ω = (A v + B v′, w′ + k), where A = w′ R(−w) V′(w) + k N(w) V(w)
+/// and B = R(−w) V(w) depend on w and w′ only (N(w) V(w) v is the translation of
+/// Ad_{exp(−ζ)} (0, 0, k)): Ω is linear in v, v′ and w′, and one dual pass in w gives ∂A/∂w, ∂B/∂w.
+#[allow(clippy::type_complexity)]
+fn se2_omega_jacobian(z: [f64; 3], dz: [f64; 3], winding_rate: f64) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM]) {
+    let w = Dual64::new(z[2], 1.0);
+    let (v, dv, w1) = ([z[0], z[1]], [dz[0], dz[1]], dz[2]);
+    let (s1, s2, d1, d2) = vcoef(w);
+    let (sn, cs) = nalgebra::ComplexField::sin_cos(w);
+    // V = s₁ I + s₂ J with J (a, b) = (b, −a); R(−w) as Planar::rotate by −w.
+    let vm = [[s1, s2], [-s2, s1]];
+    let dvm = [[d1, d2], [-d2, d1]];
+    let r = [[cs, -sn], [sn, cs]];
+    let nm = [[sn, cs], [-cs, sn]];
+    let b = mul2(&r, &vm);
+    let rdv = mul2(&r, &dvm);
+    let nv = mul2(&nm, &vm);
+    let (w1d, kd) = (Dual64::from(w1), Dual64::from(winding_rate));
+    let a: Mat2<Dual64> =
+        [[rdv[0][0] * w1d + nv[0][0] * kd, rdv[0][1] * w1d + nv[0][1] * kd], [rdv[1][0] * w1d + nv[1][0] * kd, rdv[1][1] * w1d + nv[1][1] * kd]];
     let mut om = [0.0; MAX_DIM];
     let mut jz = [[0.0; MAX_DIM]; MAX_DIM];
     let mut jdz = [[0.0; MAX_DIM]; MAX_DIM];
-    if group.is_abelian() {
-        // Ω = ζ′ + Ω0.
-        for k in 0..d {
-            om[k] = dz[k] + o0[k];
-            jdz[k][k] = 1.0;
+    for i in 0..2 {
+        om[i] = a[i][0].re * v[0] + a[i][1].re * v[1] + b[i][0].re * dv[0] + b[i][1].re * dv[1];
+        for j in 0..2 {
+            jz[i][j] = a[i][j].re;
+            jdz[i][j] = b[i][j].re;
         }
-        return (om, jz, jdz);
+        jz[i][2] = a[i][0].eps * v[0] + a[i][1].eps * v[1] + b[i][0].eps * dv[0] + b[i][1].eps * dv[1];
+        jdz[i][2] = rdv[i][0].re * v[0] + rdv[i][1].re * v[1];
     }
-    // SE(2), the one non-abelian group: one pass with the 2·dim directions (ζ, ζ′) together.
-    let seed = |x: f64, k: usize| {
-        DualSVec64::<{ 2 * MAX_DIM }>::new(x, Derivative::some(SVector::<f64, { 2 * MAX_DIM }>::from_fn(|i, _| if i == k { 1.0 } else { 0.0 })))
-    };
-    let od = se2_omega([seed(z[0], 0), seed(z[1], 1), seed(z[2], 2)], [seed(dz[0], 3), seed(dz[1], 4), seed(dz[2], 5)], o0[2]);
-    for r in 0..d {
-        om[r] = od[r].re;
-        if let Some(g) = &od[r].eps.0 {
-            for k in 0..d {
-                jz[r][k] = g[k];
-                jdz[r][k] = g[d + k];
-            }
-        }
-    }
+    om[2] = w1 + winding_rate;
+    jdz[2][2] = 1.0;
     (om, jz, jdz)
 }
 
@@ -378,6 +407,37 @@ fn quad_j(q: &QuadPoint, om: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::SVector;
+    use num_dual::{Derivative, DualSVec64};
+
+    /// The closed-form Jacobian of the SE(2) Ω against one 6-direction dual pass of [`se2_omega`].
+    #[test]
+    fn se2_jacobian_matches_duals() {
+        let seed = |x: f64, k: usize| DualSVec64::<6>::new(x, Derivative::some(SVector::<f64, 6>::from_fn(|i, _| if i == k { 1.0 } else { 0.0 })));
+        for (i, w) in [0.0, 3e-3, -0.4, 1.7, -2.9].into_iter().enumerate() {
+            let z = [0.3 - 0.1 * i as f64, -0.7 + 0.2 * i as f64, w];
+            let dz = [1.1, -0.4 * i as f64, 0.6 - 0.3 * i as f64];
+            for k in [0.0, 1.0, -1.0] {
+                let (om, jz, jdz) = se2_omega_jacobian(z, dz, k);
+                let od = se2_omega([seed(z[0], 0), seed(z[1], 1), seed(z[2], 2)], [seed(dz[0], 3), seed(dz[1], 4), seed(dz[2], 5)], k);
+                for r in 0..3 {
+                    let g = od[r].eps.0.unwrap_or_else(SVector::zeros);
+                    let close = |a: f64, b: f64| (a - b).abs() <= 1e-13 * (1.0 + b.abs());
+                    assert!(close(om[r], od[r].re), "Ω{r} at w = {w}, k = {k}");
+                    for c in 0..3 {
+                        assert!(
+                            close(jz[r][c], g[c]) && close(jdz[r][c], g[3 + c]),
+                            "∂Ω{r}/∂(ζ{c}, ζ′{c}) at w = {w}, k = {k}: {} {} vs {} {}",
+                            jz[r][c],
+                            jdz[r][c],
+                            g[c],
+                            g[3 + c]
+                        );
+                    }
+                }
+            }
+        }
+    }
 
     /// The fixed-size SE(2) Ω is the group's, at small and large angles, with and without winding.
     #[test]
