@@ -1,4 +1,5 @@
-//! Bench binary (`cargo bench`): solve for the aerial manipulator at m = 8 and 32, and eval rate.
+//! Bench binary (`cargo bench`): solve for the aerial manipulator at m = 8 to 128 (median and fastest
+//! run; GEOFLAT_BENCH_THREADS sets solver.threads), and eval rate.
 use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
 use geoflat::section::Solver;
@@ -21,7 +22,7 @@ fn main() {
         }
         let bundle = build_bundle(&urdf, &pr).unwrap();
         let solver = Solver::new(&bundle, &pr.solver).unwrap();
-        let runs = if m > 16 { 10 } else { 40 };
+        let runs = if m > 16 { 20 } else { 60 };
         let mut times = Vec::new();
         let mut last = None;
         for _ in 0..runs {
@@ -31,8 +32,9 @@ fn main() {
         }
         let s = last.unwrap();
         println!(
-            "solve aerial manipulator m = {m:>2}, reference {reference:<8}: median {:8.2} ms  (geometry {:.2}, assembly {:.2}, qp {:.2}, verification {:.2}, error estimate {:.2} ms; {} iterations, {} candidates)",
-            median(times),
+            "solve aerial manipulator m = {m:>3}, reference {reference:<8}: median {:8.2} ms, fastest {:8.2} ms  (geometry {:.2}, assembly {:.2}, qp {:.2}, verification {:.2}, error estimate {:.2} ms; {} iterations, {} candidates)",
+            median(times.clone()),
+            times.iter().cloned().fold(f64::INFINITY, f64::min),
             s.timings_ms.geometry,
             s.timings_ms.assembly,
             s.timings_ms.qp,
