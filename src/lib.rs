@@ -1,13 +1,17 @@
 //! geoflat: automatic identification of geometric flat outputs (Welde & Kumar) from a URDF.
 //!
-//! Pipeline, one module each: [`model`] (URDF -> multibody tree, dynamics) -> [`bundle`] (symmetry,
-//! shape space, reference trivialization, actuation) -> [`geometry`] (metric blocks, locked inertia,
-//! connection, underactuation distribution) -> [`fem`] (Hermite elements and their tensor products over shape spaces, quadrature) -> [`transcription`] (C and J over the mesh,
-//! sparse assembly) -> [`qp`] (the sparse lexicographic step) -> [`section`] (re-linearization, candidates, gauge, verdict) -> [`map`]
-//! (the flat-output map and its evaluation) -> [`lift`] (flat-output trajectory -> motion and
-//! feed-forward inputs, on Taylor jets [`jet`]), with [`simulate`] (RK4 on the equations of motion)
-//! to check a lift, [`spline`] (C⁴ fits of timed poses) and [`plan`] (the JSON shell of the lift).
-//! The command line is a thin shell in `main.rs`.
+//! Pipeline, one module each: [`model`] (URDF -> multibody tree; Model beside a Data workspace;
+//! kinematics, CRBA, RNEA) -> [`bundle`] (symmetry, shape space, reference trivialization,
+//! actuation) -> [`geometry`] (metric blocks, locked inertia, connection, underactuation
+//! distribution) -> [`fem`] (Hermite elements and their tensor products over shape spaces,
+//! quadrature) -> [`transcription`] (C and J over the mesh, sparse assembly; `nd` over shape spaces
+//! of dimension 1-3) -> [`qp`] (the sparse lexicographic step) -> [`section`] (re-linearization,
+//! candidates, gauge, verdict, error estimate) -> [`map`] (the flat-output map and its evaluation)
+//! -> [`lift`] (flat-output trajectory -> motion and feed-forward inputs, on Taylor jets [`jet`]),
+//! with [`lie`] (the symmetry groups), [`pose`] (world poses and twists of group elements and
+//! coordinates), [`simulate`] (RK4 on the equations of motion) to check a lift, [`spline`] (C⁴ fits
+//! of timed poses) and [`plan`] (the JSON shell of the lift). The command line (`cli/`), the ROS 2
+//! node ([`ros`]) and bags ([`bag`], [`replay`]) are thin shells around it.
 
 // `!(x > y)` is how the numerical code says "not greater, or NaN"; index loops over several
 // parallel arrays (jets, derivatives, angles) read better than zipped iterators.
