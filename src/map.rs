@@ -166,7 +166,7 @@ impl Bundle {
 #[serde(deny_unknown_fields)]
 pub struct ConfigurationInput {
     #[serde(default)]
-    pub base: Option<PoseInput>,
+    pub base: Option<WorldPose>,
     #[serde(default)]
     pub joints: BTreeMap<String, f64>,
     /// Optional joint velocities (and base velocity as free_flyer_* entries) for derivatives.
@@ -174,14 +174,6 @@ pub struct ConfigurationInput {
     pub joint_velocities: Option<BTreeMap<String, f64>>,
     #[serde(default)]
     pub joint_accelerations: Option<BTreeMap<String, f64>>,
-}
-
-#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PoseInput {
-    pub position: [f64; 3],
-    /// [qx, qy, qz, qw]
-    pub orientation: [f64; 4],
 }
 
 /// The flat output as a world pose, with time derivatives of (x, z, angle) when asked.

@@ -20,8 +20,9 @@ pub enum PoseError {
     NotAboutY([f64; 4]),
 }
 
-/// A pose in the world frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A pose in the world frame (also the `base` of a configuration as users write it).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WorldPose {
     pub position: [f64; 3],
     /// [qx, qy, qz, qw].

@@ -233,22 +233,7 @@ impl<'q> Transcription<'q> {
                     }
                 }
             }
-            let (clique, scatter) = (&self.cliques[e], &self.scatter[e]);
-            for i in 0..l {
-                let Some(gi) = clique[i] else { continue };
-                out.e[gi] += gc[i];
-                out.b[gi] += gj[i];
-                for j in 0..l {
-                    // Local (i, j) with i ≤ j holds the upper triangle of the local block; the
-                    // global position is stored for (i, j) or (j, i), whichever is upper.
-                    let (lo, hi) = if i <= j { (i, j) } else { (j, i) };
-                    let pos = scatter[i * l + j];
-                    if pos != usize::MAX {
-                        out.d[pos] += hc[lo * l + hi];
-                        out.a[pos] += hj[lo * l + hi];
-                    }
-                }
-            }
+            scatter_element(&mut out, &self.cliques[e], &self.scatter[e], &gc[..l], &gj[..l], &hc[..l * l], &hj[..l * l]);
         }
         out
     }
@@ -291,6 +276,27 @@ impl<'q> Transcription<'q> {
     /// ∫√G ds over the shape space (quadrature).
     pub fn shape_length(&self) -> f64 {
         self.quads.iter().map(|q| q.sqrt_g_weight).sum()
+    }
+}
+
+/// Adds one element's gradients (`gc`, `gj`, length l) and upper-triangular local Hessians (`hc`,
+/// `hj`, l × l row-major, entries (i, j) with i ≤ j) into the global models: `clique` maps local to
+/// global unknowns (None: fixed), `scatter[i * l + j]` is the position of (i, j) or (j, i), whichever
+/// is upper, in the CSC values (usize::MAX: outside the pattern).
+pub(crate) fn scatter_element(out: &mut Models, clique: &[Option<usize>], scatter: &[usize], gc: &[f64], gj: &[f64], hc: &[f64], hj: &[f64]) {
+    let l = gc.len();
+    for i in 0..l {
+        let Some(gi) = clique[i] else { continue };
+        out.e[gi] += gc[i];
+        out.b[gi] += gj[i];
+        for j in 0..l {
+            let (lo, hi) = if i <= j { (i, j) } else { (j, i) };
+            let pos = scatter[i * l + j];
+            if pos != usize::MAX {
+                out.d[pos] += hc[lo * l + hi];
+                out.a[pos] += hj[lo * l + hi];
+            }
+        }
     }
 }
 

@@ -4,7 +4,7 @@
 
 use super::msgs::*;
 use crate::lift::{LiftOptions, Lifter};
-use crate::map::{ConfigurationInput, Evaluator, FlatOutputMap, PoseInput};
+use crate::map::{ConfigurationInput, Evaluator, FlatOutputMap};
 use crate::plan::{PlanSample, lift_plan, sequence};
 use crate::pose::{WorldPose, WorldTwist};
 use crate::section::VerdictKind;
@@ -96,7 +96,7 @@ impl Served {
             let base = if ff {
                 let p = WorldPose::from(req.base_poses[i]);
                 p.to_planar().map_err(|e| format!("configuration {i}: base pose: {e}"))?;
-                Some(PoseInput { position: p.position, orientation: p.orientation })
+                Some(p)
             } else {
                 None
             };

@@ -11,7 +11,7 @@
 //! Parametrization and gauge as there: φ = φ0 · exp(ζ), ζ with `dim G` coefficients per scalar dof,
 //! the first node's values fixed; φ0 has the constant body velocity `o0[i]` along ∂_i.
 
-use super::{Models, QuadPoint, omega_jacobian};
+use super::{Models, QuadPoint, omega_jacobian, scatter_element};
 use crate::error::{Error, Result};
 use crate::fem::{Basis, LocalBasis, MAX_SHAPE_DIM, QuadraturePoint};
 use crate::lie::Group;
@@ -310,20 +310,7 @@ impl<'q> ShapeTranscription<'q> {
                     }
                 }
             }
-            let (clique, scatter) = (&self.cliques[e], &self.scatter[e]);
-            for i in 0..l {
-                let Some(gi) = clique[i] else { continue };
-                out.e[gi] += gc[i];
-                out.b[gi] += gj[i];
-                for j in 0..l {
-                    let (lo, hi) = if i <= j { (i, j) } else { (j, i) };
-                    let pos = scatter[i * l + j];
-                    if pos != usize::MAX {
-                        out.d[pos] += hc[lo * l + hi];
-                        out.a[pos] += hj[lo * l + hi];
-                    }
-                }
-            }
+            scatter_element(&mut out, &self.cliques[e], &self.scatter[e], &gc, &gj, &hc, &hj);
         }
         out
     }

@@ -224,26 +224,35 @@ class Client:
     """A ROS 2 service client over the Cyclone service mapping: request header (guid, seq) first,
     replies matched on it."""
 
-    def __init__(self, dds, service, req_t, resp_t):
+    def __init__(self, dds, service, req_t, resp_t, reader=True):
+        """reader=False: no reply reader until `attach_reader` (a client that asks before the node
+        can have matched its reader: scenario n)."""
         self.service = service
         self.req_t, self.resp_t = req_t, resp_t
+        self._dds = dds
         self.writer = DataWriter(dds.dp, dds.topic(f"rq{service}Request", req_t), qos=service_qos())
-        self.reader = DataReader(dds.dp, dds.topic(f"rr{service}Reply", resp_t), qos=service_qos())
-        self.ws = WaitSet(dds.dp)
-        self.rc = ReadCondition(self.reader, ANY)
-        self.ws.attach(self.rc)
+        self.reader = None
+        if reader:
+            self.attach_reader()
         self.guid = random.getrandbits(63) | 1
         self.seq = 0
         self.foreign = 0  # replies for other clients / old requests (ignored)
+
+    def attach_reader(self):
+        self.reader = DataReader(self._dds.dp, self._dds.topic(f"rr{self.service}Reply", self.resp_t), qos=service_qos())
+        self.ws = WaitSet(self._dds.dp)
+        self.rc = ReadCondition(self.reader, ANY)
+        self.ws.attach(self.rc)
 
     def describe(self):
         return (f"request writer matched {len(self.writer.get_matched_subscriptions())} reader(s), "
                 f"reply reader matched {len(self.reader.get_matched_publications())} writer(s)")
 
     def wait_matched(self, timeout_s=10.0):
+        """True once the request writer and (if there is one) the reply reader are matched."""
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
-            if self.writer.get_matched_subscriptions() and self.reader.get_matched_publications():
+            if self.writer.get_matched_subscriptions() and (self.reader is None or self.reader.get_matched_publications()):
                 return True
             time.sleep(0.02)
         return False
@@ -283,6 +292,10 @@ class Client:
             else:
                 self.foreign += 1
         return mine
+
+    def await_reply(self, timeout_s):
+        """The bytes of the reply to the last request sent (send_raw), or None after timeout_s."""
+        return self._await_raw(timeout_s)
 
     def _await_raw(self, timeout_s):
         """The bytes of the reply to request self.seq, or None after timeout_s."""
@@ -333,41 +346,6 @@ class Client:
             if left <= 0:
                 return None
             self.ws.wait(duration(seconds=min(left, 0.5)))
-
-
-class LateReaderClient(Client):
-    """A Cyclone-mapped client whose reply reader is created only when `attach_reader` is called:
-    a request written before that is one the node must not answer into the void (replies are
-    volatile), as a client that has just discovered the service can ask before the node has
-    discovered its reader."""
-
-    def __init__(self, dds, service, req_t, resp_t):
-        self.service = service
-        self.req_t, self.resp_t = req_t, resp_t
-        self._dds = dds
-        self.writer = DataWriter(dds.dp, dds.topic(f"rq{service}Request", req_t), qos=service_qos())
-        self.reader = None
-        self.guid = random.getrandbits(63) | 1
-        self.seq = 0
-        self.foreign = 0
-
-    def wait_writer_matched(self, timeout_s=10.0):
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            if self.writer.get_matched_subscriptions():
-                return True
-            time.sleep(0.005)
-        return False
-
-    def attach_reader(self):
-        self.reader = DataReader(self._dds.dp, self._dds.topic(f"rr{self.service}Reply", self.resp_t), qos=service_qos())
-        self.ws = WaitSet(self._dds.dp)
-        self.rc = ReadCondition(self.reader, ANY)
-        self.ws.attach(self.rc)
-
-    def await_reply(self, timeout_s):
-        """The bytes of the reply to the last request, or None after timeout_s."""
-        return self._await_raw(timeout_s)
 
 
 class Transport:

@@ -2141,8 +2141,8 @@ def scenario_n(h, trials=5, delay_s=0.25):
     if not hasattr(probe, "send_raw"):
         h.info("skipped: this transport cannot send raw request bytes")
         return
-    from harness import LateReaderClient
     import ros_types as rt
+    from harness import Client
 
     pool, lines = rocket_pool(random.Random(1717), 1)
     import numpy as np
@@ -2154,8 +2154,8 @@ def scenario_n(h, trials=5, delay_s=0.25):
     answered = 0
     for trial in range(trials):
         session = h.transport.open()
-        c = LateReaderClient(session, node.fqn + "/to_flat_output", req_t, resp_t)
-        h.require(c.wait_writer_matched(15), f"late reader {trial}: request writer matched")
+        c = Client(session, node.fqn + "/to_flat_output", req_t, resp_t, reader=False)
+        h.require(c.wait_matched(15), f"late reader {trial}: request writer matched")
         c.send_raw(req)
         time.sleep(delay_s)
         c.attach_reader()
