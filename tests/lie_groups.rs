@@ -1,6 +1,7 @@
 //! The Lie-group interface (src/lie/groups.rs) on Rⁿ, SE(2), SO(3), SE(3): group laws, the action,
 //! exp ∘ log, Ad = conjugation, ad = derivative of Ad, dexp = the body velocity of exp along a line
-//! (all derivatives by dual numbers, independently of the closed forms), dexp⁻¹ ∘ dexp = id, and
+//! (all derivatives by dual numbers, independently of the closed forms), dexp⁻¹ ∘ dexp = id, the
+//! section's body velocity Ω (against duals), project ∘ pose = id, and
 //! SE(2) as the x–z-plane subgroup of SE(3) (same poses for the embedded algebra element).
 use geoflat::lie::LieGroup;
 use geoflat::lie::groups::{Se2, Se3, So3, Translations};
@@ -72,6 +73,19 @@ fn laws<G: LieGroup>(g: &G, a: &[f64], b: &[f64], c: &[f64], p: Vector3<f64>) ->
     let minus: Vec<f64> = xa.iter().map(|x| -x).collect();
     let (dv, dw) = g.twist(&g.dexp(&minus, &xb));
     prop_assert!((bv - dv).amax().max((bw - dw).amax()) <= 1e-9, "dexp vs duals: ({bv:?}, {bw:?}) vs ({dv:?}, {dw:?})");
+    // The section's body velocity: exp(tω0) exp(ζ + tζ′) has body velocity
+    // section_velocity(ζ, ζ′, ω0) at t = 0 (c is ω0).
+    let curve: Vec<Dual64> = xa.iter().zip(&xb).map(|(x, e)| Dual64::new(*x, *e)).collect();
+    let winding: Vec<Dual64> = xc.iter().map(|x| t * *x).collect();
+    let (sv, sw) = body_twist(g, &g.compose(&g.exp(&winding), &g.exp(&curve)));
+    let (ov, ow) = g.twist(&g.section_velocity(&xa, &xb, &xc));
+    prop_assert!((sv - ov).amax().max((sw - ow).amax()) <= 1e-9, "section velocity vs duals: ({sv:?}, {sw:?}) vs ({ov:?}, {ow:?})");
+    // ... and it is differentiable (the transcription differentiates it by duals).
+    let (dz, ddz): (Vec<Dual64>, Vec<Dual64>) = (xa.iter().map(|x| Dual64::new(*x, 1.0)).collect(), dual(&xb));
+    prop_assert!(g.section_velocity(&dz, &ddz, &xc).iter().all(|x| x.re.is_finite() && x.eps.is_finite()));
+    // project(pose(g)) = g.
+    let (r, tr) = g.pose(&gb);
+    prop_assert!(pose_diff(g, &g.project(&r, &tr), &gb) <= 1e-12, "project ∘ pose = id");
     // dexp⁻¹ ∘ dexp = id.
     let back = g.dexp_inv(&xa, &g.dexp(&xa, &xb)).expect("dexp invertible for |ω| < 2π");
     prop_assert!(max_diff(&back, &xb) <= 1e-9, "dexp_inv");
@@ -106,6 +120,23 @@ proptest! {
         prop_assume!(Vector3::from(axis).norm() > 0.1);
         for g in [Translations::new(&[Vector3::from(axis)]).unwrap(), Translations::planar(), Translations::spatial()] {
             laws(&g, &a, &b, &c, Vector3::from(p))?;
+        }
+    }
+
+    #[test]
+    fn dexp_closed_forms_at_small_and_moderate_angles(xi in algebra(), eta in algebra(), scale in prop_oneof![Just(1e-9), Just(1e-4), Just(0.3), Just(0.5), Just(1.0)]) {
+        // Near the series threshold (θ² = 1/4) and at tiny angles: closed forms against the
+        // defining series Σ ad^k/(k+1)!, summed here independently.
+        let xi: Vec<f64> = xi.iter().map(|x| x * scale).collect();
+        for (dim, closed) in [(6, Se3.dexp(&xi, &eta)), (3, So3.dexp(&xi[..3], &eta[..3]))] {
+            let ad = |a: &[f64]| if dim == 6 { Se3.ad(&xi, a) } else { So3.ad(&xi[..3], a) };
+            let mut term = eta[..dim].to_vec();
+            let mut sum = term.clone();
+            for k in 1..40 {
+                term = ad(&term).iter().map(|x| x / (k + 1) as f64).collect();
+                for (s, t) in sum.iter_mut().zip(&term) { *s += t; }
+            }
+            prop_assert!(max_diff(&closed, &sum) <= 1e-13, "dim {dim}: {closed:?} vs {sum:?}");
         }
     }
 

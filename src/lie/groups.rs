@@ -13,7 +13,7 @@
 
 use super::Planar;
 use crate::real::Real;
-use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 /// A Lie group acting on the world by rigid motions.
 pub trait LieGroup {
@@ -34,6 +34,25 @@ pub trait LieGroup {
     fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>);
     /// Algebra coordinates of a twist in the subalgebra (the orthogonal projection otherwise).
     fn coordinates_of_twist<T: Real>(&self, v: &Vector3<T>, w: &Vector3<T>) -> Vec<T>;
+    /// The group component of a world pose (R, t): the element of G nearest to it in the group's
+    /// own coordinates (Rⁿ: t along the axes; SE(2): the angle about +y and (t_x, t_z); SO(3): R;
+    /// SE(3): (R, t)). Exact for poses in G.
+    fn project<T: Real>(&self, r: &Matrix3<T>, t: &Vector3<T>) -> Self::Element<T>;
+
+    /// Body velocity Ω = φ⁻¹ φ′ of a section φ(s) = φ0(s) · exp(ζ(s)) whose initial map φ0 has the
+    /// constant body velocity `omega0` (a winding): Ω = Ad_{exp(−ζ)} ω0 + dexp_{−ζ} ζ′.
+    fn section_velocity<T: Real>(&self, zeta: &[T], dzeta: &[T], omega0: &[f64]) -> Vec<T> {
+        let minus: Vec<T> = zeta.iter().map(|z| -*z).collect();
+        let mut out = self.dexp(&minus, dzeta);
+        if omega0.iter().any(|o| *o != 0.0) {
+            let o: Vec<T> = omega0.iter().map(|x| T::c(*x)).collect();
+            let ad = self.adjoint(&self.exp(&minus), &o);
+            for (a, b) in out.iter_mut().zip(ad) {
+                *a += b;
+            }
+        }
+        out
+    }
 
     /// g · p.
     fn act<T: Real>(&self, g: &Self::Element<T>, p: &Vector3<T>) -> Vector3<T> {
@@ -88,9 +107,10 @@ pub trait LieGroup {
 }
 
 /// Translations along 1 to 3 orthonormal world axes.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Translations {
-    axes: Vec<Vector3<f64>>,
+    axes: [Vector3<f64>; 3],
+    n: usize,
 }
 
 impl Translations {
@@ -100,28 +120,39 @@ impl Translations {
         if axes.is_empty() || axes.len() > 3 {
             return None;
         }
-        let mut out: Vec<Vector3<f64>> = Vec::new();
+        let mut out = Translations { axes: [Vector3::zeros(); 3], n: 0 };
         for a in axes {
             let mut u = *a;
-            for b in &out {
+            for b in &out.axes[..out.n] {
                 u -= b * b.dot(&u);
             }
             let n = u.norm();
             if !(n > 1e-9 * a.norm().max(1e-300)) {
                 return None;
             }
-            out.push(u / n);
+            out.axes[out.n] = u / n;
+            out.n += 1;
         }
-        Some(Translations { axes: out })
+        Some(out)
+    }
+
+    /// Translations along one unit direction (x, z) of the world x–z plane (not renormalized).
+    pub(crate) fn planar_axis(axis: [f64; 2]) -> Translations {
+        Translations { axes: [Vector3::new(axis[0], 0.0, axis[1]), Vector3::zeros(), Vector3::zeros()], n: 1 }
     }
 
     /// The translations of the world x–z plane (as the planar robots use them).
     pub fn planar() -> Translations {
-        Translations { axes: vec![Vector3::x(), Vector3::z()] }
+        Translations { axes: [Vector3::x(), Vector3::z(), Vector3::zeros()], n: 2 }
     }
 
     pub fn spatial() -> Translations {
-        Translations { axes: vec![Vector3::x(), Vector3::y(), Vector3::z()] }
+        Translations { axes: [Vector3::x(), Vector3::y(), Vector3::z()], n: 3 }
+    }
+
+    /// The orthonormal axes.
+    pub fn axes(&self) -> &[Vector3<f64>] {
+        &self.axes[..self.n]
     }
 
     fn axis<T: Real>(&self, i: usize) -> Vector3<T> {
@@ -133,7 +164,7 @@ impl LieGroup for Translations {
     type Element<T: Real> = Vector3<T>;
 
     fn dim(&self) -> usize {
-        self.axes.len()
+        self.n
     }
     fn identity<T: Real>(&self) -> Vector3<T> {
         Vector3::zeros()
@@ -151,13 +182,26 @@ impl LieGroup for Translations {
         (0..self.dim()).fold(Vector3::zeros(), |acc, i| acc + self.axis::<T>(i) * xi[i])
     }
     fn log(&self, g: &Vector3<f64>) -> Vec<f64> {
-        self.axes.iter().map(|a| a.dot(g)).collect()
+        self.axes().iter().map(|a| a.dot(g)).collect()
     }
     fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>) {
         (self.exp(xi), Vector3::zeros())
     }
     fn coordinates_of_twist<T: Real>(&self, v: &Vector3<T>, _w: &Vector3<T>) -> Vec<T> {
         (0..self.dim()).map(|i| self.axis::<T>(i).dot(v)).collect()
+    }
+    /// The translation's components along the axes, back in the world.
+    fn project<T: Real>(&self, _r: &Matrix3<T>, t: &Vector3<T>) -> Vector3<T> {
+        (0..self.dim()).fold(Vector3::zeros(), |acc, i| {
+            let a = self.axis::<T>(i);
+            acc + a * a.dot(t)
+        })
+    }
+    fn dexp<T: Real>(&self, _xi: &[T], eta: &[T]) -> Vec<T> {
+        eta.to_vec()
+    }
+    fn section_velocity<T: Real>(&self, _zeta: &[T], dzeta: &[T], omega0: &[f64]) -> Vec<T> {
+        dzeta.iter().zip(omega0).map(|(d, o)| *d + T::c(*o)).collect()
     }
 }
 
@@ -170,6 +214,37 @@ fn rotation_y<T: Real>(a: T) -> Matrix3<T> {
     let (s, c) = a.sin_cos();
     let (o, l) = (T::zero(), T::one());
     Matrix3::new(c, o, s, o, l, o, -s, o, c)
+}
+
+/// J = [[0, 1], [−1, 0]] on (x, z): R(a) = cos a I + sin a J.
+fn jmul<T: Real>(v: [T; 2]) -> [T; 2] {
+    [v[1], -v[0]]
+}
+
+/// sin(w)/w, (1 − cos w)/w and their derivatives in w, with series near 0 (dual-safe). SE(2)'s
+/// exp is t = V(w) v with V(w) = s1 I + s2 J.
+pub(crate) fn vcoef<T: Real>(w: T) -> (T, T, T, T) {
+    if w.re().abs() < 1e-2 {
+        let w2 = w * w;
+        let c = T::c;
+        let s1 = T::one() - w2 / c(6.0) + w2 * w2 / c(120.0) - w2 * w2 * w2 / c(5040.0);
+        let s2 = w * (c(0.5) - w2 / c(24.0) + w2 * w2 / c(720.0) - w2 * w2 * w2 / c(40320.0));
+        let d1 = w * (-T::one() / c(3.0) + w2 / c(30.0) - w2 * w2 / c(840.0));
+        let d2 = c(0.5) - w2 / c(8.0) + w2 * w2 / c(144.0) - w2 * w2 * w2 / c(5760.0);
+        (s1, s2, d1, d2)
+    } else {
+        let (s, co) = (w.sin(), w.cos());
+        let w2 = w * w;
+        (s / w, (T::one() - co) / w, (w * co - s) / w2, (w * s - (T::one() - co)) / w2)
+    }
+}
+
+impl Se2 {
+    /// Body velocity g⁻¹ ġ of a curve with derivative (angle′, t′).
+    pub fn body_velocity<T: Real>(&self, g: &Planar<T>, dangle: T, dt: [T; 2]) -> [T; 3] {
+        let v = Planar { angle: -g.angle, t: [T::zero(), T::zero()] }.rotate(dt);
+        [v[0], v[1], dangle]
+    }
 }
 
 impl LieGroup for Se2 {
@@ -191,16 +266,50 @@ impl LieGroup for Se2 {
         (rotation_y(g.angle), Vector3::new(g.t[0], T::zero(), g.t[1]))
     }
     fn exp<T: Real>(&self, xi: &[T]) -> Planar<T> {
-        super::Group::Se2.exp(xi)
+        let (s1, s2, _, _) = vcoef(xi[2]);
+        let jv = jmul([xi[0], xi[1]]);
+        Planar { angle: xi[2], t: [xi[0] * s1 + jv[0] * s2, xi[1] * s1 + jv[1] * s2] }
     }
     fn log(&self, g: &Planar<f64>) -> Vec<f64> {
-        super::Group::Se2.log(g)
+        let w = crate::real::wrap_angle(g.angle);
+        let (s1, s2, _, _) = vcoef(w);
+        // V = s1 I + s2 J, V⁻¹ = (s1 I − s2 J) / (s1² + s2²)
+        let d = s1 * s1 + s2 * s2;
+        let jt = jmul(g.t);
+        vec![(s1 * g.t[0] - s2 * jt[0]) / d, (s1 * g.t[1] - s2 * jt[1]) / d, w]
     }
     fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>) {
         (Vector3::new(xi[0], T::zero(), xi[1]), Vector3::new(T::zero(), xi[2], T::zero()))
     }
     fn coordinates_of_twist<T: Real>(&self, v: &Vector3<T>, w: &Vector3<T>) -> Vec<T> {
         vec![v.x, v.z, w.y]
+    }
+    /// The angle about +y of R (exact for rotations about +y) and (t_x, t_z).
+    fn project<T: Real>(&self, r: &Matrix3<T>, t: &Vector3<T>) -> Planar<T> {
+        Planar { angle: r[(0, 2)].atan2(r[(0, 0)]), t: [t.x, t.z] }
+    }
+    fn adjoint<T: Real>(&self, g: &Planar<T>, xi: &[T]) -> Vec<T> {
+        let rv = g.rotate([xi[0], xi[1]]);
+        let jt = jmul(g.t);
+        vec![rv[0] - xi[2] * jt[0], rv[1] - xi[2] * jt[1], xi[2]]
+    }
+    /// Closed form: the body velocity of exp(ζ(s)) differentiated through V(w), plus the winding.
+    fn section_velocity<T: Real>(&self, zeta: &[T], dzeta: &[T], omega0: &[f64]) -> Vec<T> {
+        let e = self.exp(zeta);
+        let (s1, s2, d1, d2) = vcoef(zeta[2]);
+        let (v, dv) = ([zeta[0], zeta[1]], [dzeta[0], dzeta[1]]);
+        let (jv, jdv) = (jmul(v), jmul(dv));
+        let w1 = dzeta[2];
+        // t′ = V′(w) w′ v + V(w) v′
+        let dt = [(v[0] * d1 + jv[0] * d2) * w1 + dv[0] * s1 + jdv[0] * s2, (v[1] * d1 + jv[1] * d2) * w1 + dv[1] * s1 + jdv[1] * s2];
+        let mut out = self.body_velocity(&e, w1, dt).to_vec();
+        if omega0.iter().any(|x| *x != 0.0) {
+            let o: Vec<T> = omega0.iter().map(|x| T::c(*x)).collect();
+            for (a, b) in out.iter_mut().zip(self.adjoint(&e.inverse(), &o)) {
+                *a += b;
+            }
+        }
+        out
     }
 }
 
@@ -210,18 +319,55 @@ fn hat<T: Real>(w: &Vector3<T>) -> Matrix3<T> {
     Matrix3::new(o, -w.z, w.y, w.z, o, -w.x, -w.y, w.x, o)
 }
 
+/// Σ_k (−1)^k θ^{2k} · coefficient(k), k = 0..7, by Horner in θ² (the Taylor series of the
+/// rotation coefficients below, used for θ² < 1/4 where the closed forms cancel).
+fn alternating_series<T: Real>(theta2: T, coefficient: impl Fn(usize) -> f64) -> T {
+    (0..8).rev().fold(T::zero(), |acc, k| {
+        let ck = if k % 2 == 0 { coefficient(k) } else { -coefficient(k) };
+        acc * theta2 + T::c(ck)
+    })
+}
+
+fn factorial(n: usize) -> f64 {
+    (1..=n).fold(1.0, |acc, k| acc * k as f64)
+}
+
+/// Below this θ² the rotation coefficients come from their series (truncation < 1e-17).
+const SERIES_BELOW: f64 = 0.25;
+
 /// (sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³) from θ² (series near 0, dual-safe: no √0).
 fn rotation_coefficients<T: Real>(theta2: T) -> (T, T, T) {
-    let c = T::c;
-    if theta2.re() < 1e-6 {
-        let t2 = theta2;
-        let t4 = t2 * t2;
-        (T::one() - t2 / c(6.0) + t4 / c(120.0), c(0.5) - t2 / c(24.0) + t4 / c(720.0), c(1.0 / 6.0) - t2 / c(120.0) + t4 / c(5040.0))
+    if theta2.re() < SERIES_BELOW {
+        (
+            alternating_series(theta2, |k| 1.0 / factorial(2 * k + 1)),
+            alternating_series(theta2, |k| 1.0 / factorial(2 * k + 2)),
+            alternating_series(theta2, |k| 1.0 / factorial(2 * k + 3)),
+        )
     } else {
         let t = theta2.sqrt();
         let (s, co) = t.sin_cos();
         (s / t, (T::one() - co) / theta2, (t - s) / (theta2 * t))
     }
+}
+
+/// ((θ² + 2 cos θ − 2)/(2θ⁴), (2θ − 3 sin θ + θ cos θ)/(2θ⁵)): the higher coefficients of SE(3)'s
+/// dexp (the Q block), from θ² as above.
+fn se3_coefficients<T: Real>(theta2: T) -> (T, T) {
+    if theta2.re() < SERIES_BELOW {
+        (alternating_series(theta2, |k| 1.0 / factorial(2 * k + 4)), alternating_series(theta2, |k| (k + 1) as f64 / factorial(2 * k + 5)))
+    } else {
+        let t = theta2.sqrt();
+        let (s, co) = t.sin_cos();
+        let t4 = theta2 * theta2;
+        ((theta2 + co * T::c(2.0) - T::c(2.0)) / (t4 * T::c(2.0)), (t * T::c(2.0) - s * T::c(3.0) + t * co) / (t4 * t * T::c(2.0)))
+    }
+}
+
+/// dexp_ω η of SO(3) (the left Jacobian): η + (1 − cos θ)/θ² ω × η + (θ − sin θ)/θ³ ω × (ω × η).
+fn so3_dexp<T: Real>(w: &Vector3<T>, eta: &Vector3<T>) -> Vector3<T> {
+    let (_, b, c) = rotation_coefficients(w.norm_squared());
+    let we = w.cross(eta);
+    eta + we * b + w.cross(&we) * c
 }
 
 /// exp of a rotation vector as a unit quaternion (dual-safe at 0).
@@ -269,6 +415,12 @@ impl LieGroup for So3 {
     fn coordinates_of_twist<T: Real>(&self, _v: &Vector3<T>, w: &Vector3<T>) -> Vec<T> {
         vec![w.x, w.y, w.z]
     }
+    fn project<T: Real>(&self, r: &Matrix3<T>, _t: &Vector3<T>) -> UnitQuaternion<T> {
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r))
+    }
+    fn dexp<T: Real>(&self, xi: &[T], eta: &[T]) -> Vec<T> {
+        so3_dexp(&Vector3::new(xi[0], xi[1], xi[2]), &Vector3::new(eta[0], eta[1], eta[2])).as_slice().to_vec()
+    }
 }
 
 /// Rigid motions of the world (isometries: a unit quaternion and a translation).
@@ -314,5 +466,25 @@ impl LieGroup for Se3 {
     }
     fn coordinates_of_twist<T: Real>(&self, v: &Vector3<T>, w: &Vector3<T>) -> Vec<T> {
         vec![v.x, v.y, v.z, w.x, w.y, w.z]
+    }
+    fn project<T: Real>(&self, r: &Matrix3<T>, t: &Vector3<T>) -> Isometry3<T> {
+        Isometry3::from_parts(Translation3::from(*t), So3.project(r, t))
+    }
+    /// Closed form: [J(ω) η_v + Q(v, ω) η_ω; J(ω) η_ω], J the SO(3) dexp and
+    /// Q = ½V + a(WV + VW + WVW) + b(WWV + VWW − 3WVW) + c(WVWW + WWVW), V = v̂, W = ω̂ (Barfoot's
+    /// left Jacobian of SE(3) in the (v, ω) order used here).
+    fn dexp<T: Real>(&self, xi: &[T], eta: &[T]) -> Vec<T> {
+        let (v, w) = (Vector3::new(xi[0], xi[1], xi[2]), Vector3::new(xi[3], xi[4], xi[5]));
+        let (ev, ew) = (Vector3::new(eta[0], eta[1], eta[2]), Vector3::new(eta[3], eta[4], eta[5]));
+        let theta2 = w.norm_squared();
+        let (_, _, a) = rotation_coefficients(theta2);
+        let (b, c) = se3_coefficients(theta2);
+        let (vh, wh) = (hat(&v), hat(&w));
+        let (wv, vw, ww) = (wh * vh, vh * wh, wh * wh);
+        let wvw = wv * wh;
+        let q = vh * T::c(0.5) + (wv + vw + wvw) * a + (ww * vh + vw * wh - wvw * T::c(3.0)) * b + (wvw * wh + wh * wvw) * c;
+        let top = so3_dexp(&w, &ev) + q * ew;
+        let bottom = so3_dexp(&w, &ew);
+        vec![top.x, top.y, top.z, bottom.x, bottom.y, bottom.z]
     }
 }

@@ -5,9 +5,11 @@
 //! Lie algebra coordinates: R^1: [t] along the group's axis; R^2: [t_x, t_z]; SE(2): [v_x, v_z, w].
 
 use crate::real::Real;
+use nalgebra::{Matrix3, Vector3};
 
 pub mod groups;
-pub use groups::LieGroup;
+pub(crate) use groups::vcoef;
+pub use groups::{LieGroup, Se2, Se3, So3, Translations};
 
 /// A planar rigid motion (angle about +y, translation (x, z)).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -47,28 +49,6 @@ impl<T: Real> Planar<T> {
 impl Planar<f64> {
     pub fn cast<T: Real>(&self) -> Planar<T> {
         Planar { angle: T::c(self.angle), t: [T::c(self.t[0]), T::c(self.t[1])] }
-    }
-}
-
-/// J = [[0, 1], [-1, 0]]: R(a) = cos a I + sin a J.
-fn jmul<T: Real>(v: [T; 2]) -> [T; 2] {
-    [v[1], -v[0]]
-}
-
-/// sin(w)/w, (1 - cos w)/w and their derivatives, with series near 0.
-pub(crate) fn vcoef<T: Real>(w: T) -> (T, T, T, T) {
-    if w.re().abs() < 1e-2 {
-        let w2 = w * w;
-        let c = T::c;
-        let s1 = T::one() - w2 / c(6.0) + w2 * w2 / c(120.0) - w2 * w2 * w2 / c(5040.0);
-        let s2 = w * (c(0.5) - w2 / c(24.0) + w2 * w2 / c(720.0) - w2 * w2 * w2 / c(40320.0));
-        let d1 = w * (-T::one() / c(3.0) + w2 / c(30.0) - w2 * w2 / c(840.0));
-        let d2 = c(0.5) - w2 / c(8.0) + w2 * w2 / c(144.0) - w2 * w2 * w2 / c(5760.0);
-        (s1, s2, d1, d2)
-    } else {
-        let (s, co) = (w.sin(), w.cos());
-        let w2 = w * w;
-        (s / w, (T::one() - co) / w, (w * co - s) / w2, (w * s - (T::one() - co)) / w2)
     }
 }
 
@@ -120,41 +100,27 @@ impl Group {
     /// Exponential map from Lie algebra coordinates.
     pub fn exp<T: Real>(&self, xi: &[T]) -> Planar<T> {
         match self {
-            Group::Translation1 { axis } => Planar { angle: T::zero(), t: [xi[0] * T::c(axis[0]), xi[0] * T::c(axis[1])] },
-            Group::Translation2 => Planar { angle: T::zero(), t: [xi[0], xi[1]] },
-            Group::Se2 => {
-                let (s1, s2, _, _) = vcoef(xi[2]);
-                let v = [xi[0], xi[1]];
-                let jv = jmul(v);
-                Planar { angle: xi[2], t: [v[0] * s1 + jv[0] * s2, v[1] * s1 + jv[1] * s2] }
-            }
+            Group::Translation1 { axis } => planar_translation(&Translations::planar_axis(*axis).exp(xi)),
+            Group::Translation2 => planar_translation(&Translations::planar().exp(xi)),
+            Group::Se2 => Se2.exp(xi),
         }
     }
 
-    /// Logarithm (angle wrapped to (-pi, pi]).
+    /// Logarithm (angle wrapped to (−π, π]).
     pub fn log(&self, g: &Planar<f64>) -> Vec<f64> {
+        let t = Vector3::new(g.t[0], 0.0, g.t[1]);
         match self {
-            Group::Translation1 { axis } => vec![g.t[0] * axis[0] + g.t[1] * axis[1]],
-            Group::Translation2 => vec![g.t[0], g.t[1]],
-            Group::Se2 => {
-                let w = crate::real::wrap_angle(g.angle);
-                let (s1, s2, _, _) = vcoef(w);
-                // V = s1 I + s2 J, V^-1 = (s1 I - s2 J) / (s1^2 + s2^2)
-                let d = s1 * s1 + s2 * s2;
-                let jt = jmul(g.t);
-                vec![(s1 * g.t[0] - s2 * jt[0]) / d, (s1 * g.t[1] - s2 * jt[1]) / d, w]
-            }
+            Group::Translation1 { axis } => Translations::planar_axis(*axis).log(&t),
+            Group::Translation2 => Translations::planar().log(&t),
+            Group::Se2 => Se2.log(g),
         }
     }
 
     /// The group component of a planar pose (projection of a link's world pose onto G).
     pub fn project<T: Real>(&self, pose: &Planar<T>) -> Planar<T> {
+        let t = Vector3::new(pose.t[0], T::zero(), pose.t[1]);
         match self {
-            Group::Translation1 { axis } => {
-                let a = [T::c(axis[0]), T::c(axis[1])];
-                let u = pose.t[0] * a[0] + pose.t[1] * a[1];
-                Planar { angle: T::zero(), t: [u * a[0], u * a[1]] }
-            }
+            Group::Translation1 { axis } => planar_translation(&Translations::planar_axis(*axis).project(&Matrix3::identity(), &t)),
             Group::Translation2 => Planar { angle: T::zero(), t: pose.t },
             Group::Se2 => *pose,
         }
@@ -178,52 +144,33 @@ impl Group {
         }
     }
 
-    /// Body velocity g^-1 dg of a curve with derivative (angle', t').
+    /// Body velocity g⁻¹ dg of a curve with derivative (angle′, t′).
     pub fn body_velocity<T: Real>(&self, g: &Planar<T>, dangle: T, dt: [T; 2]) -> Vec<T> {
-        let inv = Planar { angle: -g.angle, t: [T::zero(), T::zero()] };
-        let v = inv.rotate(dt);
-        self.from_twist([v[0], v[1], dangle])
+        self.from_twist(Se2.body_velocity(g, dangle, dt))
     }
 
-    /// Right-trivialized velocity dg g^-1 of a curve with derivative (angle', t').
+    /// Right-trivialized velocity dg g⁻¹ of a curve with derivative (angle′, t′).
     pub fn spatial_velocity<T: Real>(&self, g: &Planar<T>, dangle: T, dt: [T; 2]) -> Vec<T> {
-        let jt = jmul(g.t);
-        self.from_twist([dt[0] - dangle * jt[0], dt[1] - dangle * jt[1], dangle])
+        self.from_twist([dt[0] - dangle * g.t[1], dt[1] + dangle * g.t[0], dangle])
     }
 
-    /// Adjoint action Ad_g on Lie algebra coordinates.
+    /// Adjoint action Ad_g on Lie algebra coordinates (g in the group's own subgroup).
     pub fn adjoint<T: Real>(&self, g: &Planar<T>, xi: &[T]) -> Vec<T> {
-        let tw = self.twist(xi);
-        let rv = g.rotate([tw[0], tw[1]]);
-        let jt = jmul(g.t);
-        self.from_twist([rv[0] - tw[2] * jt[0], rv[1] - tw[2] * jt[1], tw[2]])
+        self.from_twist(<[T; 3]>::try_from(Se2.adjoint(g, &self.twist(xi))).unwrap_or([T::zero(); 3]))
     }
 
-    /// Body velocity of s -> omega0_map(s) exp(zeta(s)), where the initial map has constant body
-    /// velocity `omega0` (a winding rotation): Omega = Ad_{exp(-zeta)} omega0 + dexp(zeta, zeta').
+    /// Body velocity of s ↦ φ0(s) exp(ζ(s)), where the initial map has constant body velocity
+    /// `omega0` (a winding rotation): Ω = Ad_{exp(−ζ)} ω0 + dexp_{−ζ} ζ′ ([`LieGroup::section_velocity`]).
     pub fn omega<T: Real>(&self, zeta: &[T], dzeta: &[T], omega0: &[f64]) -> Vec<T> {
         match self {
-            Group::Translation1 { .. } | Group::Translation2 => zeta.iter().zip(dzeta).zip(omega0).map(|((_, d), o)| *d + T::c(*o)).collect(),
-            Group::Se2 => {
-                let e = self.exp(zeta);
-                let (s1, s2, d1, d2) = vcoef(zeta[2]);
-                let v = [zeta[0], zeta[1]];
-                let dv = [dzeta[0], dzeta[1]];
-                let jv = jmul(v);
-                let jdv = jmul(dv);
-                let w1 = dzeta[2];
-                // t' = V'(w) w' v + V(w) v'
-                let dt = [(v[0] * d1 + jv[0] * d2) * w1 + dv[0] * s1 + jdv[0] * s2, (v[1] * d1 + jv[1] * d2) * w1 + dv[1] * s1 + jdv[1] * s2];
-                let mut out = self.body_velocity(&e, w1, dt);
-                if omega0.iter().any(|x| *x != 0.0) {
-                    let o: Vec<T> = omega0.iter().map(|x| T::c(*x)).collect();
-                    let ad = self.adjoint(&e.inverse(), &o);
-                    for (a, b) in out.iter_mut().zip(ad) {
-                        *a += b;
-                    }
-                }
-                out
-            }
+            Group::Translation1 { axis } => Translations::planar_axis(*axis).section_velocity(zeta, dzeta, omega0),
+            Group::Translation2 => Translations::planar().section_velocity(zeta, dzeta, omega0),
+            Group::Se2 => Se2.section_velocity(zeta, dzeta, omega0),
         }
     }
+}
+
+/// A translation of the x–z plane as a planar motion.
+fn planar_translation<T: Real>(t: &Vector3<T>) -> Planar<T> {
+    Planar { angle: T::zero(), t: [t.x, t.z] }
 }
