@@ -41,7 +41,9 @@ fn floating_base_matches_pinocchio() {
     let g = Vector3::new(0.0, 0.0, -9.81);
     let mut robots = Vec::new();
     let mut files: Vec<(String, String)> = (0..6).map(|t| (format!("floating_{t}.urdf"), common::spatial_tree(&mut rng, 2 + t))).collect();
-    files.push(("planar_aerial_manipulator.urdf".into(), std::fs::read_to_string("robots/planar_aerial_manipulator.urdf").unwrap()));
+    for robot in ["planar_aerial_manipulator", "spatial_aerial_manipulator", "spatial_aerial_manipulator_tilt_limited"] {
+        files.push((format!("{robot}.urdf"), std::fs::read_to_string(format!("robots/{robot}.urdf")).unwrap()));
+    }
     for (name, urdf) in &files {
         let path = work.join(name);
         std::fs::write(&path, urdf).unwrap();
