@@ -414,8 +414,13 @@ fn service_endpoints(
     Ok(ServiceEndpoints::new(requests, replies))
 }
 
-/// Answer every request of one service with `answer` (one at a time, in arrival order), each in
-/// the mapping it came in.
+/// How many replies of one service may be waiting at once (for their client's reply reader to be
+/// matched, or for room in a full reliable window) while the service goes on answering.
+const PENDING_REPLIES: usize = 32;
+
+/// Answer every request of one service with `answer` (computed one at a time, in arrival order),
+/// each in the mapping it came in. A reply that waits for its client's reader does not hold up
+/// the next requests (up to [`PENDING_REPLIES`] wait at once).
 async fn serve<Req, Resp>(ep: &ServiceEndpoints, name: &str, answer: impl Fn(Req) -> Resp)
 where
     Req: serde::de::DeserializeOwned,
@@ -423,7 +428,7 @@ where
 {
     ep.requests
         .as_async_stream()
-        .for_each(|r| async {
+        .for_each_concurrent(PENDING_REPLIES, |r| async {
             let raw = match r {
                 Ok(sample) => RawRequest::from_sample(sample),
                 Err(e) => return eprintln!("[geoflat] {name}: unreadable request: {e:?}"),
@@ -445,7 +450,9 @@ where
 /// once ([`admit`]), an answer over `max_reply_bytes` is replaced by a refusal ([`fit_reply`]), a
 /// panic in `answer` becomes a refusal, and a reply that cannot be written (a full reliable window:
 /// a slow or vanished client) is retried for about 2 s, then replaced by a refusal. Requests
-/// without a readable header and refusals are logged, at most once a second.
+/// without a readable header and refusals are logged, at most once a second. Answers are computed
+/// one at a time; replies waiting to be written do not hold up the next requests (up to
+/// [`PENDING_REPLIES`] at once).
 async fn serve_limited<Req, Resp>(ep: &ServiceEndpoints, name: &str, limits: Limits, answer: impl Fn(Req) -> Resp)
 where
     Req: serde::de::DeserializeOwned + ServiceRequest,
@@ -462,7 +469,7 @@ where
     };
     ep.requests
         .as_async_stream()
-        .for_each(|r| async {
+        .for_each_concurrent(PENDING_REPLIES, |r| async {
             let sample = match r {
                 Ok(sample) => sample,
                 Err(e) => return log(&unreadable_log, format!("a request without a readable header, not answered: {e:?}")),

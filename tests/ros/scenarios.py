@@ -2168,6 +2168,27 @@ def scenario_n(h, trials=5, delay_s=0.25):
             answered += 1
         session.close()
     h.require(answered == trials, f"{answered} of {trials} requests asked before the reply reader existed were answered")
+    # A bystander: while one client's reply waits for its reader, a ready client is answered at
+    # once (the wait does not hold up the service), and the waiting reply still reaches its reader
+    # when that appears. Were the service to wait in line, the bystander's answer would come only
+    # when the 500 ms wait had run out, and the late reply would have gone to nobody.
+    session = h.transport.open()
+    late = Client(session, node.fqn + "/to_flat_output", req_t, resp_t, reader=False)
+    h.require(late.wait_matched(15), "bystander: the late client's request writer matched")
+    late.send_raw(req)
+    # acknowledged: the node holds the late request before the bystander's
+    from cyclonedds.util import duration
+    h.require(late.writer.wait_for_acks(duration(seconds=5)), "bystander: the late request was acknowledged by the node")
+    t0 = time.monotonic()
+    data = probe.call_raw(req, 5.0)
+    waited = time.monotonic() - t0
+    h.require(data is not None and tfo_raw_reply(data)[0], "bystander: a ready client is answered while another reply waits for its reader")
+    h.info(f"bystander answered in {waited * 1e3:.0f} ms while a reply waited for its reader")
+    late.attach_reader()
+    data = late.await_reply(5.0)
+    h.require(data is not None and tfo_raw_reply(data)[0], "bystander: the waiting reply reaches its reader once it appears",
+              f"the bystander waited {waited * 1e3:.0f} ms")
+    session.close()
 
 
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
