@@ -1,6 +1,6 @@
-//! Pose conversion, in one place: planar group elements, free-flyer coordinates and flat-output
-//! coordinates to and from world poses and twists, as ROS messages, bags, the CLI's JSON and the
-//! plots carry them.
+//! Pose conversion, in one place: group elements (any [`LieGroup`]), planar free-flyer
+//! coordinates and flat-output coordinates to and from world poses and twists, as ROS messages,
+//! bags, the CLI's JSON and the plots carry them.
 //!
 //! Conventions: a world pose is a position [x, y, z] (m) and an orientation, the unit quaternion
 //! [qx, qy, qz, qw]; a world twist is linear [vx, vy, vz] (m/s) and angular [wx, wy, wz] (rad/s)
@@ -9,7 +9,8 @@
 //! see [`crate::lie`]); a planar pose has y = 0 and a rotation about +y, a planar twist
 //! [vx, vz, wy] has vy = wx = wz = 0.
 
-use crate::lie::{Group, Planar};
+use crate::lie::{Group, LieGroup, Planar};
+use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 /// Why a world pose is not one a planar robot can take.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -18,7 +19,13 @@ pub enum PoseError {
     ZeroNorm,
     #[error("orientation {0:?} is not a rotation about +y (planar robots move in the x–z plane)")]
     NotAboutY([f64; 4]),
+    #[error("pose (position {0:?}, orientation {1:?}) is not an element of the symmetry group (off it by {2:.2e})")]
+    NotInGroup([f64; 3], [f64; 4], f64),
 }
+
+/// How far a pose may be from the group and still be read as an element of it (normalized
+/// quaternion components, metres).
+const IN_GROUP: f64 = 1e-6;
 
 /// A pose in the world frame (also the `base` of a configuration as users write it).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -88,6 +95,36 @@ impl WorldPose {
     }
 }
 
+impl WorldPose {
+    /// The world pose of an element of any symmetry group (its motion (R, t) of the world).
+    pub fn of_element<G: LieGroup>(group: &G, g: &G::Element<f64>) -> WorldPose {
+        let (r, t) = group.pose(g);
+        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+        WorldPose { position: [t.x, t.y, t.z], orientation: [q.i, q.j, q.k, q.w] }
+    }
+
+    /// The element of `group` this pose is (inverse of [`WorldPose::of_element`]); the quaternion
+    /// may have any non-zero norm. A pose off the group (a rotation the group does not have, a
+    /// translation off its axes) by more than 1e-6 is refused rather than projected, whatever
+    /// the group: translations refuse any rotation.
+    pub fn to_element<G: LieGroup>(&self, group: &G) -> Result<G::Element<f64>, PoseError> {
+        let o = self.orientation;
+        let n = o.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if !(n >= 1e-9) {
+            return Err(PoseError::ZeroNorm);
+        }
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(o[3], o[0], o[1], o[2]));
+        let (r, t): (Matrix3<f64>, Vector3<f64>) = (q.to_rotation_matrix().into_inner(), Vector3::from(self.position));
+        let g = group.project(&r, &t);
+        let (rg, tg) = group.pose(&g);
+        let off = (rg - r).amax().max((tg - t).amax());
+        if off > IN_GROUP {
+            return Err(PoseError::NotInGroup(self.position, self.orientation, off));
+        }
+        Ok(g)
+    }
+}
+
 impl WorldTwist {
     /// The twist of planar rates (x', z', angle').
     pub fn planar([vx, vz, w]: [f64; 3]) -> WorldTwist {
@@ -130,5 +167,32 @@ mod tests {
         let t = WorldTwist::planar([1.0, 2.0, 3.0]);
         assert_eq!(t.to_planar(), [1.0, 2.0, 3.0]);
         assert_eq!(t.linear[1], 0.0);
+    }
+
+    #[test]
+    fn group_elements_round_trip_through_world_poses_and_poses_off_the_group_are_refused() {
+        use crate::lie::{Se2, Se3, So3, Translations};
+        let xi = [0.3, -1.2, 0.8, 2.0, -0.4, 1.1];
+        let g = Se3.exp::<f64>(&xi);
+        let back = WorldPose::of_element(&Se3, &g).to_element(&Se3).unwrap();
+        assert!((back.to_homogeneous() - g.to_homogeneous()).amax() < 1e-14);
+        let r = So3.exp::<f64>(&xi[3..]);
+        assert!(WorldPose::of_element(&So3, &r).to_element(&So3).unwrap().angle_to(&r) < 1e-14);
+        // SE(2) is the x–z plane: its world pose equals the planar one, and back
+        let p = Se2.exp::<f64>(&xi[..3]);
+        let w = WorldPose::of_element(&Se2, &p);
+        let planar = WorldPose::of_planar(&p);
+        assert!(w.position.iter().zip(planar.position).all(|(a, b)| (a - b).abs() < 1e-14));
+        assert!(w.orientation.iter().zip(planar.orientation).all(|(a, b)| (a - b).abs() < 1e-14));
+        let b = w.to_element(&Se2).unwrap();
+        assert!((b.angle - p.angle).abs() < 1e-14 && (b.t[0] - p.t[0]).abs() < 1e-14 && (b.t[1] - p.t[1]).abs() < 1e-14);
+        // off the group: a pose out of the x–z plane for SE(2), any rotation for translations
+        let spatial = WorldPose::of_element(&Se3, &g);
+        assert!(matches!(spatial.to_element(&Se2), Err(PoseError::NotInGroup(..))));
+        assert!(matches!(spatial.to_element(&Translations::spatial()), Err(PoseError::NotInGroup(..))));
+        let moved = WorldPose { position: [1.0, 2.0, 3.0], orientation: [0.0, 0.0, 0.0, 2.0] };
+        assert_eq!(moved.to_element(&Translations::spatial()).unwrap(), Vector3::new(1.0, 2.0, 3.0));
+        assert!(matches!(moved.to_element(&Translations::planar()), Err(PoseError::NotInGroup(..))));
+        assert_eq!(WorldPose { position: [0.0; 3], orientation: [0.0; 4] }.to_element(&Se3), Err(PoseError::ZeroNorm));
     }
 }
