@@ -141,8 +141,9 @@ pub fn eval_line(ev: &Evaluator, line: &str) -> Value {
 /// Largest |value| of a `mass-matrix` coordinate, rate or acceleration.
 pub const MAX_COORDINATE: f64 = 1e6;
 
-/// The `mass-matrix` answer to one line `{"q": [...], "qd": [...], "qdd": [...]}`: `{"M"}` (and
-/// `"tau"` with `qd` and `qdd`), or `{"error"}`.
+/// The `mass-matrix` answer to one line `{"q": [...], "qd": [...], "qdd": [...]}` (q: `nq`
+/// configuration coordinates; qd, qdd: `nv` velocity coordinates, which differ where a floating
+/// joint has a quaternion): `{"M"}` (nv × nv) and `"tau"` (nv) with `qd` and `qdd`, or `{"error"}`.
 pub fn mass_matrix_line(model: &Model, line: &str) -> Value {
     match mass_matrix(model, line) {
         Ok(v) => finite_or_error(v),
@@ -156,8 +157,7 @@ fn mass_matrix(model: &Model, line: &str) -> std::result::Result<Value, String> 
     if let Some(k) = o.keys().find(|k| !["q", "qd", "qdd"].contains(&k.as_str())) {
         return Err(format!("unknown key `{k}` (known: q, qd, qdd)"));
     }
-    let n = model.nq();
-    let vector = |key: &str| -> std::result::Result<Option<Vec<f64>>, String> {
+    let vector = |key: &str, n: usize| -> std::result::Result<Option<Vec<f64>>, String> {
         let Some(x) = o.get(key).filter(|x| !x.is_null()) else { return Ok(None) };
         let r: Vec<f64> = serde_json::from_value(x.clone()).map_err(|e| format!("{key}: {e}"))?;
         if r.len() != n || r.iter().any(|x| !(x.is_finite() && x.abs() <= MAX_COORDINATE)) {
@@ -165,11 +165,19 @@ fn mass_matrix(model: &Model, line: &str) -> std::result::Result<Value, String> 
         }
         Ok(Some(r))
     };
-    let q = vector("q")?.ok_or_else(|| format!("`q` ({n} numbers in the order of `coordinates`) is required"))?;
+    let (nq, nv) = (model.nq(), model.nv());
+    let q = vector("q", nq)?.ok_or_else(|| format!("`q` ({nq} numbers in the order of `coordinates`) is required"))?;
+    for j in model.joints.iter().filter(|j| j.kind == crate::model::JointKind::Floating) {
+        // the orientation [qx, qy, qz, qw] is normalized; it must not be zero
+        let quaternion = &q[j.idx_q + 3..j.idx_q + 7];
+        if !(quaternion.iter().map(|x| x * x).sum::<f64>() >= 1e-18) {
+            return Err(format!("the orientation quaternion of `{}` (q[{}..{}]) is zero", j.name, j.idx_q + 3, j.idx_q + 7));
+        }
+    }
     let mut kin = model.kinematics(&q);
     let m = model.mass_matrix(&mut kin);
     let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| m.row(i).iter().cloned().collect()).collect();
-    Ok(match (vector("qd")?, vector("qdd")?) {
+    Ok(match (vector("qd", nv)?, vector("qdd", nv)?) {
         (Some(qd), Some(qdd)) => {
             let tau = model.inverse_dynamics(&mut kin, &qd, &qdd, &nalgebra::Vector3::new(0.0, 0.0, -9.81));
             json!({"M": rows, "tau": tau.as_slice()})

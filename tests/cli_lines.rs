@@ -169,6 +169,36 @@ fn mass_matrix_answers_each_line_and_goes_on_after_blank_and_bad_lines() {
     assert_eq!(code, 0, "{err}");
 }
 
+#[test]
+fn mass_matrix_of_a_spatial_free_flyer_has_a_quaternion_in_q_and_six_velocities() {
+    let mut p = CoProcess::start(&["mass-matrix", "robots/spatial_aerial_manipulator.urdf", "--spatial-free-flyer"]);
+    let head = p.answer(Duration::from_secs(10));
+    let (coords, vels) = (head["coordinates"].as_array().unwrap(), head["velocities"].as_array().unwrap());
+    assert_eq!((coords.len(), vels.len()), (9, 8), "{head}");
+    assert_eq!(vels[0], "free_flyer_vx");
+    assert_eq!(vels[6..], [json!("pan_joint"), json!("tilt_joint")]);
+    // Identity orientation (q = [x, y, z, qx, qy, qz, qw, pan, tilt]), a quaternion of norm 2
+    // (normalized): the linear block is the total mass 1.2 + 0.06 + 0.25 kg times the identity.
+    let a = p.ask(b"{\"q\": [0.5, -1, 2, 0, 0, 0, 2, 0.3, 0.7], \"qd\": [0, 0, 0, 0, 0, 0, 0, 0], \"qdd\": [0, 0, 0, 0, 0, 0, 0, 0]}\n");
+    let m = a["M"].as_array().unwrap();
+    assert_eq!(m.len(), 8, "{a}");
+    for i in 0..3 {
+        for j in 0..3 {
+            let want = if i == j { 1.51 } else { 0.0 };
+            assert!((m[i][j].as_f64().unwrap() - want).abs() < 1e-12, "M[{i}][{j}] = {}", m[i][j]);
+        }
+    }
+    // At rest, τ holds gravity: the body-frame force is the weight, 1.51 kg · 9.81 m/s² along +z.
+    let tau = a["tau"].as_array().unwrap();
+    assert!((tau[2].as_f64().unwrap() - 1.51 * 9.81).abs() < 1e-9, "{a}");
+    let a = p.ask(b"{\"q\": [0, 0, 0, 0, 0, 0, 0, 0, 0]}\n");
+    assert!(a["error"].as_str().unwrap().contains("quaternion"), "{a}");
+    let a = p.ask(b"{\"q\": [0, 0, 0, 0, 0, 0, 1, 0, 0], \"qd\": [0, 0, 0, 0, 0, 0, 0, 0, 0], \"qdd\": [0, 0, 0, 0, 0, 0, 0, 0, 0]}\n");
+    assert!(a["error"].as_str().unwrap().contains("8 finite entries"), "{a}");
+    let (code, err) = p.finish();
+    assert_eq!(code, 0, "{err}");
+}
+
 /// A hovering aerial-manipulator plan with every derivative: x accelerating, a small pitch wave.
 fn am_sample(t: f64) -> Value {
     let a = 0.1 * t.sin();
