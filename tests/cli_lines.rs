@@ -182,10 +182,10 @@ fn mass_matrix_of_a_spatial_free_flyer_has_a_quaternion_in_q_and_six_velocities(
     let a = p.ask(b"{\"q\": [0.5, -1, 2, 0, 0, 0, 2, 0.3, 0.7], \"qd\": [0, 0, 0, 0, 0, 0, 0, 0], \"qdd\": [0, 0, 0, 0, 0, 0, 0, 0]}\n");
     let m = a["M"].as_array().unwrap();
     assert_eq!(m.len(), 8, "{a}");
-    for i in 0..3 {
-        for j in 0..3 {
+    for (i, row) in m.iter().take(3).enumerate() {
+        for (j, x) in row.as_array().unwrap().iter().take(3).enumerate() {
             let want = if i == j { 1.51 } else { 0.0 };
-            assert!((m[i][j].as_f64().unwrap() - want).abs() < 1e-12, "M[{i}][{j}] = {}", m[i][j]);
+            assert!((x.as_f64().unwrap() - want).abs() < 1e-12, "M[{i}][{j}] = {x}");
         }
     }
     // At rest, τ holds gravity: the body-frame force is the weight, 1.51 kg · 9.81 m/s² along +z.
