@@ -22,7 +22,8 @@ fn mass_matrix_matches_pinocchio() {
 
 /// Kinematics (every link's world pose), CRBA and RNEA of models with a spatial free-flyer (one
 /// floating joint, q = (x, y, z, qx, qy, qz, qw), v = (linear, angular) in the body frame) equal
-/// Pinocchio's with a JointModelFreeFlyer root, to 1e-10 relative, on random 3-D trees.
+/// Pinocchio's with a JointModelFreeFlyer root, to 1e-10 relative, on random 3-D trees; and
+/// `Model::integrate` / `difference` against `pin.integrate` / `pin.difference`.
 #[test]
 fn floating_base_matches_pinocchio() {
     use geoflat::model::JointKind;
@@ -70,7 +71,14 @@ fn floating_base_matches_pinocchio() {
                 .map(|(li, l)| (l.name.clone(), json!({"R": d.rot[li].transpose().as_slice(), "p": d.pos[li].as_slice()})))
                 .collect();
             let rows: Vec<Vec<f64>> = (0..m.nv()).map(|i| mm.row(i).iter().copied().collect()).collect();
-            cases.push(json!({"q": q, "v": v, "a": a, "M": rows, "tau": tau.as_slice(), "poses": poses}));
+            // The configuration manifold: q ⊕ dv and q1 ⊖ q (rotations between them below π).
+            let dv: Vec<f64> = (0..m.nv()).map(|_| 0.8 * rng.next()).collect();
+            let q1 = m.integrate(&q, &(0..m.nv()).map(|_| 0.8 * rng.next()).collect::<Vec<f64>>());
+            let (moved, between) = (m.integrate(&q, &dv), m.difference(&q, &q1));
+            let back = m.difference(&q, &moved);
+            assert!(back.iter().zip(&dv).all(|(a, b)| (a - b).abs() < 1e-12), "difference(q, integrate(q, v)) = v: {back:?} vs {dv:?}");
+            let integrate = json!({"dv": dv, "q": moved, "q1": q1, "difference": between});
+            cases.push(json!({"q": q, "v": v, "a": a, "M": rows, "tau": tau.as_slice(), "poses": poses, "integrate": integrate}));
         }
         robots.push(json!({"urdf": path.to_str().unwrap(), "joints": joints, "cases": cases}));
     }

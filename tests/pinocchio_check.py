@@ -13,14 +13,14 @@ def check_floating(path):
     JointModelFreeFlyer root (same q = (x, y, z, qx, qy, qz, qw) and v = (linear, angular) in the
     body frame)."""
     robots = json.load(open(path))
-    worst = {"pose": 0.0, "M": 0.0, "tau": 0.0}
+    worst = {"pose": 0.0, "M": 0.0, "tau": 0.0, "integrate": 0.0, "difference": 0.0}
     for r in robots:
         model = pin.buildModelFromUrdf(r["urdf"], pin.JointModelFreeFlyer())
         data = model.createData()
-        for c in r["cases"]:
-            q, v, a = (np.array(c[k]) for k in ("q", "v", "a"))
-            qp, vp, ap = pin.neutral(model), np.zeros(model.nv), np.zeros(model.nv)
-            perm = np.zeros(len(v), dtype=int)
+
+        def to_pin(q):
+            """geoflat's q (continuous joints as angles) as Pinocchio's (as (cos, sin))."""
+            qp = pin.neutral(model)
             for j in r["joints"]:
                 pj = model.joints[model.getJointId("root_joint" if j["kind"] == "floating" else j["name"])]
                 if j["kind"] == "floating":
@@ -29,9 +29,26 @@ def check_floating(path):
                     qp[pj.idx_q], qp[pj.idx_q + 1] = np.cos(q[j["idx_q"]]), np.sin(q[j["idx_q"]])
                 else:
                     qp[pj.idx_q] = q[j["idx_q"]]
+            return qp
+
+        for c in r["cases"]:
+            q, v, a = (np.array(c[k]) for k in ("q", "v", "a"))
+            qp, vp, ap = to_pin(q), np.zeros(model.nv), np.zeros(model.nv)
+            perm = np.zeros(len(v), dtype=int)
+            for j in r["joints"]:
+                pj = model.joints[model.getJointId("root_joint" if j["kind"] == "floating" else j["name"])]
                 for k in range(pj.nv):
                     perm[j["idx_v"] + k] = pj.idx_v + k
             vp[perm], ap[perm] = v, a
+            if "integrate" in c:
+                it = c["integrate"]
+                dvp = np.zeros(model.nv)
+                dvp[perm] = it["dv"]
+                # q ⊕ dv: geoflat's against Pinocchio's, compared by their difference (quaternion sign free)
+                mine, theirs = to_pin(np.array(it["q"])), pin.integrate(model, qp, dvp)
+                worst["integrate"] = max(worst["integrate"], np.abs(pin.difference(model, theirs, mine)).max())
+                d = pin.difference(model, qp, to_pin(np.array(it["q1"])))[perm]
+                worst["difference"] = max(worst["difference"], np.abs(np.array(it["difference"]) - d).max())
             pin.framesForwardKinematics(model, data, qp)
             for name, pose in c["poses"].items():
                 f = data.oMf[model.getFrameId(name, pin.BODY)]
@@ -42,7 +59,8 @@ def check_floating(path):
             worst["M"] = max(worst["M"], np.abs(np.array(c["M"]) - M).max() / np.abs(M).max())
             tau = pin.rnea(model, data, qp, vp, ap)[perm]
             worst["tau"] = max(worst["tau"], np.abs(np.array(c["tau"]) - tau).max() / max(np.abs(tau).max(), 1e-12))
-    print(f"floating base: {len(robots)} robots, max difference poses {worst['pose']:.2e}, M {worst['M']:.2e} (relative), tau {worst['tau']:.2e} (relative)")
+    print(f"floating base: {len(robots)} robots, max difference poses {worst['pose']:.2e}, M {worst['M']:.2e} (relative), tau {worst['tau']:.2e} (relative), "
+          f"integrate {worst['integrate']:.2e}, difference {worst['difference']:.2e}")
     bad = {k: w for k, w in worst.items() if w > 1e-10}
     if bad:
         raise SystemExit(f"floating base differs from Pinocchio: {bad}")

@@ -19,6 +19,7 @@
 //! angular part first (Featherstone's ordering).
 
 pub mod com;
+pub mod configuration;
 pub mod crba;
 pub mod jacobian;
 pub mod kinematics;
