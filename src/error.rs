@@ -1,12 +1,12 @@
 //! Library errors. Every error that user input can cause is one of these, with a message that says
-//! what is wrong and where; none of them is a panic.
+//! what is wrong and where; none of them is a panic. [`Error`] is the core's (model, geometry,
+//! solver, map, lift: no I/O); [`ShellError`] adds what the shells (CLI, ROS node, bags, line
+//! protocols) meet around it: files and streams, DDS.
 
 use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum Error {
-    #[error("cannot read {path}: {source}")]
-    Io { path: String, source: std::io::Error },
     #[error("malformed URDF: {0}")]
     Urdf(String),
     #[error("malformed problem file: {0}")]
@@ -27,15 +27,12 @@ pub enum Error {
     Input(String),
     #[error("numerical failure: {0}")]
     Numerical(String),
-    #[error("ROS 2 / DDS: {0}")]
-    Dds(String),
 }
 
 impl Error {
     /// A stable machine-readable name of the error's kind (for `--json` answers).
     pub fn kind(&self) -> &'static str {
         match self {
-            Error::Io { .. } => "io",
             Error::Urdf(_) => "urdf",
             Error::Problem(_) => "problem",
             Error::UnknownName { .. } => "unknown_name",
@@ -46,12 +43,37 @@ impl Error {
             Error::Map(_) => "map",
             Error::Input(_) => "input",
             Error::Numerical(_) => "numerical",
-            Error::Dds(_) => "dds",
         }
     }
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// An error of a shell: the core's, or one of reading/writing a file or stream, or of ROS 2 / DDS.
+#[derive(Debug, Error)]
+pub enum ShellError {
+    #[error(transparent)]
+    Core(#[from] Error),
+    #[error("cannot read {path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("cannot write {path}: {source}")]
+    Write { path: String, source: std::io::Error },
+    #[error("ROS 2 / DDS: {0}")]
+    Dds(String),
+}
+
+impl ShellError {
+    /// A stable machine-readable name of the error's kind (the core's kinds, `io`, `dds`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ShellError::Core(e) => e.kind(),
+            ShellError::Read { .. } | ShellError::Write { .. } => "io",
+            ShellError::Dds(_) => "dds",
+        }
+    }
+}
+
+pub type ShellResult<T> = std::result::Result<T, ShellError>;
 
 /// " (known: a, b, c)" for an error message.
 pub fn known_names<'a>(names: impl IntoIterator<Item = &'a str>) -> String {

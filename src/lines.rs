@@ -9,7 +9,7 @@
 //! A JSON document spread over several lines (pretty-printed) is read until its brackets balance
 //! and answered as one.
 
-use crate::error::{Error, Result};
+use crate::error::{ShellError, ShellResult};
 use crate::lift::{LiftStream, Lifter};
 use crate::map::{ConfigurationInput, Evaluator};
 use crate::model::Model;
@@ -187,13 +187,20 @@ fn mass_matrix(model: &Model, line: &str) -> std::result::Result<Value, String> 
     })
 }
 
+fn stdin(source: std::io::Error) -> ShellError {
+    ShellError::Read { path: "stdin".into(), source }
+}
+
+fn stdout(source: std::io::Error) -> ShellError {
+    ShellError::Write { path: "stdout".into(), source }
+}
+
 /// Answers every line of `input` on `out` with `answer`, flushing after each; blank lines are
 /// skipped, bad lines answered with `{"error"}`. Returns the number of lines answered.
-pub fn serve_lines(input: &mut impl BufRead, out: &mut impl Write, mut answer: impl FnMut(&str) -> Value) -> Result<usize> {
+pub fn serve_lines(input: &mut impl BufRead, out: &mut impl Write, mut answer: impl FnMut(&str) -> Value) -> ShellResult<usize> {
     let mut buf = Vec::new();
     let mut n = 0;
-    let io = |e: std::io::Error| Error::Io { path: "stdin/stdout".into(), source: e };
-    while let Some(line) = read_line(input, &mut buf, MAX_LINE).map_err(io)? {
+    while let Some(line) = read_line(input, &mut buf, MAX_LINE).map_err(stdin)? {
         let v = match line {
             Line::TooLong(len) => json!({"error": format!("the line has {len} bytes, more than the limit of {MAX_LINE}")}),
             Line::Read => match utf8(&buf) {
@@ -202,7 +209,7 @@ pub fn serve_lines(input: &mut impl BufRead, out: &mut impl Write, mut answer: i
                 Ok(text) => answer(text),
             },
         };
-        writeln!(out, "{v}").and_then(|_| out.flush()).map_err(io)?;
+        writeln!(out, "{v}").and_then(|_| out.flush()).map_err(stdout)?;
         n += 1;
     }
     Ok(n)
@@ -290,13 +297,12 @@ impl<'l, 'a> LiftSession<'l, 'a> {
     }
 
     /// Serves every request of `input` on `out`, flushing after each answer.
-    pub fn serve(&mut self, input: &mut impl BufRead, out: &mut impl Write) -> Result<()> {
-        let io = |e: std::io::Error| Error::Io { path: "stdin/stdout".into(), source: e };
+    pub fn serve(&mut self, input: &mut impl BufRead, out: &mut impl Write) -> ShellResult<()> {
         let mut buf = Vec::new();
         // A document spread over several lines, and its bracket depth so far.
         let mut doc = String::new();
         let mut depth = Depth::default();
-        while let Some(line) = read_line(input, &mut buf, MAX_LIFT_REQUEST).map_err(io)? {
+        while let Some(line) = read_line(input, &mut buf, MAX_LIFT_REQUEST).map_err(stdin)? {
             let answered = match line {
                 Line::TooLong(len) => {
                     doc.clear();
@@ -336,10 +342,10 @@ impl<'l, 'a> LiftSession<'l, 'a> {
                     }
                 },
             };
-            answered.and_then(|_| out.flush()).map_err(io)?;
+            answered.and_then(|_| out.flush()).map_err(stdout)?;
         }
         if !doc.is_empty() {
-            self.error(out, "the input ends inside a JSON document (its brackets do not close)").and_then(|_| out.flush()).map_err(io)?;
+            self.error(out, "the input ends inside a JSON document (its brackets do not close)").and_then(|_| out.flush()).map_err(stdout)?;
         }
         Ok(())
     }

@@ -3,7 +3,7 @@
 mod cli;
 
 use clap::{Parser, Subcommand};
-use geoflat::error::Error;
+use geoflat::error::{Error, ShellError};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -57,9 +57,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse_from(std::iter::once("geoflat".to_string()).chain(app));
     let result = match cli.command {
         Command::Node { urdf, problem } => geoflat::ros::args::parse_ros_args(&ros)
-            .map_err(|e| Error::Input(format!("--ros-args: {e}")))
+            .map_err(|e| ShellError::from(Error::Input(format!("--ros-args: {e}"))))
             .and_then(|ros| geoflat::ros::node::run(geoflat::ros::node::NodeSettings { urdf_file: urdf, problem_file: problem, ros })),
-        command if !ros.is_empty() => Err(Error::Input(format!("--ros-args are only for `geoflat node`, not for this command ({})", command_name(&command)))),
+        command if !ros.is_empty() => {
+            Err(Error::Input(format!("--ros-args are only for `geoflat node`, not for this command ({})", command_name(&command))).into())
+        }
         command => run(Cli { command }),
     };
     match result {
@@ -83,12 +85,12 @@ fn command_name(c: &Command) -> &'static str {
     }
 }
 
-fn run(cli: Cli) -> Result<(), Error> {
+fn run(cli: Cli) -> Result<(), ShellError> {
     match cli.command {
         Command::Solve(a) => cli::solve::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Lift(a) => cli::lift::run(a),
-        Command::Node { .. } => Err(Error::Input("internal: the node is started from main".into())),
+        Command::Node { .. } => Err(Error::Input("internal: the node is started from main".into()).into()),
         Command::Replay(a) => cli::replay::run(a),
         Command::Plot(a) => cli::plot::run(a),
         Command::MassMatrix(a) => cli::mass_matrix::run(a),

@@ -4,7 +4,7 @@
 //! and writes the flat outputs and their TF frames to an MCAP bag or a CSV file.
 
 use crate::bag::{BagMessage, BagReader, BagWriter, decode, encode, schemas};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, ShellError, ShellResult};
 use crate::map::{FlatOutputMap, build_bundle};
 use crate::problem::Problem;
 use crate::ros::msgs::*;
@@ -182,8 +182,8 @@ fn base_sample(m: &BagMessage, kind: BaseKind) -> std::result::Result<BaseSample
 }
 
 /// Write the flat outputs (and /tf) to a new MCAP bag directory.
-pub fn write_bag(dir: &Path, r: &Replay, opts: &ReplayOptions) -> Result<()> {
-    let io = |e: crate::bag::BagError| Error::Input(e.to_string());
+pub fn write_bag(dir: &Path, r: &Replay, opts: &ReplayOptions) -> ShellResult<()> {
+    let io = |e: crate::bag::BagError| ShellError::Write { path: dir.display().to_string(), source: std::io::Error::other(e.to_string()) };
     let mut w = BagWriter::create(dir).map_err(io)?;
     let pose = w.add_topic(&opts.output_topic, "geometry_msgs/msg/PoseStamped", schemas::POSE_STAMPED).map_err(io)?;
     let tf = w.add_topic("/tf", "tf2_msgs/msg/TFMessage", schemas::TF_MESSAGE).map_err(io)?;
@@ -196,7 +196,7 @@ pub fn write_bag(dir: &Path, r: &Replay, opts: &ReplayOptions) -> Result<()> {
 }
 
 /// Write the flat outputs as CSV: stamp (sec, nanosec), position, orientation.
-pub fn write_csv(path: &Path, r: &Replay) -> Result<()> {
+pub fn write_csv(path: &Path, r: &Replay) -> ShellResult<()> {
     let mut s = String::from("stamp_sec,stamp_nanosec,x,y,z,qx,qy,qz,qw\n");
     for (_, y) in &r.outputs {
         let t = Time::from_nanos(y.stamp);
@@ -204,5 +204,5 @@ pub fn write_csv(path: &Path, r: &Replay) -> Result<()> {
         let q = y.orientation;
         s.push_str(&format!("{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}\n", t.sec, t.nanosec, p[0], p[1], p[2], q[0], q[1], q[2], q[3]));
     }
-    std::fs::write(path, s).map_err(|e| Error::Io { path: path.display().to_string(), source: e })
+    std::fs::write(path, s).map_err(|e| ShellError::Write { path: path.display().to_string(), source: e })
 }

@@ -1,14 +1,14 @@
 //! `geoflat eval`: configurations on stdin, one JSON line each; flat-output poses on stdout.
 
 use super::read_map;
-use geoflat::error::Error;
+use geoflat::error::ShellError;
 
 #[derive(clap::Args)]
 pub struct Args {
     pub map: String,
 }
 
-pub fn run(a: Args) -> Result<(), Error> {
+pub fn run(a: Args) -> Result<(), ShellError> {
     let Args { map } = a;
     let m = read_map(&map)?;
     let ev = m.evaluator()?;

@@ -1,7 +1,7 @@
 //! `geoflat lift`: a flat-output trajectory on stdin, the lifted motion and inputs on stdout.
 
 use super::{read, read_map};
-use geoflat::error::Error;
+use geoflat::error::{Error, ShellError};
 use geoflat::lift::{LiftOptions, Lifter};
 
 #[derive(clap::Args)]
@@ -19,12 +19,12 @@ pub struct Args {
     pub quiet: bool,
 }
 
-pub fn run(a: Args) -> Result<(), Error> {
+pub fn run(a: Args) -> Result<(), ShellError> {
     let Args { map, seed, min_regularity, quiet } = a;
     let m = read_map(&map)?;
     let ev = m.evaluator()?;
     if !(min_regularity.is_finite() && min_regularity >= 0.0) {
-        return Err(Error::Input(format!("--min-regularity {min_regularity} must be a non-negative number")));
+        return Err(Error::Input(format!("--min-regularity {min_regularity} must be a non-negative number")).into());
     }
     let lifter = Lifter::new(&ev, LiftOptions::default().min_regularity(min_regularity))?;
     let seed = match seed {

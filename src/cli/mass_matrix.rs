@@ -1,7 +1,7 @@
 //! `geoflat mass-matrix`: the model's mass matrix and inverse dynamics for configurations on stdin (cross-checks).
 
 use super::read;
-use geoflat::error::Error;
+use geoflat::error::ShellError;
 use std::io::Write;
 
 #[derive(clap::Args)]
@@ -18,7 +18,7 @@ pub struct Args {
     pub spatial_free_flyer: bool,
 }
 
-pub fn run(a: Args) -> Result<(), Error> {
+pub fn run(a: Args) -> Result<(), ShellError> {
     let Args { urdf, planar_free_flyer, spatial_free_flyer } = a;
     use geoflat::model::urdf::{BaseRequest, FreeFlyer};
     let text = read(&urdf)?;
@@ -35,7 +35,7 @@ pub fn run(a: Args) -> Result<(), Error> {
     let mut out = std::io::stdout().lock();
     writeln!(out, "{}", serde_json::json!({"coordinates": names, "velocities": velocity_names(&model)}))
         .and_then(|_| out.flush())
-        .map_err(|e| Error::Io { path: "stdout".into(), source: e })?;
+        .map_err(|e| ShellError::Write { path: "stdout".into(), source: e })?;
     geoflat::lines::serve_lines(&mut std::io::stdin().lock(), &mut out, |line| geoflat::lines::mass_matrix_line(&model, line))?;
     Ok(())
 }

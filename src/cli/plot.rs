@@ -1,7 +1,7 @@
 //! `geoflat plot`: the section and the flat-output frame over S as SVG.
 
 use super::read_map;
-use geoflat::error::Error;
+use geoflat::error::ShellError;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -10,12 +10,12 @@ pub struct Args {
     pub out: String,
 }
 
-pub fn run(a: Args) -> Result<(), Error> {
+pub fn run(a: Args) -> Result<(), ShellError> {
     let Args { map, out } = a;
     let m = read_map(&map)?;
     let ev = m.evaluator()?;
     let title = format!("{}: flat-output map over {} (C/∫√G = {:.1e})", m.robot, m.shape_joint, m.section.verdict.constraint_residual);
-    std::fs::write(&out, geoflat::plot::svg(&ev, &title)).map_err(|e| Error::Io { path: out.clone(), source: e })?;
+    std::fs::write(&out, geoflat::plot::svg(&ev, &title)).map_err(|e| ShellError::Write { path: out.clone(), source: e })?;
     eprintln!("wrote {out}");
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! `geoflat replay`: the flat output along a recorded rosbag2 bag.
 
 use super::read;
-use geoflat::error::Error;
+use geoflat::error::{Error, ShellError};
 use geoflat::problem::Problem;
 
 #[derive(clap::Args)]
@@ -39,10 +39,10 @@ pub struct Args {
     pub quiet: bool,
 }
 
-pub fn run(a: Args) -> Result<(), Error> {
+pub fn run(a: Args) -> Result<(), ShellError> {
     let Args { bag, problem, urdf, out, csv, description_topic, joint_states_topic, base_topic, tolerance, output_topic, world_frame, quiet } = a;
     if !(tolerance.is_finite() && tolerance >= 0.0) {
-        return Err(Error::Input(format!("--tolerance {tolerance} must be a non-negative number of seconds")));
+        return Err(Error::Input(format!("--tolerance {tolerance} must be a non-negative number of seconds")).into());
     }
     let problem = Problem::parse(&read(&problem)?)?;
     let urdf = urdf.map(|u| read(&u)).transpose()?;

@@ -1,7 +1,7 @@
 //! `geoflat solve`: solve for a geometric flat output, report it, write the map.
 
 use super::read;
-use geoflat::error::Error;
+use geoflat::error::{Error, ShellError};
 use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
 use geoflat::section::{Progress, Solver};
@@ -30,7 +30,7 @@ pub struct Args {
     pub quiet: bool,
 }
 
-pub fn run(a: Args) -> Result<(), Error> {
+pub fn run(a: Args) -> Result<(), ShellError> {
     let Args { urdf, problem, elements, quadrature, reference_link, out, json, quiet } = a;
     let r = solve(&urdf, &problem, elements, quadrature, reference_link, out, json, quiet);
     if let (Err(e), true) = (&r, json) {
@@ -50,7 +50,7 @@ fn solve(
     out: Option<String>,
     json: bool,
     quiet: bool,
-) -> Result<(), Error> {
+) -> Result<(), ShellError> {
     let urdf_text = read(urdf)?;
     let mut pr = Problem::parse(&read(problem)?)?;
     if let Some(m) = elements {
@@ -103,7 +103,7 @@ fn solve(
     let section = solver.solve(&mut report)?;
     let map = FlatOutputMap::new(&bundle, &pr, &urdf_text, section);
     if let Some(path) = &out {
-        std::fs::write(path, map.to_json()).map_err(|e| Error::Io { path: path.clone(), source: e })?;
+        std::fs::write(path, map.to_json()).map_err(|e| ShellError::Write { path: path.clone(), source: e })?;
     }
     let s = &map.section;
     let v = &s.verdict;

@@ -16,7 +16,7 @@ use super::params::{self, Params};
 use super::rpc::{Payload, RawAdapter, RawRequest, RpcError, ServiceEndpoints, decode_body, decode_request, request_mapping};
 use super::service::{Decoded, Limits, LogLimiter, Served, ServiceReply, ServiceRequest, admit, fit_reply};
 use super::type_hash;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, ShellError, ShellResult};
 use crate::map::{FlatOutputMap, build_bundle};
 use crate::problem::Problem;
 use crate::section::{Progress, Solver};
@@ -56,8 +56,8 @@ fn service_qos() -> QosProfile {
     QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 200 })
 }
 
-fn dds_err(what: &str, e: impl std::fmt::Debug) -> Error {
-    Error::Dds(format!("cannot create {what}: {e:?}"))
+fn dds_err(what: &str, e: impl std::fmt::Debug) -> ShellError {
+    ShellError::Dds(format!("cannot create {what}: {e:?}"))
 }
 
 /// A job of the solver thread.
@@ -69,7 +69,7 @@ enum Job {
 }
 
 /// Run the node until SIGINT / SIGTERM.
-pub fn run(settings: NodeSettings) -> Result<()> {
+pub fn run(settings: NodeSettings) -> ShellResult<()> {
     // RustDDS logs through `log`; RUST_LOG selects, default warnings without RustDDS's chatter.
     // ros2-client's own ROS_DISTRO check is replaced by `check_ros_distro` (it calls every
     // distribution but the one it was built for an ERROR), whatever RUST_LOG says.
@@ -87,7 +87,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let frame_id = match ros.param(&node_name, "world_frame") {
         None => "world".to_string(),
         Some(ParamValue::String(f)) => f.clone(),
-        Some(other) => return Err(Error::Input(format!("parameter `world_frame` must be a string, got {other:?}"))),
+        Some(other) => return Err(ShellError::Core(Error::Input(format!("parameter `world_frame` must be a string, got {other:?}")))),
     };
     let domain = match std::env::var("ROS_DOMAIN_ID") {
         Err(_) => 0,
@@ -97,7 +97,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let live = LiveSettings::from_params(ros, &node_name)?;
     let limits = Limits::from_params(ros, &node_name).map_err(Error::Input)?;
     let urdf_from_file = match &settings.urdf_file {
-        Some(path) => Some(std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.clone(), source: e })?),
+        Some(path) => Some(std::fs::read_to_string(path).map_err(|e| ShellError::Read { path: path.clone(), source: e })?),
         None => None,
     };
     // Where the problem comes from (a bad one is reported in the status).
@@ -106,7 +106,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
 
     let shutdown = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(|e| Error::Dds(format!("cannot install the signal handler: {e}")))?;
+        signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(|e| ShellError::Dds(format!("cannot install the signal handler: {e}")))?;
     }
 
     // Every topic of the context announces its REP-2011 type hash (USER_DATA `typehash=...;`, as
@@ -144,7 +144,9 @@ pub fn run(settings: NodeSettings) -> Result<()> {
     let param_srvs =
         ["list_parameters", "get_parameters", "get_parameter_types", "describe_parameters", "set_parameters", "set_parameters_atomically"].map(|n| {
             let srv: String = n.split('_').map(|w| w[..1].to_uppercase() + &w[1..]).collect();
-            resolve(&format!("~/{n}")).and_then(|name| service_endpoints(&context, &node_name_dds, &name, "rcl_interfaces", &srv).map_err(|e| dds_err(n, e)))
+            resolve(&format!("~/{n}"))
+                .map_err(ShellError::from)
+                .and_then(|name| service_endpoints(&context, &node_name_dds, &name, "rcl_interfaces", &srv).map_err(|e| dds_err(n, e)))
         });
     let [list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv] = param_srvs;
     let (list_srv, get_srv, types_srv, describe_srv, set_srv, atomic_srv) = (list_srv?, get_srv?, types_srv?, describe_srv?, set_srv?, atomic_srv?);
@@ -220,7 +222,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
         std::thread::Builder::new()
             .name("geoflat-solver".into())
             .spawn(move || solver_thread(job_rx, problem, frame_id, desc, served, outgoing, status))
-            .map_err(|e| Error::Dds(format!("cannot start the solver thread: {e}")))?;
+            .map_err(|e| ShellError::Dds(format!("cannot start the solver thread: {e}")))?;
     }
 
     match &problem {
@@ -255,7 +257,7 @@ pub fn run(settings: NodeSettings) -> Result<()> {
                 eprintln!("[geoflat] the DDS spinner stopped: {e:?}");
             }
         })
-        .map_err(|e| Error::Dds(format!("cannot start the spinner thread: {e}")))?;
+        .map_err(|e| ShellError::Dds(format!("cannot start the spinner thread: {e}")))?;
     let publishing = async {
         while let Ok(out) = outgoing_rx.recv().await {
             match out {
