@@ -19,10 +19,12 @@
 
 pub mod bag;
 pub mod bundle;
+#[warn(missing_docs)]
 pub mod error;
 pub mod fem;
 pub mod geometry;
 pub mod jet;
+#[warn(missing_docs)]
 pub mod lie;
 pub mod lift;
 pub mod lines;
@@ -30,6 +32,7 @@ pub mod map;
 pub mod model;
 pub mod plan;
 pub mod plot;
+#[warn(missing_docs)]
 pub mod pose;
 pub mod problem;
 pub mod qp;

@@ -12,13 +12,16 @@
 use crate::lie::{Group, LieGroup, Planar};
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
-/// Why a world pose is not one a planar robot can take.
+/// Why a world pose is not one the robot's group can take.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PoseError {
+    /// The orientation quaternion is zero (or NaN).
     #[error("orientation quaternion has zero norm")]
     ZeroNorm,
+    /// A planar robot's orientation must be a rotation about +y.
     #[error("orientation {0:?} is not a rotation about +y (planar robots move in the x–z plane)")]
     NotAboutY([f64; 4]),
+    /// The pose is off the symmetry group (position, orientation, distance).
     #[error("pose (position {0:?}, orientation {1:?}) is not an element of the symmetry group (off it by {2:.2e})")]
     NotInGroup([f64; 3], [f64; 4], f64),
 }
@@ -31,6 +34,7 @@ const IN_GROUP: f64 = 1e-6;
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldPose {
+    /// [x, y, z] (m).
     pub position: [f64; 3],
     /// [qx, qy, qz, qw].
     pub orientation: [f64; 4],
@@ -39,7 +43,9 @@ pub struct WorldPose {
 /// A twist in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WorldTwist {
+    /// Linear velocity [vx, vy, vz] (m/s).
     pub linear: [f64; 3],
+    /// Angular velocity [wx, wy, wz] (rad/s).
     pub angular: [f64; 3],
 }
 

@@ -22,11 +22,15 @@ pub trait LieGroup {
 
     /// Dimension of the group (and of ξ).
     fn dim(&self) -> usize;
+    /// The identity element.
     fn identity<T: Real>(&self) -> Self::Element<T>;
+    /// a · b (b first, then a, as motions of the world).
     fn compose<T: Real>(&self, a: &Self::Element<T>, b: &Self::Element<T>) -> Self::Element<T>;
+    /// a⁻¹.
     fn inverse<T: Real>(&self, a: &Self::Element<T>) -> Self::Element<T>;
     /// The world motion (R, t) of an element.
     fn pose<T: Real>(&self, g: &Self::Element<T>) -> (Matrix3<T>, Vector3<T>);
+    /// The exponential map of Lie-algebra coordinates ξ (length `dim()`).
     fn exp<T: Real>(&self, xi: &[T]) -> Self::Element<T>;
     /// Inverse of `exp` (rotation angles in (−π, π]).
     fn log(&self, g: &Self::Element<f64>) -> Vec<f64>;
@@ -146,6 +150,7 @@ impl Translations {
         Translations { axes: [Vector3::x(), Vector3::z(), Vector3::zeros()], n: 2 }
     }
 
+    /// The translations of space (x, y, z).
     pub fn spatial() -> Translations {
         Translations { axes: [Vector3::x(), Vector3::y(), Vector3::z()], n: 3 }
     }

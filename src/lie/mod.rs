@@ -14,11 +14,14 @@ pub use groups::{LieGroup, Se2, Se3, So3, Translations};
 /// A planar rigid motion (angle about +y, translation (x, z)).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Planar<T> {
+    /// Rotation about +y (rad; positive turns +z towards +x).
     pub angle: T,
+    /// Translation (x, z) in the world (m).
     pub t: [T; 2],
 }
 
 impl<T: Real> Planar<T> {
+    /// No motion.
     pub fn identity() -> Self {
         Planar { angle: T::zero(), t: [T::zero(), T::zero()] }
     }
@@ -27,10 +30,12 @@ impl<T: Real> Planar<T> {
         let (s, c) = self.angle.sin_cos();
         [c * v[0] + s * v[1], -s * v[0] + c * v[1]]
     }
+    /// self · o (o first, then self).
     pub fn compose(&self, o: &Planar<T>) -> Planar<T> {
         let r = self.rotate(o.t);
         Planar { angle: self.angle + o.angle, t: [self.t[0] + r[0], self.t[1] + r[1]] }
     }
+    /// self⁻¹.
     pub fn inverse(&self) -> Planar<T> {
         let inv = Planar { angle: -self.angle, t: [T::zero(), T::zero()] };
         let r = inv.rotate(self.t);
@@ -41,12 +46,14 @@ impl<T: Real> Planar<T> {
         let r = self.rotate(p);
         [r[0] + self.t[0], r[1] + self.t[1]]
     }
+    /// The value part (derivative parts of dual or jet scalars dropped).
     pub fn re(&self) -> Planar<f64> {
         Planar { angle: self.angle.re(), t: [self.t[0].re(), self.t[1].re()] }
     }
 }
 
 impl Planar<f64> {
+    /// As constants of another scalar type.
     pub fn cast<T: Real>(&self) -> Planar<T> {
         Planar { angle: T::c(self.angle), t: [T::c(self.t[0]), T::c(self.t[1])] }
     }
@@ -57,7 +64,10 @@ impl Planar<f64> {
 #[serde(tag = "kind")]
 pub enum Group {
     /// Translations along one unit axis of the x–z plane.
-    Translation1 { axis: [f64; 2] },
+    Translation1 {
+        /// The unit axis (x, z).
+        axis: [f64; 2],
+    },
     /// Translations of the x–z plane.
     Translation2,
     /// Rigid motions of the x–z plane.
@@ -65,6 +75,7 @@ pub enum Group {
 }
 
 impl Group {
+    /// Dimension of the group (and of its Lie-algebra coordinates).
     pub fn dim(&self) -> usize {
         match self {
             Group::Translation1 { .. } => 1,
@@ -73,14 +84,17 @@ impl Group {
         }
     }
 
+    /// Whether the group commutes (the translation groups).
     pub fn is_abelian(&self) -> bool {
         !matches!(self, Group::Se2)
     }
 
+    /// Whether the group rotates (SE(2)).
     pub fn has_rotation(&self) -> bool {
         matches!(self, Group::Se2)
     }
 
+    /// The group's name in maps and messages: "R1", "R2", "SE2".
     pub fn name(&self) -> &'static str {
         match self {
             Group::Translation1 { .. } => "R1",
