@@ -1,12 +1,19 @@
 //! Bench binary (`cargo bench --bench lift`): lift of 1000 flat-output samples with derivatives
 //! (continuation, the usual planner case) for the planar aerial manipulator and the planar rocket,
-//! and the same from timed poses only (spline fit included).
+//! and the same from timed poses only (spline fit included); then the multibody stack on `Jet<5>`
+//! (kinematics + RNEA, what one lift residual costs in the model) for a spatial quadrotor with a
+//! pan–tilt arm on a floating base.
+//!
+//! `GEOFLAT_BENCH_REPS` (default 30) sets the repetitions, `GEOFLAT_BENCH_ONLY` (a robot name or
+//! `quadrotor_arm`) runs one case only: with `GEOFLAT_BENCH_REPS=1` that is a small run for
+//! callgrind.
 use geoflat::jet::Jet;
 use geoflat::lift::{FlatSample, Jet4, LiftOptions, Lifter};
 use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::plan::{PlanSample, complete};
 use geoflat::problem::Problem;
 use geoflat::section::Solver;
+use nalgebra::Vector3;
 use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -20,8 +27,67 @@ fn plan(t: f64) -> FlatSample {
     FlatSample { t, y: [c(0.5) * (tj * c(1.3)).sin(), c(0.3) * (tj * c(0.9)).sin(), c(0.2) * (tj * c(1.7)).sin()] }
 }
 
+/// Quadrotor (origin at its COM) with a pan joint about body +z below the COM and a tilt joint
+/// about the pan link's +y; the arm hangs along its −z (the spatial robot of issue 10).
+const QUADROTOR_ARM: &str = r#"<robot name="quadrotor_arm">
+  <link name="base_link"><inertial><origin xyz="0 0 0"/><mass value="1.5"/><inertia ixx="0.03" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.05"/></inertial></link>
+  <link name="pan_link"><inertial><origin xyz="0 0 -0.02"/><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
+  <link name="arm_link"><inertial><origin xyz="0 0 -0.2"/><mass value="0.3"/><inertia ixx="0.004" ixy="0" ixz="0" iyy="0.004" iyz="0" izz="2e-4"/></inertial></link>
+  <joint name="pan" type="continuous"><parent link="base_link"/><child link="pan_link"/><origin xyz="0 0 -0.08"/><axis xyz="0 0 1"/></joint>
+  <joint name="tilt" type="continuous"><parent link="pan_link"/><child link="arm_link"/><origin xyz="0 0 -0.04"/><axis xyz="0 1 0"/></joint>
+</robot>"#;
+
+/// Kinematics + RNEA on `Jet<5>` (the lift's jets) for the spatial quadrotor-arm: ns per call with
+/// a reused `Data` and with a new one per call (as the lift calls it today).
+fn quadrotor_arm(reps: usize) {
+    let m = geoflat::model::urdf::read_spatial(QUADROTOR_ARM).expect("the bench URDF").model;
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    let jet = |k: usize, x: f64| Jet::<5>::new([x, 0.3 + 0.1 * k as f64, -0.2, 0.05, 0.01]);
+    let mut q: Vec<Jet<5>> = (0..m.nq()).map(|k| jet(k, 0.1 * k as f64)).collect();
+    // A unit quaternion value (the derivative parts need not keep it unit: it is normalized).
+    for (c, v) in [0.1, -0.2, 0.3, 0.927].iter().enumerate() {
+        q[3 + c].c[0] = *v;
+    }
+    let qd: Vec<Jet<5>> = (0..m.nv()).map(|k| jet(k, 0.5 - 0.1 * k as f64)).collect();
+    let qdd: Vec<Jet<5>> = (0..m.nv()).map(|k| jet(k, -0.3 + 0.05 * k as f64)).collect();
+    let calls = 20_000;
+    let mut d = m.data::<Jet<5>>();
+    let mut tau = vec![Jet::constant(0.0); m.nv()];
+    let (mut reused, mut fresh) = (Vec::new(), Vec::new());
+    let mut check = 0.0;
+    for _ in 0..reps {
+        let t = Instant::now();
+        for _ in 0..calls {
+            m.kinematics_into(std::hint::black_box(&q), &mut d);
+            m.inverse_dynamics_into(&mut d, &qd, &qdd, &g, &mut tau);
+            check += tau[6].c[4];
+        }
+        reused.push(t.elapsed().as_secs_f64() * 1e9 / calls as f64);
+        let t = Instant::now();
+        for _ in 0..calls {
+            let mut d = m.kinematics(std::hint::black_box(&q));
+            let tau = m.inverse_dynamics(&mut d, &qd, &qdd, &g);
+            check += tau[6].c[4];
+        }
+        fresh.push(t.elapsed().as_secs_f64() * 1e9 / calls as f64);
+    }
+    println!(
+        "quadrotor_arm (floating base + 2 revolute, nq {}, nv {}): kinematics + RNEA on Jet<5>: median {:.0} ns per call with a reused Data, {:.0} ns with a new one ({check:.3e})",
+        m.nq(),
+        m.nv(),
+        median(reused),
+        median(fresh)
+    );
+}
+
 fn main() {
+    let reps: usize = std::env::var("GEOFLAT_BENCH_REPS").ok().and_then(|s| s.parse().ok()).unwrap_or(30).max(1);
+    let only = std::env::var("GEOFLAT_BENCH_ONLY").ok();
+    let run = |name: &str| only.as_deref().is_none_or(|o| o == name);
     for name in ["planar_aerial_manipulator", "planar_rocket"] {
+        if !run(name) {
+            continue;
+        }
         let urdf = std::fs::read_to_string(format!("robots/{name}.urdf")).expect("run from the repository root");
         let pr = Problem::parse(&std::fs::read_to_string(format!("robots/{name}.yaml")).unwrap()).unwrap();
         let bundle = build_bundle(&urdf, &pr).unwrap();
@@ -31,7 +97,7 @@ fn main() {
         let samples: Vec<FlatSample> = (0..1000).map(|k| plan(k as f64 * 0.005)).collect();
         let mut times = Vec::new();
         let mut ok = 0;
-        for _ in 0..30 {
+        for _ in 0..reps {
             let t = Instant::now();
             let lifted = lifter.lift(&samples, None);
             times.push(t.elapsed().as_secs_f64() * 1e3);
@@ -41,7 +107,7 @@ fn main() {
         let poses: Vec<PlanSample> =
             samples.iter().map(|s| PlanSample { t: s.t, pose: [s.y[0].c[0], s.y[1].c[0], s.y[2].c[0]], derivatives: [None; 4] }).collect();
         let mut times = Vec::new();
-        for _ in 0..30 {
+        for _ in 0..reps {
             let t = Instant::now();
             let fitted: Vec<FlatSample> = complete(poses.iter().cloned().map(Ok).collect()).into_iter().filter_map(Result::ok).collect();
             let lifted = lifter.lift(&fitted, None);
@@ -49,5 +115,8 @@ fn main() {
             ok = lifted.iter().filter(|l| l.ok()).count();
         }
         println!("lift {name}: 1000 timed poses (spline fit + lift): median {:.2} ms ({ok} ok)", median(times));
+    }
+    if run("quadrotor_arm") {
+        quadrotor_arm(reps);
     }
 }

@@ -1248,4 +1248,8 @@ impl<const N: usize> crate::real::Real for Jet<N> {
     fn re(&self) -> f64 {
         self.c[0]
     }
+    #[inline]
+    fn mulc(self, x: f64) -> Self {
+        self.scale(x)
+    }
 }

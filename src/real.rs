@@ -13,12 +13,22 @@ pub trait Real: RealField + Copy {
     fn c(x: f64) -> Self {
         nalgebra::convert(x)
     }
+    /// The product with a constant, `self · x` (a scaling of every part, without promoting `x`
+    /// to the scalar type first).
+    #[inline]
+    fn mulc(self, x: f64) -> Self {
+        self * Self::c(x)
+    }
 }
 
 impl Real for f64 {
     #[inline]
     fn re(&self) -> f64 {
         *self
+    }
+    #[inline]
+    fn mulc(self, x: f64) -> Self {
+        self * x
     }
 }
 
@@ -27,12 +37,20 @@ impl Real for Dual64 {
     fn re(&self) -> f64 {
         self.re
     }
+    #[inline]
+    fn mulc(self, x: f64) -> Self {
+        self * x
+    }
 }
 
 impl Real for Dual2<f64> {
     #[inline]
     fn re(&self) -> f64 {
         self.re
+    }
+    #[inline]
+    fn mulc(self, x: f64) -> Self {
+        self * x
     }
 }
 
@@ -41,6 +59,10 @@ impl<const N: usize> Real for DualSVec64<N> {
     #[inline]
     fn re(&self) -> f64 {
         self.re
+    }
+    #[inline]
+    fn mulc(self, x: f64) -> Self {
+        self * x
     }
 }
 

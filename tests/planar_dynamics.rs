@@ -7,6 +7,7 @@
 //! - the RNEA on Taylor jets (what the lift uses): value = RNEA at (q, q̇, q̈), first coefficient =
 //!   the dual-number time derivative, and power balance q̇ · τ = dE/dt to every exact order, with
 //!   E = ½ q̇ᵀ M q̇ + P from the CRBA on the same jets;
+//! - the same in 3-D on random spatial trees with fixed and floating bases;
 //! - the kernel vector annihilates the input matrix.
 mod common;
 use common::*;
@@ -268,5 +269,70 @@ fn rnea_on_jets_is_the_time_expansion_of_tau() {
     }
     println!("RNEA on jets, power balance, input matrices: {models} models, {inputs} input checks, max difference {worst:.2e}");
     assert!(models == 6 && inputs == 20);
+    assert!(worst < 1e-11, "{worst:.3e}");
+}
+
+/// The body-frame RNEA on Taylor jets in 3-D (what a spatial lift uses): on random spatial trees
+/// with a fixed base and with a floating base, value = RNEA at (q, v, v̇) and first coefficient =
+/// the dual-number time derivative along the same input curves q(t), v(t), v̇(t); with a fixed
+/// base (q̇ = v) also power balance v · τ = dE/dt to every exact order. A reused workspace gives
+/// the same jets as a new one.
+#[test]
+fn rnea_on_jets_is_the_time_expansion_of_tau_in_space() {
+    let mut rng = Lcg(33);
+    let g = Vector3::new(0.2, -0.1, -9.81);
+    let mut worst = 0.0f64;
+    let mut cases = 0;
+    for t in 0..8 {
+        let urdf = spatial_tree(&mut rng, 2 + t % 4);
+        let floating = t % 2 == 1;
+        let m = if floating { read_spatial(&urdf).unwrap().model } else { parse(&urdf, None).unwrap() };
+        let (nq, nv) = (m.nq(), m.nv());
+        let mut reused = m.data::<Jet<6>>();
+        for _ in 0..6 {
+            let q0 = random_q(&m, &mut rng);
+            let dq: [Vec<f64>; 5] = std::array::from_fn(|_| (0..nq).map(|_| rng.next()).collect());
+            let dv: [Vec<f64>; 5] = std::array::from_fn(|_| (0..nv).map(|_| rng.next()).collect());
+            let qj: Vec<Jet<6>> = (0..nq).map(|i| Jet::from_derivatives(&[q0[i], dq[0][i], dq[1][i], dq[2][i], dq[3][i], dq[4][i]])).collect();
+            // v(t): its own curve for a floating base, q̇(t) otherwise.
+            let vj: Vec<Jet<6>> = if floating {
+                (0..nv).map(|i| Jet::from_derivatives(&[dv[0][i], dv[1][i], dv[2][i], dv[3][i], dv[4][i]])).collect()
+            } else {
+                qj.iter().map(|x| x.shift()).collect()
+            };
+            let aj: Vec<Jet<6>> = vj.iter().map(|x| x.shift()).collect();
+            let mut dj = m.kinematics(&qj);
+            let tau_jet = m.inverse_dynamics(&mut dj, &vj, &aj, &g);
+            m.kinematics_into(&qj, &mut reused);
+            let mut tau_reused = vec![Jet::<6>::constant(0.0); nv];
+            m.inverse_dynamics_into(&mut reused, &vj, &aj, &g, &mut tau_reused);
+            assert_eq!(tau_jet.as_slice(), &tau_reused[..]);
+            let (qv, vv, av): (Vec<f64>, Vec<f64>, Vec<f64>) =
+                (qj.iter().map(|x| x.c[0]).collect(), vj.iter().map(|x| x.c[0]).collect(), aj.iter().map(|x| x.c[0]).collect());
+            let mut dk = m.kinematics(&qv);
+            let tau = m.inverse_dynamics(&mut dk, &vv, &av, &g);
+            let dual = |x: &[Jet<6>]| -> Vec<Dual64> { x.iter().map(|x| Dual64::new(x.c[0], x.c[1])).collect() };
+            let mut dd = m.kinematics(&dual(&qj));
+            let tau_dot = m.inverse_dynamics(&mut dd, &dual(&vj), &dual(&aj), &g);
+            let scale = tau.amax().max(1.0);
+            for c in 0..nv {
+                worst = worst.max((tau_jet[c].c[0] - tau[c]).abs() / scale);
+                worst = worst.max((tau_jet[c].c[1] - tau_dot[c].eps).abs() / scale);
+            }
+            if !floating {
+                let mm = m.mass_matrix(&mut dj);
+                let v = DVector::from_column_slice(&vj);
+                let energy = (v.transpose() * &mm * &v)[(0, 0)].scale(0.5) + m.potential(&dj, &g);
+                let power = (0..nv).fold(Jet::<6>::constant(0.0), |acc, c| acc + vj[c] * tau_jet[c]);
+                let de = energy.shift();
+                for k in 0..4 {
+                    worst = worst.max((power.c[k] - de.c[k]).abs() / (scale * (1.0 + v.amax().re())));
+                }
+            }
+            cases += 1;
+        }
+    }
+    println!("3-D RNEA on jets vs duals, power balance: {cases} cases, max difference {worst:.2e}");
+    assert_eq!(cases, 48);
     assert!(worst < 1e-11, "{worst:.3e}");
 }

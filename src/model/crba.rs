@@ -17,6 +17,7 @@ use nalgebra::DMatrix;
 impl Model {
     /// World inertias of every link into `d` (kinematics must be current).
     pub(super) fn link_inertias<T: Real>(&self, d: &mut Data<T>) {
+        d.size_crba(self.links.len());
         for (li, l) in self.links.iter().enumerate() {
             d.inertia[li] = if l.is_massless() {
                 Inertia::zero() // a massless frame (common: sensor, tool and world links)
@@ -68,6 +69,9 @@ impl Model {
         let n = self.nv();
         for o in out.iter_mut() {
             o.fill(T::zero());
+        }
+        if d.composite.len() != self.links.len() {
+            return; // no composite inertias yet (no mass matrix computed in `d`)
         }
         let child: Vec<usize> = self.dofs.iter().map(|&j| self.joints[j].child).collect();
         let depth: Vec<usize> = child.iter().map(|&c| self.support[c].len()).collect();

@@ -1,5 +1,7 @@
-//! Forward kinematics: the world pose of every link and the world motion subspace of every velocity
-//! coordinate, into the reusable [`Data`] workspace.
+//! Forward kinematics: the world pose of every link, the world motion subspace of every velocity
+//! coordinate and every joint's motion in its frame (for the body-frame RNEA), into the reusable
+//! [`Data`] workspace. Products with the model's constants (origins, axes) are scalings
+//! ([`Real::mulc`]), and rotations about coordinate axes mix two columns.
 //!
 //! Conventions: the motion subspace S_k of velocity coordinate k is the twist (ω, v at the world
 //! origin) of the joint's child per unit v_k, so that the child's twist is the parent's plus
@@ -7,10 +9,20 @@
 //! pitch about the moved point); a floating joint's velocities are in the child frame, so its
 //! six S_k move with the child.
 
-use super::spatial::{Inertia, join};
+use super::spatial::{Axis, AxisRotation, Inertia, cmul, cmul_m, cscale, join, mul_cm, mul_cv};
 use super::{JointKind, Model};
 use crate::real::Real;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector6};
+
+/// One link's state in the RNEA, in its frame at its origin: twist, spatial acceleration and
+/// force; `rest` for a root at rest in the world (v = 0, a = −g).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Body<T: Real> {
+    pub v: Vector6<T>,
+    pub a: Vector6<T>,
+    pub f: Vector6<T>,
+    pub rest: bool,
+}
 
 /// The workspace beside the immutable [`Model`]: kinematics results and the buffers of the
 /// dynamics algorithms, sized once for the model and reused across calls.
@@ -21,11 +33,12 @@ pub struct Data<T: Real> {
     pub pos: Vec<Vector3<T>>,
     /// World motion subspace of every velocity coordinate (angular first, at the world origin).
     pub s: Vec<Vector6<T>>,
-    /// Per link: twist, spatial acceleration and force (RNEA), inertia and composite inertia
-    /// (CRBA), all in the world frame at the origin.
-    pub(super) v: Vec<Vector6<T>>,
-    pub(super) a: Vec<Vector6<T>>,
-    pub(super) f: Vec<Vector6<T>>,
+    /// Per joint: its motion (rotation, translation) in its frame at the configuration (identity
+    /// for fixed joints), the child frame being the joint frame moved by it.
+    pub(super) motion: Vec<(Matrix3<T>, Vector3<T>)>,
+    /// Per link (RNEA): twist, spatial acceleration and force in the link frame at its origin.
+    pub(super) body: Vec<Body<T>>,
+    /// Per link (CRBA): inertia and composite inertia in the world frame at the origin.
     pub(super) inertia: Vec<Inertia<T>>,
     pub(super) composite: Vec<Inertia<T>>,
 }
@@ -38,17 +51,20 @@ impl<T: Real> Data<T> {
             rot: vec![Matrix3::identity(); nl],
             pos: vec![Vector3::zeros(); nl],
             s: vec![Vector6::zeros(); nv],
-            v: vec![Vector6::zeros(); nl],
-            a: vec![Vector6::zeros(); nl],
-            f: vec![Vector6::zeros(); nl],
-            inertia: vec![Inertia::zero(); nl],
-            composite: vec![Inertia::zero(); nl],
+            motion: vec![(Matrix3::identity(), Vector3::zeros()); model.joints.len()],
+            body: Vec::new(),
+            inertia: Vec::new(),
+            composite: Vec::new(),
         }
     }
-}
 
-fn cast3<T: Real>(m: &Matrix3<f64>) -> Matrix3<T> {
-    m.map(T::c)
+    /// The CRBA's per-link buffers, sized for `nl` links.
+    pub(super) fn size_crba(&mut self, nl: usize) {
+        if self.inertia.len() != nl {
+            self.inertia.resize(nl, Inertia::zero());
+            self.composite.resize(nl, Inertia::zero());
+        }
+    }
 }
 
 fn castv<T: Real>(v: &Vector3<f64>) -> Vector3<T> {
@@ -57,35 +73,22 @@ fn castv<T: Real>(v: &Vector3<f64>) -> Vector3<T> {
 
 /// Rotation by `angle` about the unit `axis` (Rodrigues).
 pub fn axis_angle<T: Real>(axis: &Vector3<f64>, angle: T) -> Matrix3<T> {
-    let (s, c) = (angle.sin(), angle.cos());
+    let (s, c) = angle.sin_cos();
     let k = castv::<T>(axis);
     let kx = Matrix3::new(T::zero(), -k.z, k.y, k.z, T::zero(), -k.x, -k.y, k.x, T::zero());
     Matrix3::identity() + kx * s + kx * kx * (T::one() - c)
 }
 
-/// `r` · Rot(axis, angle): by columns for an axis along ±x, ±y or ±z (most URDF joints), else
-/// by Rodrigues.
+/// The rotation Rot(axis, angle) about a coordinate axis ±e_i.
 #[inline]
-fn rotated<T: Real>(r: &Matrix3<T>, axis: &Vector3<f64>, angle: T) -> Matrix3<T> {
-    let i = match (axis.x != 0.0, axis.y != 0.0, axis.z != 0.0) {
-        (true, false, false) => 0,
-        (false, true, false) => 1,
-        (false, false, true) => 2,
-        _ => return r * axis_angle(axis, angle),
-    };
-    let (s, c) = if axis[i] > 0.0 { angle.sin_cos() } else { (-angle).sin_cos() };
-    // Rot(e_i, θ) takes e_a to c e_a + s e_b and e_b to −s e_a + c e_b, (i, a, b) cyclic.
-    let (a, b) = ((i + 1) % 3, (i + 2) % 3);
-    let (ca, cb) = (r.column(a).into_owned(), r.column(b).into_owned());
-    let mut out = *r;
-    out.set_column(a, &(ca * c + cb * s));
-    out.set_column(b, &(cb * c - ca * s));
-    out
+fn coordinate_rotation<T: Real>(i: usize, sign: f64, angle: T) -> AxisRotation<T> {
+    let (s, c) = if sign > 0.0 { angle.sin_cos() } else { (-angle).sin_cos() };
+    AxisRotation { i, s, c }
 }
 
 /// Rotation about y by `angle`.
 fn rot_y<T: Real>(angle: T) -> Matrix3<T> {
-    let (s, c) = (angle.sin(), angle.cos());
+    let (s, c) = angle.sin_cos();
     Matrix3::new(c, T::zero(), s, T::zero(), T::one(), T::zero(), -s, T::zero(), c)
 }
 
@@ -112,8 +115,11 @@ impl Model {
         let j = &self.joints[ji];
         let q = &q[j.idx_q..j.idx_q + j.nq];
         match j.kind {
-            JointKind::Revolute | JointKind::Continuous => (rotated(&Matrix3::identity(), &j.axis, q[0]), Vector3::zeros()),
-            JointKind::Prismatic => (Matrix3::identity(), castv::<T>(&j.axis) * q[0]),
+            JointKind::Revolute | JointKind::Continuous => match Axis::of(&j.axis) {
+                Axis::Coordinate(i, sign) => (coordinate_rotation(i, sign, q[0]).matrix(), Vector3::zeros()),
+                Axis::General(a) => (axis_angle(&a, q[0]), Vector3::zeros()),
+            },
+            JointKind::Prismatic => (Matrix3::identity(), cscale(&j.axis, q[0])),
             JointKind::Fixed => (Matrix3::identity(), Vector3::zeros()),
             JointKind::Planar => (rot_y(q[2]), Vector3::new(q[0], T::zero(), q[1])),
             JointKind::Floating => (quaternion_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
@@ -125,28 +131,12 @@ impl Model {
     fn joint_frame<T: Real>(&self, ji: usize, rp: &Matrix3<T>, pp: &Vector3<T>) -> (Matrix3<T>, Vector3<T>) {
         let j = &self.joints[ji];
         // Most origins have no rotation, virtual joints not even an offset.
-        let rj = if j.origin_rot == Matrix3::identity() { *rp } else { rp * cast3::<T>(&j.origin_rot) };
-        let pj = if j.origin_pos == Vector3::zeros() { *pp } else { pp + rp * castv::<T>(&j.origin_pos) };
+        let rj = if j.origin_rot == Matrix3::identity() { *rp } else { mul_cm(rp, &j.origin_rot) };
+        let pj = if j.origin_pos == Vector3::zeros() { *pp } else { pp + mul_cv(rp, &j.origin_pos) };
         (rj, pj)
     }
 
-    /// The child's world pose from the joint frame's (rj, pj) at coordinates `q`.
-    #[inline]
-    fn child_pose<T: Real>(&self, ji: usize, rj: &Matrix3<T>, pj: &Vector3<T>, q: &[T]) -> (Matrix3<T>, Vector3<T>) {
-        let j = &self.joints[ji];
-        let c = j.idx_q;
-        match j.kind {
-            JointKind::Revolute | JointKind::Continuous => (rotated(rj, &j.axis, q[c]), *pj),
-            JointKind::Prismatic => (*rj, pj + rj * castv::<T>(&j.axis) * q[c]),
-            JointKind::Fixed => (*rj, *pj),
-            _ => {
-                let (rm, pm) = self.joint_motion(ji, q);
-                (rj * rm, pj + rj * pm)
-            }
-        }
-    }
-
-    /// Forward kinematics at `q` into `d`: link poses and motion subspaces.
+    /// Forward kinematics at `q` into `d`: link poses, motion subspaces and joint motions.
     pub fn kinematics_into<T: Real>(&self, q: &[T], d: &mut Data<T>) {
         d.rot[0] = Matrix3::identity();
         d.pos[0] = Vector3::zeros();
@@ -157,31 +147,63 @@ impl Model {
                 continue;
             };
             let j = &self.joints[ji];
-            let (rj, pj) = self.joint_frame(ji, &d.rot[j.parent], &d.pos[j.parent]);
-            let (r, p) = self.child_pose(ji, &rj, &pj, q);
+            // A child of a root (the world frame) starts from its constant origin.
+            let root = self.links[j.parent].parent_joint.is_none();
+            let (rj, pj) = if root { (j.origin_rot.map(T::c), j.origin_pos.map(T::c)) } else { self.joint_frame(ji, &d.rot[j.parent], &d.pos[j.parent]) };
+            let unrotated = root && j.origin_rot == Matrix3::identity();
             let k = j.idx_v;
             let zero = Vector3::zeros();
-            match j.kind {
+            let (r, p) = match j.kind {
                 JointKind::Revolute | JointKind::Continuous => {
-                    let w = rj * castv::<T>(&j.axis);
+                    let (r, w) = match Axis::of(&j.axis) {
+                        Axis::Coordinate(i, sign) => {
+                            let rm = coordinate_rotation(i, sign, q[j.idx_q]);
+                            d.motion[ji].0 = rm.matrix();
+                            let e = rj.column(i).into_owned();
+                            (if unrotated { d.motion[ji].0 } else { rm.right_of(&rj) }, if sign > 0.0 { e } else { -e })
+                        }
+                        Axis::General(a) => {
+                            let rm = axis_angle(&a, q[j.idx_q]);
+                            d.motion[ji].0 = rm;
+                            (rj * rm, mul_cv(&rj, &a))
+                        }
+                    };
                     d.s[k] = join(&w, &pj.cross(&w));
+                    (r, pj)
                 }
-                JointKind::Prismatic => d.s[k] = join(&zero, &(rj * castv::<T>(&j.axis))),
-                JointKind::Fixed => {}
-                JointKind::Planar => {
-                    d.s[k] = join(&zero, &rj.column(0).into_owned());
-                    d.s[k + 1] = join(&zero, &rj.column(2).into_owned());
-                    let w = rj.column(1).into_owned();
-                    d.s[k + 2] = join(&w, &p.cross(&w));
+                JointKind::Prismatic => {
+                    let x = q[j.idx_q];
+                    d.motion[ji].1 = cscale(&j.axis, x);
+                    let e = match Axis::of(&j.axis) {
+                        Axis::Coordinate(i, sign) => {
+                            let e = rj.column(i).into_owned();
+                            if sign > 0.0 { e } else { -e }
+                        }
+                        Axis::General(a) => mul_cv(&rj, &a),
+                    };
+                    d.s[k] = join(&zero, &e);
+                    (rj, pj + e * x)
                 }
-                JointKind::Floating => {
-                    for a in 0..3 {
-                        let e = r.column(a).into_owned();
-                        d.s[k + a] = join(&zero, &e);
-                        d.s[k + 3 + a] = join(&e, &p.cross(&e));
+                JointKind::Fixed => (rj, pj),
+                JointKind::Planar | JointKind::Floating => {
+                    let (rm, pm) = self.joint_motion(ji, q);
+                    let (r, p) = if unrotated { (rm, pj + pm) } else { (rj * rm, pj + rj * pm) };
+                    if j.kind == JointKind::Planar {
+                        d.s[k] = join(&zero, &rj.column(0).into_owned());
+                        d.s[k + 1] = join(&zero, &rj.column(2).into_owned());
+                        let w = rj.column(1).into_owned();
+                        d.s[k + 2] = join(&w, &p.cross(&w));
+                    } else {
+                        for a in 0..3 {
+                            let e = r.column(a).into_owned();
+                            d.s[k + a] = join(&zero, &e);
+                            d.s[k + 3 + a] = join(&e, &p.cross(&e));
+                        }
                     }
+                    d.motion[ji] = (rm, pm);
+                    (r, p)
                 }
-            }
+            };
             d.rot[li] = r;
             d.pos[li] = p;
         }
@@ -189,21 +211,43 @@ impl Model {
 
     /// World pose of one link, walking up the tree only (no allocation).
     pub fn link_pose<T: Real>(&self, q: &[T], link: usize) -> (Matrix3<T>, Vector3<T>) {
-        let (i, o) = (Matrix3::<T>::identity(), Vector3::<T>::zeros());
-        let Some(first) = self.links[link].parent_joint else { return (i, o) };
-        // The joint's pose in its parent's frame: X_joint = (Ro, po) · (Rm, pm).
-        let local = |ji: usize| {
-            let (ro, po) = self.joint_frame(ji, &i, &o);
-            self.child_pose(ji, &ro, &po, q)
-        };
-        // Compose from the link upwards: X_world_link = X_1 X_2 ... X_k.
-        let (mut r, mut p) = local(first);
-        let mut li = self.joints[first].parent;
-        while let Some(ji) = self.links[li].parent_joint {
-            let (rj, pj) = local(ji);
-            p = pj + rj * p;
-            r = rj * r;
-            li = self.joints[ji].parent;
+        let Some(first) = self.links[link].parent_joint else { return (Matrix3::identity(), Vector3::zeros()) };
+        // X_world_link = X_1 X_2 ... X_k with X_j = (origin) · (motion), composed from the link
+        // upwards: (r, p) ← X_j (r, p), starting from the last joint's motion.
+        let (mut r, mut p) = self.joint_motion(first, q);
+        let mut ji = first;
+        loop {
+            let j = &self.joints[ji];
+            if j.origin_rot != Matrix3::identity() {
+                r = cmul_m(&j.origin_rot, &r);
+                p = cmul(&j.origin_rot, &p);
+            }
+            p += j.origin_pos.map(T::c);
+            let Some(next) = self.links[j.parent].parent_joint else { break };
+            ji = next;
+            let j = &self.joints[ji];
+            let x = &q[j.idx_q..j.idx_q + j.nq];
+            match j.kind {
+                JointKind::Revolute | JointKind::Continuous => match Axis::of(&j.axis) {
+                    Axis::Coordinate(i, sign) => {
+                        let rm = coordinate_rotation(i, sign, x[0]);
+                        r = rm.left_of(&r);
+                        p = rm.apply(&p);
+                    }
+                    Axis::General(a) => {
+                        let rm = axis_angle(&a, x[0]);
+                        r = rm * r;
+                        p = rm * p;
+                    }
+                },
+                JointKind::Prismatic => p += cscale(&j.axis, x[0]),
+                JointKind::Fixed => {}
+                JointKind::Planar | JointKind::Floating => {
+                    let (rm, pm) = self.joint_motion(ji, q);
+                    r = rm * r;
+                    p = rm * p + pm;
+                }
+            }
         }
         (r, p)
     }

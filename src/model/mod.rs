@@ -15,8 +15,9 @@
 //! [`Model`] is immutable; [`Data`] is the reusable workspace of the algorithms, one per file:
 //! [`kinematics`] (poses and motion subspaces), [`crba`] (mass matrix and its derivatives),
 //! [`rnea`] (inverse and forward dynamics), [`jacobian`] (point and angular Jacobians), [`com`]
-//! (centre of mass, momentum, gravity). Spatial vectors are in the world frame at the world origin,
-//! angular part first (Featherstone's ordering).
+//! (centre of mass, momentum, gravity). Spatial vectors are angular part first (Featherstone's
+//! ordering): in the world frame at the world origin for the kinematics and the CRBA, in each link's
+//! frame at its origin inside the RNEA (constant link inertias).
 
 pub mod com;
 pub mod configuration;
