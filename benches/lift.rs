@@ -1,6 +1,6 @@
 //! Bench binary (`cargo bench --bench lift`): lift of 1000 flat-output samples with derivatives
 //! (continuation, the usual planner case) for the planar aerial manipulator and the planar rocket,
-//! and the same from timed poses only (spline fit included); then the multibody stack on `Jet<5>`
+//! and the same from timed poses only (spline fit included); then the multibody stack on jets
 //! (kinematics + RNEA, what one lift residual costs in the model) for a spatial quadrotor with a
 //! pan–tilt arm on a floating base.
 //!
@@ -37,21 +37,22 @@ const QUADROTOR_ARM: &str = r#"<robot name="quadrotor_arm">
   <joint name="tilt" type="continuous"><parent link="pan_link"/><child link="arm_link"/><origin xyz="0 0 -0.04"/><axis xyz="0 1 0"/></joint>
 </robot>"#;
 
-/// Kinematics + RNEA on `Jet<5>` (the lift's jets) for the spatial quadrotor-arm: ns per call with
-/// a reused `Data` and with a new one per call (as the lift calls it today).
-fn quadrotor_arm(reps: usize) {
+/// Kinematics + RNEA on `Jet<N>` for the spatial quadrotor-arm: ns per call with a reused `Data`
+/// and with a new one per call (as the lift calls it today). N = 5 is the lift's jet; N = 3 is
+/// enough for the coefficients the lift's Newton uses (q, q̇, q̈ truncated to them).
+fn quadrotor_arm<const N: usize>(reps: usize) {
     let m = geoflat::model::urdf::read_spatial(QUADROTOR_ARM).expect("the bench URDF").model;
     let g = Vector3::new(0.0, 0.0, -9.81);
-    let jet = |k: usize, x: f64| Jet::<5>::new([x, 0.3 + 0.1 * k as f64, -0.2, 0.05, 0.01]);
-    let mut q: Vec<Jet<5>> = (0..m.nq()).map(|k| jet(k, 0.1 * k as f64)).collect();
+    let jet = |k: usize, x: f64| Jet::<N>::new(std::array::from_fn(|i| [x, 0.3 + 0.1 * k as f64, -0.2, 0.05, 0.01][i % 5]));
+    let mut q: Vec<Jet<N>> = (0..m.nq()).map(|k| jet(k, 0.1 * k as f64)).collect();
     // A unit quaternion value (the derivative parts need not keep it unit: it is normalized).
     for (c, v) in [0.1, -0.2, 0.3, 0.927].iter().enumerate() {
         q[3 + c].c[0] = *v;
     }
-    let qd: Vec<Jet<5>> = (0..m.nv()).map(|k| jet(k, 0.5 - 0.1 * k as f64)).collect();
-    let qdd: Vec<Jet<5>> = (0..m.nv()).map(|k| jet(k, -0.3 + 0.05 * k as f64)).collect();
+    let qd: Vec<Jet<N>> = (0..m.nv()).map(|k| jet(k, 0.5 - 0.1 * k as f64)).collect();
+    let qdd: Vec<Jet<N>> = (0..m.nv()).map(|k| jet(k, -0.3 + 0.05 * k as f64)).collect();
     let calls = 20_000;
-    let mut d = m.data::<Jet<5>>();
+    let mut d = m.data::<Jet<N>>();
     let mut tau = vec![Jet::constant(0.0); m.nv()];
     let (mut reused, mut fresh) = (Vec::new(), Vec::new());
     let mut check = 0.0;
@@ -60,19 +61,19 @@ fn quadrotor_arm(reps: usize) {
         for _ in 0..calls {
             m.kinematics_into(std::hint::black_box(&q), &mut d);
             m.inverse_dynamics_into(&mut d, &qd, &qdd, &g, &mut tau);
-            check += tau[6].c[4];
+            check += tau[6].c[N - 1];
         }
         reused.push(t.elapsed().as_secs_f64() * 1e9 / calls as f64);
         let t = Instant::now();
         for _ in 0..calls {
             let mut d = m.kinematics(std::hint::black_box(&q));
             let tau = m.inverse_dynamics(&mut d, &qd, &qdd, &g);
-            check += tau[6].c[4];
+            check += tau[6].c[N - 1];
         }
         fresh.push(t.elapsed().as_secs_f64() * 1e9 / calls as f64);
     }
     println!(
-        "quadrotor_arm (floating base + 2 revolute, nq {}, nv {}): kinematics + RNEA on Jet<5>: median {:.0} ns per call with a reused Data, {:.0} ns with a new one ({check:.3e})",
+        "quadrotor_arm (floating base + 2 revolute, nq {}, nv {}): kinematics + RNEA on Jet<{N}>: median {:.0} ns per call with a reused Data, {:.0} ns with a new one ({check:.3e})",
         m.nq(),
         m.nv(),
         median(reused),
@@ -117,6 +118,7 @@ fn main() {
         println!("lift {name}: 1000 timed poses (spline fit + lift): median {:.2} ms ({ok} ok)", median(times));
     }
     if run("quadrotor_arm") {
-        quadrotor_arm(reps);
+        quadrotor_arm::<5>(reps);
+        quadrotor_arm::<3>(reps);
     }
 }

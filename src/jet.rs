@@ -312,12 +312,13 @@ impl<const N: usize> Jet<N> {
         let mut c = [0.0; N];
         s[0] = s0;
         c[0] = c0;
+        // j u_j once per j (the same products as inside the recurrence).
+        let ju: [f64; N] = std::array::from_fn(|j| j as f64 * u[j]);
         for k in 1..N {
             let (mut ss, mut cs) = (0.0, 0.0);
             for j in 1..=k {
-                let ju = j as f64 * u[j];
-                ss += ju * c[k - j];
-                cs += ju * s[k - j];
+                ss += ju[j] * c[k - j];
+                cs += ju[j] * s[k - j];
             }
             s[k] = ss / k as f64;
             c[k] = -cs / k as f64;
