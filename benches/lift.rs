@@ -1,12 +1,11 @@
 //! Bench binary (`cargo bench --bench lift`): lift of 1000 flat-output samples with derivatives
 //! (continuation, the usual planner case) for the planar aerial manipulator and the planar rocket,
 //! and the same from timed poses only (spline fit included); then the multibody stack on jets
-//! (kinematics + RNEA, what one lift residual costs in the model) for a spatial quadrotor with a
-//! pan–tilt arm on a floating base.
+//! (kinematics + RNEA, what one lift residual costs in the model) for the spatial aerial
+//! manipulator (a quadrotor with a pan–tilt arm on a floating base).
 //!
-//! `GEOFLAT_BENCH_REPS` (default 30) sets the repetitions, `GEOFLAT_BENCH_ONLY` (a robot name or
-//! `quadrotor_arm`) runs one case only: with `GEOFLAT_BENCH_REPS=1` that is a small run for
-//! callgrind.
+//! `GEOFLAT_BENCH_REPS` (default 30) sets the repetitions, `GEOFLAT_BENCH_ONLY` (one robot's
+//! name) runs one case only: with `GEOFLAT_BENCH_REPS=1` that is a small run for callgrind.
 use geoflat::jet::Jet;
 use geoflat::lift::{FlatSample, Jet4, LiftOptions, Lifter};
 use geoflat::map::{FlatOutputMap, build_bundle};
@@ -27,21 +26,13 @@ fn plan(t: f64) -> FlatSample {
     FlatSample { t, y: [c(0.5) * (tj * c(1.3)).sin(), c(0.3) * (tj * c(0.9)).sin(), c(0.2) * (tj * c(1.7)).sin()] }
 }
 
-/// Quadrotor (origin at its COM) with a pan joint about body +z below the COM and a tilt joint
-/// about the pan link's +y; the arm hangs along its −z (the spatial robot of issue 10).
-const QUADROTOR_ARM: &str = r#"<robot name="quadrotor_arm">
-  <link name="base_link"><inertial><origin xyz="0 0 0"/><mass value="1.5"/><inertia ixx="0.03" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.05"/></inertial></link>
-  <link name="pan_link"><inertial><origin xyz="0 0 -0.02"/><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
-  <link name="arm_link"><inertial><origin xyz="0 0 -0.2"/><mass value="0.3"/><inertia ixx="0.004" ixy="0" ixz="0" iyy="0.004" iyz="0" izz="2e-4"/></inertial></link>
-  <joint name="pan" type="continuous"><parent link="base_link"/><child link="pan_link"/><origin xyz="0 0 -0.08"/><axis xyz="0 0 1"/></joint>
-  <joint name="tilt" type="continuous"><parent link="pan_link"/><child link="arm_link"/><origin xyz="0 0 -0.04"/><axis xyz="0 1 0"/></joint>
-</robot>"#;
-
-/// Kinematics + RNEA on `Jet<N>` for the spatial quadrotor-arm: ns per call with a reused `Data`
+/// Kinematics + RNEA on `Jet<N>` for the spatial aerial manipulator (quadrotor with a pan–tilt arm
+/// on a floating base, the robot of issue 10): ns per call with a reused `Data`
 /// and with a new one per call (as the lift calls it today). N = 5 is the lift's jet; N = 3 is
 /// enough for the coefficients the lift's Newton uses (q, q̇, q̈ truncated to them).
-fn quadrotor_arm<const N: usize>(reps: usize) {
-    let m = geoflat::model::urdf::read_spatial(QUADROTOR_ARM).expect("the bench URDF").model;
+fn spatial_aerial_manipulator<const N: usize>(reps: usize) {
+    let urdf = std::fs::read_to_string("robots/spatial_aerial_manipulator.urdf").expect("run from the repository root");
+    let m = geoflat::model::urdf::read_spatial(&urdf).expect("the shipped URDF").model;
     let g = Vector3::new(0.0, 0.0, -9.81);
     let jet = |k: usize, x: f64| Jet::<N>::new(std::array::from_fn(|i| [x, 0.3 + 0.1 * k as f64, -0.2, 0.05, 0.01][i % 5]));
     let mut q: Vec<Jet<N>> = (0..m.nq()).map(|k| jet(k, 0.1 * k as f64)).collect();
@@ -73,7 +64,7 @@ fn quadrotor_arm<const N: usize>(reps: usize) {
         fresh.push(t.elapsed().as_secs_f64() * 1e9 / calls as f64);
     }
     println!(
-        "quadrotor_arm (floating base + 2 revolute, nq {}, nv {}): kinematics + RNEA on Jet<{N}>: median {:.0} ns per call with a reused Data, {:.0} ns with a new one ({check:.3e})",
+        "spatial_aerial_manipulator (floating base + pan + tilt, nq {}, nv {}): kinematics + RNEA on Jet<{N}>: median {:.0} ns per call with a reused Data, {:.0} ns with a new one ({check:.3e})",
         m.nq(),
         m.nv(),
         median(reused),
@@ -117,8 +108,8 @@ fn main() {
         }
         println!("lift {name}: 1000 timed poses (spline fit + lift): median {:.2} ms ({ok} ok)", median(times));
     }
-    if run("quadrotor_arm") {
-        quadrotor_arm::<5>(reps);
-        quadrotor_arm::<3>(reps);
+    if run("spatial_aerial_manipulator") {
+        spatial_aerial_manipulator::<5>(reps);
+        spatial_aerial_manipulator::<3>(reps);
     }
 }
