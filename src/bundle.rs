@@ -4,6 +4,7 @@
 //! inconsistency between them reported as an [`Error`].
 
 use crate::error::{Error, Result, known_names};
+use crate::fem::ShapeSpace;
 use crate::lie::{Group, Planar};
 use crate::model::urdf::FREE_FLYER_JOINTS;
 use crate::model::{Data, JointKind, Model};
@@ -12,7 +13,7 @@ use crate::real::Real;
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 use num_dual::Dual64;
 
-/// The domain of the (one-dimensional) shape coordinate.
+/// The domain of one shape coordinate (a factor of the shape space).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum ShapeDomain {
@@ -48,9 +49,11 @@ pub struct Bundle {
     pub gravity: Vector3<f64>,
     /// Coordinates moved by G (the leading base joints), in chain order.
     pub sym_coords: Vec<usize>,
-    /// The shape coordinate.
-    pub shape_coord: usize,
-    pub domain: ShapeDomain,
+    /// The shape coordinates s_0, …, s_{d−1} (every coordinate G does not move), in model order.
+    pub shape_coords: Vec<usize>,
+    /// S = the product of one factor per shape coordinate (continuous joint: circle; joint with
+    /// limits: interval).
+    pub space: ShapeSpace,
     /// Link whose frame is moved by the symmetry coordinates (child of the last symmetry joint).
     pub sym_frame: usize,
     /// Pose of the symmetry frame when all symmetry coordinates are zero, and the world (x, z)
@@ -76,7 +79,17 @@ pub fn spatial_unsupported(problem: &Problem) -> Error {
 
 /// Planar pose (angle about +y, (x, z)) of a 3-D pose.
 pub fn planar_pose<T: Real>(r: &Matrix3<T>, p: &Vector3<T>) -> Planar<T> {
-    Planar { angle: r[(0, 2)].atan2(r[(0, 0)]), t: [p.x, p.z] }
+    Planar { angle: planar_angle(r[(0, 2)], r[(0, 0)]), t: [p.x, p.z] }
+}
+
+/// atan2(y, x) whose derivative parts stay finite where x = 0: dual numbers differentiate atan2
+/// as atan(y / x), so where |y| > |x| the angle is π/2 − atan(x / y) plus the right constant.
+fn planar_angle<T: Real>(y: T, x: T) -> T {
+    if x.re().abs() >= y.re().abs() {
+        return y.atan2(x);
+    }
+    let g = -(x / y).atan();
+    g + T::c(y.re().atan2(x.re()) - g.re())
 }
 
 /// Gravity must leave G a symmetry. Its component along the world translations of G is absorbed
@@ -283,29 +296,33 @@ impl Bundle {
                 )));
             }
         };
-        let shape: Vec<usize> = (0..model.nq()).filter(|c| !sym.contains(c)).collect();
-        if shape.len() != 1 {
-            let names: Vec<&str> = shape.iter().map(|&c| model.coord_name(c)).collect();
+        let shape_coords: Vec<usize> = (0..model.nq()).filter(|c| !sym.contains(c)).collect();
+        if shape_coords.is_empty() || shape_coords.len() > crate::fem::MAX_SHAPE_DIM {
+            let names: Vec<&str> = shape_coords.iter().map(|&c| model.coord_name(c)).collect();
             return Err(Error::Unsupported(format!(
-                "the shape space has dimension {} ({}): this version meshes one-dimensional shape spaces",
-                shape.len(),
-                if names.is_empty() { "none".to_string() } else { names.join(", ") }
+                "the shape space has dimension {} ({}): this version meshes shape spaces of dimension 1 to {}",
+                shape_coords.len(),
+                if names.is_empty() { "none".to_string() } else { names.join(", ") },
+                crate::fem::MAX_SHAPE_DIM
             )));
         }
-        let shape_coord = shape[0];
-        let sj = &model.joints[model.coords[shape_coord]];
-        let domain = match (sj.kind, sj.limits) {
-            (JointKind::Continuous, _) => ShapeDomain::Circle,
-            (_, Some((lower, upper))) => ShapeDomain::Interval { lower, upper },
-            _ => {
-                return Err(Error::Model(format!(
-                    "shape joint '{}'{} ({}) has no <limit lower upper>: a shape coordinate on an interval needs its limits (or make it continuous)",
-                    sj.name,
-                    sj.line.map(|l| format!(" (line {l})")).unwrap_or_default(),
-                    sj.kind.name()
-                )));
-            }
-        };
+        let mut factors = Vec::with_capacity(shape_coords.len());
+        for &c in &shape_coords {
+            let sj = &model.joints[model.coords[c]];
+            factors.push(match (sj.kind, sj.limits) {
+                (JointKind::Continuous, _) => ShapeDomain::Circle,
+                (_, Some((lower, upper))) => ShapeDomain::Interval { lower, upper },
+                _ => {
+                    return Err(Error::Model(format!(
+                        "shape joint '{}'{} ({}) has no <limit lower upper>: a shape coordinate on an interval needs its limits (or make it continuous)",
+                        sj.name,
+                        sj.line.map(|l| format!(" (line {l})")).unwrap_or_default(),
+                        sj.kind.name()
+                    )));
+                }
+            });
+        }
+        let space = ShapeSpace::new(factors).map_err(|e| Error::Model(format!("shape space: {e}")))?;
         let sym_origin = planar_pose(&kin.rot[sym_frame], &kin.pos[sym_frame]);
         // Actuators.
         let link_named = |name: &str, what: &str| -> Result<usize> {
@@ -347,7 +364,7 @@ impl Bundle {
             actuators.push(Actuator { name: a.name.clone(), inputs });
         }
         warnings.extend(std::mem::take(&mut model_warnings));
-        let b = Bundle { model, group, gravity, sym_coords: sym, shape_coord, domain, sym_frame, sym_origin, sym_axes, sym_revolute, actuators, warnings };
+        let b = Bundle { model, group, gravity, sym_coords: sym, shape_coords, space, sym_frame, sym_origin, sym_axes, sym_revolute, actuators, warnings };
         b.check_equivariance()?;
         b.check_actuation()?;
         b.check_inertia()?;
@@ -358,8 +375,24 @@ impl Bundle {
         self.model.nq()
     }
 
-    pub fn shape_name(&self) -> &str {
-        self.model.coord_name(self.shape_coord)
+    /// d, the dimension of the shape space.
+    pub fn shape_dim(&self) -> usize {
+        self.shape_coords.len()
+    }
+
+    /// The shape joints' names, comma-separated (one name for d = 1).
+    pub fn shape_name(&self) -> String {
+        self.shape_names().join(", ")
+    }
+
+    /// The shape joints' names, in the order of the shape coordinates.
+    pub fn shape_names(&self) -> Vec<&str> {
+        self.shape_coords.iter().map(|&c| self.model.coord_name(c)).collect()
+    }
+
+    /// The shape coordinates of a configuration.
+    pub fn shape_of<T: Real>(&self, q: &[T]) -> Vec<T> {
+        self.shape_coords.iter().map(|&c| q[c]).collect()
     }
 
     /// Number of actuator inputs.
@@ -400,12 +433,23 @@ impl Bundle {
         self.actuators.iter().map(|a| (a.name.as_str(), a.inputs.len())).collect()
     }
 
-    /// A few sample shapes spread over S.
-    pub fn sample_shapes(&self, n: usize) -> Vec<f64> {
+    /// A few sample shapes spread over S (n per factor along a diagonal, each factor at its own
+    /// offset so the samples are not aligned).
+    pub fn sample_shapes(&self, n: usize) -> Vec<Vec<f64>> {
         (0..n)
-            .map(|i| match self.domain {
-                ShapeDomain::Circle => (i as f64 + 0.37) * std::f64::consts::TAU / n as f64,
-                ShapeDomain::Interval { lower, upper } => lower + (upper - lower) * (i as f64 + 0.5) / n as f64,
+            .map(|i| {
+                self.space
+                    .factors()
+                    .iter()
+                    .enumerate()
+                    .map(|(r, f)| {
+                        let frac = |offset: f64| ((i as f64 + offset + 0.29 * r as f64) / n as f64).fract();
+                        match *f {
+                            ShapeDomain::Circle => frac(0.37) * std::f64::consts::TAU,
+                            ShapeDomain::Interval { lower, upper } => lower + (upper - lower) * frac(0.5),
+                        }
+                    })
+                    .collect()
             })
             .collect()
     }
@@ -459,7 +503,7 @@ impl Bundle {
         let dim_g = self.group.dim();
         let mut rank = 0;
         for s in self.sample_shapes(5) {
-            let q = self.configuration(s, &Planar::identity());
+            let q = self.configuration(&s, &Planar::identity());
             let f = self.input_matrix(&q);
             let sv = f.clone().svd(false, false).singular_values;
             let smax = sv.max();
@@ -484,7 +528,7 @@ impl Bundle {
 
     fn check_inertia(&self) -> Result<()> {
         for s in self.sample_shapes(3) {
-            let q = self.configuration(s, &Planar::identity());
+            let q = self.configuration(&s, &Planar::identity());
             let mut kin = self.model.kinematics(&q);
             let m = self.model.mass_matrix(&mut kin);
             let scale = m.diagonal().max().max(1e-300);
@@ -550,16 +594,19 @@ impl Bundle {
         self.group.project(&planar_pose(&r, &p))
     }
 
-    /// Configuration with shape `s` whose reference-link group component is `g`: q = g · q0(s).
-    pub fn configuration_at<T: Real>(&self, s: T, g: &Planar<T>, reference: usize) -> Vec<T> {
+    /// Configuration with shape `s` (d coordinates) whose reference-link group component is `g`:
+    /// q = g · q0(s).
+    pub fn configuration_at<T: Real>(&self, s: &[T], g: &Planar<T>, reference: usize) -> Vec<T> {
         let mut q = vec![T::zero(); self.nq()];
-        q[self.shape_coord] = s;
+        for (&c, x) in self.shape_coords.iter().zip(s) {
+            q[c] = *x;
+        }
         let g1 = self.link_group_component(&q, reference);
         self.act(&g.compose(&g1.inverse()), &q)
     }
 
     /// Configuration in the trivialization of the symmetry frame itself.
-    pub fn configuration<T: Real>(&self, s: T, g: &Planar<T>) -> Vec<T> {
+    pub fn configuration<T: Real>(&self, s: &[T], g: &Planar<T>) -> Vec<T> {
         self.configuration_at(s, g, self.sym_frame)
     }
 

@@ -13,20 +13,23 @@ use nalgebra::{DMatrix, DVector};
 /// Relative eigenvalue threshold for the rank of Delta.
 pub const RANK_TOL: f64 = 1e-9;
 
-/// Geometry at one shape.
+/// Geometry at one shape (d shape coordinates).
 #[derive(Clone, Debug)]
 pub struct ShapeGeometry {
-    pub s: f64,
+    pub s: Vec<f64>,
     /// Configuration q0(s) (reference link at the identity).
     pub q: Vec<f64>,
-    /// T = dq/d(s, xi) at q0(s) (nq x nq).
+    /// T = dq/d(s, xi) at q0(s) (nq x nq): columns ∂q0/∂s_i (i < d), then the generators.
     pub t: DMatrix<f64>,
     /// Trivialized metric T^T M T.
     pub metric: DMatrix<f64>,
-    pub m: f64,
+    /// The shape block m(s) of the metric (d x d).
+    pub m: DMatrix<f64>,
     pub locked_inertia: DMatrix<f64>,
-    pub connection: DVector<f64>,
-    pub shape_metric: f64,
+    /// Local mechanical connection, dim G x d: column i is 𝔸(∂_i).
+    pub connection: DMatrix<f64>,
+    /// Horizontal shape metric 𝔾 = m - 𝔸ᵀ 𝕀 𝔸 (d x d).
+    pub shape_metric: DMatrix<f64>,
     pub rank_delta: usize,
     /// Sum P_i^T P_i in trivialized coordinates.
     pub k: DMatrix<f64>,
@@ -56,6 +59,33 @@ pub fn ukernel_column(f: &DMatrix<f64>) -> usize {
     best.0
 }
 
+/// `count` columns of the Euclidean projector onto ker Fᵀ that span it at F, chosen greedily
+/// (largest norm, then largest part orthogonal to those chosen): smooth nearby.
+pub fn ukernel_columns(f: &DMatrix<f64>, count: usize) -> Vec<usize> {
+    let p = kernel_projector(f);
+    let mut chosen: Vec<usize> = Vec::with_capacity(count);
+    let mut basis: Vec<DVector<f64>> = Vec::with_capacity(count);
+    for _ in 0..count.min(p.ncols()) {
+        let mut best = (usize::MAX, -1.0, DVector::zeros(p.nrows()));
+        for c in (0..p.ncols()).filter(|c| !chosen.contains(c)) {
+            let mut v = p.column(c).into_owned();
+            for b in &basis {
+                v -= b * b.dot(&v);
+            }
+            let n = v.norm();
+            if n > best.1 {
+                best = (c, n, v);
+            }
+        }
+        if best.0 == usize::MAX {
+            break;
+        }
+        chosen.push(best.0);
+        basis.push(best.2 / best.1.max(1e-300));
+    }
+    chosen
+}
+
 /// Column `col` of ∂P along each ∂F in `df` for P = I − F A Fᵀ, A = (FᵀF)⁻¹ (see
 /// [`kernel_projector`]): ∂P = −(∂F B + Bᵀ ∂Fᵀ − Bᵀ (∂Fᵀ F + Fᵀ ∂F) B) with B = A Fᵀ.
 fn kernel_projector_column_derivatives(f: &DMatrix<f64>, df: &[DMatrix<f64>], col: usize) -> Vec<DVector<f64>> {
@@ -82,18 +112,21 @@ pub fn kernel_projector<T: Real>(f: &DMatrix<T>) -> DMatrix<T> {
 }
 
 impl Bundle {
-    /// Geometry at shape `s` in the trivialization of link `reference`.
-    pub fn geometry(&self, s: f64, reference: usize) -> ShapeGeometry {
+    /// Geometry at shape `s` (d coordinates) in the trivialization of link `reference`.
+    pub fn geometry(&self, s: &[f64], reference: usize) -> ShapeGeometry {
         let n = self.nq();
+        let d = self.shape_dim();
         let dim_g = self.group.dim();
         let q = self.configuration_at(s, &Planar::identity(), reference);
-        // T = [dq0/ds | generators]
-        let qd = self.configuration_at(crate::real::variable(s), &Planar::identity(), reference);
+        // T = [∂q0/∂s_i | generators], one dual pass per shape direction.
         let mut t = DMatrix::zeros(n, n);
-        for i in 0..n {
-            t[(i, 0)] = qd[i].eps;
+        for i in 0..d {
+            let qd = self.configuration_at(&crate::real::variables(s, i), &Planar::identity(), reference);
+            for (r, x) in qd.iter().enumerate() {
+                t[(r, i)] = x.eps;
+            }
         }
-        t.view_mut((0, 1), (n, dim_g)).copy_from(&self.generators(&q));
+        t.view_mut((0, d), (n, dim_g)).copy_from(&self.generators(&q));
         // M, ∂M/∂q_j, F, ∂F/∂q_j in closed form from one kinematics pass (see model::crba).
         let model = &self.model;
         let mut kin = model.kinematics(&q);
@@ -104,27 +137,33 @@ impl Bundle {
         let f = self.input_matrix_at(&kin);
         let mut df = vec![DMatrix::zeros(n, f.ncols()); n];
         self.input_matrix_derivatives_into(&kin, &mut df);
-        let col = ukernel_column(&f);
-        let x = kernel_projector(&f).column(col).into_owned();
-        let dx = kernel_projector_column_derivatives(&f, &df, col);
-        // Christoffel symbols of the first kind contracted with X: C_l(j) = Gamma_{l, j i} X^i.
+        let projector = kernel_projector(&f);
+        let cols = ukernel_columns(&f, n.saturating_sub(f.ncols()).max(1));
+        // Δ = span{X_a, ∇_{e_j} X_a}: per unactuated field X_a, its value and covariant derivatives
+        // ∂_j X_a + Γ(e_j, X_a).
         let minv_rhs = |rhs: &DMatrix<f64>| solve(&mm, rhs).unwrap_or_else(|| DMatrix::zeros(n, rhs.ncols()));
-        let mut span = DMatrix::zeros(n, n + 1);
-        span.set_column(0, &x);
-        let mut first_kind = DMatrix::zeros(n, n);
-        for j in 0..n {
-            for l in 0..n {
-                let mut acc = 0.0;
-                for i in 0..n {
-                    acc += 0.5 * (dm[j][(l, i)] + dm[i][(l, j)] - dm[l][(i, j)]) * x[i];
+        let mut span = DMatrix::zeros(n, cols.len() * (n + 1));
+        for (a, &col) in cols.iter().enumerate() {
+            let x = projector.column(col).into_owned();
+            let dx = kernel_projector_column_derivatives(&f, &df, col);
+            // Christoffel symbols of the first kind contracted with X: C_l(j) = Gamma_{l, j i} X^i.
+            let mut first_kind = DMatrix::zeros(n, n);
+            for j in 0..n {
+                for l in 0..n {
+                    let mut acc = 0.0;
+                    for i in 0..n {
+                        acc += 0.5 * (dm[j][(l, i)] + dm[i][(l, j)] - dm[l][(i, j)]) * x[i];
+                    }
+                    first_kind[(l, j)] = acc;
                 }
-                first_kind[(l, j)] = acc;
             }
-        }
-        let gamma_x = minv_rhs(&first_kind); // column j: Gamma^k_{j i} X^i
-        for j in 0..n {
-            let v = &dx[j] + gamma_x.column(j);
-            span.set_column(j + 1, &v);
+            let gamma_x = minv_rhs(&first_kind); // column j: Gamma^k_{j i} X^i
+            let base = a * (n + 1);
+            span.set_column(base, &x);
+            for j in 0..n {
+                let v = &dx[j] + gamma_x.column(j);
+                span.set_column(base + j + 1, &v);
+            }
         }
         // Metric-orthonormal basis of Delta with rank detection.
         let gram = span.transpose() * &mm * &span;
@@ -144,25 +183,52 @@ impl Bundle {
         }
         let metric = t.transpose() * &mm * &t;
         let k = t.transpose() * kq * &t;
-        let m = metric[(0, 0)];
-        let locked_inertia = metric.view((1, 1), (dim_g, dim_g)).into_owned();
-        let ia = metric.view((1, 0), (dim_g, 1)).into_owned();
-        let connection = solve(&locked_inertia, &ia).unwrap_or_else(|| DMatrix::zeros(dim_g, 1)).column(0).into_owned();
-        let shape_metric = m - ia.column(0).dot(&connection);
         let c = model.com(&kin);
-        ShapeGeometry { s, q, t, metric, m, locked_inertia, connection, shape_metric, rank_delta, k, com: [c.x, c.z] }
+        ShapeGeometry::from_blocks(s.to_vec(), q, t, metric, rank_delta, k, [c.x, c.z], d)
     }
 
     /// Transition map chi(s) from the reference trivialization to that of `link` (g_link = g chi(s))
-    /// and its right-trivialized derivative chi' chi^-1: the local form of the canonical flat
-    /// connection of `link`'s frame.
-    pub fn frame_connection(&self, s: f64, reference: usize, link: usize) -> (Planar<f64>, Vec<f64>) {
-        let qd = self.configuration_at(crate::real::variable(s), &Planar::identity(), reference);
-        let (r, p) = self.model.link_pose(&qd, link);
-        let chi = self.group.project(&planar_pose(&r, &p));
-        let re = chi.re();
-        let a = self.group.spatial_velocity(&re, chi.angle.eps, [chi.t[0].eps, chi.t[1].eps]);
-        (re, a)
+    /// and its right-trivialized derivatives ∂_i chi chi^-1 (dim G x d, column i): the local form of
+    /// the canonical flat connection of `link`'s frame.
+    pub fn frame_connection(&self, s: &[f64], reference: usize, link: usize) -> (Planar<f64>, DMatrix<f64>) {
+        let d = s.len();
+        let mut a = DMatrix::zeros(self.group.dim(), d);
+        let mut chi_re = Planar::identity();
+        for i in 0..d {
+            let qd = self.configuration_at(&crate::real::variables(s, i), &Planar::identity(), reference);
+            let (r, p) = self.model.link_pose(&qd, link);
+            let chi = self.group.project(&planar_pose(&r, &p));
+            chi_re = chi.re();
+            let col = self.group.spatial_velocity(&chi_re, chi.angle.eps, [chi.t[0].eps, chi.t[1].eps]);
+            for (k, v) in col.iter().enumerate() {
+                a[(k, i)] = *v;
+            }
+        }
+        (chi_re, a)
+    }
+}
+
+impl ShapeGeometry {
+    /// The blocks that follow from the trivialized metric: m (d x d), 𝕀, 𝔸 = 𝕀⁻¹ (metric's G-shape
+    /// block) and 𝔾 = m − 𝔸ᵀ 𝕀 𝔸.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_blocks(
+        s: Vec<f64>,
+        q: Vec<f64>,
+        t: DMatrix<f64>,
+        metric: DMatrix<f64>,
+        rank_delta: usize,
+        k: DMatrix<f64>,
+        com: [f64; 2],
+        d: usize,
+    ) -> ShapeGeometry {
+        let dim_g = metric.nrows() - d;
+        let m = metric.view((0, 0), (d, d)).into_owned();
+        let locked_inertia = metric.view((d, d), (dim_g, dim_g)).into_owned();
+        let ia = metric.view((d, 0), (dim_g, d)).into_owned();
+        let connection = solve(&locked_inertia, &ia).unwrap_or_else(|| DMatrix::zeros(dim_g, d));
+        let shape_metric = &m - ia.transpose() * &connection;
+        ShapeGeometry { s, q, t, metric, m, locked_inertia, connection, shape_metric, rank_delta, k, com }
     }
 }
 

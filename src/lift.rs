@@ -3,21 +3,22 @@
 //!
 //! In the trivialization q = Q(s, y) induced by the flat output (y = g · φ(s)⁻¹ · h), the
 //! unactuated equations of motion N(q)ᵀ (M q̈ + c + ∂P) = 0 (N spanning ker Fᵀ) do not involve ṡ
-//! and s̈: at each time they are dim S = 1 equation in the shape s alone, given y, ẏ, ÿ. Their
+//! and s̈: at each time they are dim S = d equations in the shape s alone, given y, ẏ, ÿ. Their
 //! first and second time derivatives (which bring in the jerk and snap) are affine in ṡ and s̈ with
-//! the same coefficient ∂e/∂s, which gives ṡ, s̈ (the implicit-function theorem). All of it is one
+//! the same coefficient ∂e/∂s (d × d), which gives ṡ, s̈ (the implicit-function theorem). All of it is one
 //! computation on Taylor jets in time: s(t) and y(t) as jets, q(t) = Q(s(t), y(t)), q̇ and q̈ by
 //! differentiating the jet, and the residual e(t) by the recursive Newton–Euler algorithm on jets.
 //! The inputs follow from the actuated equations: u = argmin |F u − τ|.
 //!
 //! Conventions: y is given by the world coordinates (x, z, angle) of the flat output and their time
 //! derivatives (angle about +y; ignored for translation groups); q, q̇, q̈ in model order; u in
-//! [`Bundle::input_layout`] order. The residual e = Nᵀτ / (|N| |τ|) is dimensionless; the
-//! regularity is |∂e/∂s| (per rad or per m of shape).
+//! [`Bundle::input_layout`] order. The residual e_i = N_iᵀτ / (|N_i| |τ|) is dimensionless (N_i
+//! spanning ker Fᵀ); the regularity is the smallest singular value of ∂e/∂s (|∂e/∂s| for d = 1;
+//! per rad or per m of shape).
 
 use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
-use crate::geometry::kernel_vector;
+use crate::geometry::{kernel_projector, kernel_vector, ukernel_columns};
 use crate::jet::Jet;
 use crate::lie::{Group, Planar};
 use crate::map::Evaluator;
@@ -86,8 +87,8 @@ pub struct LiftedState {
     pub inputs: Vec<f64>,
     /// |F u − τ| / |τ| of the actuated equations.
     pub input_residual: f64,
-    /// (s, ṡ, s̈).
-    pub shape: [f64; 3],
+    /// (s_i, ṡ_i, s̈_i) per shape coordinate.
+    pub shape: Vec<[f64; 3]>,
 }
 
 /// How a sample's lift went. Only [`LiftStatus::Lifted`] is a trusted sample; its `Display` is
@@ -154,20 +155,25 @@ impl LiftedSample {
 
 /// Solution of the per-sample equations.
 struct Solved {
-    shape: [f64; 3],
+    shape: Vec<[f64; 3]>,
+    /// max_i |e_i|.
     residual: f64,
     regularity: f64,
-    /// ∂e/∂s along the motion (the Newton Jacobian), reused by the next sample.
-    slope: Jet<3>,
+    /// ∂e/∂s along the motion (the Newton Jacobian, d × d column-major), reused by the next sample.
+    slope: Slope,
     converged: bool,
     q: Vec<Jet4>,
     tau: Vec<f64>,
     f: DMatrix<f64>,
 }
 
+/// ∂e/∂s along the motion: d × d jets, column-major.
+type Slope = Vec<Jet<3>>;
+
 /// One evaluation of the unactuated residual along the motion.
 struct Residual<const N: usize> {
-    e: Jet<N>,
+    /// e_i, one per unactuated direction.
+    e: Vec<Jet<N>>,
     q: Vec<Jet<N>>,
     /// τ and the input matrix F at t = 0.
     tau: Vec<f64>,
@@ -212,80 +218,102 @@ impl<'a> Lifter<'a> {
         }
     }
 
-    /// The normalized unactuated residual e(t) as a jet, for the shape jet s(t) = s0 + s1 t +
-    /// s2 t²/2 and flat-output jets `y`; also q(t), and τ and the normalization at t = 0.
+    /// The normalized unactuated residuals e_i(t) as jets, for the shape jets s_r(t) = s0 + s1 t +
+    /// s2 t²/2 (per coordinate) and flat-output jets `y`; also q(t), and τ and F at t = 0.
     /// Coefficients k ≤ N − 3 of e are exact. (τ and F at t = 0 serve the feed-forward inputs.)
-    fn residual<const N: usize>(&self, s: &[f64; 3], y: &[Jet<N>; 3]) -> Residual<N> {
+    fn residual<const N: usize>(&self, s: &[[f64; 3]], y: &[Jet<N>; 3]) -> Residual<N> {
         let b = &self.ev.bundle;
-        let mut c = [0.0; N];
-        c[0] = s[0];
-        if N > 1 {
-            c[1] = s[1];
-        }
-        if N > 2 {
-            c[2] = 0.5 * s[2];
-        }
-        let q = self.ev.configuration(Jet::new(c), &self.flat_element(y));
+        let sj: Vec<Jet<N>> = s
+            .iter()
+            .map(|s| {
+                let mut c = [0.0; N];
+                c[0] = s[0];
+                if N > 1 {
+                    c[1] = s[1];
+                }
+                if N > 2 {
+                    c[2] = 0.5 * s[2];
+                }
+                Jet::new(c)
+            })
+            .collect();
+        let q = self.ev.configuration(&sj, &self.flat_element(y));
         // τ(t) by the RNEA on the jets q(t), q̇(t) = q', q̈(t) = q'' (coefficients k ≤ N − 3 exact).
         let qd: Vec<Jet<N>> = q.iter().map(|x| x.shift()).collect();
         let qdd: Vec<Jet<N>> = qd.iter().map(|x| x.shift()).collect();
         let mut data = b.model.kinematics(&q);
         let tau = b.model.inverse_dynamics(&mut data, &qd, &qdd, &b.gravity);
         let f = b.input_matrix_at(&data);
-        let n = kernel_vector(&f);
         let tau_re: Vec<f64> = tau.iter().map(|x| x.re()).collect();
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let n_re: Vec<f64> = n.iter().map(|x| x.re()).collect();
-        let scale = norm(&n_re).max(1e-300) * norm(&tau_re).max(self.force_floor);
-        let e = n.iter().zip(&tau).fold(Jet::constant(0.0), |acc, (a, b)| acc + *a * *b) / Jet::constant(scale);
+        let tau_norm = norm(&tau_re).max(self.force_floor);
+        let e = kernel_basis(&f, s.len())
+            .iter()
+            .map(|n| {
+                let n_re: Vec<f64> = n.iter().map(|x| x.re()).collect();
+                let scale = norm(&n_re).max(1e-300) * tau_norm;
+                n.iter().zip(&tau).fold(Jet::constant(0.0), |acc, (a, b)| acc + *a * *b) / Jet::constant(scale)
+            })
+            .collect();
         Residual { e, q, tau: tau_re, f: f.map(|x| x.re()) }
     }
 
-    /// e at (s, ṡ = 0, s̈ = 0) for the value of y, ẏ, ÿ (the static-shape residual of the scan).
-    fn residual0(&self, s: f64, y: &[Jet4; 3]) -> f64 {
-        self.residual::<3>(&[s, 0.0, 0.0], &truncate(y)).e.c[0]
+    /// e at (s, ṡ = 0, s̈ = 0) for the value of y, ẏ, ÿ (the static-shape residuals of the scan).
+    fn residual0(&self, s: &[f64], y: &[Jet4; 3]) -> Vec<f64> {
+        let s: Vec<[f64; 3]> = s.iter().map(|x| [*x, 0.0, 0.0]).collect();
+        self.residual::<3>(&s, &truncate(y)).e.iter().map(|e| e.c[0]).collect()
     }
 
-    /// Newton on the shape jet s(t) = s0 + s1 t + s2 t²/2 from `guess` (s0, s1, s2): e(t) ≡ 0 to
-    /// second order in t. To first order δe(t) = d(t) δs(t) with d(t) = ∂e/∂s along the motion
-    /// (a lower-triangular Toeplitz Jacobian), so the Newton step is the jet quotient e / d; d
-    /// comes from a forward difference of the exact residual jet.
-    fn solve(&self, y: &[Jet4; 3], guess: [f64; 3], hint: Option<Jet<3>>) -> Solved {
-        let mut s = guess;
+    /// Newton on the shape jets s_r(t) = s0 + s1 t + s2 t²/2 from `guess`: e(t) ≡ 0 to second order
+    /// in t. To first order δe(t) = D(t) δs(t) with D(t) = ∂e/∂s along the motion (a block
+    /// lower-triangular Toeplitz Jacobian), so the Newton step is the jet quotient D⁻¹ e; D comes
+    /// from forward differences of the exact residual jets.
+    fn solve(&self, y: &[Jet4; 3], guess: &[[f64; 3]], hint: Option<Slope>) -> Solved {
+        let d = guess.len();
+        let mut s = guess.to_vec();
         let mut r = self.residual::<5>(&s, y);
-        let mut d = hint.unwrap_or(Jet::<3>::constant(0.0));
+        let mut jac = hint.clone().unwrap_or_else(|| vec![Jet::<3>::constant(0.0); d * d]);
         let mut converged = false;
         for it in 0..self.options.max_iterations {
-            if !r.e.c.iter().all(|x| x.is_finite()) {
+            if !r.e.iter().all(|e| e.c.iter().all(|x| x.is_finite())) {
                 break;
             }
             if (it == 0 && hint.is_none()) || it % 4 == 3 {
                 // The Jacobian, refreshed every few iterations (a chord method in between).
-                let h = 1e-7 * (1.0 + s[0].abs());
-                let eh = self.residual::<5>(&[s[0] + h, s[1], s[2]], y).e;
-                d = Jet::new(std::array::from_fn(|k| (eh.c[k] - r.e.c[k]) / h));
+                for j in 0..d {
+                    let h = 1e-7 * (1.0 + s[j][0].abs());
+                    let mut sh = s.clone();
+                    sh[j][0] += h;
+                    let eh = self.residual::<5>(&sh, y).e;
+                    for i in 0..d {
+                        jac[j * d + i] = Jet::new(std::array::from_fn(|k| (eh[i].c[k] - r.e[i].c[k]) / h));
+                    }
+                }
             }
-            if d.c[0].is_nan() || d.c[0].abs() < 1e-12 {
-                break;
-            }
-            let step = Jet::<3>::new([r.e.c[0], r.e.c[1], r.e.c[2]]) / d;
-            let step = [step.c[0], step.c[1], 2.0 * step.c[2]];
+            let e3: Vec<Jet<3>> = r.e.iter().map(|e| Jet::<3>::new([e.c[0], e.c[1], e.c[2]])).collect();
+            let Some(step) = jet_solve(&jac, &e3) else { break };
+            let step: Vec<[f64; 3]> = step.iter().map(|x| [x.c[0], x.c[1], 2.0 * x.c[2]]).collect();
             // The step is the remaining error of the current iterate: accept it when small.
-            if step[0].abs() <= 1e-10 && step[1].abs() <= 1e-8 * (1.0 + s[1].abs()) && step[2].abs() <= 1e-6 * (1.0 + s[2].abs()) {
+            if step.iter().zip(&s).all(|(st, s)| st[0].abs() <= 1e-10 && st[1].abs() <= 1e-8 * (1.0 + s[1].abs()) && st[2].abs() <= 1e-6 * (1.0 + s[2].abs())) {
                 converged = true;
                 break;
             }
-            s = [s[0] - step[0].clamp(-0.5, 0.5), s[1] - step[1], s[2] - step[2]];
+            for (s, st) in s.iter_mut().zip(&step) {
+                *s = [s[0] - st[0].clamp(-0.5, 0.5), s[1] - st[1], s[2] - st[2]];
+            }
             r = self.residual::<5>(&s, y);
         }
-        Solved { shape: s, residual: r.e.c[0].abs(), regularity: d.c[0].abs(), slope: d, converged, q: r.q, tau: r.tau, f: r.f }
+        let residual = r.e.iter().fold(0.0f64, |a, e| a.max(e.c[0].abs()));
+        let regularity = regularity_of(&jac, d);
+        Solved { shape: s, residual, regularity, slope: jac, converged, q: r.q, tau: r.tau, f: r.f }
     }
 
     /// Roots of the static-shape residual over S (global search), each refined by bisection.
+    /// (One shape coordinate; see [`Self::nearest_root`] for more.)
     pub fn roots(&self, sample: &FlatSample) -> Vec<f64> {
         let b = &self.ev.bundle;
         let n = self.options.scan_points.max(8);
-        let (lo, hi, periodic) = match b.domain {
+        let (lo, hi, periodic) = match b.space.factors()[0] {
             // Offset from ±π and 0 by an irrational fraction of a step, so that symmetric roots
             // (e.g. exactly upside down) never sit on a grid point.
             ShapeDomain::Circle => {
@@ -295,7 +323,7 @@ impl<'a> Lifter<'a> {
             ShapeDomain::Interval { lower, upper } => (lower, upper, false),
         };
         let grid: Vec<f64> = (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).collect();
-        let vals: Vec<f64> = grid.iter().map(|&s| self.residual0(s, &sample.y)).collect();
+        let vals: Vec<f64> = grid.iter().map(|&s| self.residual0(&[s], &sample.y)[0]).collect();
         let mut roots = Vec::new();
         for i in 0..n {
             let (a, fa, c, fc) = (grid[i], vals[i], grid[i + 1], vals[i + 1]);
@@ -308,7 +336,7 @@ impl<'a> Lifter<'a> {
             let (mut a, mut fa, mut c) = (a, fa, c);
             for _ in 0..60 {
                 let m = 0.5 * (a + c);
-                let fm = self.residual0(m, &sample.y);
+                let fm = self.residual0(&[m], &sample.y)[0];
                 if fm.signum() == fa.signum() {
                     a = m;
                     fa = fm;
@@ -328,43 +356,120 @@ impl<'a> Lifter<'a> {
     }
 
     /// The root of the global search nearest `near` (circular distance on S¹), unwrapped to be
-    /// nearest it.
-    fn nearest_root(&self, sample: &FlatSample, near: f64) -> Option<f64> {
-        let circle = matches!(self.ev.bundle.domain, ShapeDomain::Circle);
-        self.roots(sample)
-            .into_iter()
-            .map(|r| if circle { r + TAU * ((near - r) / TAU).round() } else { r })
-            .min_by(|a, b| (a - near).abs().total_cmp(&(b - near).abs()))
+    /// nearest it. One coordinate: every root of the scan over S, refined by bisection. More: the
+    /// static Newton from `near`, else from the points of a coarse grid over S (nearest first),
+    /// the first that converges.
+    fn nearest_root(&self, sample: &FlatSample, near: &[f64]) -> Option<Vec<f64>> {
+        let b = &self.ev.bundle;
+        if near.len() == 1 {
+            let near = near[0];
+            let circle = matches!(b.space.factors()[0], ShapeDomain::Circle);
+            return self
+                .roots(sample)
+                .into_iter()
+                .map(|r| if circle { r + TAU * ((near - r) / TAU).round() } else { r })
+                .min_by(|a, b| (a - near).abs().total_cmp(&(b - near).abs()))
+                .map(|r| vec![r]);
+        }
+        if let Some(r) = self.static_newton(sample, near) {
+            return Some(r);
+        }
+        let n: usize = 8;
+        let meshes: Vec<crate::fem::Mesh> = b.space.factors().iter().map(|f| crate::fem::Mesh::new(*f, 1)).collect();
+        let d = near.len();
+        let mut seeds: Vec<(f64, Vec<f64>)> = (0..n.pow(d as u32))
+            .map(|mut k| {
+                let s: Vec<f64> = meshes
+                    .iter()
+                    .zip(near)
+                    .map(|(m, x)| {
+                        let i = k % n;
+                        k /= n;
+                        let v = m.lower() + m.length() * (i as f64 + 0.5) / n as f64;
+                        if m.periodic() { v + TAU * ((x - v) / TAU).round() } else { v }
+                    })
+                    .collect();
+                (s.iter().zip(near).map(|(a, b)| (a - b).powi(2)).sum::<f64>(), s)
+            })
+            .collect();
+        seeds.sort_by(|a, b| a.0.total_cmp(&b.0));
+        seeds.into_iter().find_map(|(_, s)| self.static_newton(sample, &s))
     }
 
-    /// Lift one sample from a guess of (s, ṡ, s̈); `global` first replaces the guess of s by the
-    /// nearest root of the global search.
-    pub fn lift_sample(&self, sample: &FlatSample, guess: [f64; 3], global: bool) -> LiftedSample {
+    /// Newton on the static-shape residuals from `start` (d > 1; forward-difference Jacobian),
+    /// within the shape space; None when it does not converge.
+    fn static_newton(&self, sample: &FlatSample, start: &[f64]) -> Option<Vec<f64>> {
+        let b = &self.ev.bundle;
+        let d = start.len();
+        let mut s = start.to_vec();
+        let inside = |s: &[f64]| {
+            b.space.factors().iter().zip(s).all(|(f, x)| match *f {
+                ShapeDomain::Circle => true,
+                ShapeDomain::Interval { lower, upper } => *x >= lower - 1e-9 && *x <= upper + 1e-9,
+            })
+        };
+        for _ in 0..30 {
+            let e = self.residual0(&s, &sample.y);
+            if !e.iter().all(|x| x.is_finite()) {
+                return None;
+            }
+            if e.iter().all(|x| x.abs() <= 1e-11) {
+                return inside(&s).then_some(s);
+            }
+            let mut jac = DMatrix::zeros(d, d);
+            for j in 0..d {
+                let h = 1e-7 * (1.0 + s[j].abs());
+                let mut sh = s.clone();
+                sh[j] += h;
+                let eh = self.residual0(&sh, &sample.y);
+                for i in 0..d {
+                    jac[(i, j)] = (eh[i] - e[i]) / h;
+                }
+            }
+            let step = jac.lu().solve(&nalgebra::DVector::from_column_slice(&e))?;
+            for (x, st) in s.iter_mut().zip(step.iter()) {
+                *x -= st.clamp(-0.5, 0.5);
+            }
+            if step.iter().all(|x| x.abs() <= 1e-12) {
+                return inside(&s).then_some(s);
+            }
+        }
+        None
+    }
+
+    /// Lift one sample from a guess of (s, ṡ, s̈) per shape coordinate; `global` first replaces
+    /// the guess of s by the nearest root of the global search.
+    pub fn lift_sample(&self, sample: &FlatSample, guess: &[[f64; 3]], global: bool) -> LiftedSample {
         self.lift_one(sample, guess, global, None).0
     }
 
     /// As [`Lifter::lift_sample`], with a predicted Newton Jacobian; also returns the Jacobian.
-    fn lift_one(&self, sample: &FlatSample, guess: [f64; 3], global: bool, hint: Option<Jet<3>>) -> (LiftedSample, Option<Jet<3>>) {
+    fn lift_one(&self, sample: &FlatSample, guess: &[[f64; 3]], global: bool, hint: Option<Slope>) -> (LiftedSample, Option<Slope>) {
         let t = sample.t;
         if !t.is_finite() || sample.y.iter().any(|j| j.c.iter().any(|x| !x.is_finite())) {
             return (LiftedSample::failed(t, LiftStatus::NotFinite), None);
         }
-        let mut guess = guess;
+        let mut guess = guess.to_vec();
+        let values = |g: &[[f64; 3]]| g.iter().map(|x| x[0]).collect::<Vec<f64>>();
         if global {
-            match self.nearest_root(sample, guess[0]) {
-                Some(r) => guess = [r, 0.0, 0.0],
+            match self.nearest_root(sample, &values(&guess)) {
+                Some(r) => guess = r.iter().map(|x| [*x, 0.0, 0.0]).collect(),
                 None => return (self.no_root(sample), None),
             }
         }
-        let mut sol = self.solve(&sample.y, guess, if global { None } else { hint });
-        if !global && (!sol.converged || (sol.shape[0] - guess[0]).abs() > 0.5) {
+        let mut sol = self.solve(&sample.y, &guess, if global { None } else { hint });
+        let strayed = sol.shape.iter().zip(&guess).any(|(a, b)| (a[0] - b[0]).abs() > 0.5);
+        if !global && (!sol.converged || strayed) {
             // Continuation lost the branch: restart from the global search near the guess.
-            match self.nearest_root(sample, guess[0]) {
-                Some(r) => sol = self.solve(&sample.y, [r, guess[1], guess[2]], None),
+            match self.nearest_root(sample, &values(&guess)) {
+                Some(r) => {
+                    let start: Vec<[f64; 3]> = r.iter().zip(&guess).map(|(x, g)| [*x, g[1], g[2]]).collect();
+                    sol = self.solve(&sample.y, &start, None)
+                }
                 None => return (self.no_root(sample), None),
             }
         }
-        let slope = sol.slope;
+        let slope = sol.slope.clone();
         (self.finish(t, sol), Some(slope))
     }
 
@@ -418,16 +523,26 @@ impl<'a> Lifter<'a> {
     }
 
     /// Lift a trajectory. The first sample comes from the global search over S, taking the root
-    /// nearest `seed` (the shape joint's value; default 0); later samples continue from the last
-    /// trusted one (see [`LiftStream`]). Samples whose time does not increase are refused (flagged)
-    /// and skipped; continuous coordinates are unwrapped so the output is continuous.
+    /// nearest `seed` (the first shape joint's value, the others 0; default 0); later samples
+    /// continue from the last trusted one (see [`LiftStream`]). Samples whose time does not
+    /// increase are refused (flagged) and skipped; continuous coordinates are unwrapped so the
+    /// output is continuous.
     pub fn lift(&self, samples: &[FlatSample], seed: Option<f64>) -> Vec<LiftedSample> {
+        self.lift_from(samples, seed.map(|s| vec![s]))
+    }
+
+    /// [`Self::lift`] with a seed for every shape coordinate (missing ones 0).
+    pub fn lift_from(&self, samples: &[FlatSample], seed: Option<Vec<f64>>) -> Vec<LiftedSample> {
         let mut stream = self.stream(seed);
         samples.iter().map(|s| stream.push(s)).collect()
     }
 
-    /// A lift that takes one sample at a time (memory independent of the trajectory's length).
-    pub fn stream(&self, seed: Option<f64>) -> LiftStream<'_, 'a> {
+    /// A lift that takes one sample at a time (memory independent of the trajectory's length),
+    /// first sample nearest `seed` (the shape joints' values, missing ones 0).
+    pub fn stream(&self, seed: Option<Vec<f64>>) -> LiftStream<'_, 'a> {
+        let d = self.ev.bundle.shape_dim();
+        let mut seed = seed.unwrap_or_default();
+        seed.resize(d, 0.0);
         LiftStream { lifter: self, seed, last: None, last_t: f64::NEG_INFINITY, jerk_from: None, slope: None, jumps: 0 }
     }
 
@@ -453,7 +568,7 @@ pub const REANCHOR_AFTER: usize = 3;
 /// The last sample the lift trusts: the continuation starts from it.
 struct Trusted {
     t: f64,
-    shape: [f64; 3],
+    shape: Vec<[f64; 3]>,
     q: Vec<f64>,
 }
 
@@ -467,11 +582,12 @@ struct Trusted {
 /// message saying so).
 pub struct LiftStream<'l, 'a> {
     lifter: &'l Lifter<'a>,
-    seed: Option<f64>,
+    seed: Vec<f64>,
     last: Option<Trusted>,
     last_t: f64,
-    jerk_from: Option<(f64, f64)>,
-    slope: Option<Jet<3>>,
+    /// (t, s̈ per coordinate) of the trusted sample before the last.
+    jerk_from: Option<(f64, Vec<f64>)>,
+    slope: Option<Slope>,
     jumps: usize,
 }
 
@@ -482,27 +598,41 @@ impl LiftStream<'_, '_> {
         if sample.t.is_finite() && sample.t <= self.last_t {
             return LiftedSample::failed(sample.t, LiftStatus::NotIncreasing { t: sample.t, previous: self.last_t });
         }
-        let mut predicted = None;
+        let mut predicted: Option<Vec<f64>> = None;
         let (mut lifted, d) = match &self.last {
             Some(tr) => {
-                let (t0, s) = (tr.t, tr.shape);
+                let t0 = tr.t;
                 let dt = sample.t - t0;
-                let s3 = match self.jerk_from {
-                    Some((t1, s2_prev)) if t0 > t1 && dt < 4.0 * (t0 - t1) => (s[2] - s2_prev) / (t0 - t1),
-                    _ => 0.0,
-                };
-                let guess = [s[0] + s[1] * dt + 0.5 * s[2] * dt * dt + s3 * dt.powi(3) / 6.0, s[1] + s[2] * dt + 0.5 * s3 * dt * dt, s[2] + s3 * dt];
-                if guess.iter().all(|x| x.is_finite()) {
-                    predicted = Some(guess[0]);
-                    // The Jacobian jet moved to the new time.
-                    let hint = self.slope.map(|d: Jet<3>| Jet::new([d.c[0] + d.c[1] * dt + d.c[2] * dt * dt, d.c[1] + 2.0 * d.c[2] * dt, d.c[2]]));
-                    lifter.lift_one(sample, guess, false, hint)
+                let guess: Vec<[f64; 3]> = tr
+                    .shape
+                    .iter()
+                    .enumerate()
+                    .map(|(r, s)| {
+                        let s3 = match &self.jerk_from {
+                            Some((t1, s2_prev)) if t0 > *t1 && dt < 4.0 * (t0 - t1) => (s[2] - s2_prev[r]) / (t0 - t1),
+                            _ => 0.0,
+                        };
+                        [s[0] + s[1] * dt + 0.5 * s[2] * dt * dt + s3 * dt.powi(3) / 6.0, s[1] + s[2] * dt + 0.5 * s3 * dt * dt, s[2] + s3 * dt]
+                    })
+                    .collect();
+                if guess.iter().all(|g| g.iter().all(|x| x.is_finite())) {
+                    predicted = Some(guess.iter().map(|g| g[0]).collect());
+                    // The Jacobian jets moved to the new time.
+                    let hint = self
+                        .slope
+                        .as_ref()
+                        .map(|sl| sl.iter().map(|d| Jet::new([d.c[0] + d.c[1] * dt + d.c[2] * dt * dt, d.c[1] + 2.0 * d.c[2] * dt, d.c[2]])).collect());
+                    lifter.lift_one(sample, &guess, false, hint)
                 } else {
                     // A gap too long to extrapolate over: the global search near the last shape.
-                    lifter.lift_one(sample, [s[0], 0.0, 0.0], true, None)
+                    let at: Vec<[f64; 3]> = tr.shape.iter().map(|s| [s[0], 0.0, 0.0]).collect();
+                    lifter.lift_one(sample, &at, true, None)
                 }
             }
-            None => lifter.lift_one(sample, [self.seed.unwrap_or(0.0), 0.0, 0.0], true, None),
+            None => {
+                let at: Vec<[f64; 3]> = self.seed.iter().map(|s| [*s, 0.0, 0.0]).collect();
+                lifter.lift_one(sample, &at, true, None)
+            }
         };
         if sample.t.is_finite() {
             self.last_t = sample.t;
@@ -516,28 +646,36 @@ impl LiftStream<'_, '_> {
         }
         let mut trust = lifted_ok;
         if let (Some(p), true) = (predicted, lifted_ok) {
-            let mut jump = st.shape[0] - p;
-            if matches!(lifter.ev.bundle.domain, ShapeDomain::Circle) {
-                jump -= TAU * (jump / TAU).round();
+            // The coordinate farthest from its prediction (wrapped on circles).
+            let factors = lifter.ev.bundle.space.factors();
+            let (mut worst, mut jump) = (0, 0.0f64);
+            for (r, (s, p)) in st.shape.iter().zip(&p).enumerate() {
+                let mut j = s[0] - p;
+                if matches!(factors[r], ShapeDomain::Circle) {
+                    j -= TAU * (j / TAU).round();
+                }
+                if j.abs() > jump.abs() {
+                    (worst, jump) = (r, j);
+                }
             }
             if jump.abs() > MAX_SHAPE_JUMP {
                 self.jumps += 1;
-                let shape = lifter.ev.bundle.shape_name().to_string();
+                let shape = lifter.ev.bundle.shape_names()[worst].to_string();
                 let from = self.last.as_ref().map_or(f64::NAN, |tr| tr.t);
-                let value = st.shape[0];
+                let (value, predicted) = (st.shape[worst][0], p[worst]);
                 lifted.status = if self.jumps < REANCHOR_AFTER {
                     trust = false;
-                    LiftStatus::Inconsistent { shape, value, predicted: p, from }
+                    LiftStatus::Inconsistent { shape, value, predicted, from }
                 } else {
-                    LiftStatus::BranchChanged { jumps: self.jumps, shape, value, predicted: p, from }
+                    LiftStatus::BranchChanged { jumps: self.jumps, shape, value, predicted, from }
                 };
             }
         }
         if trust {
             self.jumps = 0;
             self.slope = d;
-            self.jerk_from = self.last.as_ref().map(|tr| (tr.t, tr.shape[2]));
-            self.last = Some(Trusted { t: sample.t, shape: st.shape, q: st.q.clone() });
+            self.jerk_from = self.last.as_ref().map(|tr| (tr.t, tr.shape.iter().map(|s| s[2]).collect()));
+            self.last = Some(Trusted { t: sample.t, shape: st.shape.clone(), q: st.q.clone() });
         } else {
             self.jerk_from = None;
         }
@@ -553,4 +691,91 @@ fn truncate<const N: usize, const M: usize>(y: &[Jet<N>; 3]) -> [Jet<M>; 3] {
         }
         Jet::new(c)
     })
+}
+
+/// A basis N_i of ker Fᵀ (`d` vectors) as smooth functions of F: for d = 1 [`kernel_vector`];
+/// otherwise the columns of the projector I − F (FᵀF)⁻¹ Fᵀ chosen at the value part.
+fn kernel_basis<T: Real>(f: &DMatrix<T>, d: usize) -> Vec<Vec<T>> {
+    if d == 1 {
+        return vec![kernel_vector(f)];
+    }
+    let p = kernel_projector(f);
+    ukernel_columns(&f.map(|x| x.re()), d).into_iter().map(|c| p.column(c).iter().copied().collect()).collect()
+}
+
+/// x(t) = D(t)⁻¹ e(t) for jets: D (d × d, column-major) and e (d). One coordinate: the jet
+/// quotient; more: the block Toeplitz recursion D0 x_k = e_k − Σ_{j ≥ 1} D_j x_{k−j}.
+fn jet_solve(jac: &[Jet<3>], e: &[Jet<3>]) -> Option<Vec<Jet<3>>> {
+    let d = e.len();
+    if d == 1 {
+        let den = jac[0];
+        if den.c[0].is_nan() || den.c[0].abs() < 1e-12 {
+            return None;
+        }
+        return Some(vec![e[0] / den]);
+    }
+    let dk = |k: usize| DMatrix::from_fn(d, d, |i, j| jac[j * d + i].c[k]);
+    let lu = dk(0).lu();
+    if !regularity_of(jac, d).is_finite() || regularity_of(jac, d) < 1e-12 {
+        return None;
+    }
+    let mut x: Vec<nalgebra::DVector<f64>> = Vec::with_capacity(3);
+    for k in 0..3 {
+        let mut rhs = nalgebra::DVector::from_fn(d, |i, _| e[i].c[k]);
+        for j in 1..=k {
+            rhs -= dk(j) * &x[k - j];
+        }
+        x.push(lu.solve(&rhs)?);
+    }
+    Some((0..d).map(|i| Jet::new([x[0][i], x[1][i], x[2][i]])).collect())
+}
+
+/// The smallest singular value of D(0) (|∂e/∂s| for d = 1).
+fn regularity_of(jac: &[Jet<3>], d: usize) -> f64 {
+    if d == 1 {
+        return jac[0].c[0].abs();
+    }
+    let m = DMatrix::from_fn(d, d, |i, j| jac[j * d + i].c[0]);
+    m.singular_values().iter().fold(f64::INFINITY, |a, b| a.min(*b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// D(t)⁻¹ e(t) by the block Toeplitz recursion inverts the jet product e = D x, for d = 1 and 2.
+    #[test]
+    fn jet_solve_inverts_the_jet_product() {
+        for d in [1usize, 2] {
+            let mut k = 0.0;
+            let mut next = || {
+                k += 1.0;
+                (k * 0.618f64).fract() - 0.5
+            };
+            let jac: Vec<Jet<3>> = (0..d * d)
+                .map(|i| {
+                    let diag = if i % (d + 1) == 0 { 2.0 } else { 0.0 };
+                    Jet::new([diag + next(), next(), next()])
+                })
+                .collect();
+            let x: Vec<Jet<3>> = (0..d).map(|_| Jet::new([next(), next(), next()])).collect();
+            let e: Vec<Jet<3>> = (0..d).map(|i| (0..d).fold(Jet::constant(0.0), |acc, j| acc + jac[j * d + i] * x[j])).collect();
+            let got = jet_solve(&jac, &e).unwrap();
+            for (g, x) in got.iter().zip(&x) {
+                for c in 0..3 {
+                    assert!((g.c[c] - x.c[c]).abs() < 1e-13, "d = {d}: {:?} vs {:?}", g.c, x.c);
+                }
+            }
+        }
+    }
+
+    /// The d kernel vectors span ker Fᵀ (Fᵀ N = 0, N of rank d).
+    #[test]
+    fn kernel_basis_spans_the_kernel() {
+        let f = DMatrix::from_row_slice(5, 3, &[1.0, 0.2, 0.0, 0.3, 1.0, 0.1, 0.0, 0.4, 1.0, 0.5, 0.0, 0.2, 0.1, 0.3, 0.7]);
+        let n = kernel_basis(&f, 2);
+        let nm = DMatrix::from_fn(5, 2, |i, j| n[j][i]);
+        assert!((f.transpose() * &nm).amax() < 1e-14);
+        assert_eq!(nm.rank(1e-9), 2);
+    }
 }

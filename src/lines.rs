@@ -232,15 +232,15 @@ impl LiftCounts {
 /// "snap"}` with one lifted sample, continuing from the previous single-sample lines.
 pub struct LiftSession<'l, 'a> {
     lifter: &'l Lifter<'a>,
-    seed: Option<f64>,
+    seed: Option<Vec<f64>>,
     stream: LiftStream<'l, 'a>,
     sequencer: Sequencer,
     pub counts: LiftCounts,
 }
 
 impl<'l, 'a> LiftSession<'l, 'a> {
-    pub fn new(lifter: &'l Lifter<'a>, seed: Option<f64>) -> Self {
-        LiftSession { lifter, seed, stream: lifter.stream(seed), sequencer: Sequencer::default(), counts: LiftCounts::default() }
+    pub fn new(lifter: &'l Lifter<'a>, seed: Option<Vec<f64>>) -> Self {
+        LiftSession { lifter, stream: lifter.stream(seed.clone()), seed, sequencer: Sequencer::default(), counts: LiftCounts::default() }
     }
 
     fn error(&mut self, out: &mut impl Write, e: &str) -> std::io::Result<()> {
@@ -263,7 +263,7 @@ impl<'l, 'a> LiftSession<'l, 'a> {
             let mut first = true;
             let mut result = Ok(());
             let counts = &mut self.counts;
-            lift_plan_each(lifter, plan, self.seed, |k, t, r| {
+            lift_plan_each(lifter, plan, self.seed.clone(), |k, t, r| {
                 counts.add(&r);
                 let t = if t.is_finite() { t } else { times[k] };
                 let v = sample_json(bundle, t, &r);

@@ -8,6 +8,7 @@
 
 use crate::bundle::Bundle;
 use crate::error::{Error, Result};
+use crate::fem::{Basis, TensorMesh};
 use crate::lie::{Group, Planar};
 use crate::model::urdf::{BaseRequest, FREE_FLYER_JOINTS, FreeFlyer, read};
 use crate::pose::WorldPose;
@@ -30,7 +31,12 @@ pub struct FlatOutputMap {
     pub version: u32,
     pub robot: String,
     pub group: Group,
+    /// The shape joint (d = 1), or the shape joints comma-separated.
     pub shape_joint: String,
+    /// The shape joints in the order of the shape coordinates, when there are several (absent
+    /// for d = 1).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub shape_joints: Vec<String>,
     /// Generalized coordinates (joint names, free-flyer virtual joints included), in model order.
     pub coordinates: Vec<String>,
     pub section: Section,
@@ -82,7 +88,8 @@ impl FlatOutputMap {
             version: MAP_VERSION,
             robot: bundle.model.name.clone(),
             group: bundle.group,
-            shape_joint: bundle.shape_name().to_string(),
+            shape_joint: bundle.shape_name(),
+            shape_joints: if bundle.shape_dim() > 1 { bundle.shape_names().iter().map(|n| n.to_string()).collect() } else { Vec::new() },
             coordinates: (0..bundle.nq()).map(|c| bundle.model.coord_name(c).to_string()).collect(),
             section,
             problem: problem.clone(),
@@ -114,13 +121,18 @@ impl FlatOutputMap {
         if !(2..=16).contains(&s.quadrature) {
             return Err(Error::Map(format!("section.quadrature = {} must be in 2..=16", s.quadrature)));
         }
-        if let crate::bundle::ShapeDomain::Interval { lower, upper } = s.mesh.domain
-            && !(lower.is_finite() && upper.is_finite() && lower < upper && lower.abs().max(upper.abs()) <= 1e9)
-        {
-            return Err(Error::Map(format!("section.mesh.domain [{lower}, {upper}] must be a finite interval with lower < upper")));
+        for f in s.mesh.space.factors() {
+            if let crate::bundle::ShapeDomain::Interval { lower, upper } = *f
+                && !(lower.is_finite() && upper.is_finite() && lower < upper && lower.abs().max(upper.abs()) <= 1e9)
+            {
+                return Err(Error::Map(format!("section.mesh.domain [{lower}, {upper}] must be a finite interval with lower < upper")));
+            }
         }
-        if s.winding.unsigned_abs() > 64 {
+        if s.winding.max_abs() > 64 {
             return Err(Error::Map(format!("section.winding = {} must be in -64..=64", s.winding)));
+        }
+        if s.winding.0.len() != s.mesh.dim() {
+            return Err(Error::Map(format!("section.winding = {} has {} entries for a {}-dimensional mesh", s.winding, s.winding.0.len(), s.mesh.dim())));
         }
         if let Some(x) = s.coefficients.iter().find(|x| !(x.is_finite() && x.abs() <= 1e9)) {
             return Err(Error::Map(format!("section.coefficients contain {x}: they must be finite and at most 1e9 in magnitude")));
@@ -130,6 +142,11 @@ impl FlatOutputMap {
             return Err(Error::Map("section.gauge must be finite and at most 1e9 in magnitude".into()));
         }
         Ok(())
+    }
+
+    /// The shape joints' names, in the order of the shape coordinates.
+    pub fn shape_joint_names(&self) -> Vec<String> {
+        if self.shape_joints.is_empty() { vec![self.shape_joint.clone()] } else { self.shape_joints.clone() }
     }
 
     pub fn to_json(&self) -> String {
@@ -147,17 +164,20 @@ impl FlatOutputMap {
             .model
             .link_index(&self.section.reference_link)
             .ok_or_else(|| Error::Map(format!("reference link '{}' is not in the embedded URDF", self.section.reference_link)))?;
-        let expect = bundle.mesh_dofs(&self.section);
+        if self.section.mesh.space != bundle.space {
+            return Err(Error::Map(format!(
+                "section.mesh is over {:?}, but the embedded robot's shape space ({}) is {:?}",
+                self.section.mesh.space.factors(),
+                bundle.shape_name(),
+                bundle.space.factors()
+            )));
+        }
+        let mesh = self.section.mesh.tensor();
+        let expect = mesh.scalar_dofs() * bundle.group.dim();
         if self.section.coefficients.len() != expect {
             return Err(Error::Map(format!("{} coefficients, expected {expect}", self.section.coefficients.len())));
         }
-        Ok(Evaluator { bundle, reference, section: self.section.clone() })
-    }
-}
-
-impl Bundle {
-    fn mesh_dofs(&self, s: &Section) -> usize {
-        s.mesh.scalar_dofs() * self.group.dim()
+        Ok(Evaluator { bundle, reference, section: self.section.clone(), mesh })
     }
 }
 
@@ -193,6 +213,8 @@ pub struct Evaluator {
     pub bundle: Bundle,
     pub reference: usize,
     pub section: Section,
+    /// The section's tensor mesh.
+    pub mesh: TensorMesh,
 }
 
 impl Evaluator {
@@ -200,15 +222,16 @@ impl Evaluator {
     pub fn flat_output<T: Real>(&self, q: &[T]) -> Planar<T> {
         let b = &self.bundle;
         let g = b.link_group_component(q, self.reference);
-        let s = q[b.shape_coord];
-        let phi = transition(&b.group, &self.section.mesh, &self.section.coefficients, self.section.winding, s);
+        let s = b.shape_of(q);
+        let phi = transition(&b.group, &self.mesh, &self.section.coefficients, &self.section.winding, &s);
         g.compose(&phi.inverse()).compose(&self.section.gauge.cast::<T>())
     }
 
-    /// The configuration that puts the flat output at `y` with shape `s`: q = y h⁻¹ φ(s) · q0(s).
-    pub fn configuration<T: Real>(&self, s: T, y: &Planar<T>) -> Vec<T> {
+    /// The configuration that puts the flat output at `y` with shape `s` (d coordinates):
+    /// q = y h⁻¹ φ(s) · q0(s).
+    pub fn configuration<T: Real>(&self, s: &[T], y: &Planar<T>) -> Vec<T> {
         let b = &self.bundle;
-        let phi = transition(&b.group, &self.section.mesh, &self.section.coefficients, self.section.winding, s);
+        let phi = transition(&b.group, &self.mesh, &self.section.coefficients, &self.section.winding, s);
         let g = y.compose(&self.section.gauge.cast::<T>().inverse()).compose(&phi);
         b.configuration_at(s, &g, self.reference)
     }
@@ -294,8 +317,9 @@ impl Evaluator {
         Ok(v)
     }
 
-    /// The shape joint's value from joint positions by name (a lift seed); every name must be known.
-    pub fn shape_seed(&self, joints: &BTreeMap<String, f64>) -> Result<f64> {
+    /// The shape joints' values from joint positions by name (a lift seed); every name must be
+    /// known, and every shape joint given.
+    pub fn shape_seed(&self, joints: &BTreeMap<String, f64>) -> Result<Vec<f64>> {
         let b = &self.bundle;
         let m = &b.model;
         for name in joints.keys() {
@@ -303,12 +327,14 @@ impl Evaluator {
                 return Err(Error::UnknownName { kind: "joint", name: name.clone(), hint: crate::error::known_names((0..m.nq()).map(|i| m.coord_name(i))) });
             }
         }
-        let shape = b.shape_name();
-        match joints.get(shape) {
-            Some(v) if v.is_finite() && v.abs() <= 1e6 => Ok(*v),
-            Some(v) => Err(Error::Input(format!("seed {shape} = {v:e} is out of range (finite, at most 1e6 in magnitude)"))),
-            None => Err(Error::Input(format!("the seed must give the shape joint '{shape}'"))),
-        }
+        b.shape_names()
+            .into_iter()
+            .map(|shape| match joints.get(shape) {
+                Some(v) if v.is_finite() && v.abs() <= 1e6 => Ok(*v),
+                Some(v) => Err(Error::Input(format!("seed {shape} = {v:e} is out of range (finite, at most 1e6 in magnitude)"))),
+                None => Err(Error::Input(format!("the seed must give the shape joint '{shape}'"))),
+            })
+            .collect()
     }
 
     /// Evaluate one user configuration.

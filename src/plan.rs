@@ -249,7 +249,7 @@ pub fn complete(plan: Vec<Result<PlanSample, String>>) -> Vec<Result<FlatSample,
 }
 
 /// Lift a parsed request; results in request order.
-pub fn lift_plan(lifter: &Lifter, plan: Vec<Result<PlanSample, String>>, seed: Option<f64>) -> Vec<(f64, Result<LiftedSample, String>)> {
+pub fn lift_plan(lifter: &Lifter, plan: Vec<Result<PlanSample, String>>, seed: Option<Vec<f64>>) -> Vec<(f64, Result<LiftedSample, String>)> {
     let mut out = Vec::with_capacity(plan.len());
     lift_plan_each(lifter, plan, seed, |_, t, r| out.push((t, r)));
     out
@@ -260,7 +260,7 @@ pub fn lift_plan(lifter: &Lifter, plan: Vec<Result<PlanSample, String>>, seed: O
 pub fn lift_plan_each(
     lifter: &Lifter,
     plan: Vec<Result<PlanSample, String>>,
-    seed: Option<f64>,
+    seed: Option<Vec<f64>>,
     mut emit: impl FnMut(usize, f64, Result<LiftedSample, String>),
 ) {
     let completer = Completer::new(&plan);

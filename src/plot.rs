@@ -48,14 +48,18 @@ fn text(o: &mut String, x: f64, y: f64, width: f64, size: f64, extra: &str, s: &
 /// Render the figure as an SVG document.
 pub fn svg(ev: &Evaluator, title: &str) -> String {
     let b = &ev.bundle;
-    let mesh = &ev.section.mesh;
+    // Along the first shape coordinate (the others at their lower end, 0 on a circle).
+    let factors = ev.section.mesh.space.factors();
+    let mesh = &crate::fem::Mesh::new(factors[0], ev.section.mesh.elements);
+    let rest: Vec<f64> = factors[1..].iter().map(|f| crate::fem::Mesh::new(*f, 1).lower()).collect();
+    let at = |s: f64| -> Vec<f64> { std::iter::once(s).chain(rest.iter().copied()).collect() };
     let n = 12;
     let mut segs: Vec<(usize, [f64; 2], [f64; 2])> = Vec::new();
     let mut frames: Vec<(usize, [f64; 2], f64)> = Vec::new();
     let mut offsets: Vec<(f64, f64, f64)> = Vec::new();
     for i in 0..n {
         let s = mesh.lower() + mesh.length() * i as f64 / n as f64;
-        let q = ev.configuration(s, &Planar::identity());
+        let q = ev.configuration(&at(s), &Planar::identity());
         let kin = b.model.kinematics(&q);
         for (li, l) in b.model.links.iter().enumerate() {
             if let Some(j) = l.parent_joint {
@@ -140,13 +144,13 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
         pw,
         12.0,
         "",
-        &format!("{origin} relative to '{}' over {} (world x: solid, z: dashed)", ev.section.reference_link, b.shape_name()),
+        &format!("{origin} relative to '{}' over {} (world x: solid, z: dashed)", ev.section.reference_link, b.shape_names()[0]),
     );
     let m = offsets.iter().fold(1e-9f64, |a, v| a.max(v.1.abs()).max(v.2.abs()));
     let fine: Vec<(f64, f64, f64)> = (0..=120)
         .map(|i| {
             let s = mesh.lower() + mesh.length() * i as f64 / 120.0;
-            let q = ev.configuration(s, &Planar::identity());
+            let q = ev.configuration(&at(s), &Planar::identity());
             let (_, p) = b.model.link_pose(&q, ev.reference);
             (s, -p.x, -p.z)
         })

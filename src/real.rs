@@ -61,3 +61,8 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
     r
 }
+
+/// The point `x` as dual numbers with a unit derivative along coordinate `i` only.
+pub fn variables(x: &[f64], i: usize) -> Vec<Dual64> {
+    x.iter().enumerate().map(|(k, v)| Dual64::new(*v, if k == i { 1.0 } else { 0.0 })).collect()
+}

@@ -1,21 +1,184 @@
-//! The search for an orthogonal section: transcription over the mesh, iterative re-linearization of
-//! the exponential map (Gauss–Newton on the spline coefficients), candidates (reference links and,
-//! for rotation groups on S^1, initial maps winding 0, +1, -1 times), the gauge, and the verdict.
+//! The search for an orthogonal section over a shape space of dimension d = 1..3: the transcription
+//! over the tensor mesh ([`ShapeTranscription`]), iterative re-linearization of the exponential map
+//! (Gauss–Newton on the spline coefficients), candidates (reference links and, for rotation groups,
+//! initial maps winding 0, +1, −1 times around each circle factor), the gauge, and the verdict.
 //!
-//! Parametrization: φ(s) = φ0(s) · exp(ζ(s)) in the reference trivialization, φ0(s) = exp(k s e_ω)
-//! (winding k), ζ a C² Lie-algebra spline. The flat output is y = g · φ(s)⁻¹ · h (pitfall 1), with
-//! h the gauge (a constant group element applied on the right).
+//! Parametrization: φ(s) = φ0(s) · exp(ζ(s)) in the reference trivialization, φ0(s) = exp(Σ_i k_i s_i e_ω)
+//! (winding k_i around circle factor i), ζ a C² Lie-algebra spline. The flat output is
+//! y = g · φ(s)⁻¹ · h (pitfall 1), with h the gauge (a constant group element applied on the right).
 
 use crate::bundle::{Bundle, ShapeDomain, planar_pose};
 use crate::error::{Error, Result};
-use crate::fem::Mesh;
-use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_column};
+use crate::fem::{Basis, Mesh, QuadraturePoint, ShapeSpace, TensorMesh};
+use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_column, ukernel_columns};
 use crate::lie::{Group, Planar};
 use crate::problem::{Cost, Gauge, SolverOptions};
 use crate::real::Real;
-use crate::transcription::{QuadPoint, Transcription, omega0};
-use serde::{Deserialize, Serialize};
+use crate::transcription::nd::{ShapeQuadPoint, ShapeTranscription};
+use crate::transcription::omega0;
+use nalgebra::DMatrix;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::time::Instant;
+
+/// A point of the shape space (d coordinates). Written as a number when d = 1, as maps of
+/// one-dimensional shape spaces always were; read from either.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ShapePoint(pub Vec<f64>);
+
+impl Serialize for ShapePoint {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self.0.as_slice() {
+            [x] => s.serialize_f64(*x),
+            v => v.serialize(s),
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum OneOrMany<T> {
+    One(T),
+    Many(Vec<T>),
+}
+
+impl<T> OneOrMany<T> {
+    fn into_vec(self) -> Vec<T> {
+        match self {
+            OneOrMany::One(x) => vec![x],
+            OneOrMany::Many(v) => v,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for ShapePoint {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        Ok(ShapePoint(OneOrMany::<f64>::deserialize(d)?.into_vec()))
+    }
+}
+
+impl std::fmt::Display for ShapePoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let prec = f.precision().unwrap_or(4);
+        match self.0.as_slice() {
+            [x] => write!(f, "{x:.prec$}"),
+            v => write!(f, "({})", v.iter().map(|x| format!("{x:.prec$}")).collect::<Vec<_>>().join(", ")),
+        }
+    }
+}
+
+/// The winding of an initial map: how many turns about +y per turn around each shape factor
+/// (0 on interval factors). Written as a number when d = 1; read from either.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Winding(pub Vec<i32>);
+
+impl Winding {
+    /// No winding on any of `d` factors.
+    pub fn zero(d: usize) -> Winding {
+        Winding(vec![0; d])
+    }
+
+    pub fn is_zero(&self) -> bool {
+        self.0.iter().all(|k| *k == 0)
+    }
+
+    /// The largest |k|.
+    pub fn max_abs(&self) -> u32 {
+        self.0.iter().map(|k| k.unsigned_abs()).max().unwrap_or(0)
+    }
+
+    /// The initial map's body velocity along each shape direction (a rotation rate about +y).
+    pub fn omega0(&self, group: &Group) -> Vec<Vec<f64>> {
+        self.0.iter().map(|k| omega0(group, *k)).collect()
+    }
+}
+
+impl Serialize for Winding {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self.0.as_slice() {
+            [k] => s.serialize_i32(*k),
+            v => v.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Winding {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        Ok(Winding(OneOrMany::<i32>::deserialize(d)?.into_vec()))
+    }
+}
+
+/// `{:+}` signs every entry; one factor prints as a plain number.
+impl std::fmt::Display for Winding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let one = |k: i32| if f.sign_plus() { format!("{k:+}") } else { format!("{k}") };
+        match self.0.as_slice() {
+            [k] => write!(f, "{}", one(*k)),
+            v => write!(f, "({})", v.iter().map(|k| one(*k)).collect::<Vec<_>>().join(", ")),
+        }
+    }
+}
+
+/// The mesh of a section: `elements` even elements on every factor of the shape space. Written
+/// as `{domain, elements}` when d = 1 (as maps of one-dimensional shape spaces always were), as
+/// `{domains: [...], elements}` otherwise; read from either.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SectionMesh {
+    pub space: ShapeSpace,
+    /// Elements per shape coordinate.
+    pub elements: usize,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SectionMeshRepr {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    domain: Option<ShapeDomain>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    domains: Option<Vec<ShapeDomain>>,
+    elements: usize,
+}
+
+impl Serialize for SectionMesh {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let f = self.space.factors();
+        let repr = if f.len() == 1 {
+            SectionMeshRepr { domain: Some(f[0]), domains: None, elements: self.elements }
+        } else {
+            SectionMeshRepr { domain: None, domains: Some(f.to_vec()), elements: self.elements }
+        };
+        repr.serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for SectionMesh {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let r = SectionMeshRepr::deserialize(d)?;
+        let factors = match (r.domain, r.domains) {
+            (Some(one), None) => vec![one],
+            (None, Some(many)) => many,
+            _ => return Err(serde::de::Error::custom("a mesh has exactly one of `domain` (one shape coordinate) or `domains`")),
+        };
+        let space = ShapeSpace::new(factors).map_err(serde::de::Error::custom)?;
+        Ok(SectionMesh { space, elements: r.elements })
+    }
+}
+
+impl SectionMesh {
+    pub fn new(space: &ShapeSpace, elements: usize) -> SectionMesh {
+        SectionMesh { space: space.clone(), elements }
+    }
+
+    /// d.
+    pub fn dim(&self) -> usize {
+        self.space.dim()
+    }
+
+    /// The tensor mesh (at least one element per factor).
+    pub fn tensor(&self) -> TensorMesh {
+        let factors = self.space.factors().iter().map(|f| Mesh::new(*f, self.elements.max(1))).collect();
+        TensorMesh::from_factors(factors).unwrap_or_else(|_| unreachable!("a shape space of 1-3 factors with at least one element each"))
+    }
+}
 
 /// The verdict word.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -38,7 +201,7 @@ pub const MIN_REGULARITY: f64 = 1e-3;
 pub struct Verdict {
     pub verdict: VerdictKind,
     pub reason: String,
-    /// True C of the group-valued section divided by ∫√G ds (0 = orthogonal, 1 = Δ = TQ).
+    /// True C of the group-valued section divided by d ∫√det 𝔾 ds (0 = orthogonal, 1 = Δ = TQ).
     pub constraint_residual: f64,
     pub constraint: f64,
     pub shape_length: f64,
@@ -47,10 +210,10 @@ pub struct Verdict {
     pub rank_delta: usize,
     pub rank_delta_max: usize,
     /// Shapes where rank Δ differs from its typical value (sampled).
-    pub rank_changes: Vec<f64>,
+    pub rank_changes: Vec<ShapePoint>,
     /// Minimum over S of the lift's regularity (see `regularity`).
     pub min_regularity: f64,
-    pub min_regularity_at: f64,
+    pub min_regularity_at: ShapePoint,
     pub iterations: usize,
     pub converged: bool,
 }
@@ -59,8 +222,8 @@ pub struct Verdict {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Section {
     pub reference_link: String,
-    pub winding: i32,
-    pub mesh: Mesh,
+    pub winding: Winding,
+    pub mesh: SectionMesh,
     pub quadrature: usize,
     /// Lie-algebra spline coefficients, index dof * dim G + k.
     pub coefficients: Vec<f64>,
@@ -113,8 +276,8 @@ pub const NOMINAL_ORDER: f64 = 6.0;
 
 /// A solved section on one mesh, as the error estimate compares it.
 struct Answer<'m> {
-    mesh: &'m Mesh,
-    winding: i32,
+    mesh: &'m TensorMesh,
+    winding: &'m Winding,
     w: &'m [f64],
     gauge: Planar<f64>,
 }
@@ -133,7 +296,7 @@ pub struct Timings {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CandidateSummary {
     pub reference_link: String,
-    pub winding: i32,
+    pub winding: Winding,
     pub constraint_residual: f64,
     pub cost: f64,
     /// Checked only while no better candidate has a regular lift (null: not checked).
@@ -151,7 +314,7 @@ pub enum Progress {
     },
     Iteration {
         reference: String,
-        winding: i32,
+        winding: Winding,
         iteration: usize,
         step: f64,
         constraint_residual: f64,
@@ -159,7 +322,7 @@ pub enum Progress {
     /// A candidate solved (its verdict needs the regularity, checked best first).
     Candidate {
         reference: String,
-        winding: i32,
+        winding: Winding,
         orthogonal: bool,
         constraint_residual: f64,
         cost: f64,
@@ -167,13 +330,13 @@ pub enum Progress {
     /// A candidate in the same homotopy class as one already tried (the same section).
     Skipped {
         reference: String,
-        winding: i32,
+        winding: Winding,
         same_as: String,
-        same_as_winding: i32,
+        same_as_winding: Winding,
     },
     Regularity {
         reference: String,
-        winding: i32,
+        winding: Winding,
         min_regularity: f64,
     },
     /// Refining to `solver.tolerance`: `done` false when the largest mesh is reached first.
@@ -189,35 +352,41 @@ pub enum Progress {
     },
 }
 
-/// Transition map φ(s) = φ0(s) exp(ζ(s)) and its body velocity.
-pub fn transition<T: Real>(group: &Group, mesh: &Mesh, w: &[f64], winding: i32, s: T) -> Planar<T> {
-    let (z, _) = mesh.eval(w, group.dim(), s);
+/// Transition map φ(s) = φ0(s) exp(ζ(s)) at s (d coordinates), φ0(s) = exp(Σ_i k_i s_i e_ω).
+pub fn transition<T: Real>(group: &Group, mesh: &impl Basis, w: &[f64], winding: &Winding, s: &[T]) -> Planar<T> {
+    let (z, _) = mesh.eval_at(w, group.dim(), s);
     let e = group.exp(&z);
-    if winding != 0 {
-        let phi0 = Planar { angle: s * T::c(winding as f64), t: [T::zero(), T::zero()] };
-        phi0.compose(&e)
-    } else {
-        e
+    if winding.is_zero() {
+        return e;
     }
+    let mut angle = T::zero();
+    for (k, x) in winding.0.iter().zip(s) {
+        angle += *x * T::c(*k as f64);
+    }
+    Planar { angle, t: [T::zero(), T::zero()] }.compose(&e)
 }
 
 /// One solved candidate (reference link, winding of the initial map).
 struct CandidateResult {
     reference: usize,
-    winding: i32,
+    winding: Winding,
     w: Vec<f64>,
     constraint: f64,
     cost: f64,
+    /// ∫√det 𝔾 ds (the shape space's volume).
     shape_length: f64,
+    /// d.
+    shape_dim: usize,
     iterations: usize,
     converged: bool,
     /// (minimum, where), once checked.
-    regularity: Option<(f64, f64)>,
+    regularity: Option<(f64, Vec<f64>)>,
 }
 
 impl CandidateResult {
+    /// C / (d ∫√det 𝔾): where Δ = TQ the pulled-back forms' trace is d, so 1 then, as for d = 1.
     fn residual(&self) -> f64 {
-        self.constraint / self.shape_length
+        self.constraint / (self.shape_dim as f64 * self.shape_length)
     }
 }
 
@@ -239,6 +408,32 @@ pub struct Solver<'a> {
     pub bundle: &'a Bundle,
     pub options: SolverOptions,
     pub cost: Cost,
+}
+
+/// The quadrature points of one reference trivialization: the transcription's, and the geometry
+/// at each (same order).
+struct Points {
+    quads: Vec<ShapeQuadPoint>,
+    geo: Vec<ShapeGeometry>,
+}
+
+/// Points of a regular grid over S, `n` per factor (coordinate 0 fastest), at
+/// lower + length · (i + offset) / n.
+fn shape_grid(space: &ShapeSpace, n: usize, offset: f64) -> Vec<Vec<f64>> {
+    let meshes: Vec<Mesh> = space.factors().iter().map(|f| Mesh::new(*f, 1)).collect();
+    let d = meshes.len();
+    (0..n.pow(d as u32))
+        .map(|mut k| {
+            meshes
+                .iter()
+                .map(|m| {
+                    let i = k % n;
+                    k /= n;
+                    m.lower() + m.length() * (i as f64 + offset) / n as f64
+                })
+                .collect()
+        })
+        .collect()
 }
 
 impl<'a> Solver<'a> {
@@ -265,10 +460,20 @@ impl<'a> Solver<'a> {
                 options.reference_link
             )));
         }
-        if let (Gauge::Pinned { shape, .. }, ShapeDomain::Interval { lower, upper }) = (&options.gauge, bundle.domain)
-            && (*shape < lower || *shape > upper)
-        {
-            return Err(Error::Problem(format!("solver.gauge.shape = {shape} is outside the shape space [{lower}, {upper}]")));
+        if let Gauge::Pinned { shape, .. } = &options.gauge {
+            match bundle.space.factors() {
+                [ShapeDomain::Interval { lower, upper }] if *shape < *lower || *shape > *upper => {
+                    return Err(Error::Problem(format!("solver.gauge.shape = {shape} is outside the shape space [{lower}, {upper}]")));
+                }
+                [_] => {}
+                _ => {
+                    return Err(Error::Unsupported(format!(
+                        "solver.gauge pinned at one shape coordinate, but the shape space has dimension {} ({}): use gauge: auto",
+                        bundle.shape_dim(),
+                        bundle.shape_name()
+                    )));
+                }
+            }
         }
         Ok(Solver { bundle, options: options.clone(), cost: options.cost.clone() })
     }
@@ -287,106 +492,127 @@ impl<'a> Solver<'a> {
         }
     }
 
-    fn windings(&self) -> Vec<i32> {
-        if self.winds() { vec![0, 1, -1] } else { vec![0] }
+    /// Whether factor r's initial maps can wind: a rotation in G over a circle.
+    fn winds(&self, r: usize) -> bool {
+        self.bundle.group.has_rotation() && self.bundle.space.factors()[r] == ShapeDomain::Circle
     }
 
-    /// Whether initial maps can wind: a rotation in G over a circle.
-    fn winds(&self) -> bool {
-        self.bundle.group.has_rotation() && self.bundle.domain == ShapeDomain::Circle
-    }
-
-    /// How many times `link` turns relative to `base` as the shape goes once around S (0 unless
-    /// initial maps can wind). A candidate (link, k) searches the sections whose flat output turns
-    /// `relative_winding(link, base) − k` times relative to `base`: its homotopy class.
-    fn relative_winding(&self, link: usize, base: usize) -> i32 {
-        if !self.winds() || link == base {
-            return 0;
-        }
-        let b = self.bundle;
-        let n = 64;
-        let mut total = 0.0;
-        let mut prev: Option<f64> = None;
-        let mut first = 0.0;
-        for i in 0..n {
-            let s = std::f64::consts::TAU * i as f64 / n as f64;
-            let q = b.configuration_at(s, &Planar::identity(), base);
-            let kin = b.model.kinematics(&q);
-            let a = planar_pose(&kin.rot[link], &kin.pos[link]).angle;
-            match prev {
-                Some(p) => total += crate::real::wrap_angle(a - p),
-                None => first = a,
+    /// The initial maps' windings: 0, +1, −1 around each factor that can wind (factor 0 fastest).
+    fn windings(&self) -> Vec<Winding> {
+        let d = self.bundle.shape_dim();
+        let mut out = vec![Winding::zero(d)];
+        for r in 0..d {
+            if !self.winds(r) {
+                continue;
             }
-            prev = Some(a);
+            out = [0, 1, -1]
+                .iter()
+                .flat_map(|k| {
+                    out.iter().map(move |w| {
+                        let mut w = w.clone();
+                        w.0[r] = *k;
+                        w
+                    })
+                })
+                .collect();
         }
-        if let Some(p) = prev {
-            total += crate::real::wrap_angle(first - p);
-        }
-        (total / std::f64::consts::TAU).round() as i32
+        out
     }
 
-    fn quad_points(&self, mesh: &Mesh, reference: usize) -> Result<Vec<QuadPoint>> {
-        let quads = mesh
-            .quadrature_points(self.options.quadrature)
-            .into_iter()
-            .map(|(s, c, e)| self.quad_point(mesh, s, c, e, reference, self.bundle.geometry(s, reference)))
-            .collect();
-        self.checked(quads, reference)
+    /// How many times `link` turns relative to `base` as the shape goes once around each circle
+    /// factor (the others at their lower end; 0 on factors that cannot wind). A candidate
+    /// (link, k) searches the sections whose flat output turns `relative_winding(link, base) − k`
+    /// times relative to `base`: its homotopy class.
+    fn relative_winding(&self, link: usize, base: usize) -> Vec<i32> {
+        let b = self.bundle;
+        let d = b.shape_dim();
+        let lower: Vec<f64> = b.space.factors().iter().map(|f| Mesh::new(*f, 1).lower()).collect();
+        (0..d)
+            .map(|r| {
+                if !self.winds(r) || link == base {
+                    return 0;
+                }
+                let n = 64;
+                let mut total = 0.0;
+                let mut prev: Option<f64> = None;
+                let mut first = 0.0;
+                for i in 0..n {
+                    let mut s = lower.clone();
+                    s[r] = std::f64::consts::TAU * i as f64 / n as f64;
+                    let q = b.configuration_at(&s, &Planar::identity(), base);
+                    let kin = b.model.kinematics(&q);
+                    let a = planar_pose(&kin.rot[link], &kin.pos[link]).angle;
+                    match prev {
+                        Some(p) => total += crate::real::wrap_angle(a - p),
+                        None => first = a,
+                    }
+                    prev = Some(a);
+                }
+                if let Some(p) = prev {
+                    total += crate::real::wrap_angle(first - p);
+                }
+                (total / std::f64::consts::TAU).round() as i32
+            })
+            .collect()
     }
 
-    /// A quadrature point (weight c, element e) with its geometry in `reference`'s trivialization.
-    fn quad_point(&self, mesh: &Mesh, s: f64, c: f64, element: usize, reference: usize, geo: ShapeGeometry) -> QuadPoint {
-        let sg = geo.shape_metric.max(1e-300).sqrt();
+    fn points(&self, mesh: &TensorMesh, reference: usize) -> Result<Points> {
+        let nodes = mesh.quadrature(self.options.quadrature);
+        let geo: Vec<ShapeGeometry> = nodes.iter().map(|q| self.bundle.geometry(&q.s, reference)).collect();
+        self.with_quads(mesh, &nodes, geo, reference)
+    }
+
+    /// The transcription's points from the geometry at each quadrature point.
+    fn with_quads(&self, mesh: &TensorMesh, nodes: &[QuadraturePoint], geo: Vec<ShapeGeometry>, reference: usize) -> Result<Points> {
+        let quads = nodes.iter().zip(&geo).map(|(q, g)| self.quad_point(mesh, q, reference, g)).collect::<Result<Vec<_>>>()?;
+        Ok(Points { quads, geo })
+    }
+
+    /// A quadrature point with its geometry in `reference`'s trivialization.
+    fn quad_point(&self, mesh: &TensorMesh, q: &QuadraturePoint, reference: usize, geo: &ShapeGeometry) -> Result<ShapeQuadPoint> {
+        let degenerate = || {
+            let name = &self.bundle.model.links[reference].name;
+            Error::Numerical(format!("degenerate geometry in the trivialization of '{name}' (horizontal shape metric not positive)"))
+        };
+        if geo.k.iter().any(|x| !x.is_finite()) || geo.shape_metric.iter().any(|x| !x.is_finite()) {
+            return Err(degenerate());
+        }
         let cost_connection = match &self.cost {
             Cost::Frame { frame } => match self.bundle.model.link_index(frame) {
-                Some(l) => self.bundle.frame_connection(s, reference, l).1,
-                None => geo.connection.iter().cloned().collect(),
+                Some(l) => self.bundle.frame_connection(&q.s, reference, l).1,
+                None => geo.connection.clone(),
             },
-            Cost::Momentum => geo.connection.iter().cloned().collect(),
+            Cost::Momentum => geo.connection.clone(),
         };
-        QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
+        ShapeQuadPoint::new(mesh, q, &geo.shape_metric, geo.k.clone(), geo.locked_inertia.clone(), cost_connection).map_err(|_| degenerate())
     }
 
-    fn checked(&self, quads: Vec<QuadPoint>, reference: usize) -> Result<Vec<QuadPoint>> {
-        if quads.iter().any(|q| !(q.geo.shape_metric > 0.0) || q.geo.k.iter().any(|x| !x.is_finite())) {
-            let name = &self.bundle.model.links[reference].name;
-            return Err(Error::Numerical(format!("degenerate geometry in the trivialization of '{name}' (horizontal shape metric not positive)")));
-        }
-        Ok(quads)
-    }
-
-    /// The quadrature points of `link`'s trivialization from those of `base`'s, by the change of
-    /// trivialization instead of the geometry anew. With g_link = g χ(s) (χ and a = χ′χ⁻¹ from
-    /// [`Bundle::frame_connection`]), body velocities are ξ = Ad_χ ξ′ − a ṡ, so every quadratic
-    /// form on (ṡ, ξ) — the metric, K — is pulled back by J = [[1, 0], [−a, Ad_χ]]; the locked
-    /// inertia, connection and m follow from the metric, G and rank Δ are invariant. Checked at the
-    /// first point against the geometry computed in `link`'s trivialization (any disagreement
-    /// beyond round-off, e.g. a model whose projection onto G is not equivariant: computed anew).
-    fn retrivialized(&self, mesh: &Mesh, base_quads: &[QuadPoint], base: usize, link: usize) -> Result<Vec<QuadPoint>> {
-        let points = mesh.quadrature_points(self.options.quadrature);
-        let moved: Option<Vec<QuadPoint>> = (points.len() == base_quads.len())
-            .then(|| {
-                points
-                    .into_iter()
-                    .zip(base_quads)
-                    .map(|((s, c, e), q)| Some(self.quad_point(mesh, s, c, e, link, self.change_trivialization(&q.geo, base, link)?)))
-                    .collect()
-            })
-            .flatten();
-        let agrees = match (&moved, base_quads.first()) {
-            (Some(m), Some(q)) => {
-                let direct = self.bundle.geometry(q.s, link);
-                let close = |a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>| (a - b).amax() <= 1e-9 * b.amax().max(1e-300);
-                close(&m[0].geo.k, &direct.k)
-                    && close(&m[0].geo.locked_inertia, &direct.locked_inertia)
-                    && (&m[0].geo.connection - &direct.connection).amax() <= 1e-9 * direct.connection.amax().max(1.0)
-                    && (m[0].geo.shape_metric - direct.shape_metric).abs() <= 1e-9 * direct.shape_metric.abs()
+    /// The points of `link`'s trivialization from those of `base`'s, by the change of
+    /// trivialization instead of the geometry anew. With g_link = g χ(s) (χ and a_i = ∂_iχ χ⁻¹ from
+    /// [`Bundle::frame_connection`]), body velocities are ξ = Ad_χ ξ′ − Σ_i a_i ṡ_i, so every
+    /// quadratic form on (ṡ, ξ) — the metric, K — is pulled back by J = [[I, 0], [−a, Ad_χ]]; the
+    /// locked inertia, connection and m follow from the metric, 𝔾 and rank Δ are invariant. Checked
+    /// at the first point against the geometry computed in `link`'s trivialization (any
+    /// disagreement beyond round-off, e.g. a model whose projection onto G is not equivariant:
+    /// computed anew).
+    fn retrivialized(&self, mesh: &TensorMesh, base_points: &Points, base: usize, link: usize) -> Result<Points> {
+        let nodes = mesh.quadrature(self.options.quadrature);
+        let moved: Option<Vec<ShapeGeometry>> =
+            (nodes.len() == base_points.geo.len()).then(|| base_points.geo.iter().map(|g| self.change_trivialization(g, base, link)).collect()).flatten();
+        let agrees = match (&moved, base_points.geo.first()) {
+            (Some(m), Some(g)) => {
+                let direct = self.bundle.geometry(&g.s, link);
+                let close = |a: &DMatrix<f64>, b: &DMatrix<f64>| (a - b).amax() <= 1e-9 * b.amax().max(1e-300);
+                close(&m[0].k, &direct.k)
+                    && close(&m[0].locked_inertia, &direct.locked_inertia)
+                    && (&m[0].connection - &direct.connection).amax() <= 1e-9 * direct.connection.amax().max(1.0)
+                    && close(&m[0].shape_metric, &direct.shape_metric)
             }
             _ => false,
         };
         match moved {
-            Some(m) if agrees => self.checked(m, link),
-            _ => self.quad_points(mesh, link),
+            Some(m) if agrees => self.with_quads(mesh, &nodes, m, link),
+            _ => self.points(mesh, link),
         }
     }
 
@@ -395,39 +621,42 @@ impl<'a> Solver<'a> {
         let b = self.bundle;
         let group = b.group;
         let dim = group.dim();
-        let n = dim + 1;
+        let d = geo.s.len();
+        let n = dim + d;
         if geo.metric.nrows() != n || geo.k.nrows() != n || geo.t.ncols() != n {
             return None;
         }
-        let (chi, a) = b.frame_connection(geo.s, base, link);
-        let mut jc = nalgebra::DMatrix::zeros(n, n);
-        jc[(0, 0)] = 1.0;
+        let (chi, a) = b.frame_connection(&geo.s, base, link);
+        let mut jc = DMatrix::zeros(n, n);
+        for i in 0..d {
+            jc[(i, i)] = 1.0;
+            for k in 0..dim {
+                jc[(d + k, i)] = -a[(k, i)];
+            }
+        }
         for k in 0..dim {
             let mut e = vec![0.0; dim];
             e[k] = 1.0;
             let col = group.adjoint(&chi, &e);
             for r in 0..dim {
-                jc[(r + 1, k + 1)] = col[r];
+                jc[(d + r, d + k)] = col[r];
             }
-            jc[(k + 1, 0)] = -a[k];
         }
         let metric = jc.transpose() * &geo.metric * &jc;
         let k = jc.transpose() * &geo.k * &jc;
-        let locked_inertia = metric.view((1, 1), (dim, dim)).into_owned();
-        let ia = metric.view((1, 0), (dim, 1)).column(0).into_owned();
-        let connection = locked_inertia.clone().cholesky()?.solve(&ia);
-        let m = metric[(0, 0)];
-        let shape_metric = m - ia.dot(&connection);
+        metric.view((d, d), (dim, dim)).into_owned().cholesky()?;
         let com = chi.inverse().apply(geo.com);
-        // T′ = [dq0′/ds | generators at q0′] at the link's own q0′(s) (kinematics only).
-        let qd = b.configuration_at(crate::real::variable(geo.s), &Planar::identity(), link);
-        let q: Vec<f64> = qd.iter().map(|x| x.re).collect();
-        let mut t = nalgebra::DMatrix::zeros(n, n);
-        for (i, x) in qd.iter().enumerate() {
-            t[(i, 0)] = x.eps;
+        // T′ = [∂q0′/∂s_i | generators at q0′] at the link's own q0′(s) (kinematics only).
+        let q = b.configuration_at(&geo.s, &Planar::identity(), link);
+        let mut t = DMatrix::zeros(n, n);
+        for i in 0..d {
+            let qd = b.configuration_at(&crate::real::variables(&geo.s, i), &Planar::identity(), link);
+            for (r, x) in qd.iter().enumerate() {
+                t[(r, i)] = x.eps;
+            }
         }
-        t.view_mut((0, 1), (n, dim)).copy_from(&b.generators(&q));
-        Some(ShapeGeometry { s: geo.s, q, t, metric, m, locked_inertia, connection, shape_metric, rank_delta: geo.rank_delta, k, com })
+        t.view_mut((0, d), (n, dim)).copy_from(&b.generators(&q));
+        Some(ShapeGeometry::from_blocks(geo.s.clone(), q, t, metric, geo.rank_delta, k, com, d))
     }
 
     /// Solve: try the candidates (one per homotopy class), verify the best, keep it.
@@ -450,7 +679,7 @@ impl<'a> Solver<'a> {
                     break;
                 }
                 progress(Progress::Refine { elements, estimate, tolerance, done: true });
-                let (reference, winding) = (self.bundle.model.link_index(&section.reference_link).unwrap_or(0), section.winding);
+                let (reference, winding) = (self.bundle.model.link_index(&section.reference_link).unwrap_or(0), section.winding.clone());
                 let mut refined = self.solve_on(elements, Some((reference, winding)), progress)?;
                 refined.candidates = section.candidates.clone();
                 section = refined;
@@ -462,14 +691,15 @@ impl<'a> Solver<'a> {
         Ok(section)
     }
 
-    /// One solve on `elements` elements: every candidate (or only `only`), verified, with its
-    /// error estimate.
-    fn solve_on(&self, elements: usize, only: Option<(usize, i32)>, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
+    /// One solve on `elements` elements per shape coordinate: every candidate (or only `only`),
+    /// verified, with its error estimate.
+    fn solve_on(&self, elements: usize, only: Option<(usize, Winding)>, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
         let t0 = Instant::now();
-        let mesh = Mesh::new(self.bundle.domain, elements);
+        let section_mesh = SectionMesh::new(&self.bundle.space, elements);
+        let mesh = section_mesh.tensor();
         let mut timings = Timings::default();
-        let links = match only {
-            Some((link, _)) => vec![link],
+        let links = match &only {
+            Some((link, _)) => vec![*link],
             None => self.reference_candidates(),
         };
         let Some(&base) = links.first() else {
@@ -477,21 +707,21 @@ impl<'a> Solver<'a> {
         };
         let name = |l: usize| self.bundle.model.links[l].name.clone();
         // One candidate per homotopy class, in link order.
-        let mut plan: Vec<(usize, Vec<i32>)> = Vec::new();
-        let mut classes: Vec<(i32, usize, i32)> = Vec::new();
+        let mut plan: Vec<(usize, Vec<Winding>)> = Vec::new();
+        let mut classes: Vec<(Vec<i32>, usize, Winding)> = Vec::new();
         for link in links {
             let rel = self.relative_winding(link, base);
             let mut todo = Vec::new();
-            let windings = match only {
-                Some((_, k)) => vec![k],
+            let windings = match &only {
+                Some((_, k)) => vec![k.clone()],
                 None => self.windings(),
             };
             for k in windings {
-                let class = rel - k;
+                let class: Vec<i32> = rel.iter().zip(&k.0).map(|(r, k)| r - k).collect();
                 if let Some((_, l0, k0)) = classes.iter().find(|c| c.0 == class) {
-                    progress(Progress::Skipped { reference: name(link), winding: k, same_as: name(*l0), same_as_winding: *k0 });
+                    progress(Progress::Skipped { reference: name(link), winding: k, same_as: name(*l0), same_as_winding: k0.clone() });
                 } else {
-                    classes.push((class, link, k));
+                    classes.push((class, link, k.clone()));
                     todo.push(k);
                 }
             }
@@ -507,41 +737,41 @@ impl<'a> Solver<'a> {
         // rank Δ over S (a property of Δ ⊂ TQ, the same in every trivialization, so done once);
         // the other links' by the change of trivialization (a kinematic evaluation per point).
         let tg = Instant::now();
-        let (first, p) = (plan[0].0, self.options.quadrature);
-        report_geometry(progress, name(first), mesh.elements * p);
-        let points = mesh.quadrature_points(p);
-        let chunk = points.len().div_ceil(if threads > 1 { 2 * threads } else { 1 }).max(1);
-        let mut geo_jobs: Vec<Option<&[QuadratureNode]>> = points.chunks(chunk).map(Some).collect();
+        let first = plan[0].0;
+        let nodes = mesh.quadrature(self.options.quadrature);
+        report_geometry(progress, name(first), nodes.len());
+        let chunk = nodes.len().div_ceil(if threads > 1 { 2 * threads } else { 1 }).max(1);
+        let mut geo_jobs: Vec<Option<&[QuadraturePoint]>> = nodes.chunks(chunk).map(Some).collect();
         geo_jobs.push(None);
         let geometry = parallel_map(&geo_jobs, threads, progress, |job, _| match job {
-            Some(pts) => (pts.iter().map(|&(s, c, e)| self.quad_point(&mesh, s, c, e, first, self.bundle.geometry(s, first))).collect(), Vec::new()),
+            Some(pts) => (pts.iter().map(|q| self.bundle.geometry(&q.s, first)).collect(), Vec::new()),
             None => (Vec::new(), self.rank_changes(base)),
         });
-        let mut first_quads = Vec::with_capacity(points.len());
+        let mut first_geo = Vec::with_capacity(nodes.len());
         let mut rank_changes = Vec::new();
-        for (job, (q, ranks)) in geo_jobs.iter().zip(geometry) {
+        for (job, (g, ranks)) in geo_jobs.iter().zip(geometry) {
             match job {
-                Some(_) => first_quads.extend(q),
+                Some(_) => first_geo.extend(g),
                 None => rank_changes = ranks,
             }
         }
-        let mut quads: Vec<(usize, Vec<QuadPoint>)> = vec![(first, self.checked(first_quads, first)?)];
+        let mut points: Vec<(usize, Points)> = vec![(first, self.with_quads(&mesh, &nodes, first_geo, first)?)];
         for (link, _) in &plan[1..] {
-            report_geometry(progress, name(*link), mesh.elements * p);
-            let moved = self.retrivialized(&mesh, &quads[0].1, first, *link)?;
-            quads.push((*link, moved));
+            report_geometry(progress, name(*link), nodes.len());
+            let moved = self.retrivialized(&mesh, &points[0].1, first, *link)?;
+            points.push((*link, moved));
         }
         timings.geometry += tg.elapsed().as_secs_f64() * 1e3;
         let transcriptions =
-            quads.iter().map(|(_, q)| Transcription::new(self.bundle.group, &mesh, q, self.options.null_tolerance)).collect::<Result<Vec<_>>>()?;
-        let jobs: Vec<(usize, usize, i32)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, *k))).collect();
-        let solved = parallel_map(&jobs, threads, progress, |&(i, link, winding), report| {
+            points.iter().map(|(_, p)| ShapeTranscription::new(self.bundle.group, &mesh, &p.quads, self.options.null_tolerance)).collect::<Result<Vec<_>>>()?;
+        let jobs: Vec<(usize, usize, Winding)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, k.clone()))).collect();
+        let solved = parallel_map(&jobs, threads, progress, |(i, link, winding), report| {
             let mut t = Timings::default();
-            let r = self.solve_candidate(&transcriptions[i], link, winding, None, &mut t, report);
+            let r = self.solve_candidate(&transcriptions[*i], *link, winding, None, &mut t, report);
             if let Ok(r) = &r {
                 report(Progress::Candidate {
-                    reference: name(link),
-                    winding,
+                    reference: name(*link),
+                    winding: winding.clone(),
                     orthogonal: r.residual() <= FLAT_C,
                     constraint_residual: r.residual(),
                     cost: r.cost,
@@ -568,10 +798,11 @@ impl<'a> Solver<'a> {
         order.extend(by(|r| r.residual(), |cr| cr > FLAT_C && cr <= APPROX_C, &results));
         let mut chosen = None;
         for i in order {
-            let reg = self.regularity(&mesh, results[i].reference, results[i].winding, &results[i].w);
+            let reg = self.regularity(&mesh, results[i].reference, &results[i].winding, &results[i].w);
+            let min = reg.0;
             results[i].regularity = Some(reg);
-            progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding, min_regularity: reg.0 });
-            if reg.0 >= MIN_REGULARITY {
+            progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding.clone(), min_regularity: min });
+            if min >= MIN_REGULARITY {
                 chosen = Some(i);
                 break;
             }
@@ -582,27 +813,29 @@ impl<'a> Solver<'a> {
         };
         if results[chosen].regularity.is_none() {
             let r = &results[chosen];
-            results[chosen].regularity = Some(self.regularity(&mesh, r.reference, r.winding, &r.w));
+            results[chosen].regularity = Some(self.regularity(&mesh, r.reference, &r.winding, &r.w));
         }
         let candidates = results
             .iter()
             .map(|r| CandidateSummary {
                 reference_link: name(r.reference),
-                winding: r.winding,
+                winding: r.winding.clone(),
                 constraint_residual: r.residual(),
                 cost: r.cost,
-                min_regularity: r.regularity.map(|x| x.0),
-                verdict: verdict_kind(r.residual(), r.regularity.map(|x| x.0)),
+                min_regularity: r.regularity.as_ref().map(|x| x.0),
+                verdict: verdict_kind(r.residual(), r.regularity.as_ref().map(|x| x.0)),
             })
             .collect();
         let best = results.swap_remove(chosen);
-        let ref_quads = quads.iter().find(|(l, _)| *l == best.reference).map(|(_, q)| q.as_slice()).unwrap_or(&[]);
-        let verdict = self.verdict(&best, ref_quads, rank_changes);
-        let gauge = self.gauge(&mesh, ref_quads, best.reference, best.winding, &best.w)?;
+        let Some(ref_points) = points.iter().find(|(l, _)| *l == best.reference).map(|(_, p)| p) else {
+            return Err(Error::Numerical("the chosen candidate's points are missing".into()));
+        };
+        let verdict = self.verdict(&best, &ref_points.geo, rank_changes);
+        let gauge = self.gauge(&mesh, ref_points, best.reference, &best.winding, &best.w)?;
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
         let te = Instant::now();
-        let answer = Answer { mesh: &mesh, winding: best.winding, w: &best.w, gauge };
-        let error_estimate = match self.error_estimate(&answer, best.reference, ref_quads) {
+        let answer = Answer { mesh: &mesh, winding: &best.winding, w: &best.w, gauge };
+        let error_estimate = match self.error_estimate(&answer, best.reference, ref_points) {
             Ok(e) => e,
             Err(e) => {
                 progress(Progress::EstimateFailed { reason: e.to_string() });
@@ -616,7 +849,7 @@ impl<'a> Solver<'a> {
             tolerance: None,
             reference_link: name(best.reference),
             winding: best.winding,
-            mesh,
+            mesh: section_mesh,
             quadrature: self.options.quadrature,
             coefficients: best.w,
             gauge,
@@ -626,8 +859,8 @@ impl<'a> Solver<'a> {
         })
     }
 
-    /// The answer on `elements` elements for one candidate (no search, no verification), from
-    /// the answer `fine` on a mesh that nests it (`fine_quads` its quadrature points).
+    /// The answer on `elements` elements per coordinate for one candidate (no search, no
+    /// verification), from the answer `fine` on a mesh that nests it (`fine_points` its points).
     ///
     /// Where the fine mesh subdivides this one, its quadrature points serve as a composite rule
     /// (the fine elements' Gauss points inside each coarse element: at least as exact as the
@@ -635,58 +868,90 @@ impl<'a> Solver<'a> {
     /// fine answer's nodal values at the shared nodes (its restriction), which is within the
     /// discretization error of the coarse answer, so few steps remain. Otherwise the coarse mesh
     /// gets its own quadrature points and starts from the initial map.
-    fn coarse_answer(&self, elements: usize, reference: usize, fine: &Answer, fine_quads: &[QuadPoint]) -> Result<(Mesh, Vec<f64>, Planar<f64>)> {
-        let mesh = Mesh::new(self.bundle.domain, elements);
-        let ratio = fine.mesh.elements / elements;
-        let nested = ratio >= 1 && fine.mesh.elements.is_multiple_of(elements) && fine_quads.len() == fine.mesh.elements * self.options.quadrature;
-        let (quads, start) = if nested {
-            let quads: Vec<QuadPoint> = fine_quads.iter().map(|q| QuadPoint { element: q.element / ratio, basis: mesh.basis(q.s), ..q.clone() }).collect();
+    fn coarse_answer(&self, elements: usize, reference: usize, fine: &Answer, fine_points: &Points) -> Result<(TensorMesh, Vec<f64>, Planar<f64>)> {
+        let mesh = SectionMesh::new(&self.bundle.space, elements).tensor();
+        let fine_m = fine.mesh.factors()[0].elements;
+        let d = mesh.shape_dim();
+        let ratio = fine_m / elements;
+        let nested = ratio >= 1 && fine_m.is_multiple_of(elements) && fine_points.quads.len() == fine.mesh.elements() * self.options.quadrature.pow(d as u32);
+        let (points, start) = if nested {
+            // The fine points re-based on the coarse elements, in coarse element order.
+            let mut order: Vec<(usize, usize)> = fine_points.quads.iter().enumerate().map(|(i, q)| (mesh.basis_at(&q.s).element, i)).collect();
+            order.sort_by_key(|&(e, i)| (e, i));
+            let quads = order
+                .iter()
+                .map(|&(e, i)| {
+                    let q = &fine_points.quads[i];
+                    ShapeQuadPoint { element: e, basis: mesh.basis_at(&q.s), ..q.clone() }
+                })
+                .collect();
+            let geo = order.iter().map(|&(_, i)| fine_points.geo[i].clone()).collect();
             let dim = self.bundle.group.dim();
-            // Node j of the coarse mesh is node j·ratio of the fine one; both carry (value, first,
-            // second derivative in s) per Lie-algebra component.
+            // Coarse node j (multi-index) is fine node j·ratio; both carry the same 3^d derivative
+            // dofs per Lie-algebra component.
+            let per_node = mesh.per_node();
+            let fine_nodes: Vec<usize> = fine.mesh.factors().iter().map(|f| f.nodes()).collect();
             let mut w = vec![0.0; mesh.scalar_dofs() * dim];
-            for (c, x) in w.iter_mut().enumerate() {
-                let (node, rest) = (c / (3 * dim), c % (3 * dim));
-                *x = fine.w[node * ratio * 3 * dim + rest];
+            for n in 0..mesh.nodes() {
+                let idx = mesh.node_index(n);
+                let (mut nf, mut stride) = (0, 1);
+                for r in 0..d {
+                    nf += idx[r] * ratio * stride;
+                    stride *= fine_nodes[r];
+                }
+                for a in 0..per_node * dim {
+                    w[n * per_node * dim + a] = fine.w[nf * per_node * dim + a];
+                }
             }
-            (quads, Some(w))
+            (Points { quads, geo }, Some(w))
         } else {
-            (self.quad_points(&mesh, reference)?, None)
+            (self.points(&mesh, reference)?, None)
         };
-        let tr = Transcription::new(self.bundle.group, &mesh, &quads, self.options.null_tolerance)?;
+        let tr = ShapeTranscription::new(self.bundle.group, &mesh, &points.quads, self.options.null_tolerance)?;
         let r = self.solve_candidate(&tr, reference, fine.winding, start, &mut Timings::default(), &mut |_| {})?;
-        let gauge = self.gauge(&mesh, &quads, reference, fine.winding, &r.w)?;
+        let gauge = self.gauge(&mesh, &points, reference, fine.winding, &r.w)?;
         Ok((mesh, r.w, gauge))
     }
 
+    /// The grid of S the error estimate and the regularity sample on `mesh`: eight points per
+    /// element on one coordinate (64 to 4096); on more, four per element and coordinate (16 to 64
+    /// per coordinate).
+    fn sample_grid(&self, elements: usize) -> Vec<Vec<f64>> {
+        let n = match self.bundle.shape_dim() {
+            1 => (8 * elements).clamp(64, 4096),
+            _ => (4 * elements).clamp(16, 64),
+        };
+        shape_grid(&self.bundle.space, n, 0.5)
+    }
+
     /// See [`ErrorEstimate`]. None when the mesh has a single element.
-    fn error_estimate(&self, fine: &Answer, reference: usize, quads: &[QuadPoint]) -> Result<Option<ErrorEstimate>> {
-        let m = fine.mesh.elements;
+    fn error_estimate(&self, fine: &Answer, reference: usize, points: &Points) -> Result<Option<ErrorEstimate>> {
+        let m = fine.mesh.factors()[0].elements;
         if m < 2 {
             return Ok(None);
         }
         let group = self.bundle.group;
-        let samples = (8 * m).clamp(64, 4096);
-        let grid: Vec<f64> = (0..samples).map(|i| fine.mesh.lower() + fine.mesh.length() * (i as f64 + 0.5) / samples as f64).collect();
-        let y = |a: &Answer, s: f64| transition(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
-        let yf: Vec<Planar<f64>> = grid.iter().map(|&s| y(fine, s)).collect();
+        let grid = self.sample_grid(m);
+        let samples = grid.len();
+        let y = |a: &Answer, s: &[f64]| transition(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
+        let yf: Vec<Planar<f64>> = grid.iter().map(|s| y(fine, s)).collect();
         let difference = |a: &Answer| {
             let (mut dp, mut da) = (0.0f64, 0.0f64);
             for (s, f) in grid.iter().zip(&yf) {
-                let c = y(a, *s);
+                let c = y(a, s);
                 dp = dp.max(((c.t[0] - f.t[0]).powi(2) + (c.t[1] - f.t[1]).powi(2)).sqrt());
                 da = da.max(crate::real::wrap_angle(c.angle - f.angle).abs());
             }
             (dp, da)
         };
         // The half and quarter meshes solved side by side.
-        let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine, quads));
+        let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine, points));
         let (half, quarter) = if self.options.threads == Some(1) || m < 16 {
-            (self.coarse_answer(m / 2, reference, fine, quads), quarter())
+            (self.coarse_answer(m / 2, reference, fine, points), quarter())
         } else {
             std::thread::scope(|scope| {
                 let quarter = scope.spawn(quarter);
-                let half = self.coarse_answer(m / 2, reference, fine, quads);
+                let half = self.coarse_answer(m / 2, reference, fine, points);
                 (half, quarter.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
             })
         };
@@ -701,7 +966,7 @@ impl<'a> Solver<'a> {
             let quarter = Answer { mesh: &qm, winding: fine.winding, w: &qw, gauge: qg };
             let (mut qp, mut qa) = (0.0f64, 0.0f64);
             for s in &grid {
-                let (a, b) = (y(&quarter, *s), y(&half, *s));
+                let (a, b) = (y(&quarter, s), y(&half, s));
                 qp = qp.max(((a.t[0] - b.t[0]).powi(2) + (a.t[1] - b.t[1]).powi(2)).sqrt());
                 qa = qa.max(crate::real::wrap_angle(a.angle - b.angle).abs());
             }
@@ -722,20 +987,21 @@ impl<'a> Solver<'a> {
         }))
     }
 
-    /// Re-linearization from `start` (default: the initial map, ζ = 0): Gauss–Newton steps on the spline coefficients until
-    /// the step vanishes or the true C and J stop improving.
+    /// Re-linearization from `start` (default: the initial map, ζ = 0): Gauss–Newton steps on the
+    /// spline coefficients until the step vanishes or the true C and J stop improving.
     fn solve_candidate(
         &self,
-        tr: &Transcription,
+        tr: &ShapeTranscription,
         reference: usize,
-        winding: i32,
+        winding: &Winding,
         start: Option<Vec<f64>>,
         timings: &mut Timings,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<CandidateResult> {
         let group = self.bundle.group;
-        let o0 = omega0(&group, winding);
-        let shape_length = tr.shape_length();
+        let o0 = winding.omega0(&group);
+        let shape_length = tr.shape_volume();
+        let shape_dim = self.bundle.shape_dim();
         let mut w = start.filter(|w| w.len() == tr.coefficients()).unwrap_or_else(|| vec![0.0; tr.coefficients()]);
         let (mut c, mut j) = tr.functionals(&w, &o0);
         let mut iterations = 0;
@@ -757,7 +1023,13 @@ impl<'a> Solver<'a> {
             }
             let (c_prev, j_prev) = (c, j);
             (c, j) = tr.functionals(&w, &o0);
-            progress(Progress::Iteration { reference: rname.clone(), winding, iteration: iterations, step: smax, constraint_residual: c / shape_length });
+            progress(Progress::Iteration {
+                reference: rname.clone(),
+                winding: winding.clone(),
+                iteration: iterations,
+                step: smax,
+                constraint_residual: c / (shape_dim as f64 * shape_length),
+            });
             let wmax = w.iter().fold(0.0f64, |a, b| a.max(b.abs())).max(1.0);
             // A small step that shrank tenfold: the iteration contracts, what remains is far below it.
             let small = smax <= 1e-6 * wmax && smax <= 0.1 * last_step;
@@ -769,14 +1041,15 @@ impl<'a> Solver<'a> {
                 break;
             }
         }
-        Ok(CandidateResult { reference, winding, w, constraint: c, cost: j, shape_length, iterations, converged, regularity: None })
+        Ok(CandidateResult { reference, winding: winding.clone(), w, constraint: c, cost: j, shape_length, shape_dim, iterations, converged, regularity: None })
     }
 
     /// The chosen candidate's verdict (regularity already checked).
-    fn verdict(&self, r: &CandidateResult, quads: &[QuadPoint], rank_changes: Vec<f64>) -> Verdict {
-        let rank_min = quads.iter().map(|q| q.geo.rank_delta).min().unwrap_or(0);
-        let rank_max = quads.iter().map(|q| q.geo.rank_delta).max().unwrap_or(0);
-        let (reg, reg_at) = r.regularity.unwrap_or((0.0, 0.0));
+    fn verdict(&self, r: &CandidateResult, geo: &[ShapeGeometry], rank_changes: Vec<ShapePoint>) -> Verdict {
+        let rank_min = geo.iter().map(|g| g.rank_delta).min().unwrap_or(0);
+        let rank_max = geo.iter().map(|g| g.rank_delta).max().unwrap_or(0);
+        let (reg, reg_at) = r.regularity.clone().unwrap_or((0.0, vec![0.0; self.bundle.shape_dim()]));
+        let reg_at = ShapePoint(reg_at);
         let cr = r.residual();
         let n = self.bundle.nq();
         let kind = verdict_kind(cr, Some(reg)).unwrap_or(VerdictKind::None);
@@ -808,14 +1081,15 @@ impl<'a> Solver<'a> {
         }
     }
 
-    /// Shapes (on a dense grid) where rank Δ differs from its most common value.
-    fn rank_changes(&self, reference: usize) -> Vec<f64> {
-        let mesh = Mesh::new(self.bundle.domain, 1);
-        let n = 64;
-        let samples: Vec<(f64, usize)> = (0..n)
-            .map(|i| {
-                let s = mesh.lower() + mesh.length() * i as f64 / n as f64;
-                (s, self.bundle.geometry(s, reference).rank_delta)
+    /// Shapes (on a grid: 64 points on one coordinate, 16 per coordinate on two, 8 on three)
+    /// where rank Δ differs from its most common value.
+    fn rank_changes(&self, reference: usize) -> Vec<ShapePoint> {
+        let n = [64, 16, 8][self.bundle.shape_dim().clamp(1, 3) - 1];
+        let samples: Vec<(Vec<f64>, usize)> = shape_grid(&self.bundle.space, n, 0.0)
+            .into_iter()
+            .map(|s| {
+                let r = self.bundle.geometry(&s, reference).rank_delta;
+                (s, r)
             })
             .collect();
         let mut counts = std::collections::HashMap::new();
@@ -823,24 +1097,36 @@ impl<'a> Solver<'a> {
             *counts.entry(*r).or_insert(0) += 1;
         }
         let typical = counts.into_iter().max_by_key(|(_, c)| *c).map(|(r, _)| r).unwrap_or(0);
-        samples.into_iter().filter(|(_, r)| *r != typical).map(|(s, _)| s).collect()
+        samples.into_iter().filter(|(_, r)| *r != typical).map(|(s, _)| ShapePoint(s)).collect()
     }
 
-    /// Regularity of the lift over S (minimum, and where). At rest, the unactuated equations at shape
-    /// s read b(s) · f = 0, with b = (momentum Jacobian · X) the balance direction and f the
-    /// specific force of the flat output (|f| = |g| in the plane for two translations; f = a u - g
-    /// for one). Regularity(s) = |b'(s) · f*| / (|b| |f*|) at the solution f*: for two translations
-    /// the rate at which the balance direction turns with the shape (rad/rad), which for the aerial
-    /// manipulator is d(output angle)/dψ. A sign change over S means a singular lift (0).
-    pub fn regularity(&self, mesh: &Mesh, reference: usize, winding: i32, w: &[f64]) -> (f64, f64) {
-        let b = self.bundle;
+    /// Regularity of the lift over S (minimum, and where).
+    ///
+    /// d = 1: at rest, the unactuated equations at shape s read b(s) · f = 0, with b = (momentum
+    /// Jacobian · X) the balance direction and f the specific force of the flat output (|f| = |g|
+    /// in the plane for two translations; f = a u - g for one). Regularity(s) = |b'(s) · f*| /
+    /// (|b| |f*|) at the solution f*: for two translations the rate at which the balance
+    /// direction turns with the shape (rad/rad), which for the aerial manipulator is d(output
+    /// angle)/dψ. A sign change over S means a singular lift (0).
+    ///
+    /// d > 1: at rest, the d unactuated equations read c_i(s) · v = 0, with c_i the momentum of the
+    /// unactuated field X_i in the Lie algebra (generatorsᵀ M X_i) and v the flat output's specific
+    /// acceleration (translation part a − g, rotation part); v* spans their solutions at s (needs
+    /// d < dim G). Regularity(s) = the smallest singular value of ∂e/∂s, e_i = c_i · v* / (|c_i| |v*|),
+    /// with the configuration moving along the section; a sign change of det ∂e/∂s between grid
+    /// neighbours means a singular lift (0).
+    pub fn regularity(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (f64, Vec<f64>) {
+        if self.bundle.shape_dim() > 1 {
+            return self.regularity_nd(mesh, reference, winding, w);
+        }
+        let m1 = &mesh.factors()[0];
         // Eight samples per element (the section's own resolution), at least 64.
-        let n = (8 * mesh.elements).clamp(64, 4096);
+        let n = (8 * m1.elements).clamp(64, 4096);
         let mut min = (f64::INFINITY, 0.0);
         let mut prev: Option<(f64, f64)> = None;
         let mut first: Option<(f64, f64)> = None;
         for i in 0..n {
-            let s = mesh.lower() + mesh.length() * (i as f64 + 0.5) / n as f64;
+            let s = m1.lower() + m1.length() * (i as f64 + 0.5) / n as f64;
             let Some(rate) = self.balance_rate(mesh, reference, winding, w, s) else { continue };
             if rate.abs() < min.0 {
                 min = (rate.abs(), s);
@@ -849,26 +1135,26 @@ impl<'a> Solver<'a> {
                 && pr * rate < 0.0
             {
                 let z = ps + (s - ps) * pr / (pr - rate);
-                return (0.0, z);
+                return (0.0, vec![z]);
             }
             if first.is_none() {
                 first = Some((s, rate));
             }
             prev = Some((s, rate));
         }
-        if let (Some((_, fr)), Some((_, lr)), ShapeDomain::Circle) = (first, prev, b.domain)
+        if let (Some((_, fr)), Some((_, lr)), ShapeDomain::Circle) = (first, prev, m1.domain)
             && fr * lr < 0.0
         {
-            return (0.0, 0.0);
+            return (0.0, vec![0.0]);
         }
-        if min.0.is_finite() { min } else { (0.0, 0.0) }
+        if min.0.is_finite() { (min.0, vec![min.1]) } else { (0.0, vec![0.0]) }
     }
 
-    fn balance_rate(&self, mesh: &Mesh, reference: usize, winding: i32, w: &[f64], s: f64) -> Option<f64> {
+    fn balance_rate(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], s: f64) -> Option<f64> {
         let b = self.bundle;
-        let sd = crate::real::variable(s);
-        let phi = transition(&b.group, mesh, w, winding, sd);
-        let q1 = b.configuration_at(sd, &phi, reference);
+        let sd = [crate::real::variable(s)];
+        let phi = transition(&b.group, mesh, w, winding, &sd);
+        let q1 = b.configuration_at(&sd, &phi, reference);
         let q1r: Vec<f64> = q1.iter().map(|x| x.re).collect();
         let col = ukernel_column(&b.input_matrix(&q1r));
         let f = b.input_matrix(&q1);
@@ -903,14 +1189,133 @@ impl<'a> Solver<'a> {
         Some((bd[0] * fstar[0] + bd[1] * fstar[1]) / (nb * nf))
     }
 
+    /// The momenta c_i(s) = generatorsᵀ M X_i of the unactuated fields (rows), at the section's
+    /// configuration over s, with X_i the projector's columns `cols` (chosen once per point).
+    fn unactuated_momenta(
+        &self,
+        mesh: &TensorMesh,
+        reference: usize,
+        winding: &Winding,
+        w: &[f64],
+        s: &[f64],
+        cols: Option<&[usize]>,
+    ) -> (DMatrix<f64>, Vec<usize>) {
+        let b = self.bundle;
+        let phi = transition(&b.group, mesh, w, winding, s);
+        let q = b.configuration_at(s, &phi, reference);
+        let mut kin = b.model.kinematics(&q);
+        let n = b.nq();
+        let mut mm = DMatrix::zeros(n, n);
+        b.model.mass_matrix_into(&mut kin, &mut mm);
+        let f = b.input_matrix_at(&kin);
+        let cols = cols.map(|c| c.to_vec()).unwrap_or_else(|| ukernel_columns(&f, b.shape_dim()));
+        let p = kernel_projector(&f);
+        let gens = b.generators(&q);
+        let mg = gens.transpose() * mm;
+        let mut c = DMatrix::zeros(cols.len(), b.group.dim());
+        for (i, &col) in cols.iter().enumerate() {
+            let ci = &mg * p.column(col);
+            c.row_mut(i).copy_from(&ci.transpose());
+        }
+        (c, cols)
+    }
+
+    /// σ_min and det of the normalized static Jacobian ∂e/∂s at s (see [`Self::regularity`]).
+    fn static_jacobian(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], s: &[f64]) -> Option<(f64, f64)> {
+        let d = s.len();
+        let (c, cols) = self.unactuated_momenta(mesh, reference, winding, w, s, None);
+        if d >= c.ncols() {
+            return None;
+        }
+        let svd = c.clone().svd(false, true);
+        let vt = svd.v_t?;
+        // The right singular vector of the smallest singular value (nalgebra sorts them descending
+        // for full rank; pick by value to be safe).
+        let (imin, _) = svd.singular_values.iter().enumerate().fold((0, f64::INFINITY), |a, (i, v)| if *v < a.1 { (i, *v) } else { a });
+        let vstar = if c.ncols() > svd.singular_values.len() {
+            // Wide C: the null space is orthogonal to every row of Vᵀ.
+            let mut v = nalgebra::DVector::from_fn(c.ncols(), |k, _| ((k * 7 + 3) % 5) as f64 + 1.0);
+            for r in 0..vt.nrows() {
+                let row = vt.row(r).transpose();
+                v -= &row * row.dot(&v);
+            }
+            v
+        } else {
+            vt.row(imin).transpose()
+        };
+        let nv = vstar.norm();
+        if nv < 1e-9 {
+            return None;
+        }
+        let e = |c: &DMatrix<f64>| -> Option<Vec<f64>> {
+            (0..d)
+                .map(|i| {
+                    let row = c.row(i);
+                    let nr = row.norm();
+                    (nr > 1e-12).then(|| row.transpose().dot(&vstar) / (nr * nv))
+                })
+                .collect()
+        };
+        let mut jac = DMatrix::zeros(d, d);
+        for j in 0..d {
+            let h = 1e-5;
+            let (mut sp, mut sm) = (s.to_vec(), s.to_vec());
+            sp[j] += h;
+            sm[j] -= h;
+            let ep = e(&self.unactuated_momenta(mesh, reference, winding, w, &sp, Some(&cols)).0)?;
+            let em = e(&self.unactuated_momenta(mesh, reference, winding, w, &sm, Some(&cols)).0)?;
+            for i in 0..d {
+                jac[(i, j)] = (ep[i] - em[i]) / (2.0 * h);
+            }
+        }
+        let det = jac.determinant();
+        let smin = jac.singular_values().iter().fold(f64::INFINITY, |a, b| a.min(*b));
+        Some((smin, det))
+    }
+
+    /// [`Self::regularity`] for d > 1, on the grid of [`Self::sample_grid`].
+    fn regularity_nd(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (f64, Vec<f64>) {
+        let m = mesh.factors()[0].elements;
+        let grid = self.sample_grid(m);
+        let d = self.bundle.shape_dim();
+        let n = (grid.len() as f64).powf(1.0 / d as f64).round() as usize;
+        let vals: Vec<Option<(f64, f64)>> = grid.iter().map(|s| self.static_jacobian(mesh, reference, winding, w, s)).collect();
+        let mut min = (f64::INFINITY, vec![0.0; d]);
+        for (k, (s, v)) in grid.iter().zip(&vals).enumerate() {
+            let Some((smin, det)) = v else { continue };
+            if *smin < min.0 {
+                min = (*smin, s.clone());
+            }
+            // Neighbours along each coordinate (wrapping on circles).
+            let mut stride = 1;
+            for r in 0..d {
+                let i = (k / stride) % n;
+                let next = if i + 1 < n {
+                    Some(k + stride)
+                } else if self.bundle.space.factors()[r] == ShapeDomain::Circle {
+                    Some(k + stride - n * stride)
+                } else {
+                    None
+                };
+                if let Some(Some((_, det2))) = next.map(|j| vals[j])
+                    && det * det2 < 0.0
+                {
+                    return (0.0, s.clone());
+                }
+                stride *= n;
+            }
+        }
+        if min.0.is_finite() { min } else { (0.0, vec![0.0; d]) }
+    }
+
     /// The gauge h (y = g φ⁻¹ h): pinned by the user, or the default of pitfall 9 made intrinsic:
     /// flat-output origin at the √G-weighted mean of the COM over S, and zero mean rotation relative
     /// to the link whose orientation varies least (without winding) relative to the flat output.
-    fn gauge(&self, mesh: &Mesh, quads: &[QuadPoint], reference: usize, winding: i32, w: &[f64]) -> Result<Planar<f64>> {
+    fn gauge(&self, mesh: &TensorMesh, points: &Points, reference: usize, winding: &Winding, w: &[f64]) -> Result<Planar<f64>> {
         let b = self.bundle;
         let group = b.group;
         if let Gauge::Pinned { shape, position, angle } = &self.options.gauge {
-            let phi = transition(&group, mesh, w, winding, *shape);
+            let phi = transition(&group, mesh, w, winding, &[*shape]);
             let p = group.project(&Planar { angle: *angle, t: [position[0], position[2]] });
             return Ok(phi.compose(&p));
         }
@@ -919,10 +1324,10 @@ impl<'a> Solver<'a> {
         let nl = b.model.links.len();
         let mut angles: Vec<Vec<f64>> = vec![Vec::new(); nl];
         let mut weights = Vec::new();
-        for qp in quads {
-            let wt = qp.sqrt_g_weight;
-            let phi = transition(&group, mesh, w, winding, qp.s);
-            let q1 = b.configuration_at(qp.s, &phi, reference);
+        for qp in &points.quads {
+            let wt = qp.volume_weight;
+            let phi = transition(&group, mesh, w, winding, &qp.s);
+            let q1 = b.configuration_at(&qp.s, &phi, reference);
             let kin = b.model.kinematics(&q1);
             let cm = b.model.com(&kin);
             com[0] += wt * cm.x;
@@ -938,10 +1343,21 @@ impl<'a> Solver<'a> {
         }
         let t = [com[0] / wsum, com[1] / wsum];
         let mut angle = 0.0;
+        let one_dim = b.shape_dim() == 1;
         if group.has_rotation() {
             let mut best = (f64::INFINITY, 0.0);
             for l in 0..nl {
                 if b.model.links[l].mass <= 0.0 {
+                    continue;
+                }
+                if !one_dim {
+                    // Circular mean and variance (a link that winds relative to the flat output
+                    // has a near-zero mean resultant, so the largest variance).
+                    let (sn, cs) = angles[l].iter().zip(&weights).fold((0.0, 0.0), |(sn, cs), (a, w)| (sn + w * a.sin(), cs + w * a.cos()));
+                    let r = (sn * sn + cs * cs).sqrt() / wsum;
+                    if r > 0.5 && 1.0 - r < best.0 {
+                        best = (1.0 - r, sn.atan2(cs));
+                    }
                     continue;
                 }
                 // unwrap and reject winding
@@ -955,7 +1371,7 @@ impl<'a> Solver<'a> {
                 }
                 let closing = crate::real::wrap_angle(angles[l][0] - prev);
                 let total = acc + closing - un[0];
-                if b.domain == ShapeDomain::Circle && total.abs() > 1.0 {
+                if b.space.factors()[0] == ShapeDomain::Circle && total.abs() > 1.0 {
                     continue;
                 }
                 let mean = un.iter().zip(&weights).map(|(a, w)| a * w).sum::<f64>() / wsum;
@@ -969,9 +1385,6 @@ impl<'a> Solver<'a> {
         Ok(group.project(&Planar { angle, t }))
     }
 }
-
-/// (s, weight, element) of one quadrature point, as [`Mesh::quadrature_points`] gives them.
-type QuadratureNode = (f64, f64, usize);
 
 fn report_geometry(progress: &mut dyn FnMut(Progress), reference: String, points: usize) {
     progress(Progress::Geometry { reference, points });
@@ -1043,13 +1456,13 @@ mod tests {
         let (base, arm) = (bundle.model.link_index("base_link").unwrap(), bundle.model.link_index("arm_link").unwrap());
         for i in 0..12 {
             let s = 0.1 + std::f64::consts::TAU * i as f64 / 12.0;
-            let moved = solver.change_trivialization(&bundle.geometry(s, base), base, arm).unwrap();
-            let direct = bundle.geometry(s, arm);
+            let moved = solver.change_trivialization(&bundle.geometry(&[s], base), base, arm).unwrap();
+            let direct = bundle.geometry(&[s], arm);
             for (a, b) in [(&moved.k, &direct.k), (&moved.metric, &direct.metric), (&moved.locked_inertia, &direct.locked_inertia), (&moved.t, &direct.t)] {
                 assert!((a - b).amax() <= 1e-11 * b.amax(), "s = {s}: {a} vs {b}");
             }
             assert!((&moved.connection - &direct.connection).amax() <= 1e-11, "s = {s}");
-            assert!((moved.shape_metric - direct.shape_metric).abs() <= 1e-11 * direct.shape_metric, "s = {s}");
+            assert!((&moved.shape_metric - &direct.shape_metric).amax() <= 1e-11 * direct.shape_metric.amax(), "s = {s}");
             assert!((moved.com[0] - direct.com[0]).abs() + (moved.com[1] - direct.com[1]).abs() <= 1e-12, "s = {s}");
             assert_eq!(moved.rank_delta, direct.rank_delta);
             for (a, b) in moved.q.iter().zip(&direct.q) {

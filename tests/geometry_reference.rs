@@ -30,7 +30,7 @@ fn geometry_matches_reference_cases() {
         let b = build_bundle(&urdf, &Problem::parse(&problem).unwrap()).unwrap();
         let r = b.model.link_index(link).unwrap();
         for smp in case["geometry_reference"]["samples"].as_array().unwrap() {
-            let g = b.geometry(smp["s"].as_f64().unwrap(), r);
+            let g = b.geometry(&[smp["s"].as_f64().unwrap()], r);
             let close = |a: f64, e: &serde_json::Value, what: &str| {
                 let e = e.as_f64().unwrap();
                 assert!((a - e).abs() <= 1e-9 * (1.0 + e.abs()), "{} s={}: {what} {a} vs {e}", case["id"], smp["s"]);
@@ -48,7 +48,7 @@ fn geometry_matches_reference_cases() {
             for (k, v) in smp["local_connection_A"].as_array().unwrap().iter().enumerate() {
                 close(g.connection[k], v, "connection");
             }
-            close(g.shape_metric, &smp["shape_metric_G"], "G");
+            close(g.shape_metric[(0, 0)], &smp["shape_metric_G"], "G");
             assert_eq!(g.rank_delta as u64, smp["rank_Delta"].as_u64().unwrap(), "{} rank", case["id"]);
             mat(&g.k, &smp["K_sum_PtP"], "K");
             checked += 1;

@@ -82,7 +82,7 @@ fn rel(a: &[f64], b: &[f64]) -> f64 {
 
 fn check_round_trip(name: &str, ev: &Evaluator, flight: &Flight) {
     let b = &ev.bundle;
-    let sc = b.shape_coord;
+    let sc = b.shape_coords[0];
     let lifter = Lifter::new(ev, LiftOptions::default()).unwrap();
     let seed = flight.states[0].q[sc] + 0.2;
     // With analytic derivatives.

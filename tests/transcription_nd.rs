@@ -34,8 +34,8 @@ fn quads_1d(b: &Bundle, mesh: &Mesh) -> Vec<QuadPoint> {
     mesh.quadrature_points(P)
         .into_iter()
         .map(|(s, c, element)| {
-            let geo = b.geometry(s, reference(b));
-            let sg = geo.shape_metric.sqrt();
+            let geo = b.geometry(&[s], reference(b));
+            let sg = geo.shape_metric[(0, 0)].sqrt();
             let cost_connection = geo.connection.iter().cloned().collect();
             QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
         })
@@ -48,9 +48,9 @@ fn quads_nd(b: &Bundle, mesh: &impl Basis) -> Vec<ShapeQuadPoint> {
     mesh.quadrature(P)
         .iter()
         .map(|q| {
-            let geo = b.geometry(q.s[0], reference(b));
+            let geo = b.geometry(&q.s[..1], reference(b));
             let mut g = DMatrix::identity(d, d);
-            g[(0, 0)] = geo.shape_metric;
+            g[(0, 0)] = geo.shape_metric[(0, 0)];
             // K over (s¹, …, s^d, 𝔤): the 1-D K on (s¹, 𝔤), zero along the trivial directions.
             let mut k = DMatrix::zeros(d + dim, d + dim);
             let at = |i: usize| if i == 0 { 0 } else { i + d - 1 };
@@ -111,7 +111,7 @@ fn to_coefficients(x: &[f64], at: &[usize], coefficients: usize) -> Vec<f64> {
 #[test]
 fn one_dimensional_models_and_functionals_are_the_1d_transcriptions() {
     for (name, b, winding) in [("aerial manipulator", am_bundle(), 0), ("aerial manipulator", am_bundle(), 1), ("rocket", rocket_bundle(), 1)] {
-        let mesh = Mesh::new(b.domain, 8);
+        let mesh = Mesh::new(b.space.factors()[0], 8);
         let q1 = quads_1d(&b, &mesh);
         let t1 = Transcription::new(b.group, &mesh, &q1, TAU).unwrap();
         let (nc, dim) = (t1.coefficients(), b.group.dim());
@@ -165,13 +165,13 @@ fn a_1d_problem_embedded_as_2d_with_a_trivial_second_factor_has_the_same_answer(
         let dim = b.group.dim();
         let o0 = omega0(&b.group, winding);
         // 1-D.
-        let mesh = Mesh::new(b.domain, 8);
+        let mesh = Mesh::new(b.space.factors()[0], 8);
         let q1 = quads_1d(&b, &mesh);
         let t1 = Transcription::new(b.group, &mesh, &q1, TAU).unwrap();
         let (w1, it1) = relinearize(t1.coefficients(), |w| t1.step(&t1.models(w, &o0)).unwrap().delta, |w, d| t1.apply(w, d));
         let (c1, j1) = t1.functionals(&w1, &o0);
         // 2-D: S × [0, 1], the second factor trivial (its initial map velocity zero).
-        let space = ShapeSpace::new(vec![b.domain, ShapeDomain::Interval { lower: 0.0, upper: 1.0 }]).unwrap();
+        let space = ShapeSpace::new(vec![b.space.factors()[0], ShapeDomain::Interval { lower: 0.0, upper: 1.0 }]).unwrap();
         let mesh2 = TensorMesh::new(&space, &[8, m2]).unwrap();
         let q2 = quads_nd(&b, &mesh2);
         let t2 = ShapeTranscription::new(b.group, &mesh2, &q2, TAU).unwrap();

@@ -138,12 +138,15 @@ fn solve(
         println!("{o}");
     } else {
         println!(
-            "robot            {} ({} coordinates; G = {}, shape {} on {:?})",
+            "robot            {} ({} coordinates; G = {}, shape {} on {})",
             bundle.model.name,
             bundle.nq(),
             bundle.group.name(),
             bundle.shape_name(),
-            bundle.domain
+            match bundle.space.factors() {
+                [one] => format!("{one:?}"),
+                many => format!("{many:?}"),
+            }
         );
         println!("verdict          {:?}: {}", v.verdict, v.reason);
         println!("C/∫√G            {:.3e}   (0 = orthogonal to Δ)", v.constraint_residual);
