@@ -8,13 +8,13 @@
 
 use crate::bundle::Bundle;
 use crate::error::{Error, Result};
-use crate::fem::{Basis, TensorMesh};
+use crate::fem::{Basis, Mesh, TensorMesh};
 use crate::lie::{Group, Planar};
 use crate::model::urdf::{BaseRequest, FREE_FLYER_JOINTS, FreeFlyer, read};
 use crate::pose::WorldPose;
 use crate::problem::{FreeFlyerKind, Problem};
 use crate::real::Real;
-use crate::section::{Section, transition};
+use crate::section::{Section, transition, transition_on_line};
 use num_dual::Dual2_64;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -177,7 +177,8 @@ impl FlatOutputMap {
         if self.section.coefficients.len() != expect {
             return Err(Error::Map(format!("{} coefficients, expected {expect}", self.section.coefficients.len())));
         }
-        Ok(Evaluator { bundle, reference, section: self.section.clone(), mesh })
+        let line = (mesh.shape_dim() == 1).then(|| mesh.factors()[0].clone());
+        Ok(Evaluator { bundle, reference, section: self.section.clone(), mesh, line })
     }
 }
 
@@ -215,6 +216,8 @@ pub struct Evaluator {
     pub section: Section,
     /// The section's tensor mesh.
     pub mesh: TensorMesh,
+    /// Its one factor when d = 1 (evaluated without the tensor product).
+    line: Option<Mesh>,
 }
 
 impl Evaluator {
@@ -222,8 +225,10 @@ impl Evaluator {
     pub fn flat_output<T: Real>(&self, q: &[T]) -> Planar<T> {
         let b = &self.bundle;
         let g = b.link_group_component(q, self.reference);
-        let s = b.shape_of(q);
-        let phi = transition(&b.group, &self.mesh, &self.section.coefficients, &self.section.winding, &s);
+        let phi = match &self.line {
+            Some(line) => transition_on_line(&b.group, line, &self.section.coefficients, &self.section.winding, q[b.shape_coords[0]]),
+            None => transition(&b.group, &self.mesh, &self.section.coefficients, &self.section.winding, &b.shape_of(q)),
+        };
         g.compose(&phi.inverse()).compose(&self.section.gauge.cast::<T>())
     }
 
@@ -231,7 +236,10 @@ impl Evaluator {
     /// q = y h⁻¹ φ(s) · q0(s).
     pub fn configuration<T: Real>(&self, s: &[T], y: &Planar<T>) -> Vec<T> {
         let b = &self.bundle;
-        let phi = transition(&b.group, &self.mesh, &self.section.coefficients, &self.section.winding, s);
+        let phi = match &self.line {
+            Some(line) => transition_on_line(&b.group, line, &self.section.coefficients, &self.section.winding, s[0]),
+            None => transition(&b.group, &self.mesh, &self.section.coefficients, &self.section.winding, s),
+        };
         let g = y.compose(&self.section.gauge.cast::<T>().inverse()).compose(&phi);
         b.configuration_at(s, &g, self.reference)
     }

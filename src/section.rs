@@ -355,7 +355,19 @@ pub enum Progress {
 /// Transition map φ(s) = φ0(s) exp(ζ(s)) at s (d coordinates), φ0(s) = exp(Σ_i k_i s_i e_ω).
 pub fn transition<T: Real>(group: &Group, mesh: &impl Basis, w: &[f64], winding: &Winding, s: &[T]) -> Planar<T> {
     let (z, _) = mesh.eval_at(w, group.dim(), s);
-    let e = group.exp(&z);
+    wound(group, &z, winding, s)
+}
+
+/// [`transition`] on a one-dimensional mesh (the 1-D basis without the tensor product's
+/// allocations: the evaluator's path for d = 1).
+pub fn transition_on_line<T: Real>(group: &Group, mesh: &Mesh, w: &[f64], winding: &Winding, s: T) -> Planar<T> {
+    let (z, _) = mesh.eval(w, group.dim(), s);
+    wound(group, &z, winding, &[s])
+}
+
+/// φ0(s) exp(ζ) with φ0(s) = exp(Σ_i k_i s_i e_ω).
+fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Planar<T> {
+    let e = group.exp(z);
     if winding.is_zero() {
         return e;
     }
