@@ -222,7 +222,6 @@ impl<'a> Lifter<'a> {
     /// s2 t²/2 (per coordinate) and flat-output jets `y`; also q(t), and τ and F at t = 0.
     /// Coefficients k ≤ N − 3 of e are exact. (τ and F at t = 0 serve the feed-forward inputs.)
     fn residual<const N: usize>(&self, s: &[[f64; 3]], y: &[Jet<N>; 3]) -> Residual<N> {
-        let b = &self.ev.bundle;
         let sj: Vec<Jet<N>> = s
             .iter()
             .map(|s| {
@@ -238,24 +237,37 @@ impl<'a> Lifter<'a> {
             })
             .collect();
         let q = self.ev.configuration(&sj, &self.flat_element(y));
-        // τ(t) by the RNEA on the jets q(t), q̇(t) = q', q̈(t) = q'' (coefficients k ≤ N − 3 exact).
-        let qd: Vec<Jet<N>> = q.iter().map(|x| x.shift()).collect();
-        let qdd: Vec<Jet<N>> = qd.iter().map(|x| x.shift()).collect();
-        let mut data = b.model.kinematics(&q);
+        // Only coefficients k ≤ N − 3 of e are exact, so the forces run on q, q̇, q̈ truncated to
+        // them (Jet<3> for the Newton's Jet<5>, Jet<1> for the static scan's Jet<3>).
+        let (e, tau, f) = if N >= 5 { self.forces::<N, 3>(&q, s.len()) } else { self.forces::<N, 1>(&q, s.len()) };
+        Residual { e, q, tau, f }
+    }
+
+    /// The d normalized residuals e (their first M coefficients, the rest zero), and τ and F at
+    /// t = 0, from q(t): kinematics, RNEA and input matrix on q, q̇ = q′, q̈ = q″ truncated to M
+    /// coefficients (exact for e's first M when M ≤ N − 2).
+    fn forces<const N: usize, const M: usize>(&self, q: &[Jet<N>], d: usize) -> (Vec<Jet<N>>, Vec<f64>, DMatrix<f64>) {
+        let b = &self.ev.bundle;
+        let truncate = |x: &Jet<N>| Jet::<M>::new(std::array::from_fn(|k| if k < N { x.c[k] } else { 0.0 }));
+        let qm: Vec<Jet<M>> = q.iter().map(truncate).collect();
+        let qd: Vec<Jet<M>> = q.iter().map(|x| truncate(&x.shift())).collect();
+        let qdd: Vec<Jet<M>> = q.iter().map(|x| truncate(&x.shift().shift())).collect();
+        let mut data = b.model.kinematics(&qm);
         let tau = b.model.inverse_dynamics(&mut data, &qd, &qdd, &b.gravity);
         let f = b.input_matrix_at(&data);
         let tau_re: Vec<f64> = tau.iter().map(|x| x.re()).collect();
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         let tau_norm = norm(&tau_re).max(self.force_floor);
-        let e = kernel_basis(&f, s.len())
+        let e = kernel_basis(&f, d)
             .iter()
             .map(|n| {
                 let n_re: Vec<f64> = n.iter().map(|x| x.re()).collect();
                 let scale = norm(&n_re).max(1e-300) * tau_norm;
-                n.iter().zip(&tau).fold(Jet::constant(0.0), |acc, (a, b)| acc + *a * *b) / Jet::constant(scale)
+                let e = n.iter().zip(&tau).fold(Jet::<M>::constant(0.0), |acc, (a, b)| acc + *a * *b) / Jet::constant(scale);
+                Jet::new(std::array::from_fn(|k| if k < M { e.c[k] } else { 0.0 }))
             })
             .collect();
-        Residual { e, q, tau: tau_re, f: f.map(|x| x.re()) }
+        (e, tau_re, f.map(|x| x.re()))
     }
 
     /// e at (s, ṡ = 0, s̈ = 0) for the value of y, ẏ, ÿ (the static-shape residuals of the scan).
