@@ -6,10 +6,10 @@
 //!
 //! `GEOFLAT_BENCH_REPS` (default 30) sets the repetitions, `GEOFLAT_BENCH_ONLY` (one robot's
 //! name) runs one case only: with `GEOFLAT_BENCH_REPS=1` that is a small run for callgrind.
+use geoflat::io::plan::{PlanSample, complete};
 use geoflat::jet::Jet;
 use geoflat::lift::{FlatSample, Jet4, LiftOptions, Lifter};
 use geoflat::map::{FlatOutputMap, build_bundle};
-use geoflat::plan::{PlanSample, complete};
 use geoflat::problem::Problem;
 use geoflat::section::Solver;
 use nalgebra::Vector3;
@@ -32,7 +32,7 @@ fn plan(t: f64) -> FlatSample {
 /// enough for the coefficients the lift's Newton uses (q, q̇, q̈ truncated to them).
 fn spatial_aerial_manipulator<const N: usize>(reps: usize) {
     let urdf = std::fs::read_to_string("robots/spatial_aerial_manipulator.urdf").expect("run from the repository root");
-    let m = geoflat::model::urdf::read_spatial(&urdf).expect("the shipped URDF").model;
+    let m = geoflat::io::urdf::read_spatial(&urdf).expect("the shipped URDF").model;
     let g = Vector3::new(0.0, 0.0, -9.81);
     let jet = |k: usize, x: f64| Jet::<N>::new(std::array::from_fn(|i| [x, 0.3 + 0.1 * k as f64, -0.2, 0.05, 0.01][i % 5]));
     let mut q: Vec<Jet<N>> = (0..m.nq()).map(|k| jet(k, 0.1 * k as f64)).collect();

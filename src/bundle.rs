@@ -6,7 +6,7 @@
 use crate::error::{Error, Result, known_names};
 use crate::fem::ShapeSpace;
 use crate::lie::{Group, Planar};
-use crate::model::urdf::FREE_FLYER_JOINTS;
+use crate::model::FREE_FLYER_JOINTS;
 use crate::model::{Data, JointKind, Model};
 use crate::problem::{ActuatorKind, FreeFlyerKind, Problem, Symmetry, SymmetryKind};
 use crate::real::Real;

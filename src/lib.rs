@@ -1,17 +1,18 @@
 //! geoflat: automatic identification of geometric flat outputs (Welde & Kumar) from a URDF.
 //!
-//! Pipeline, one module each: [`model`] (URDF -> multibody tree; Model beside a Data workspace;
-//! kinematics, CRBA, RNEA) -> [`bundle`] (symmetry, shape space, reference trivialization,
-//! actuation) -> [`geometry`] (metric blocks, locked inertia, connection, underactuation
-//! distribution) -> [`fem`] (Hermite elements and their tensor products over shape spaces,
-//! quadrature) -> [`transcription`] (C and J over the mesh, sparse assembly; `nd` over shape spaces
-//! of dimension 1-3) -> [`qp`] (the sparse lexicographic step) -> [`section`] (re-linearization,
-//! candidates, gauge, verdict, error estimate) -> [`map`] (the flat-output map and its evaluation)
-//! -> [`lift`] (flat-output trajectory -> motion and feed-forward inputs, on Taylor jets [`jet`]),
-//! with [`lie`] (the symmetry groups), [`pose`] (world poses and twists of group elements and
-//! coordinates), [`simulate`] (RK4 on the equations of motion) to check a lift, [`spline`] (C⁴ fits
-//! of timed poses) and [`plan`] (the JSON shell of the lift). The command line (`cli/`), the ROS 2
-//! node ([`ros`]) and bags ([`bag`], [`replay`]) are thin shells around it.
+//! Pipeline, one module each: [`model`] (multibody tree; Model beside a Data workspace;
+//! kinematics, CRBA, RNEA, the configuration manifold) -> [`bundle`] (symmetry, shape space,
+//! reference trivialization, actuation) -> [`geometry`] (metric blocks, locked inertia,
+//! connection, underactuation distribution) -> [`fem`] (Hermite elements and their tensor products
+//! over shape spaces, quadrature) -> [`transcription`] (C and J over the mesh, sparse assembly) ->
+//! [`qp`] (the sparse lexicographic step) -> [`section`] (re-linearization, candidates, gauge,
+//! verdict, error estimate) -> [`map`] (the flat-output map and its evaluation) -> [`lift`]
+//! (flat-output trajectory -> motion and feed-forward inputs, on Taylor jets [`jet`]), with
+//! [`lie`] (the symmetry groups), [`pose`] (world poses and twists of group elements and
+//! coordinates), [`simulate`] (RK4 on the equations of motion) to check a lift and [`spline`] (C⁴
+//! fits of timed poses). [`io`] holds the text formats around it (URDF, the lift's JSON plans,
+//! the line protocols). The command line (`cli/`), the ROS 2 node ([`ros`]) and bags ([`bag`],
+//! [`replay`]) are thin shells; their errors are [`error::ShellError`], the core's [`Error`].
 
 // `!(x > y)` is how the numerical code says "not greater, or NaN"; index loops over several
 // parallel arrays (jets, derivatives, angles) read better than zipped iterators.
@@ -23,14 +24,13 @@ pub mod bundle;
 pub mod error;
 pub mod fem;
 pub mod geometry;
+pub mod io;
 pub mod jet;
 #[warn(missing_docs)]
 pub mod lie;
 pub mod lift;
-pub mod lines;
 pub mod map;
 pub mod model;
-pub mod plan;
 pub mod plot;
 #[warn(missing_docs)]
 pub mod pose;

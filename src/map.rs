@@ -9,8 +9,9 @@
 use crate::bundle::Bundle;
 use crate::error::{Error, Result};
 use crate::fem::{Basis, Mesh, TensorMesh};
+use crate::io::urdf::{BaseRequest, FreeFlyer, read};
 use crate::lie::{Group, Planar};
-use crate::model::urdf::{BaseRequest, FREE_FLYER_JOINTS, FreeFlyer, read};
+use crate::model::FREE_FLYER_JOINTS;
 use crate::pose::WorldPose;
 use crate::problem::{FreeFlyerKind, Problem};
 use crate::real::Real;
@@ -46,7 +47,7 @@ pub struct FlatOutputMap {
 
 /// Build the model and bundle of a robot from URDF text and a problem. A problem without `base`
 /// takes it from the URDF (a floating / planar root joint is a free-flyer, see
-/// [`crate::model::urdf`]).
+/// [`crate::io::urdf`]).
 pub fn build_bundle(urdf: &str, problem: &Problem) -> Result<Bundle> {
     let request = match (&problem.base.joints, problem.base.free_flyer) {
         (_, Some(FreeFlyerKind::Planar)) => BaseRequest::FreeFlyer(FreeFlyer::Planar),

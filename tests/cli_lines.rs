@@ -124,7 +124,7 @@ fn eval_answers_each_line_while_stdin_stays_open() {
     let a = p.ask(b"not json\n");
     assert!(a["error"].as_str().unwrap().contains("bad configuration"), "{a}");
     // A line over the limit is consumed and answered, and the stream goes on.
-    let mut long = vec![b' '; geoflat::lines::MAX_LINE + 10];
+    let mut long = vec![b' '; geoflat::io::lines::MAX_LINE + 10];
     long.push(b'\n');
     let a = p.ask(&long);
     assert!(a["error"].as_str().unwrap().contains("more than the limit"), "{a}");

@@ -7,8 +7,8 @@
 //! `GEOFLAT_FUZZ_CASES` sets the cases per target (default 48, what CI runs); e.g.
 //! `GEOFLAT_FUZZ_CASES=5000 cargo test --release --test fuzz_inputs` for a longer campaign.
 //! proptest shrinks a failure to a minimal input and prints it.
+use geoflat::io::lines::{LiftSession, eval_line, has_null, mass_matrix_line};
 use geoflat::lift::{LiftOptions, Lifter};
-use geoflat::lines::{LiftSession, eval_line, has_null, mass_matrix_line};
 use geoflat::map::FlatOutputMap;
 use geoflat::problem::Problem;
 use proptest::prelude::*;
@@ -305,7 +305,7 @@ proptest! {
         };
         let b = apply(base.as_bytes(), &ms);
         let mut out = Vec::new();
-        bounded("eval lines", || geoflat::lines::serve_lines(&mut &b[..], &mut out, |l| eval_line(&ev, l)).unwrap());
+        bounded("eval lines", || geoflat::io::lines::serve_lines(&mut &b[..], &mut out, |l| eval_line(&ev, l)).unwrap());
         for l in std::str::from_utf8(&out).unwrap().lines() {
             let v: Value = serde_json::from_str(l).unwrap();
             prop_assert!(!has_null(&v), "{}", l);
@@ -319,12 +319,12 @@ proptest! {
         static MODEL: OnceLock<geoflat::model::Model> = OnceLock::new();
         let model = MODEL.get_or_init(|| {
             let u = std::fs::read_to_string("robots/planar_aerial_manipulator.urdf").unwrap();
-            geoflat::model::urdf::parse(&u, Some(geoflat::model::urdf::FreeFlyer::Planar)).unwrap()
+            geoflat::io::urdf::parse(&u, Some(geoflat::io::urdf::FreeFlyer::Planar)).unwrap()
         });
         let base = br#"{"q": [0.1, 0.2, 0.3, 0.4], "qd": [1, 2, 3, 4], "qdd": [0, 0, 1, 0]}"#;
         let b = apply(base, &ms);
         let mut out = Vec::new();
-        bounded("mass-matrix lines", || geoflat::lines::serve_lines(&mut &b[..], &mut out, |l| mass_matrix_line(model, l)).unwrap());
+        bounded("mass-matrix lines", || geoflat::io::lines::serve_lines(&mut &b[..], &mut out, |l| mass_matrix_line(model, l)).unwrap());
         for l in std::str::from_utf8(&out).unwrap().lines() {
             let v: Value = serde_json::from_str(l).unwrap();
             prop_assert!(!has_null(&v), "{}", l);

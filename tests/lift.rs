@@ -5,10 +5,10 @@
 #![allow(clippy::needless_range_loop)] // coordinate loops index several parallel arrays
 mod common;
 use common::*;
+use geoflat::io::plan::{PlanSample, complete};
 use geoflat::jet::Jet;
 use geoflat::lift::{FlatSample, Jet4, LiftOptions, LiftedSample, Lifter};
 use geoflat::map::Evaluator;
-use geoflat::plan::{PlanSample, complete};
 use geoflat::real::Real;
 use geoflat::simulate::{Simulator, State};
 

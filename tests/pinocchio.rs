@@ -48,7 +48,7 @@ fn floating_base_matches_pinocchio() {
     for (name, urdf) in &files {
         let path = work.join(name);
         std::fs::write(&path, urdf).unwrap();
-        let m = geoflat::model::urdf::read_spatial(urdf).unwrap().model;
+        let m = geoflat::io::urdf::read_spatial(urdf).unwrap().model;
         assert_eq!(m.joints[0].kind, JointKind::Floating);
         assert_eq!((m.nq(), m.nv()), (m.nv() + 1, m.joints.iter().map(|j| j.nv).sum()));
         let joints: Vec<_> =

@@ -12,9 +12,9 @@
 mod common;
 use common::*;
 use geoflat::geometry::kernel_vector;
+use geoflat::io::urdf::{FreeFlyer, parse, read_spatial};
 use geoflat::jet::Jet;
 use geoflat::map::build_bundle;
-use geoflat::model::urdf::{FreeFlyer, parse, read_spatial};
 use geoflat::model::{Joint, JointKind, Model};
 use geoflat::problem::Problem;
 use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};

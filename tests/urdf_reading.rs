@@ -3,9 +3,9 @@
 //! message that names the element and its line.
 mod common;
 use common::*;
+use geoflat::io::urdf::{BaseRequest, FreeFlyer, parse, read};
 use geoflat::map::build_bundle;
 use geoflat::model::Model;
-use geoflat::model::urdf::{BaseRequest, FreeFlyer, parse, read};
 use geoflat::problem::Problem;
 use std::process::Command;
 

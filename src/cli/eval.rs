@@ -12,6 +12,6 @@ pub fn run(a: Args) -> Result<(), ShellError> {
     let Args { map } = a;
     let m = read_map(&map)?;
     let ev = m.evaluator()?;
-    geoflat::lines::serve_lines(&mut std::io::stdin().lock(), &mut std::io::stdout().lock(), |line| geoflat::lines::eval_line(&ev, line))?;
+    geoflat::io::lines::serve_lines(&mut std::io::stdin().lock(), &mut std::io::stdout().lock(), |line| geoflat::io::lines::eval_line(&ev, line))?;
     Ok(())
 }

@@ -42,7 +42,7 @@ pub fn run(a: Args) -> Result<(), ShellError> {
             m.section.verdict.constraint_residual
         );
     }
-    let mut session = geoflat::lines::LiftSession::new(&lifter, seed);
+    let mut session = geoflat::io::lines::LiftSession::new(&lifter, seed);
     session.serve(&mut std::io::stdin().lock(), &mut std::io::stdout().lock())?;
     if !quiet {
         let c = session.counts;

@@ -20,12 +20,12 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<(), ShellError> {
     let Args { urdf, planar_free_flyer, spatial_free_flyer } = a;
-    use geoflat::model::urdf::{BaseRequest, FreeFlyer};
+    use geoflat::io::urdf::{BaseRequest, FreeFlyer};
     let text = read(&urdf)?;
     let u = if spatial_free_flyer {
-        geoflat::model::urdf::read_spatial(&text)?
+        geoflat::io::urdf::read_spatial(&text)?
     } else {
-        geoflat::model::urdf::read(&text, if planar_free_flyer { BaseRequest::FreeFlyer(FreeFlyer::Planar) } else { BaseRequest::FromUrdf })?
+        geoflat::io::urdf::read(&text, if planar_free_flyer { BaseRequest::FreeFlyer(FreeFlyer::Planar) } else { BaseRequest::FromUrdf })?
     };
     for w in &u.warnings {
         eprintln!("geoflat: warning: {w}");
@@ -36,7 +36,7 @@ pub fn run(a: Args) -> Result<(), ShellError> {
     writeln!(out, "{}", serde_json::json!({"coordinates": names, "velocities": velocity_names(&model)}))
         .and_then(|_| out.flush())
         .map_err(|e| ShellError::Write { path: "stdout".into(), source: e })?;
-    geoflat::lines::serve_lines(&mut std::io::stdin().lock(), &mut out, |line| geoflat::lines::mass_matrix_line(&model, line))?;
+    geoflat::io::lines::serve_lines(&mut std::io::stdin().lock(), &mut out, |line| geoflat::io::lines::mass_matrix_line(&model, line))?;
     Ok(())
 }
 

@@ -26,9 +26,11 @@ pub mod jacobian;
 pub mod kinematics;
 pub mod rnea;
 mod spatial;
-pub mod urdf;
 
 pub use kinematics::{Data, axis_angle};
+
+/// Names of the planar free-flyer's virtual joints (x, z along the world axes, pitch about +y).
+pub const FREE_FLYER_JOINTS: [&str; 3] = ["free_flyer_x", "free_flyer_z", "free_flyer_pitch"];
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -205,7 +207,7 @@ impl Model {
 
     /// Coordinates of the free-flyer's x, z and pitch (None without a free-flyer).
     pub fn free_flyer_coords(&self) -> Option<[usize; 3]> {
-        let c = urdf::FREE_FLYER_JOINTS.map(|n| self.coord_of_joint(n));
+        let c = FREE_FLYER_JOINTS.map(|n| self.coord_of_joint(n));
         match c {
             [Some(x), Some(z), Some(p)] => Some([x, z, p]),
             _ => None,

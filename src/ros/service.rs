@@ -3,9 +3,9 @@
 //! Every answer is computed from one [`Served`] snapshot, so it never mixes two robots.
 
 use super::msgs::*;
+use crate::io::plan::{PlanSample, lift_plan, sequence};
 use crate::lift::{LiftOptions, Lifter};
 use crate::map::{ConfigurationInput, Evaluator, FlatOutputMap};
-use crate::plan::{PlanSample, lift_plan, sequence};
 use crate::pose::{WorldPose, WorldTwist};
 use crate::section::VerdictKind;
 use std::collections::BTreeMap;

@@ -10,10 +10,10 @@
 //! and answered as one.
 
 use crate::error::{ShellError, ShellResult};
+use crate::io::plan::{Sequencer, full_sample, lift_plan_each, lifted_json, parse_plan_text, parse_sample};
 use crate::lift::{LiftStream, Lifter};
 use crate::map::{ConfigurationInput, Evaluator};
 use crate::model::Model;
-use crate::plan::{Sequencer, full_sample, lift_plan_each, lifted_json, parse_plan_text, parse_sample};
 use serde_json::{Value, json};
 use std::io::{BufRead, Write};
 

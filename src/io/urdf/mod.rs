@@ -12,8 +12,8 @@
 
 pub mod xml;
 
-use super::{Joint, JointKind, Link, Model, rpy_to_matrix};
 use crate::error::{Error, Result, known_names};
+use crate::model::{Joint, JointKind, Link, Model, rpy_to_matrix};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::collections::{HashMap, VecDeque};
 use xml::{RawJoint, RawJointKind, RawLink, RawRobot};
@@ -41,8 +41,7 @@ pub enum BaseRequest {
     FromUrdf,
 }
 
-/// Names of the planar free-flyer's virtual joints.
-pub const FREE_FLYER_JOINTS: [&str; 3] = ["free_flyer_x", "free_flyer_z", "free_flyer_pitch"];
+pub use crate::model::FREE_FLYER_JOINTS;
 
 /// A model read from a URDF, with what was decided about its base and what was noticed on the
 /// way.
