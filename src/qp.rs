@@ -279,7 +279,7 @@ impl StepSolver {
         if d.len() != nnz || a.len() != nnz || e.len() != p.n || b.len() != p.n {
             return Err(Error::Numerical("QP step: matrix and pattern sizes differ".into()));
         }
-        if d.iter().chain(e).chain(a).chain(b).any(|x| !x.is_finite()) {
+        if ![d, e, a, b].iter().all(|v| v.iter().all(|x| x.is_finite())) {
             return Err(Error::Numerical("the QP has non-finite entries (singular geometry on the mesh?)".into()));
         }
         let dmax = p.diagonal().map(|k| d[k]).fold(0.0, f64::max);

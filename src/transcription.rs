@@ -330,42 +330,74 @@ fn mul2<T: Real>(a: &Mat2<T>, b: &Mat2<T>) -> Mat2<T> {
 /// Ad_{exp(−ζ)} (0, 0, k)): Ω is linear in v, v′ and w′, and one dual pass in w gives ∂A/∂w, ∂B/∂w.
 #[allow(clippy::type_complexity)]
 fn se2_omega_jacobian(z: [f64; 3], dz: [f64; 3], winding_rate: f64) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM]) {
-    let w = Dual64::new(z[2], 1.0);
-    let (v, dv, w1) = ([z[0], z[1]], [dz[0], dz[1]], dz[2]);
-    let (s1, s2, d1, d2) = vcoef(w);
-    let (sn, cs) = nalgebra::ComplexField::sin_cos(w);
-    // V = s₁ I + s₂ J with J (a, b) = (b, −a); R(−w) as Planar::rotate by −w.
-    let vm = [[s1, s2], [-s2, s1]];
-    let dvm = [[d1, d2], [-d2, d1]];
-    let r = [[cs, -sn], [sn, cs]];
-    let nm = [[sn, cs], [-cs, sn]];
-    let b = mul2(&r, &vm);
-    let rdv = mul2(&r, &dvm);
-    let nv = mul2(&nm, &vm);
-    let (w1d, kd) = (Dual64::from(w1), Dual64::from(winding_rate));
-    let a: Mat2<Dual64> =
-        [[rdv[0][0] * w1d + nv[0][0] * kd, rdv[0][1] * w1d + nv[0][1] * kd], [rdv[1][0] * w1d + nv[1][0] * kd, rdv[1][1] * w1d + nv[1][1] * kd]];
-    let mut om = [0.0; MAX_DIM];
-    let mut jz = [[0.0; MAX_DIM]; MAX_DIM];
-    let mut jdz = [[0.0; MAX_DIM]; MAX_DIM];
-    for i in 0..2 {
-        om[i] = a[i][0].re * v[0] + a[i][1].re * v[1] + b[i][0].re * dv[0] + b[i][1].re * dv[1];
-        for j in 0..2 {
-            jz[i][j] = a[i][j].re;
-            jdz[i][j] = b[i][j].re;
-        }
-        jz[i][2] = a[i][0].eps * v[0] + a[i][1].eps * v[1] + b[i][0].eps * dv[0] + b[i][1].eps * dv[1];
-        jdz[i][2] = rdv[i][0].re * v[0] + rdv[i][1].re * v[1];
+    Se2At::new(z[2]).omega_jacobian([z[0], z[1]], dz, winding_rate)
+}
+
+/// The parts of [`se2_omega_jacobian`] that depend on w = ζ₃ alone (as duals in w): R(−w) V(w),
+/// R(−w) V′(w) and N(w) V(w), shared by the shape directions of one point.
+pub(crate) struct Se2At {
+    b: Mat2<Dual64>,
+    rdv: Mat2<Dual64>,
+    nv: Mat2<Dual64>,
+}
+
+impl Se2At {
+    pub(crate) fn new(w: f64) -> Se2At {
+        let (sn, cs) = w.sin_cos();
+        // vcoef and its w-derivatives from one sin_cos: (sin w / w)′ = d₁, ((1 − cos w)/w)′ = d₂,
+        // d₁′ = (−sin w − 2 d₁)/w, d₂′ = (cos w − 2 d₂)/w; the series (as duals) near 0.
+        let (s1, s2, d1, d2) = if w.abs() < 1e-2 {
+            vcoef(Dual64::new(w, 1.0))
+        } else {
+            let (s1, s2) = (sn / w, (1.0 - cs) / w);
+            let (d1, d2) = ((cs - s1) / w, (sn - s2) / w);
+            let d = Dual64::new;
+            (d(s1, d1), d(s2, d2), d(d1, (-sn - 2.0 * d1) / w), d(d2, (cs - 2.0 * d2) / w))
+        };
+        let (sn, cs) = (Dual64::new(sn, cs), Dual64::new(cs, -sn));
+        // V = s₁ I + s₂ J with J (a, b) = (b, −a); R(−w) as Planar::rotate by −w.
+        let vm = [[s1, s2], [-s2, s1]];
+        let dvm = [[d1, d2], [-d2, d1]];
+        let r = [[cs, -sn], [sn, cs]];
+        let nm = [[sn, cs], [-cs, sn]];
+        Se2At { b: mul2(&r, &vm), rdv: mul2(&r, &dvm), nv: mul2(&nm, &vm) }
     }
-    om[2] = w1 + winding_rate;
-    jdz[2][2] = 1.0;
-    (om, jz, jdz)
+
+    /// Ω and its Jacobians at v = (ζ₁, ζ₂), ζ′ = `dz` and winding rate k.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn omega_jacobian(
+        &self,
+        v: [f64; 2],
+        dz: [f64; 3],
+        winding_rate: f64,
+    ) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM]) {
+        let (b, rdv, nv) = (&self.b, &self.rdv, &self.nv);
+        let (dv, w1, k) = ([dz[0], dz[1]], dz[2], winding_rate);
+        let mut om = [0.0; MAX_DIM];
+        let mut jz = [[0.0; MAX_DIM]; MAX_DIM];
+        let mut jdz = [[0.0; MAX_DIM]; MAX_DIM];
+        for i in 0..2 {
+            // A = w′ R(−w) V′(w) + k N(w) V(w), value and w-derivative.
+            let a = |j: usize| (rdv[i][j].re * w1 + nv[i][j].re * k, rdv[i][j].eps * w1 + nv[i][j].eps * k);
+            let (a0, a1) = (a(0), a(1));
+            om[i] = a0.0 * v[0] + a1.0 * v[1] + b[i][0].re * dv[0] + b[i][1].re * dv[1];
+            jz[i][0] = a0.0;
+            jz[i][1] = a1.0;
+            jdz[i][0] = b[i][0].re;
+            jdz[i][1] = b[i][1].re;
+            jz[i][2] = a0.1 * v[0] + a1.1 * v[1] + b[i][0].eps * dv[0] + b[i][1].eps * dv[1];
+            jdz[i][2] = rdv[i][0].re * v[0] + rdv[i][1].re * v[1];
+        }
+        om[2] = w1 + k;
+        jdz[2][2] = 1.0;
+        (om, jz, jdz)
+    }
 }
 
 /// [`Group::omega`] for SE(2) on fixed-size arrays (no allocation; the element kernels call it
 /// once per quadrature point and step): Ω = Ad_{exp(−ζ)} Ω0 + exp(ζ)⁻¹ (exp ζ)′ with Ω0 =
 /// (0, 0, `winding_rate`) and exp(ζ) = (ζ₃, V(ζ₃) (ζ₁, ζ₂)), V = s₁ I + s₂ J.
-fn se2_omega<T: Real>(z: [T; 3], dz: [T; 3], winding_rate: f64) -> [T; 3] {
+pub(crate) fn se2_omega<T: Real>(z: [T; 3], dz: [T; 3], winding_rate: f64) -> [T; 3] {
     let (s1, s2, d1, d2) = vcoef(z[2]);
     let (v, dv, w1) = ([z[0], z[1]], [dz[0], dz[1]], dz[2]);
     let (jv, jdv) = ([v[1], -v[0]], [dv[1], -dv[0]]);

@@ -253,16 +253,18 @@ fn models_are_the_taylor_expansions_of_c_and_j_in_two_and_three_dimensions() {
             let w: Vec<f64> = (0..tr.coefficients()).map(|i| if i < dim { 0.0 } else { 0.3 * rng.next() }).collect();
             let models = tr.models(&w, &o0);
             let n = tr.coefficients() - dim;
-            let shifted = |i: usize, h: f64| {
+            // Coefficient c moves unknown tr.unknown(c) (the order is the transcription's).
+            let shifted = |c: usize, h: f64| {
                 let mut v = w.clone();
-                v[dim + i] += h;
+                v[c] += h;
                 tr.functionals(&v, &o0)
             };
             let h = 1e-6;
             let (mut ge, mut gb) = (0.0f64, 0.0f64);
-            for i in 0..n {
-                let (cp, jp) = shifted(i, h);
-                let (cm, jm) = shifted(i, -h);
+            for c in dim..tr.coefficients() {
+                let i = tr.unknown(c).unwrap();
+                let (cp, jp) = shifted(c, h);
+                let (cm, jm) = shifted(c, -h);
                 ge = ge.max(((cp - cm) / (2.0 * h) - models.e[i]).abs());
                 gb = gb.max(((jp - jm) / (2.0 * h) - models.b[i]).abs());
             }
@@ -270,9 +272,7 @@ fn models_are_the_taylor_expansions_of_c_and_j_in_two_and_three_dimensions() {
             assert!(ge <= 1e-6 * se && gb <= 1e-6 * sb, "d = {d}, {group:?}: gradients off by {ge:e} (of {se:e}), {gb:e} (of {sb:e})");
             let delta: Vec<f64> = (0..n).map(|_| 1e-3 * rng.next()).collect();
             let mut moved = w.clone();
-            for (i, x) in delta.iter().enumerate() {
-                moved[dim + i] += x;
-            }
+            tr.apply(&mut moved, &delta);
             let ((c0, j0), (c1, j1)) = (tr.functionals(&w, &o0), tr.functionals(&moved, &o0));
             let dot = |g: &[f64]| g.iter().zip(&delta).map(|(a, b)| a * b).sum::<f64>();
             let rc = c1 - c0 - dot(&models.e) - 0.5 * quadratic(&tr, &models.d, &delta);

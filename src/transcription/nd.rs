@@ -11,7 +11,7 @@
 //! Parametrization and gauge as there: φ = φ0 · exp(ζ), ζ with `dim G` coefficients per scalar dof,
 //! the first node's values fixed; φ0 has the constant body velocity `o0[i]` along ∂_i.
 
-use super::{Models, QuadPoint, omega_jacobian, scatter_element};
+use super::{Models, QuadPoint};
 use crate::error::{Error, Result};
 use crate::fem::{Basis, LocalBasis, MAX_SHAPE_DIM, QuadraturePoint};
 use crate::lie::Group;
@@ -89,7 +89,54 @@ impl ShapeQuadPoint {
     }
 }
 
+/// Fixed-size geometry of one point (d ≤ 3, dim G ≤ 3), laid out once by [`ShapeTranscription::new`].
+#[derive(Clone, Copy, Debug, Default)]
+struct Point {
+    /// 2 W (d × d).
+    w2: [[f64; 3]; 3],
+    /// K_{s_i s_j}.
+    kss: [[f64; 3]; 3],
+    /// K_{g_a s_j} at `kgs[j][a]`.
+    kgs: [[f64; 3]; 3],
+    /// K_{s_i g_a} at `ksg[i][a]`.
+    ksg: [[f64; 3]; 3],
+    /// K_{g_a g_b}.
+    kgg: [[f64; 3]; 3],
+    /// 𝕀.
+    li: [[f64; 3]; 3],
+    /// 𝔸(∂_j)^a at `conn[j][a]`.
+    conn: [[f64; 3]; 3],
+}
+
+impl Point {
+    fn new(q: &ShapeQuadPoint, d: usize, dim: usize) -> Point {
+        let mut p = Point::default();
+        for i in 0..d {
+            for j in 0..d {
+                p.w2[i][j] = 2.0 * q.weight[(i, j)];
+                p.kss[i][j] = q.k[(i, j)];
+            }
+            for a in 0..dim {
+                p.kgs[i][a] = q.k[(d + a, i)];
+                p.ksg[i][a] = q.k[(i, d + a)];
+                p.conn[i][a] = q.cost_connection[(a, i)];
+            }
+        }
+        for a in 0..dim {
+            for b in 0..dim {
+                p.kgg[a][b] = q.k[(d + a, d + b)];
+                p.li[a][b] = q.locked_inertia[(a, b)];
+            }
+        }
+        p
+    }
+}
+
 /// The transcription of one mesh of a d-dimensional shape space and one reference trivialization.
+///
+/// The step's unknowns are the free coefficients in an order of this transcription's choosing
+/// (banded where it can be, see [`Self::unknown`]); [`Self::apply`] maps a step back onto the
+/// coefficients.
 pub struct ShapeTranscription<'q> {
     group: Group,
     quads: &'q [ShapeQuadPoint],
@@ -97,21 +144,107 @@ pub struct ShapeTranscription<'q> {
     dim: usize,
     /// d.
     shape_dim: usize,
-    scalar_dofs: usize,
     /// Local functions per element (6^d).
     local: usize,
-    /// Unknowns per element, local index i·dim + k -> reduced global index (None: fixed by the gauge).
-    cliques: Vec<Vec<Option<usize>>>,
-    /// Per element: value positions of (local i, local j), usize::MAX where not stored.
-    scatter: Vec<Vec<usize>>,
+    /// Coefficient -> reduced unknown (None: fixed by the gauge).
+    unknown: Vec<Option<usize>>,
+    /// Scalar dofs of each element in local order: dofs[e * local..(e + 1) * local].
+    dofs: Vec<usize>,
+    /// Per element, the stored entries of its local Hessians: (position lo · l + hi in the
+    /// row-major l × l upper triangle, position in the pattern's values), l = local · dim G.
+    hessian_scatter: Vec<(usize, usize)>,
+    /// hessian_scatter[hessian_start[e]..hessian_start[e + 1]] belong to element e.
+    hessian_start: Vec<usize>,
+    /// Per element, (local index, reduced unknown) of its free local coefficients.
+    gradient_scatter: Vec<(usize, usize)>,
+    gradient_start: Vec<usize>,
+    /// Per element, the local upper-triangle Hessian entries and local gradient entries that are
+    /// not scattered (fixed unknowns), to be zeroed after the element: `unread[unread_start[e]..]`,
+    /// Hessian positions, then gradient ones offset by l · l.
+    unread: Vec<usize>,
+    unread_start: Vec<usize>,
     /// Quadrature points per element: quads[element_start[e]..element_start[e + 1]].
     element_start: Vec<usize>,
+    /// The points' geometry as fixed-size blocks.
+    points: Vec<Point>,
+    /// Per point: values, then ∂_0, …, ∂_{d−1} of the local functions ((1 + d) · local numbers).
+    basis: Vec<f64>,
     solver: StepSolver,
 }
 
+/// Whether the unknowns of scalar dof `dof` come after all others: see [`unknown_order`].
+type Late = Vec<bool>;
+
+/// Coefficient → reduced unknown for the scalar dofs in `late` numbered last (each dof's `dim`
+/// coefficients consecutive, dof order otherwise kept); the first `dim` coefficients (the first
+/// node's values) are fixed by the gauge.
+fn numbering(late: &Late, dim: usize) -> Vec<Option<usize>> {
+    let mut unknown = vec![None; late.len() * dim];
+    let mut next = 0;
+    for pass in [false, true] {
+        for (dof, &l) in late.iter().enumerate() {
+            if l != pass {
+                continue;
+            }
+            for k in 0..dim {
+                let c = dof * dim + k;
+                if c >= dim {
+                    unknown[c] = Some(next);
+                    next += 1;
+                }
+            }
+        }
+    }
+    unknown
+}
+
+/// Envelope size (Σ over rows of the lower triangle of row − first column + 1) of the step's
+/// matrix under `unknown`, for element cliques `dofs` (`local` per element).
+fn envelope_size(unknown: &[Option<usize>], dofs: &[usize], local: usize, dim: usize) -> usize {
+    let n = unknown.iter().flatten().count();
+    let mut first: Vec<usize> = (0..n).collect();
+    for clique in dofs.chunks(local) {
+        let ids = || clique.iter().flat_map(|&dof| (0..dim).filter_map(move |k| unknown[dof * dim + k]));
+        let Some(lo) = ids().min() else { continue };
+        for i in ids() {
+            first[i] = first[i].min(lo);
+        }
+    }
+    first.iter().enumerate().map(|(i, f)| i + 1 - f).sum()
+}
+
+/// The order of the step's unknowns: coefficient order, or, where that has a smaller envelope,
+/// with the dofs whose elements span more than half of the element numbering numbered last. On a
+/// circle factor that is the slowest coordinate these are the first node (slice)'s, shared by the
+/// first and the last elements: the step's matrix is then banded with a narrow border, whose
+/// envelope is O(n · band), where coefficient order couples the wrap across the whole matrix.
+fn unknown_order(dofs: &[usize], local: usize, scalar_dofs: usize, dim: usize) -> Vec<Option<usize>> {
+    let elements = dofs.len() / local;
+    let (mut lo, mut hi) = (vec![usize::MAX; scalar_dofs], vec![0; scalar_dofs]);
+    for (e, clique) in dofs.chunks(local).enumerate() {
+        for &dof in clique {
+            lo[dof] = lo[dof].min(e);
+            hi[dof] = hi[dof].max(e);
+        }
+    }
+    let late: Late = (0..scalar_dofs).map(|i| lo[i] <= hi[i] && hi[i] - lo[i] > elements / 2).collect();
+    let natural = numbering(&vec![false; scalar_dofs], dim);
+    if elements <= 2 || !late.iter().any(|&l| l) {
+        return natural;
+    }
+    let wrapped = numbering(&late, dim);
+    if envelope_size(&wrapped, dofs, local, dim) < envelope_size(&natural, dofs, local, dim) { wrapped } else { natural }
+}
+
 impl<'q> ShapeTranscription<'q> {
-    /// `quads` in element order (as [`Basis::quadrature`] gives them), `null_tolerance` the τ of the step.
+    /// `quads` in element order (as [`Basis::quadrature`] gives them, each with its element's
+    /// basis), `null_tolerance` the τ of the step.
     pub fn new(group: Group, basis: &impl Basis, quads: &'q [ShapeQuadPoint], null_tolerance: f64) -> Result<ShapeTranscription<'q>> {
+        Self::with_order(group, basis, quads, null_tolerance, true)
+    }
+
+    /// [`Self::new`]; `banded`: choose the unknowns' order (else coefficient order).
+    fn with_order(group: Group, basis: &impl Basis, quads: &'q [ShapeQuadPoint], null_tolerance: f64, banded: bool) -> Result<ShapeTranscription<'q>> {
         let dim = group.dim();
         let shape_dim = basis.shape_dim();
         if quads.iter().any(|q| q.s.len() != shape_dim || q.locked_inertia.nrows() != dim || q.element >= basis.elements()) {
@@ -120,8 +253,10 @@ impl<'q> ShapeTranscription<'q> {
         if quads.windows(2).any(|w| w[1].element < w[0].element) {
             return Err(Error::Numerical("quadrature points out of element order".into()));
         }
-        let elements = basis.elements();
-        let n = basis.scalar_dofs() * dim - dim;
+        if dim > MAX_DIM || shape_dim > MAX_SHAPE_DIM {
+            return Err(Error::Unsupported(format!("a transcription with dim G = {dim} over a {shape_dim}-dimensional shape space")));
+        }
+        let (elements, local, scalar_dofs) = (basis.elements(), basis.local_dofs(), basis.scalar_dofs());
         let mut element_start = vec![0; elements + 1];
         for q in quads {
             element_start[q.element + 1] += 1;
@@ -129,39 +264,85 @@ impl<'q> ShapeTranscription<'q> {
         for e in 0..elements {
             element_start[e + 1] += element_start[e];
         }
-        let mut dofs = Vec::new();
-        let cliques: Vec<Vec<Option<usize>>> = (0..elements)
-            .map(|e| {
-                basis.element_dofs_into(e, &mut dofs);
-                let mut c = Vec::with_capacity(dofs.len() * dim);
-                for &dof in &dofs {
-                    for k in 0..dim {
-                        let g = dof * dim + k;
-                        c.push(if g < dim { None } else { Some(g - dim) });
-                    }
-                }
-                c
-            })
-            .collect();
+        let mut dofs = Vec::with_capacity(elements * local);
+        let mut element = Vec::new();
+        for e in 0..elements {
+            basis.element_dofs_into(e, &mut element);
+            dofs.extend_from_slice(&element);
+        }
+        if dofs.len() != elements * local || dofs.iter().any(|&d| d >= scalar_dofs) {
+            return Err(Error::Numerical("a basis whose elements do not have local_dofs() functions among its scalar dofs".into()));
+        }
+        // The kernels evaluate ζ from the element's coefficients: each point's basis must be its element's.
+        let foreign = |q: &ShapeQuadPoint| {
+            q.basis.dofs[..] != dofs[q.element * local..(q.element + 1) * local] || q.basis.value.len() != local || q.basis.deriv.len() != shape_dim * local
+        };
+        if let Some(q) = quads.iter().find(|q| foreign(q)) {
+            return Err(Error::Numerical(format!("the quadrature point at s = {:?} does not carry the basis of its element {}", q.s, q.element)));
+        }
+        let unknown = if banded { unknown_order(&dofs, local, scalar_dofs, dim) } else { numbering(&vec![false; scalar_dofs], dim) };
+        let n = unknown.iter().flatten().count();
+        let cliques: Vec<Vec<Option<usize>>> =
+            dofs.chunks(local).map(|c| c.iter().flat_map(|&dof| (0..dim).map(move |k| dof * dim + k)).map(|g| unknown[g]).collect()).collect();
         let pattern = SymmetricPattern::from_cliques(n, cliques.iter().map(|c| c.as_slice()));
-        let scatter = cliques
-            .iter()
-            .map(|c| {
-                let mut s = Vec::with_capacity(c.len() * c.len());
-                for gi in c {
-                    for gj in c {
-                        s.push(match (gi, gj) {
-                            (Some(i), Some(j)) if i <= j => pattern.index(*i, *j).unwrap_or(usize::MAX),
-                            _ => usize::MAX,
-                        });
+        let l = local * dim;
+        let (mut hessian_scatter, mut hessian_start, mut gradient_scatter, mut gradient_start) = (Vec::new(), vec![0], Vec::new(), vec![0]);
+        let (mut unread, mut unread_start) = (Vec::new(), vec![0]);
+        for c in &cliques {
+            for (i, gi) in c.iter().enumerate() {
+                if gi.is_none() {
+                    unread.push(l * l + i);
+                }
+                for (j, gj) in c.iter().enumerate().skip(i) {
+                    if gi.is_none() || gj.is_none() {
+                        unread.push(i * l + j);
                     }
                 }
-                s
-            })
-            .collect();
+            }
+            unread_start.push(unread.len());
+            for (i, gi) in c.iter().enumerate() {
+                let Some(gi) = gi else { continue };
+                gradient_scatter.push((i, *gi));
+                for (j, gj) in c.iter().enumerate() {
+                    // Each ordered local pair whose global pair is upper (both, on the diagonal
+                    // of a repeated unknown) adds the local upper entry.
+                    if let Some(gj) = gj
+                        && gi <= gj
+                        && let Some(pos) = pattern.index(*gi, *gj)
+                    {
+                        hessian_scatter.push((i.min(j) * l + i.max(j), pos));
+                    }
+                }
+            }
+            hessian_start.push(hessian_scatter.len());
+            gradient_start.push(gradient_scatter.len());
+        }
+        let points = quads.iter().map(|q| Point::new(q, shape_dim, dim)).collect();
+        let mut values = Vec::with_capacity(quads.len() * (1 + shape_dim) * local);
+        for q in quads {
+            values.extend_from_slice(&q.basis.value);
+            values.extend_from_slice(&q.basis.deriv);
+        }
         let solver = StepSolver::new(pattern, null_tolerance)?;
-        let (scalar_dofs, local) = (basis.scalar_dofs(), basis.local_dofs());
-        Ok(ShapeTranscription { group, quads, dim, shape_dim, scalar_dofs, local, cliques, scatter, element_start, solver })
+        Ok(ShapeTranscription {
+            group,
+            quads,
+            dim,
+            shape_dim,
+            local,
+            unknown,
+            dofs,
+            hessian_scatter,
+            hessian_start,
+            gradient_scatter,
+            gradient_start,
+            unread,
+            unread_start,
+            element_start,
+            points,
+            basis: values,
+            solver,
+        })
     }
 
     /// The sparsity pattern of the step's matrices (of [`Models::d`] and [`Models::a`]).
@@ -169,148 +350,196 @@ impl<'q> ShapeTranscription<'q> {
         self.solver.pattern()
     }
 
-    /// Number of spline coefficients (including the fixed first node's values).
-    pub fn coefficients(&self) -> usize {
-        self.scalar_dofs * self.dim
+    /// Whether the step uses the envelope factorization (see [`StepSolver`]).
+    pub fn uses_envelope(&self) -> bool {
+        self.solver.uses_envelope()
     }
 
-    /// ζ and ∂_r ζ (dz[r][k], r < d) at a quadrature point.
-    fn spline_at(&self, q: &ShapeQuadPoint, w: &[f64]) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_SHAPE_DIM]) {
-        let (l, dim) = (q.basis.len(), self.dim);
-        let mut z = [0.0; MAX_DIM];
-        let mut dz = [[0.0; MAX_DIM]; MAX_SHAPE_DIM];
-        for i in 0..l {
-            for k in 0..dim {
-                let c = w[q.basis.dofs[i] * dim + k];
-                z[k] += q.basis.value[i] * c;
-                for (r, dzr) in dz[..self.shape_dim].iter_mut().enumerate() {
-                    dzr[k] += q.basis.deriv[r * l + i] * c;
+    /// Number of spline coefficients (including the fixed first node's values).
+    pub fn coefficients(&self) -> usize {
+        self.unknown.len()
+    }
+
+    /// The step's unknown that moves spline coefficient `coefficient` (None: fixed by the gauge).
+    pub fn unknown(&self, coefficient: usize) -> Option<usize> {
+        self.unknown.get(coefficient).copied().flatten()
+    }
+
+    /// The quadratic models of C and J in the step δ at coefficients `w`; `o0[i]` is the initial
+    /// map's body velocity along ∂_i.
+    pub fn models(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
+        match (self.shape_dim, self.dim) {
+            (1, 1) => self.models_of::<1, 1, 6>(w, o0),
+            (1, 2) => self.models_of::<1, 2, 6>(w, o0),
+            (1, _) => self.models_of::<1, 3, 6>(w, o0),
+            (2, 1) => self.models_of::<2, 1, 36>(w, o0),
+            (2, 2) => self.models_of::<2, 2, 36>(w, o0),
+            (2, _) => self.models_of::<2, 3, 36>(w, o0),
+            (_, 1) => self.models_of::<3, 1, 216>(w, o0),
+            (_, 2) => self.models_of::<3, 2, 216>(w, o0),
+            _ => self.models_of::<3, 3, 216>(w, o0),
+        }
+    }
+
+    /// The element's coefficients, local function i's at wl[i * G..(i + 1) * G].
+    fn gather<const G: usize>(&self, e: usize, w: &[f64], wl: &mut [f64]) {
+        for (i, &dof) in self.dofs[e * self.local..(e + 1) * self.local].iter().enumerate() {
+            wl[i * G..(i + 1) * G].copy_from_slice(&w[dof * G..(dof + 1) * G]);
+        }
+    }
+
+    /// ζ and ∂_r ζ (dz[r], r < D) at a point from its basis numbers `f` and the element's coefficients.
+    fn spline_at<const D: usize, const G: usize, const L: usize>(f: &[f64], wl: &[f64]) -> ([f64; 3], [[f64; 3]; 3]) {
+        let (mut z, mut dz) = ([0.0; 3], [[0.0; 3]; 3]);
+        for i in 0..L {
+            let c = &wl[i * G..(i + 1) * G];
+            let v = f[i];
+            for k in 0..G {
+                z[k] += v * c[k];
+            }
+            for (r, dzr) in dz.iter_mut().enumerate().take(D) {
+                let p = f[(1 + r) * L + i];
+                for k in 0..G {
+                    dzr[k] += p * c[k];
                 }
             }
         }
         (z, dz)
     }
 
-    /// Ω_r along every shape direction at a quadrature point.
-    fn omegas(&self, q: &ShapeQuadPoint, w: &[f64], o0: &[Vec<f64>]) -> Vec<Vec<f64>> {
-        let (z, dz) = self.spline_at(q, w);
-        dz[..self.shape_dim].iter().zip(o0).map(|(dzr, o)| self.group.omega(&z[..self.dim], &dzr[..self.dim], o)).collect()
-    }
-
-    /// The quadratic models of C and J in the step δ at coefficients `w`; `o0[i]` is the initial
-    /// map's body velocity along ∂_i.
-    pub fn models(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
-        match self.dim {
-            1 => self.models_of::<1>(w, o0),
-            2 => self.models_of::<2>(w, o0),
-            _ => self.models_of::<3>(w, o0),
-        }
-    }
-
-    /// [`Self::models`] for dim G = `G`: per point, B_i = ∂Ω_i/∂(local coefficients) and
-    /// Y_i = Σ_j W_ij B_j; the Hessians 2 Σ_i B_iᵀ K_gg Y_i, 2 Σ_i B_iᵀ 𝕀 Y_i and the gradients
-    /// 2 Σ_ij W_ij B_iᵀ (K_g,j + K_gg Ω_j), 2 Σ_ij W_ij B_iᵀ 𝕀 (Ω_j + 𝔸_j) (Gauss–Newton).
-    fn models_of<const G: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
-        let (d, l) = (self.shape_dim, self.local * G);
+    /// [`Self::models`] for d = `D`, dim G = `G`, `L` = 6^D local functions. Per point, with
+    /// B_r = ∂Ω_r/∂(local coefficients) (G × l, l = L·G): the Hessians Σ_r B_rᵀ Σ_s 2 W_rs K_gg B_s
+    /// and Σ_r B_rᵀ Σ_s 2 W_rs 𝕀 B_s, the gradients Σ_r B_rᵀ Σ_s 2 W_rs (K_g,s + K_gg Ω_s) and
+    /// Σ_r B_rᵀ Σ_s 2 W_rs 𝕀 (Ω_s + 𝔸_s) (Gauss–Newton). B, K B, 𝕀 B are stored by rows (G rows of
+    /// l per direction) so that the Hessians' inner loops run along contiguous rows.
+    fn models_of<const D: usize, const G: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
+        let l = L * G;
         let p = self.solver.pattern();
         let mut out = Models { d: vec![0.0; p.nnz()], e: vec![0.0; p.n()], a: vec![0.0; p.nnz()], b: vec![0.0; p.n()] };
-        let mut hc = vec![0.0; l * l];
-        let mut hj = vec![0.0; l * l];
-        let mut gc = vec![0.0; l];
-        let mut gj = vec![0.0; l];
-        // Per direction: B_i, Y_i, 2 K_gg Y_i, 2 𝕀 Y_i (G rows of l), and the residuals.
-        let mut bl = vec![[0.0; G]; d * l];
-        let mut yl = vec![[0.0; G]; d * l];
-        let mut kb = vec![[0.0; G]; d * l];
-        let mut ib = vec![[0.0; G]; d * l];
+        // Element Hessians (upper triangles; entries are zeroed as they are scattered) and gradients.
+        // One scratch allocation: the element's Hessians and gradients, then rows (r, a) of B_r,
+        // of Σ_s 2 W_rs K_gg B_s and of Σ_s 2 W_rs 𝕀 B_s, then the element's coefficients.
+        let rows = D * G * l;
+        let mut scratch = vec![0.0; 2 * l * l + 2 * l + 3 * rows + l];
+        let (hc, rest) = scratch.split_at_mut(l * l);
+        let (hj, rest) = rest.split_at_mut(l * l);
+        let (gc, rest) = rest.split_at_mut(l);
+        let (gj, rest) = rest.split_at_mut(l);
+        let (bl, rest) = rest.split_at_mut(rows);
+        let (kb, rest) = rest.split_at_mut(rows);
+        let (ib, wl) = rest.split_at_mut(rows);
+        let se2 = !self.group.is_abelian();
+        let stride = (1 + D) * L;
+        let mut o = [[0.0; 3]; 3];
+        for (r, or) in o0.iter().enumerate().take(D) {
+            for (k, x) in or.iter().enumerate().take(G) {
+                o[r][k] = *x;
+            }
+        }
         for e in 0..self.element_start.len() - 1 {
-            hc.fill(0.0);
-            hj.fill(0.0);
-            gc.fill(0.0);
-            gj.fill(0.0);
-            for q in &self.quads[self.element_start[e]..self.element_start[e + 1]] {
-                let (z, dz) = self.spline_at(q, w);
-                let nl = q.basis.len();
-                let mut om = [[0.0; G]; MAX_SHAPE_DIM];
-                for r in 0..d {
-                    let (o, jz, jdz) = omega_jacobian(&self.group, &z[..G], &dz[r][..G], &o0[r]);
-                    om[r].copy_from_slice(&o[..G]);
-                    let (value, partial) = (&q.basis.value, q.basis.partial(r));
-                    for i in 0..nl {
-                        for k in 0..G {
-                            let col = &mut bl[r * l + i * G + k];
-                            for row in 0..G {
-                                col[row] = jz[row][k] * value[i] + jdz[row][k] * partial[i];
-                            }
+            self.gather::<G>(e, w, wl);
+            for qi in self.element_start[e]..self.element_start[e + 1] {
+                let pt = &self.points[qi];
+                let f = &self.basis[qi * stride..(qi + 1) * stride];
+                let (z, dz) = Self::spline_at::<D, G, L>(f, wl);
+                let frame = se2.then(|| super::Se2At::new(z[2]));
+                let mut om = [[0.0; 3]; 3];
+                for r in 0..D {
+                    let (jz, jdz) = match &frame {
+                        Some(fr) => {
+                            let (o_r, jz, jdz) = fr.omega_jacobian([z[0], z[1]], dz[r], o[r][2]);
+                            om[r] = o_r;
+                            (jz, jdz)
                         }
-                    }
-                }
-                let kgg = |a: usize, b: usize| q.k[(d + a, d + b)];
-                let li = |a: usize, b: usize| q.locked_inertia[(a, b)];
-                // Residuals: rc_i = 2 Σ_j W_ij (K_g,j + K_gg Ω_j), rj_i = 2 Σ_j W_ij 𝕀 (Ω_j + 𝔸_j).
-                let mut rc = [[0.0; G]; MAX_SHAPE_DIM];
-                let mut rj = [[0.0; G]; MAX_SHAPE_DIM];
-                for j in 0..d {
-                    let mut kc = [0.0; G];
-                    let mut ic = [0.0; G];
+                        None => {
+                            let mut jdz = [[0.0; 3]; 3];
+                            for k in 0..G {
+                                om[r][k] = dz[r][k] + o[r][k];
+                                jdz[k][k] = 1.0;
+                            }
+                            ([[0.0; 3]; 3], jdz)
+                        }
+                    };
+                    let (value, partial) = (&f[..L], &f[(1 + r) * L..(2 + r) * L]);
                     for a in 0..G {
-                        kc[a] = q.k[(d + a, j)];
-                        for b in 0..G {
-                            kc[a] += kgg(a, b) * om[j][b];
-                            ic[a] += li(a, b) * (om[j][b] + q.cost_connection[(b, j)]);
-                        }
-                    }
-                    for i in 0..d {
-                        let wij = 2.0 * q.weight[(i, j)];
-                        for a in 0..G {
-                            rc[i][a] += wij * kc[a];
-                            rj[i][a] += wij * ic[a];
+                        let row = &mut bl[(r * G + a) * l..(r * G + a + 1) * l];
+                        for i in 0..L {
+                            for k in 0..G {
+                                row[i * G + k] = jz[a][k] * value[i] + jdz[a][k] * partial[i];
+                            }
                         }
                     }
                 }
-                for i in 0..d {
-                    for c in 0..l {
-                        let mut y = [0.0; G];
-                        for j in 0..d {
-                            let wij = q.weight[(i, j)];
-                            for a in 0..G {
-                                y[a] += wij * bl[j * l + c][a];
-                            }
-                        }
-                        yl[i * l + c] = y;
-                        let (mut ky, mut iy) = ([0.0; G], [0.0; G]);
-                        for a in 0..G {
+                // Rows of Σ_s 2 W_rs K_gg B_s and Σ_s 2 W_rs 𝕀 B_s (the first term assigned); residuals rc_r, rj_r.
+                let (mut rc, mut rj) = ([[0.0; 3]; 3], [[0.0; 3]; 3]);
+                for r in 0..D {
+                    for a in 0..G {
+                        let (kr, ir) = (&mut kb[(r * G + a) * l..(r * G + a + 1) * l], &mut ib[(r * G + a) * l..(r * G + a + 1) * l]);
+                        for s in 0..D {
+                            let c = pt.w2[r][s];
+                            let (mut kc, mut ic) = (pt.kgs[s][a], 0.0);
                             for b in 0..G {
-                                ky[a] += 2.0 * kgg(a, b) * y[b];
-                                iy[a] += 2.0 * li(a, b) * y[b];
+                                kc += pt.kgg[a][b] * om[s][b];
+                                ic += pt.li[a][b] * (om[s][b] + pt.conn[s][b]);
+                                let (kv, iv) = (c * pt.kgg[a][b], c * pt.li[a][b]);
+                                let src = &bl[(s * G + b) * l..(s * G + b + 1) * l];
+                                if s == 0 && b == 0 {
+                                    for ((x, y), v) in kr.iter_mut().zip(ir.iter_mut()).zip(src) {
+                                        *x = kv * v;
+                                        *y = iv * v;
+                                    }
+                                } else {
+                                    for ((x, y), v) in kr.iter_mut().zip(ir.iter_mut()).zip(src) {
+                                        *x += kv * v;
+                                        *y += iv * v;
+                                    }
+                                }
                             }
+                            rc[r][a] += c * kc;
+                            rj[r][a] += c * ic;
                         }
-                        kb[i * l + c] = ky;
-                        ib[i * l + c] = iy;
                     }
                 }
-                for i in 0..d {
-                    let (bi, kbi, ibi) = (&bl[i * l..(i + 1) * l], &kb[i * l..(i + 1) * l], &ib[i * l..(i + 1) * l]);
+                for r in 0..D {
+                    for a in 0..G {
+                        let (brow, c, j) = (row(bl, r * G + a, l), rc[r][a], rj[r][a]);
+                        for ((x, y), v) in gc.iter_mut().zip(gj.iter_mut()).zip(brow) {
+                            *x += v * c;
+                            *y += v * j;
+                        }
+                    }
+                    // Upper triangle, row u: H_uv += Σ_a B_r[a][u] (K B)_r[a][v], v ≥ u.
                     for u in 0..l {
-                        let bu = bi[u];
-                        for a in 0..G {
-                            gc[u] += bu[a] * rc[i][a];
-                            gj[u] += bu[a] * rj[i][a];
-                        }
-                        let (hcu, hju) = (&mut hc[u * l..(u + 1) * l], &mut hj[u * l..(u + 1) * l]);
-                        for v in u..l {
-                            let (mut sc, mut sj) = (0.0, 0.0);
-                            for a in 0..G {
-                                sc += bu[a] * kbi[v][a];
-                                sj += bu[a] * ibi[v][a];
-                            }
-                            hcu[v] += sc;
-                            hju[v] += sj;
-                        }
+                        let bu: [f64; G] = std::array::from_fn(|a| bl[(r * G + a) * l + u]);
+                        row_update::<G>(&mut hc[u * l + u..(u + 1) * l], &mut hj[u * l + u..(u + 1) * l], &bu, row(kb, r, G * l), row(ib, r, G * l), u, l);
                     }
                 }
             }
-            scatter_element(&mut out, &self.cliques[e], &self.scatter[e], &gc, &gj, &hc, &hj);
+            for &(loc, gi) in &self.gradient_scatter[self.gradient_start[e]..self.gradient_start[e + 1]] {
+                out.e[gi] += gc[loc];
+                out.b[gi] += gj[loc];
+                gc[loc] = 0.0;
+                gj[loc] = 0.0;
+            }
+            let entries = &self.hessian_scatter[self.hessian_start[e]..self.hessian_start[e + 1]];
+            for &(loc, pos) in entries {
+                out.d[pos] += hc[loc];
+                out.a[pos] += hj[loc];
+            }
+            // Zero what this element wrote (the lower triangle is never written).
+            for &(loc, _) in entries {
+                hc[loc] = 0.0;
+                hj[loc] = 0.0;
+            }
+            for &loc in &self.unread[self.unread_start[e]..self.unread_start[e + 1]] {
+                if loc < l * l {
+                    hc[loc] = 0.0;
+                    hj[loc] = 0.0;
+                } else {
+                    gc[loc - l * l] = 0.0;
+                    gj[loc - l * l] = 0.0;
+                }
+            }
         }
         out
     }
@@ -323,21 +552,53 @@ impl<'q> ShapeTranscription<'q> {
     /// Apply a reduced step to the coefficients; returns the largest change.
     pub fn apply(&self, w: &mut [f64], delta: &[f64]) -> f64 {
         let mut smax: f64 = 0.0;
-        for (i, x) in delta.iter().enumerate() {
-            w[self.dim + i] += x;
-            smax = smax.max(x.abs());
+        for (wg, u) in w.iter_mut().zip(&self.unknown) {
+            if let Some(i) = u {
+                *wg += delta[*i];
+                smax = smax.max(delta[*i].abs());
+            }
         }
         smax
     }
 
     /// True (nonlinear) C and J of the group-valued section.
     pub fn functionals(&self, w: &[f64], o0: &[Vec<f64>]) -> (f64, f64) {
+        match (self.shape_dim, self.dim) {
+            (1, 1) => self.functionals_of::<1, 1, 6>(w, o0),
+            (1, 2) => self.functionals_of::<1, 2, 6>(w, o0),
+            (1, _) => self.functionals_of::<1, 3, 6>(w, o0),
+            (2, 1) => self.functionals_of::<2, 1, 36>(w, o0),
+            (2, 2) => self.functionals_of::<2, 2, 36>(w, o0),
+            (2, _) => self.functionals_of::<2, 3, 36>(w, o0),
+            (_, 1) => self.functionals_of::<3, 1, 216>(w, o0),
+            (_, 2) => self.functionals_of::<3, 2, 216>(w, o0),
+            _ => self.functionals_of::<3, 3, 216>(w, o0),
+        }
+    }
+
+    /// [`Self::functionals`] for d = `D`, dim G = `G`, `L` = 6^D local functions.
+    fn functionals_of<const D: usize, const G: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> (f64, f64) {
+        let stride = (1 + D) * L;
+        let mut wl = vec![0.0; L * G];
+        // SE(2)'s closed form takes the initial map's rotation rate; any other Ω0 the group's.
+        let winding_only = o0.iter().all(|o| o.iter().take(2).all(|x| *x == 0.0));
         let (mut c, mut j) = (0.0, 0.0);
-        for q in self.quads {
-            let om = self.omegas(q, w, o0);
-            let (qc, qj) = point_functionals(q, &om);
-            c += qc;
-            j += qj;
+        for e in 0..self.element_start.len() - 1 {
+            self.gather::<G>(e, w, &mut wl);
+            for qi in self.element_start[e]..self.element_start[e + 1] {
+                let (pt, f) = (&self.points[qi], &self.basis[qi * stride..(qi + 1) * stride]);
+                let (z, dz) = Self::spline_at::<D, G, L>(f, &wl);
+                let mut om = [[0.0; 3]; 3];
+                for r in 0..D {
+                    match self.group {
+                        Group::Se2 if winding_only => om[r] = super::se2_omega(z, dz[r], o0[r][2]),
+                        _ => om[r][..G].copy_from_slice(&self.group.omega(&z[..G], &dz[r][..G], &o0[r])),
+                    }
+                }
+                let (qc, qj) = point_functionals::<D, G>(pt, &om);
+                c += qc;
+                j += qj;
+            }
         }
         (c, j)
     }
@@ -348,30 +609,145 @@ impl<'q> ShapeTranscription<'q> {
     }
 }
 
+/// Row u of the upper triangles: hc[v] += Σ_a bu[a] kb[a][v], hj[v] += Σ_a bu[a] ib[a][v] for
+/// v in u..l, where `kb`, `ib` hold G rows of length l (G ≤ 3). The rows are separate slices of
+/// one length (no aliasing, no bounds checks) so that the loop vectorizes.
+#[inline(always)]
+fn row_update<const G: usize>(hc: &mut [f64], hj: &mut [f64], bu: &[f64; G], kb: &[f64], ib: &[f64], u: usize, l: usize) {
+    let n = l - u;
+    let (hc, hj) = (&mut hc[..n], &mut hj[..n]);
+    // Rows beyond G repeat row 0 (their terms are skipped at compile time).
+    let (k0, i0) = (&kb[u..l], &ib[u..l]);
+    let (k1, i1) = if G > 1 { (&kb[l + u..2 * l], &ib[l + u..2 * l]) } else { (k0, i0) };
+    let (k2, i2) = if G > 2 { (&kb[2 * l + u..3 * l], &ib[2 * l + u..3 * l]) } else { (k0, i0) };
+    let (k0, k1, k2, i0, i1, i2) = (&k0[..n], &k1[..n], &k2[..n], &i0[..n], &i1[..n], &i2[..n]);
+    let b = |a: usize| if a < G { bu[a] } else { 0.0 };
+    let (b0, b1, b2) = (b(0), b(1), b(2));
+    for v in 0..n {
+        let (mut sc, mut sj) = (b0 * k0[v], b0 * i0[v]);
+        if G > 1 {
+            sc += b1 * k1[v];
+            sj += b1 * i1[v];
+        }
+        if G > 2 {
+            sc += b2 * k2[v];
+            sj += b2 * i2[v];
+        }
+        hc[v] += sc;
+        hj[v] += sj;
+    }
+}
+
+/// Row `k` (of length `l`) of a row-major matrix.
+fn row(m: &[f64], k: usize, l: usize) -> &[f64] {
+    &m[k * l..(k + 1) * l]
+}
+
 /// The point's weighted terms Σ_ij W_ij [e_i; Ω_i]ᵀ K [e_j; Ω_j] and Σ_ij W_ij (Ω_i + 𝔸_i)ᵀ 𝕀 (Ω_j + 𝔸_j).
-fn point_functionals(q: &ShapeQuadPoint, om: &[Vec<f64>]) -> (f64, f64) {
-    let (d, dim) = (om.len(), q.locked_inertia.nrows());
-    // [e_i; Ω_i] over the trivialized coordinates.
-    let r = |i: usize, a: usize| if a < d { if a == i { 1.0 } else { 0.0 } } else { om[i][a - d] };
+fn point_functionals<const D: usize, const G: usize>(p: &Point, om: &[[f64; 3]; 3]) -> (f64, f64) {
     let (mut c, mut j) = (0.0, 0.0);
-    for i in 0..d {
-        for jj in 0..d {
-            let wij = q.weight[(i, jj)];
-            let mut ci = 0.0;
-            for a in 0..d + dim {
-                for b in 0..d + dim {
-                    ci += r(i, a) * q.k[(a, b)] * r(jj, b);
-                }
-            }
+    for i in 0..D {
+        for jj in 0..D {
+            // [e_i; Ω_i]ᵀ K [e_jj; Ω_jj] = K_{s_i s_jj} + Ω_iᵀ K_{g s_jj} + K_{s_i g} Ω_jj + Ω_iᵀ K_gg Ω_jj.
+            let mut ci = p.kss[i][jj];
             let mut ji = 0.0;
-            for a in 0..dim {
-                for b in 0..dim {
-                    ji += (om[i][a] + q.cost_connection[(a, i)]) * q.locked_inertia[(a, b)] * (om[jj][b] + q.cost_connection[(b, jj)]);
+            for a in 0..G {
+                ci += om[i][a] * p.kgs[jj][a] + p.ksg[i][a] * om[jj][a];
+                for b in 0..G {
+                    ci += om[i][a] * p.kgg[a][b] * om[jj][b];
+                    ji += (om[i][a] + p.conn[i][a]) * p.li[a][b] * (om[jj][b] + p.conn[jj][b]);
                 }
             }
-            c += wij * ci;
-            j += wij * ji;
+            // w2 holds 2 W.
+            c += 0.5 * p.w2[i][jj] * ci;
+            j += 0.5 * p.w2[i][jj] * ji;
         }
     }
     (c, j)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bundle::ShapeDomain;
+    use crate::fem::{ShapeSpace, TensorMesh};
+
+    /// Random geometry at the Gauss points of `mesh`: 𝔾 = LLᵀ + I, K = PᵀP (P: 2 × (d + dim G)),
+    /// 𝕀 = MMᵀ + I, 𝔸 arbitrary.
+    fn synthetic(mesh: &TensorMesh, dim: usize, seed: u64) -> Vec<ShapeQuadPoint> {
+        let d = mesh.shape_dim();
+        let mut state = seed;
+        let mut next = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        mesh.quadrature(6)
+            .iter()
+            .map(|q| {
+                let mut rand = |r: usize, c: usize| DMatrix::from_fn(r, c, |_, _| next());
+                let (l, p, m, a) = (rand(d, d), rand(2, d + dim), rand(dim, dim), rand(dim, d));
+                let g = &l * l.transpose() + DMatrix::identity(d, d);
+                ShapeQuadPoint::new(mesh, q, &g, p.transpose() * &p, &m * m.transpose() + DMatrix::identity(dim, dim), a).unwrap()
+            })
+            .collect()
+    }
+
+    /// On a circle the first node's free coefficients are numbered last (a banded matrix with a
+    /// border, a smaller envelope than coefficient order), and the models and the step do not
+    /// depend on the order: the same to round-off, mapped through `apply`.
+    #[test]
+    fn the_step_is_invariant_to_the_unknown_order() {
+        let interval = ShapeDomain::Interval { lower: -0.5, upper: 1.0 };
+        for (factors, elements, reordered) in [
+            (vec![ShapeDomain::Circle], vec![6], true),
+            (vec![ShapeDomain::Circle], vec![2], false),
+            (vec![interval], vec![5], false),
+            (vec![interval, ShapeDomain::Circle], vec![2, 6], true),
+            (vec![ShapeDomain::Circle, interval], vec![4, 2], false),
+        ] {
+            let mesh = TensorMesh::new(&ShapeSpace::new(factors).unwrap(), &elements).unwrap();
+            for group in [Group::Translation2, Group::Se2] {
+                let dim = group.dim();
+                let quads = synthetic(&mesh, dim, 5 + elements[0] as u64);
+                let banded = ShapeTranscription::new(group, &mesh, &quads, 1e-7).unwrap();
+                let natural = ShapeTranscription::with_order(group, &mesh, &quads, 1e-7, false).unwrap();
+                let nc = banded.coefficients();
+                let moved = (dim..nc).any(|c| banded.unknown(c) != Some(c - dim));
+                assert_eq!(moved, reordered, "{elements:?}, {group:?}: reordered");
+                if reordered {
+                    let size = |t: &ShapeTranscription| envelope_size(&t.unknown, &t.dofs, t.local, dim);
+                    assert!(size(&banded) < size(&natural), "{elements:?}: envelope {} vs {}", size(&banded), size(&natural));
+                }
+                let o0: Vec<Vec<f64>> = (0..mesh.shape_dim()).map(|r| (0..dim).map(|k| if k + 1 == dim { r as f64 - 1.0 } else { 0.0 }).collect()).collect();
+                let w: Vec<f64> = (0..nc).map(|i| if i < dim { 0.0 } else { 0.05 * ((i * 7 % 11) as f64 - 5.0) }).collect();
+                let (mb, mn) = (banded.models(&w, &o0), natural.models(&w, &o0));
+                let (sb, sn) = (banded.step(&mb).unwrap().delta, natural.step(&mn).unwrap().delta);
+                let scale = sn.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                let (mut model, mut step) = (0.0f64, 0.0f64);
+                for c in dim..nc {
+                    let (i, j) = (banded.unknown(c).unwrap(), natural.unknown(c).unwrap());
+                    model = model.max((mb.e[i] - mn.e[j]).abs()).max((mb.b[i] - mn.b[j]).abs());
+                    for c2 in dim..nc {
+                        let (i2, j2) = (banded.unknown(c2).unwrap(), natural.unknown(c2).unwrap());
+                        match (banded.pattern().index(i, i2), natural.pattern().index(j, j2)) {
+                            (Some(x), Some(y)) => model = model.max((mb.d[x] - mn.d[y]).abs()).max((mb.a[x] - mn.a[y]).abs()),
+                            (None, None) => {}
+                            other => panic!("{elements:?}: patterns differ at ({c}, {c2}): {other:?}"),
+                        }
+                    }
+                    step = step.max((sb[i] - sn[j]).abs());
+                }
+                // Models: sums in the same order, to round-off. Step: a solve regularized at
+                // τ = 1e-7, whose round-off grows like 1e-16/τ (1e-9 relative; 1e-6 allowed).
+                let mscale = mn.d.iter().chain(&mn.a).chain(&mn.e).chain(&mn.b).fold(0.0f64, |m, x| m.max(x.abs()));
+                assert!(model <= 1e-13 * mscale, "{elements:?}, {group:?}: models differ by {model:e} of {mscale:e}");
+                assert!(step <= 1e-6 * scale, "{elements:?}, {group:?}: steps differ by {step:e} of {scale:e}");
+                // apply moves the same coefficients by the same amounts.
+                let (mut wb, mut wn) = (w.clone(), w.clone());
+                banded.apply(&mut wb, &sb);
+                natural.apply(&mut wn, &sn);
+                assert!(wb.iter().zip(&wn).all(|(x, y)| (x - y).abs() <= 1e-6 * scale));
+            }
+        }
+    }
 }

@@ -1,0 +1,144 @@
+//! Bench binary (`cargo bench --bench transcription`): the transcription kernel alone, on the planar
+//! aerial manipulator (momentum cost, reference base_link, winding −1: the solver's answer) at a
+//! Gauss–Newton linearization point two steps from the initial map: `models` and `step` per call.
+//! Cases: `nd1` (ShapeTranscription at d = 1), `1d` (the 1-D Transcription, for comparison) and
+//! `nd2` (ShapeTranscription at d = 2: the problem on S × [0, 1], m × 4 elements, the second factor
+//! trivial). Without arguments every case at m = 8, 32, 128 (d = 2: m = 8, 32); with
+//! `-- CASE M REPS` one case and mesh, REPS calls of each (for `valgrind --tool=callgrind`).
+use geoflat::bundle::{Bundle, ShapeDomain};
+use geoflat::fem::{Basis, Mesh, ShapeSpace, TensorMesh};
+use geoflat::map::build_bundle;
+use geoflat::problem::Problem;
+use geoflat::transcription::nd::{ShapeQuadPoint, ShapeTranscription};
+use geoflat::transcription::{Models, QuadPoint, Transcription, omega0};
+use nalgebra::DMatrix;
+use std::time::Instant;
+
+const P: usize = 6;
+const TAU: f64 = 1e-7;
+const WINDING: i32 = -1;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn quads_1d(b: &Bundle, mesh: &Mesh, reference: usize) -> Vec<QuadPoint> {
+    mesh.quadrature_points(P)
+        .into_iter()
+        .map(|(s, c, element)| {
+            let geo = b.geometry(&[s], reference);
+            let sg = geo.shape_metric[(0, 0)].sqrt();
+            let cost_connection = geo.connection.iter().cloned().collect();
+            QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
+        })
+        .collect()
+}
+
+/// Points of `mesh` whose factor 0 is the bundle's shape space (any further factors trivial:
+/// 𝔾 = diag(G, 1), no Δ or connection along them).
+fn quads_nd(b: &Bundle, mesh: &impl Basis, reference: usize) -> Vec<ShapeQuadPoint> {
+    let (d, dim) = (mesh.shape_dim(), b.group.dim());
+    mesh.quadrature(P)
+        .iter()
+        .map(|q| {
+            let geo = b.geometry(&q.s[..1], reference);
+            let mut g = DMatrix::identity(d, d);
+            g[(0, 0)] = geo.shape_metric[(0, 0)];
+            let mut k = DMatrix::zeros(d + dim, d + dim);
+            let at = |i: usize| if i == 0 { 0 } else { i + d - 1 };
+            for i in 0..=dim {
+                for j in 0..=dim {
+                    k[(at(i), at(j))] = geo.k[(i, j)];
+                }
+            }
+            let mut a = DMatrix::zeros(dim, d);
+            a.column_mut(0).copy_from(&geo.connection);
+            ShapeQuadPoint::new(mesh, q, &g, k, geo.locked_inertia.clone(), a).unwrap()
+        })
+        .collect()
+}
+
+/// Times `reps` calls of `models` and of `step` (µs per call, median of 5 rounds) at the point
+/// two Gauss–Newton steps from w = 0.
+fn time(
+    label: &str,
+    coefficients: usize,
+    reps: usize,
+    models: impl Fn(&[f64]) -> Models,
+    step: impl Fn(&Models) -> Vec<f64>,
+    apply: impl Fn(&mut [f64], &[f64]) -> f64,
+) {
+    let mut w = vec![0.0; coefficients];
+    for _ in 0..2 {
+        let delta = step(&models(&w));
+        apply(&mut w, &delta);
+    }
+    let m = models(&w);
+    let (mut tm, mut ts) = (Vec::new(), Vec::new());
+    let mut check = 0.0;
+    for _ in 0..5 {
+        let t = Instant::now();
+        for _ in 0..reps {
+            check += models(&w).e[0];
+        }
+        tm.push(t.elapsed().as_secs_f64() * 1e6 / reps as f64);
+        let t = Instant::now();
+        for _ in 0..reps {
+            check += step(&m)[0];
+        }
+        ts.push(t.elapsed().as_secs_f64() * 1e6 / reps as f64);
+    }
+    let n = m.e.len();
+    println!("{label:<24} {n:>5} unknowns: models {:8.1} µs, step {:8.1} µs  (checksum {check:.3e})", median(tm), median(ts));
+}
+
+fn run(b: &Bundle, case: &str, m: usize, reps: usize) {
+    let reference = b.model.link_index("base_link").unwrap();
+    let dim = b.group.dim();
+    let o0 = omega0(&b.group, WINDING);
+    match case {
+        "1d" => {
+            let mesh = Mesh::new(b.space.factors()[0], m);
+            let quads = quads_1d(b, &mesh, reference);
+            let tr = Transcription::new(b.group, &mesh, &quads, TAU).unwrap();
+            time(&format!("1-D Transcription m={m}"), tr.coefficients(), reps, |w| tr.models(w, &o0), |x| tr.step(x).unwrap().delta, |w, x| tr.apply(w, x));
+        }
+        "nd1" => {
+            let mesh = Mesh::new(b.space.factors()[0], m);
+            let quads = quads_nd(b, &mesh, reference);
+            let tr = ShapeTranscription::new(b.group, &mesh, &quads, TAU).unwrap();
+            let o = std::slice::from_ref(&o0);
+            time(&format!("nd d=1 m={m}"), tr.coefficients(), reps, |w| tr.models(w, o), |x| tr.step(x).unwrap().delta, |w, x| tr.apply(w, x));
+        }
+        "nd2" => {
+            let space = ShapeSpace::new(vec![b.space.factors()[0], ShapeDomain::Interval { lower: 0.0, upper: 1.0 }]).unwrap();
+            let mesh = TensorMesh::new(&space, &[m, 4]).unwrap();
+            let quads = quads_nd(b, &mesh, reference);
+            let tr = ShapeTranscription::new(b.group, &mesh, &quads, TAU).unwrap();
+            let o = [o0.clone(), vec![0.0; dim]];
+            time(&format!("nd d=2 m={m}x4"), tr.coefficients(), reps, |w| tr.models(w, &o), |x| tr.step(x).unwrap().delta, |w, x| tr.apply(w, x));
+        }
+        _ => panic!("unknown case {case} (nd1, 1d, nd2)"),
+    }
+}
+
+fn main() {
+    let urdf = std::fs::read_to_string("robots/planar_aerial_manipulator.urdf").expect("run from the repository root");
+    let pr = Problem::parse(&std::fs::read_to_string("robots/planar_aerial_manipulator.yaml").unwrap()).unwrap();
+    let b = build_bundle(&urdf, &pr).unwrap();
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    if let [case, m, reps] = args.as_slice() {
+        run(&b, case, m.parse().expect("M"), reps.parse().expect("REPS"));
+        return;
+    }
+    for m in [8, 32, 128] {
+        let reps = 4096 / m;
+        for case in ["nd1", "1d"] {
+            run(&b, case, m, reps);
+        }
+        if m <= 32 {
+            run(&b, "nd2", m, reps / 4);
+        }
+    }
+}
