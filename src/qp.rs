@@ -142,6 +142,9 @@ struct Envelope {
     start: Vec<usize>,
     /// For each stored value of the pattern (upper triangle, column j row i): its envelope position.
     position: Vec<usize>,
+    /// Row blocks: maximal runs of consecutive rows with one first column, rows
+    /// blocks[k]..blocks[k + 1] (the unknowns of one mesh node, on a banded pattern).
+    blocks: Vec<usize>,
 }
 
 /// The envelope is used while it holds at most this many times the pattern's nonzeros.
@@ -163,57 +166,95 @@ impl Envelope {
                 *pos = start[j] + p.rowval[k] - first[j];
             }
         }
-        Envelope { first, start, position }
+        let mut blocks: Vec<usize> = (0..p.n).filter(|&i| i == 0 || first[i] != first[i - 1]).collect();
+        blocks.push(p.n);
+        Envelope { first, start, position, blocks }
     }
 
     fn len(&self) -> usize {
         self.start[self.start.len() - 1]
     }
 
-    /// Factor in place: `l` holds the matrix's envelope on entry and L's on return.
-    fn factorize(&self, l: &mut [f64]) -> Result<()> {
-        let n = self.first.len();
-        for i in 0..n {
-            let (fi, si) = (self.first[i], self.start[i]);
-            let (done, row) = l.split_at_mut(si);
-            let row = &mut row[..i + 1 - fi];
-            for j in fi..i {
+    /// Factor in place: `l` holds the matrix's envelope on entry and L's on return, `inv` the
+    /// inverse pivots 1/L_jj. Up-looking by row blocks: a block's rows share their first column
+    /// f, so for each earlier column j the rows' dots run over the same columns max(f, f_j)..j of
+    /// row j, taken two rows at a time; then the block's own triangle.
+    fn factorize(&self, l: &mut [f64], inv: &mut [f64]) -> Result<()> {
+        for w in self.blocks.windows(2) {
+            let (b0, b1) = (w[0], w[1]);
+            let f = self.first[b0];
+            let (done, block) = l.split_at_mut(self.start[b0]);
+            // Row i of the block at block[off(i)..], columns f..=i.
+            let off = |i: usize| self.start[i] - self.start[b0];
+            for j in f..b0 {
                 let (fj, sj) = (self.first[j], self.start[j]);
-                // Row j of L over columns k0..=j (its last entry is the pivot).
-                let k0 = fi.max(fj);
-                let lj = &done[sj + k0 - fj..sj + j + 1 - fj];
-                let (head, rest) = row.split_at_mut(j - fi);
-                let li = &head[k0 - fi..];
-                rest[0] = (rest[0] - dot(li, lj)) / lj[lj.len() - 1];
+                let k0 = f.max(fj);
+                let lj = &done[sj + k0 - fj..sj + j - fj];
+                let pj = inv[j];
+                let mut i = b0;
+                while i + 1 < b1 {
+                    let (r0, r1) = (off(i), off(i + 1));
+                    let (x0, x1) = dot2(&block[r0 + k0 - f..r0 + j - f], &block[r1 + k0 - f..r1 + j - f], lj);
+                    block[r0 + j - f] = (block[r0 + j - f] - x0) * pj;
+                    block[r1 + j - f] = (block[r1 + j - f] - x1) * pj;
+                    i += 2;
+                }
+                if i < b1 {
+                    let r0 = off(i);
+                    let x0 = dot(&block[r0 + k0 - f..r0 + j - f], lj);
+                    block[r0 + j - f] = (block[r0 + j - f] - x0) * pj;
+                }
             }
-            let (li, d) = row.split_at_mut(i - fi);
-            let pivot = d[0] - dot(li, li);
-            if !(pivot > 0.0) {
-                return Err(Error::Numerical(format!("the QP step is not positive definite (pivot {pivot:.3e} at unknown {i})")));
+            for i in b0..b1 {
+                let ri = off(i);
+                let (before, row) = block.split_at_mut(ri);
+                for j in b0..i {
+                    let rj = off(j);
+                    let x = dot(&row[..j - f], &before[rj..rj + j - f]);
+                    row[j - f] = (row[j - f] - x) * inv[j];
+                }
+                let pivot = row[i - f] - dot(&row[..i - f], &row[..i - f]);
+                if !(pivot > 0.0) {
+                    return Err(Error::Numerical(format!("the QP step is not positive definite (pivot {pivot:.3e} at unknown {i})")));
+                }
+                row[i - f] = pivot.sqrt();
+                inv[i] = 1.0 / row[i - f];
             }
-            d[0] = pivot.sqrt();
         }
         Ok(())
     }
 
-    /// x ← (L Lᵀ)⁻¹ x.
-    fn solve_in_place(&self, l: &[f64], x: &mut [f64]) {
+    /// x ← (L Lᵀ)⁻¹ x (`inv`: the inverse pivots).
+    fn solve_in_place(&self, l: &[f64], inv: &[f64], x: &mut [f64]) {
         let n = self.first.len();
         for i in 0..n {
             let (fi, si) = (self.first[i], self.start[i]);
-            let row = &l[si..si + i + 1 - fi];
-            x[i] = (x[i] - dot(&row[..i - fi], &x[fi..i])) / row[i - fi];
+            let row = &l[si..si + i - fi];
+            x[i] = (x[i] - dot(row, &x[fi..i])) * inv[i];
         }
         for i in (0..n).rev() {
             let (fi, si) = (self.first[i], self.start[i]);
-            let row = &l[si..si + i + 1 - fi];
-            x[i] /= row[i - fi];
+            let row = &l[si..si + i - fi];
+            x[i] *= inv[i];
             let xi = x[i];
-            for (xk, a) in x[fi..i].iter_mut().zip(&row[..i - fi]) {
+            for (xk, a) in x[fi..i].iter_mut().zip(row) {
                 *xk -= a * xi;
             }
         }
     }
+}
+
+/// (a0 · b, a1 · b) over b's length (a0, a1 at least as long), b read once.
+#[inline]
+fn dot2(a0: &[f64], a1: &[f64], b: &[f64]) -> (f64, f64) {
+    let n = b.len();
+    let (a0, a1) = (&a0[..n], &a1[..n]);
+    let (mut s0, mut s1) = (0.0, 0.0);
+    for k in 0..n {
+        s0 += a0[k] * b[k];
+        s1 += a1[k] * b[k];
+    }
+    (s0, s1)
 }
 
 /// a · b over the shorter length, with two partial sums.
@@ -297,8 +338,9 @@ impl StepSolver {
                 for (&pos, v) in env.position.iter().zip(h) {
                     l[pos] = v;
                 }
-                env.factorize(&mut l)?;
-                self.finish(d, e, epsilon, rhs, |v: &mut [f64]| env.solve_in_place(&l, v))
+                let mut inv = vec![0.0; p.n];
+                env.factorize(&mut l, &mut inv)?;
+                self.finish(d, e, epsilon, rhs, |v: &mut [f64]| env.solve_in_place(&l, &inv, v))
             }
             Factorization::Supernodal(sym) => {
                 let h: Vec<f64> = h.collect();

@@ -132,3 +132,69 @@ fn non_finite_or_mismatched_input_is_an_error() {
     assert!(solver.solve(&[1.0, 0.0], &[0.0, 0.0], &[1.0, 0.0, 1.0], &[0.0, 0.0]).is_err());
     assert!(solver.solve(&[1.0, 0.0, 1.0], &[0.0, 0.0], &[0.0, 0.0, 0.0], &[0.0, 0.0]).is_err());
 }
+
+/// The KKT residuals of the step on the banded pattern of a mesh (a chain of overlapping cliques,
+/// optionally closed into a circle with the wrap's unknowns numbered last, as the transcription
+/// numbers them), where the envelope factorization works by row blocks: D = Σ_c v_c v_cᵀ (one
+/// rank-1 block per clique, so rank D ≤ cliques < n), e = Σ_c γ_c v_c in its range, A = Σ_c
+/// (W_c W_cᵀ + I/10) over the cliques. Dδ + e = 0 and Aδ + b must lie in range(D).
+fn banded_kkt(cliques: usize, width: usize, periodic: bool, raw: &[f64]) -> std::result::Result<(), TestCaseError> {
+    let shift = width / 2;
+    let n = if periodic { cliques * shift } else { (cliques - 1) * shift + width };
+    // Unknown of position k along the chain: on a circle the first `width - shift` positions are
+    // shared with the last clique and numbered last.
+    let wrap = if periodic { width - shift } else { 0 };
+    let id = |k: usize| {
+        let k = k % n;
+        if k < wrap { n - wrap + k } else { k - wrap }
+    };
+    let members: Vec<Vec<usize>> = (0..cliques).map(|c| (0..width).map(|k| id(c * shift + k)).collect()).collect();
+    let opt: Vec<Vec<Option<usize>>> = members.iter().map(|m| m.iter().map(|&i| Some(i)).collect()).collect();
+    let pattern = SymmetricPattern::from_cliques(n, opt.iter().map(|c| c.as_slice()));
+    let mut it = raw.iter().cycle();
+    let mut next = || *it.next().unwrap();
+    let (mut d, mut a) = (vec![0.0; pattern.nnz()], vec![0.0; pattern.nnz()]);
+    let mut v = nalgebra::DMatrix::zeros(n, cliques);
+    let mut e = vec![0.0; n];
+    for (c, m) in members.iter().enumerate() {
+        let vc: Vec<f64> = (0..width).map(|_| next()).collect();
+        let wc: Vec<f64> = (0..width).map(|_| next()).collect();
+        let gamma = next();
+        for (x, &i) in m.iter().enumerate() {
+            v[(i, c)] = vc[x];
+            e[i] += gamma * vc[x];
+            for (y, &j) in m.iter().enumerate() {
+                if i <= j {
+                    let k = pattern.index(i, j).unwrap();
+                    d[k] += vc[x] * vc[y];
+                    a[k] += wc[x] * wc[y] + if x == y { 0.1 } else { 0.0 };
+                }
+            }
+        }
+    }
+    let b: Vec<f64> = (0..n).map(|_| next()).collect();
+    let solver = StepSolver::new(pattern.clone(), 1e-7).unwrap();
+    prop_assert!(solver.uses_envelope());
+    let step = solver.solve(&d, &e, &a, &b).unwrap();
+    let dd = pattern.mul(&d, &step.delta);
+    let stat = dd.iter().zip(&e).map(|(x, y)| (x + y).abs()).fold(0.0, f64::max);
+    prop_assert!(stat <= 1e-8 * (1.0 + e.iter().fold(0.0f64, |m, x| m.max(x.abs()))), "stationarity residual {stat}");
+    // range(D) = range(V) when V has full column rank (checked through its singular values).
+    let sv = v.clone().svd(false, false).singular_values;
+    prop_assume!(sv.min() > 1e-3 * sv.max());
+    let g: Vec<f64> = pattern.mul(&a, &step.delta).iter().zip(&b).map(|(x, y)| x + y).collect();
+    let q = v.qr().q();
+    let gv = nalgebra::DVector::from_column_slice(&g);
+    let off_range = &gv - &q * (q.transpose() * &gv);
+    prop_assert!(off_range.amax() <= 1e-6 * (1.0 + gv.amax()), "cost gradient outside range(D): {}", off_range.amax());
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn banded_step_satisfies_kkt(cliques in 3usize..12, width in 4usize..10, periodic in any::<bool>(), raw in proptest::collection::vec(-1.0f64..1.0, 64..256)) {
+        banded_kkt(cliques, width, periodic, &raw)?;
+    }
+}
