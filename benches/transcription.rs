@@ -1,8 +1,8 @@
 //! Bench binary (`cargo bench --bench transcription`): the transcription kernel alone, on the planar
 //! aerial manipulator (momentum cost, reference base_link, winding −1: the solver's answer) at a
 //! Gauss–Newton linearization point two steps from the initial map: `models` and `step` per call.
-//! Cases: `nd1` (ShapeTranscription at d = 1), `1d` (the 1-D Transcription, for comparison) and
-//! `nd2` (ShapeTranscription at d = 2: the problem on S × [0, 1], m × 4 elements, the second factor
+//! Cases: `nd1` (ShapeTranscription at d = 1; the 1-D Transcription it replaced took 398 k, 1.59 M
+//! and 6.35 M instructions per `models` call at m = 8, 32, 128) and `nd2` (ShapeTranscription at d = 2: the problem on S × [0, 1], m × 4 elements, the second factor
 //! trivial). Without arguments every case at m = 8, 32, 128 (d = 2: m = 8, 32); with
 //! `-- CASE M REPS` one case and mesh, REPS calls of each (for `valgrind --tool=callgrind`).
 use geoflat::bundle::{Bundle, ShapeDomain};
@@ -10,7 +10,7 @@ use geoflat::fem::{Basis, Mesh, ShapeSpace, TensorMesh};
 use geoflat::map::build_bundle;
 use geoflat::problem::Problem;
 use geoflat::transcription::nd::{ShapeQuadPoint, ShapeTranscription};
-use geoflat::transcription::{Models, QuadPoint, Transcription, omega0};
+use geoflat::transcription::{Models, omega0};
 use nalgebra::DMatrix;
 use std::time::Instant;
 
@@ -21,18 +21,6 @@ const WINDING: i32 = -1;
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
-}
-
-fn quads_1d(b: &Bundle, mesh: &Mesh, reference: usize) -> Vec<QuadPoint> {
-    mesh.quadrature_points(P)
-        .into_iter()
-        .map(|(s, c, element)| {
-            let geo = b.geometry(&[s], reference);
-            let sg = geo.shape_metric[(0, 0)].sqrt();
-            let cost_connection = geo.connection.iter().cloned().collect();
-            QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
-        })
-        .collect()
 }
 
 /// Points of `mesh` whose factor 0 is the bundle's shape space (any further factors trivial:
@@ -98,12 +86,6 @@ fn run(b: &Bundle, case: &str, m: usize, reps: usize) {
     let dim = b.group.dim();
     let o0 = omega0(&b.group, WINDING);
     match case {
-        "1d" => {
-            let mesh = Mesh::new(b.space.factors()[0], m);
-            let quads = quads_1d(b, &mesh, reference);
-            let tr = Transcription::new(b.group, &mesh, &quads, TAU).unwrap();
-            time(&format!("1-D Transcription m={m}"), tr.coefficients(), reps, |w| tr.models(w, &o0), |x| tr.step(x).unwrap().delta, |w, x| tr.apply(w, x));
-        }
         "nd1" => {
             let mesh = Mesh::new(b.space.factors()[0], m);
             let quads = quads_nd(b, &mesh, reference);
@@ -119,7 +101,7 @@ fn run(b: &Bundle, case: &str, m: usize, reps: usize) {
             let o = [o0.clone(), vec![0.0; dim]];
             time(&format!("nd d=2 m={m}x4"), tr.coefficients(), reps, |w| tr.models(w, &o), |x| tr.step(x).unwrap().delta, |w, x| tr.apply(w, x));
         }
-        _ => panic!("unknown case {case} (nd1, 1d, nd2)"),
+        _ => panic!("unknown case {case} (nd1, nd2)"),
     }
 }
 
@@ -134,9 +116,7 @@ fn main() {
     }
     for m in [8, 32, 128] {
         let reps = 4096 / m;
-        for case in ["nd1", "1d"] {
-            run(&b, case, m, reps);
-        }
+        run(&b, "nd1", m, reps);
         if m <= 32 {
             run(&b, "nd2", m, reps / 4);
         }

@@ -1,7 +1,9 @@
 //! The transcription of the orthogonality functional C and the cost J over a mesh: quadrature
 //! points with their geometry (computed once per reference trivialization), element cliques, and
 //! the element-by-element assembly of the quadratic models of C and J at a linearization point
-//! into the sparse pattern of the step (no dense matrix of the mesh's size anywhere).
+//! into the sparse pattern of the step (no dense matrix of the mesh's size anywhere). The one
+//! transcription, over shape spaces of dimension 1–3, is [`nd::ShapeTranscription`]; this module
+//! holds what it shares (quadrature points, models, the SE(2) closed forms of Ω).
 //!
 //! Section parametrization (see [`crate::section`]): φ(s) = φ0(s) · exp(ζ(s)), ζ a Lie-algebra
 //! spline with `dim G` coefficients per scalar degree of freedom (index `dof · dim G + k`). The
@@ -12,18 +14,14 @@
 
 pub mod nd;
 
-use crate::error::Result;
-use crate::fem::{BasisAt, Mesh};
+use crate::fem::BasisAt;
 use crate::geometry::ShapeGeometry;
 use crate::lie::{Group, vcoef};
-use crate::qp::{StepSolution, StepSolver, SymmetricPattern};
 use crate::real::Real;
 use num_dual::Dual64;
 
 /// Largest Lie algebra handled by the fixed-size element kernels.
 const MAX_DIM: usize = 3;
-/// Local degrees of freedom of one element (6 scalar Hermite functions × dim G).
-const MAX_LOCAL: usize = 6 * MAX_DIM;
 
 /// Geometry and basis at one quadrature point of one reference trivialization.
 #[derive(Clone, Debug)]
@@ -57,266 +55,7 @@ pub struct Models {
     pub b: Vec<f64>,
 }
 
-/// The transcription of one mesh and reference trivialization (shared by its candidates).
-pub struct Transcription<'q> {
-    group: Group,
-    mesh: Mesh,
-    quads: &'q [QuadPoint],
-    dim: usize,
-    /// Coefficient index -> reduced unknown (None: fixed by the gauge).
-    unknown: Vec<Option<usize>>,
-    /// Unknowns per element, local index i·dim + k -> reduced global index (None: fixed by the gauge).
-    cliques: Vec<Vec<Option<usize>>>,
-    /// Per element: value positions of (local i, local j), usize::MAX where the entry is not stored
-    /// (a fixed unknown, or below the diagonal).
-    scatter: Vec<Vec<usize>>,
-    /// Quadrature points per element: quads[elements_start[e]..elements_start[e + 1]].
-    element_start: Vec<usize>,
-    solver: StepSolver,
-}
-
-impl<'q> Transcription<'q> {
-    /// `quads` in element order (as [`Mesh::quadrature`] gives them), `null_tolerance` the τ of the step.
-    pub fn new(group: Group, mesh: &Mesh, quads: &'q [QuadPoint], null_tolerance: f64) -> Result<Transcription<'q>> {
-        let dim = group.dim();
-        let n = mesh.scalar_dofs() * dim - dim;
-        // Unknowns in coefficient order, except that on a circle the first node's free
-        // coefficients (its derivatives, shared with the last element) come last: the step's
-        // matrix is then banded with a narrow border, whose envelope is O(n·band).
-        let wrap = if mesh.periodic() && mesh.elements > 1 { 2 * dim } else { 0 };
-        let unknown: Vec<Option<usize>> = (0..mesh.scalar_dofs() * dim)
-            .map(|g| match g {
-                g if g < dim => None,
-                g if g < dim + wrap => Some(n - wrap + g - dim),
-                g => Some(g - dim - wrap),
-            })
-            .collect();
-        let mut element_start = vec![0; mesh.elements + 1];
-        for q in quads {
-            element_start[q.element + 1] += 1;
-        }
-        for e in 0..mesh.elements {
-            element_start[e + 1] += element_start[e];
-        }
-        let cliques: Vec<Vec<Option<usize>>> = (0..mesh.elements)
-            .map(|e| {
-                let dofs = mesh.element_dofs(e);
-                let mut c = Vec::with_capacity(6 * dim);
-                for dof in dofs {
-                    for k in 0..dim {
-                        c.push(unknown[dof * dim + k]);
-                    }
-                }
-                c
-            })
-            .collect();
-        let pattern = SymmetricPattern::from_cliques(n, cliques.iter().map(|c| c.as_slice()));
-        let scatter = cliques
-            .iter()
-            .map(|c| {
-                let mut s = Vec::with_capacity(c.len() * c.len());
-                for gi in c {
-                    for gj in c {
-                        s.push(match (gi, gj) {
-                            (Some(i), Some(j)) if i <= j => pattern.index(*i, *j).unwrap_or(usize::MAX),
-                            _ => usize::MAX,
-                        });
-                    }
-                }
-                s
-            })
-            .collect();
-        let solver = StepSolver::new(pattern, null_tolerance)?;
-        Ok(Transcription { group, mesh: mesh.clone(), quads, dim, unknown, cliques, scatter, element_start, solver })
-    }
-
-    /// Number of spline coefficients (including the fixed first node's values).
-    pub fn coefficients(&self) -> usize {
-        self.mesh.scalar_dofs() * self.dim
-    }
-
-    /// ζ and ζ′ at a quadrature point.
-    fn spline_at(&self, q: &QuadPoint, w: &[f64]) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
-        let mut z = [0.0; MAX_DIM];
-        let mut dz = [0.0; MAX_DIM];
-        for i in 0..6 {
-            for k in 0..self.dim {
-                let c = w[q.basis.dofs[i] * self.dim + k];
-                z[k] += q.basis.value[i] * c;
-                dz[k] += q.basis.deriv[i] * c;
-            }
-        }
-        (z, dz)
-    }
-
-    /// The quadratic models of C and J in the step δ at coefficients `w`, initial map velocity `o0`.
-    pub fn models(&self, w: &[f64], o0: &[f64]) -> Models {
-        match self.dim {
-            1 => self.models_of::<1>(w, o0),
-            2 => self.models_of::<2>(w, o0),
-            _ => self.models_of::<3>(w, o0),
-        }
-    }
-
-    /// [`Self::models`] for dim G = `D` (loops of known length).
-    fn models_of<const D: usize>(&self, w: &[f64], o0: &[f64]) -> Models {
-        let l = 6 * D;
-        let p = self.solver.pattern();
-        let mut out = Models { d: vec![0.0; p.nnz()], e: vec![0.0; p.n()], a: vec![0.0; p.nnz()], b: vec![0.0; p.n()] };
-        let mut hc = [0.0; MAX_LOCAL * MAX_LOCAL];
-        let mut hj = [0.0; MAX_LOCAL * MAX_LOCAL];
-        for e in 0..self.mesh.elements {
-            hc[..l * l].fill(0.0);
-            hj[..l * l].fill(0.0);
-            let mut gc = [0.0; MAX_LOCAL];
-            let mut gj = [0.0; MAX_LOCAL];
-            for q in &self.quads[self.element_start[e]..self.element_start[e + 1]] {
-                let (z, dz) = self.spline_at(q, w);
-                let (om, jz, jdz) = omega_jacobian(&self.group, &z[..D], &dz[..D], o0);
-                let w2 = 2.0 * q.weight;
-                // K_gs, K_gg, 𝕀 and 𝔸 of the point as fixed-size arrays.
-                let mut ksg = [0.0; D];
-                let mut kgg = [[0.0; D]; D];
-                let mut li = [[0.0; D]; D];
-                for r in 0..D {
-                    ksg[r] = q.geo.k[(r + 1, 0)];
-                    for c in 0..D {
-                        kgg[r][c] = q.geo.k[(r + 1, c + 1)];
-                        li[r][c] = q.geo.locked_inertia[(r, c)];
-                    }
-                }
-                // B = ∂Ω/∂(local coefficients): D × l.
-                let mut bl = [[0.0; MAX_LOCAL]; D];
-                for i in 0..6 {
-                    let (v, dv) = (q.basis.value[i], q.basis.deriv[i]);
-                    for k in 0..D {
-                        for r in 0..D {
-                            bl[r][i * D + k] = jz[r][k] * v + jdz[r][k] * dv;
-                        }
-                    }
-                }
-                // Residual vectors K_gs + K_gg Ω and 𝕀 (Ω + 𝔸), and K_gg B, 𝕀 B, all times 2 c/√G.
-                let mut rc = [0.0; D];
-                let mut rj = [0.0; D];
-                let mut kb = [[0.0; MAX_LOCAL]; D];
-                let mut ib = [[0.0; MAX_LOCAL]; D];
-                for r in 0..D {
-                    rc[r] = ksg[r];
-                    for c in 0..D {
-                        rc[r] += kgg[r][c] * om[c];
-                        rj[r] += li[r][c] * (om[c] + q.cost_connection[c]);
-                        let (kv, iv) = (w2 * kgg[r][c], w2 * li[r][c]);
-                        for j in 0..l {
-                            kb[r][j] += kv * bl[c][j];
-                            ib[r][j] += iv * bl[c][j];
-                        }
-                    }
-                    rc[r] *= w2;
-                    rj[r] *= w2;
-                }
-                for i in 0..l {
-                    let mut bi = [0.0; D];
-                    for r in 0..D {
-                        bi[r] = bl[r][i];
-                        gc[i] += bi[r] * rc[r];
-                        gj[i] += bi[r] * rj[r];
-                    }
-                    let (hci, hji) = (&mut hc[i * l..(i + 1) * l], &mut hj[i * l..(i + 1) * l]);
-                    for j in i..l {
-                        let (mut sc, mut sj) = (0.0, 0.0);
-                        for r in 0..D {
-                            sc += bi[r] * kb[r][j];
-                            sj += bi[r] * ib[r][j];
-                        }
-                        hci[j] += sc;
-                        hji[j] += sj;
-                    }
-                }
-            }
-            scatter_element(&mut out, &self.cliques[e], &self.scatter[e], &gc[..l], &gj[..l], &hc[..l * l], &hj[..l * l]);
-        }
-        out
-    }
-
-    /// One step: δ on the reduced unknowns.
-    pub fn step(&self, models: &Models) -> Result<StepSolution> {
-        self.solver.solve(&models.d, &models.e, &models.a, &models.b)
-    }
-
-    /// Apply a reduced step to the coefficients; returns the largest change.
-    pub fn apply(&self, w: &mut [f64], delta: &[f64]) -> f64 {
-        let mut smax: f64 = 0.0;
-        for (wg, u) in w.iter_mut().zip(&self.unknown) {
-            if let Some(i) = u {
-                *wg += delta[*i];
-                smax = smax.max(delta[*i].abs());
-            }
-        }
-        smax
-    }
-
-    /// True (nonlinear) C and J of the group-valued section.
-    pub fn functionals(&self, w: &[f64], o0: &[f64]) -> (f64, f64) {
-        let d = self.dim;
-        let (mut c, mut j) = (0.0, 0.0);
-        for q in self.quads {
-            let (z, dz) = self.spline_at(q, w);
-            let mut om = [0.0; MAX_DIM];
-            match self.group {
-                Group::Se2 => om = se2_omega(z, dz, o0[2]),
-                _ => om[..d].copy_from_slice(&self.group.omega(&z[..d], &dz[..d], o0)),
-            }
-            let om = &om[..d];
-            c += q.weight * quad_c(q, om);
-            j += q.weight * quad_j(q, om);
-        }
-        (c, j)
-    }
-
-    /// ∫√G ds over the shape space (quadrature).
-    pub fn shape_length(&self) -> f64 {
-        self.quads.iter().map(|q| q.sqrt_g_weight).sum()
-    }
-}
-
-/// Adds one element's gradients (`gc`, `gj`, length l) and upper-triangular local Hessians (`hc`,
-/// `hj`, l × l row-major, entries (i, j) with i ≤ j) into the global models: `clique` maps local to
-/// global unknowns (None: fixed), `scatter[i * l + j]` is the position of (i, j) or (j, i), whichever
-/// is upper, in the CSC values (usize::MAX: outside the pattern).
-pub(crate) fn scatter_element(out: &mut Models, clique: &[Option<usize>], scatter: &[usize], gc: &[f64], gj: &[f64], hc: &[f64], hj: &[f64]) {
-    let l = gc.len();
-    for i in 0..l {
-        let Some(gi) = clique[i] else { continue };
-        out.e[gi] += gc[i];
-        out.b[gi] += gj[i];
-        for j in 0..l {
-            let (lo, hi) = if i <= j { (i, j) } else { (j, i) };
-            let pos = scatter[i * l + j];
-            if pos != usize::MAX {
-                out.d[pos] += hc[lo * l + hi];
-                out.a[pos] += hj[lo * l + hi];
-            }
-        }
-    }
-}
-
-/// Exact Ω at a point and its Jacobians with respect to ζ and ζ′.
-#[allow(clippy::type_complexity)]
-fn omega_jacobian(group: &Group, z: &[f64], dz: &[f64], o0: &[f64]) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM]) {
-    if !group.is_abelian() {
-        // SE(2), the one non-abelian group.
-        return se2_omega_jacobian([z[0], z[1], z[2]], [dz[0], dz[1], dz[2]], o0[2]);
-    }
-    // Ω = ζ′ + Ω0.
-    let mut om = [0.0; MAX_DIM];
-    let mut jdz = [[0.0; MAX_DIM]; MAX_DIM];
-    for k in 0..z.len() {
-        om[k] = dz[k] + o0[k];
-        jdz[k][k] = 1.0;
-    }
-    (om, [[0.0; MAX_DIM]; MAX_DIM], jdz)
-}
-
+/// A 2 × 2 matrix, rows first.
 type Mat2<T> = [[T; 2]; 2];
 
 fn mul2<T: Real>(a: &Mat2<T>, b: &Mat2<T>) -> Mat2<T> {
@@ -328,6 +67,7 @@ fn mul2<T: Real>(a: &Mat2<T>, b: &Mat2<T>) -> Mat2<T> {
 /// w = ζ₃ and winding rate k, Ω = (A v + B v′, w′ + k), where A = w′ R(−w) V′(w) + k N(w) V(w)
 /// and B = R(−w) V(w) depend on w and w′ only (N(w) V(w) v is the translation of
 /// Ad_{exp(−ζ)} (0, 0, k)): Ω is linear in v, v′ and w′, and one dual pass in w gives ∂A/∂w, ∂B/∂w.
+#[cfg(test)]
 #[allow(clippy::type_complexity)]
 fn se2_omega_jacobian(z: [f64; 3], dz: [f64; 3], winding_rate: f64) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM]) {
     Se2At::new(z[2]).omega_jacobian([z[0], z[1]], dz, winding_rate)
@@ -415,31 +155,6 @@ pub(crate) fn se2_omega<T: Real>(z: [T; 3], dz: [T; 3], winding_rate: f64) -> [T
         out[2] += k;
     }
     out
-}
-
-fn quad_c(q: &QuadPoint, om: &[f64]) -> f64 {
-    let d = om.len();
-    let k = &q.geo.k;
-    let v = |i: usize| if i == 0 { 1.0 } else { om[i - 1] };
-    let mut acc = 0.0;
-    for i in 0..=d {
-        for j in 0..=d {
-            acc += v(i) * k[(i, j)] * v(j);
-        }
-    }
-    acc
-}
-
-fn quad_j(q: &QuadPoint, om: &[f64]) -> f64 {
-    let d = om.len();
-    let li = &q.geo.locked_inertia;
-    let mut acc = 0.0;
-    for i in 0..d {
-        for j in 0..d {
-            acc += (om[i] + q.cost_connection[i]) * li[(i, j)] * (om[j] + q.cost_connection[j]);
-        }
-    }
-    acc
 }
 
 #[cfg(test)]

@@ -1,6 +1,5 @@
-//! The transcription over a d-dimensional shape space (src/transcription/nd.rs): at d = 1 it is
-//! the 1-D transcription (quadratic models and functionals to round-off), and a 1-D problem
-//! embedded as a 2-D one with a trivial second factor (geometry independent of s², 𝔾 = diag(G, 1),
+//! The transcription over a d-dimensional shape space (src/transcription/nd.rs): its models are
+//! the Taylor expansions of C and J in 2 and 3 dimensions, and a 1-D problem embedded as a 2-D one with a trivial second factor (geometry independent of s², 𝔾 = diag(G, 1),
 //! no Δ or connection along ∂₂) has the same answer: ζ(s¹, s²) = ζ(s¹), C and J equal.
 mod common;
 use common::*;
@@ -9,7 +8,7 @@ use geoflat::fem::{Basis, Mesh, ShapeSpace, TensorMesh};
 use geoflat::map::build_bundle;
 use geoflat::problem::Problem;
 use geoflat::transcription::nd::{ShapeQuadPoint, ShapeTranscription};
-use geoflat::transcription::{QuadPoint, Transcription, omega0};
+use geoflat::transcription::omega0;
 use nalgebra::DMatrix;
 
 const TAU: f64 = 1e-7;
@@ -27,19 +26,6 @@ fn rocket_bundle() -> Bundle {
 
 fn reference(b: &Bundle) -> usize {
     b.model.link_index("base_link").unwrap()
-}
-
-/// The 1-D quadrature points as the solver makes them (momentum cost).
-fn quads_1d(b: &Bundle, mesh: &Mesh) -> Vec<QuadPoint> {
-    mesh.quadrature_points(P)
-        .into_iter()
-        .map(|(s, c, element)| {
-            let geo = b.geometry(&[s], reference(b));
-            let sg = geo.shape_metric[(0, 0)].sqrt();
-            let cost_connection = geo.connection.iter().cloned().collect();
-            QuadPoint { s, element, weight: c / sg, sqrt_g_weight: c * sg, geo, cost_connection, basis: mesh.basis(s) }
-        })
-        .collect()
 }
 
 /// The points of `mesh` (factor 0: the bundle's shape space; any further factors trivial).
@@ -78,75 +64,6 @@ fn max_abs(x: &[f64]) -> f64 {
     x.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
 
-fn close(a: &[f64], b: &[f64], rel: f64) -> f64 {
-    assert_eq!(a.len(), b.len());
-    let scale = max_abs(a).max(max_abs(b)).max(1e-300);
-    let worst = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-    assert!(worst <= rel * scale, "differ by {worst:e} (scale {scale:e})");
-    worst / scale
-}
-
-/// The coefficient each reduced unknown moves (through `apply`, so that the test does not depend
-/// on how a transcription numbers its unknowns).
-fn coefficient_of(apply: impl Fn(&mut [f64], &[f64]) -> f64, unknowns: usize, coefficients: usize) -> Vec<usize> {
-    (0..unknowns)
-        .map(|i| {
-            let (mut w, mut delta) = (vec![0.0; coefficients], vec![0.0; unknowns]);
-            delta[i] = 1.0;
-            apply(&mut w, &delta);
-            w.iter().position(|x| *x == 1.0).unwrap()
-        })
-        .collect()
-}
-
-/// A vector over reduced unknowns as one over coefficients.
-fn to_coefficients(x: &[f64], at: &[usize], coefficients: usize) -> Vec<f64> {
-    let mut out = vec![0.0; coefficients];
-    for (v, c) in x.iter().zip(at) {
-        out[*c] = *v;
-    }
-    out
-}
-
-#[test]
-fn one_dimensional_models_and_functionals_are_the_1d_transcriptions() {
-    for (name, b, winding) in [("aerial manipulator", am_bundle(), 0), ("aerial manipulator", am_bundle(), 1), ("rocket", rocket_bundle(), 1)] {
-        let mesh = Mesh::new(b.space.factors()[0], 8);
-        let q1 = quads_1d(&b, &mesh);
-        let t1 = Transcription::new(b.group, &mesh, &q1, TAU).unwrap();
-        let (nc, dim) = (t1.coefficients(), b.group.dim());
-        let at1 = coefficient_of(|w, d| t1.apply(w, d), nc - dim, nc);
-        // Both ways to the d-dimensional points: from the 1-D ones, and from 𝔾 (1 × 1) and the basis.
-        let from_1d: Vec<ShapeQuadPoint> = q1.iter().map(ShapeQuadPoint::from_1d).collect();
-        let from_g = quads_nd(&b, &mesh);
-        let o0 = omega0(&b.group, winding);
-        let mut rng = Lcg(3);
-        let w: Vec<f64> = (0..nc).map(|i| if i < dim { 0.0 } else { 0.2 * rng.next() }).collect();
-        let m1 = t1.models(&w, &o0);
-        let s1 = to_coefficients(&t1.step(&m1).unwrap().delta, &at1, nc);
-        let (c1, j1) = t1.functionals(&w, &o0);
-        for quads in [&from_1d, &from_g] {
-            let tn = ShapeTranscription::new(b.group, &mesh, quads, TAU).unwrap();
-            assert_eq!(tn.coefficients(), nc);
-            let atn = coefficient_of(|w, d| tn.apply(w, d), nc - dim, nc);
-            let mn = tn.models(&w, std::slice::from_ref(&o0));
-            // Gradients of C and J per coefficient, and the step (a solve regularized at τ = 1e-7,
-            // whose round-off grows like 1e-16/τ: 1e-6 relative).
-            let worst = [
-                close(&to_coefficients(&m1.e, &at1, nc), &to_coefficients(&mn.e, &atn, nc), 1e-12),
-                close(&to_coefficients(&m1.b, &at1, nc), &to_coefficients(&mn.b, &atn, nc), 1e-12),
-            ]
-            .into_iter()
-            .fold(0.0, f64::max);
-            let step = close(&s1, &to_coefficients(&tn.step(&mn).unwrap().delta, &atn, nc), 1e-6);
-            let (cn, jn) = tn.functionals(&w, std::slice::from_ref(&o0));
-            println!("{name}, winding {winding}: gradients differ by ≤ {worst:.1e}, steps by {step:.1e} (relative), C {c1:e} vs {cn:e}, J {j1:e} vs {jn:e}");
-            assert!((c1 - cn).abs() <= 1e-12 * c1.abs().max(1e-300) && (j1 - jn).abs() <= 1e-12 * j1.abs());
-            assert!((t1.shape_length() - tn.shape_volume()).abs() <= 1e-14 * t1.shape_length());
-        }
-    }
-}
-
 /// Gauss–Newton from ζ = 0 as the solver runs it, 30 steps; returns the last 3 step sizes.
 fn relinearize(coefficients: usize, mut step: impl FnMut(&[f64]) -> Vec<f64>, apply: impl Fn(&mut [f64], &[f64]) -> f64) -> (Vec<f64>, Vec<f64>) {
     let mut w = vec![0.0; coefficients];
@@ -166,10 +83,11 @@ fn a_1d_problem_embedded_as_2d_with_a_trivial_second_factor_has_the_same_answer(
         let o0 = omega0(&b.group, winding);
         // 1-D.
         let mesh = Mesh::new(b.space.factors()[0], 8);
-        let q1 = quads_1d(&b, &mesh);
-        let t1 = Transcription::new(b.group, &mesh, &q1, TAU).unwrap();
-        let (w1, it1) = relinearize(t1.coefficients(), |w| t1.step(&t1.models(w, &o0)).unwrap().delta, |w, d| t1.apply(w, d));
-        let (c1, j1) = t1.functionals(&w1, &o0);
+        let q1 = quads_nd(&b, &mesh);
+        let t1 = ShapeTranscription::new(b.group, &mesh, &q1, TAU).unwrap();
+        let o01 = std::slice::from_ref(&o0);
+        let (w1, it1) = relinearize(t1.coefficients(), |w| t1.step(&t1.models(w, o01)).unwrap().delta, |w, d| t1.apply(w, d));
+        let (c1, j1) = t1.functionals(&w1, o01);
         // 2-D: S × [0, 1], the second factor trivial (its initial map velocity zero).
         let space = ShapeSpace::new(vec![b.space.factors()[0], ShapeDomain::Interval { lower: 0.0, upper: 1.0 }]).unwrap();
         let mesh2 = TensorMesh::new(&space, &[8, m2]).unwrap();

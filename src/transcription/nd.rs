@@ -7,7 +7,7 @@
 //!   J = Σ_q c_q √det 𝔾 · 𝔾^{ij} (Ω_i + 𝔸_i)ᵀ 𝕀 (Ω_j + 𝔸_j),
 //!
 //! with K over the trivialized coordinates (d shape directions, then the Lie algebra) and 𝔸_i the
-//! connection along ∂_i. At d = 1 this is [`super::Transcription`]'s C and J (c_q / √G weights).
+//! connection along ∂_i. At d = 1 these are the paper's 1-D C and J (c_q / √G weights).
 //! Parametrization and gauge as there: φ = φ0 · exp(ζ), ζ with `dim G` coefficients per scalar dof,
 //! the first node's values fixed; φ0 has the constant body velocity `o0[i]` along ∂_i.
 
