@@ -1,6 +1,7 @@
 //! The transcription over a d-dimensional shape space (src/transcription/nd.rs): its models are
-//! the Taylor expansions of C and J in 2 and 3 dimensions, and a 1-D problem embedded as a 2-D one with a trivial second factor (geometry independent of s², 𝔾 = diag(G, 1),
-//! no Δ or connection along ∂₂) has the same answer: ζ(s¹, s²) = ζ(s¹), C and J equal.
+//! the Taylor expansions of C and J in 2 and 3 dimensions, and a 1-D problem embedded as a 2-D one
+//! with a trivial second factor (geometry independent of s², 𝔾 = diag(G, 1), no Δ or connection
+//! along ∂₂) has the same answer: ζ(s¹, s²) = ζ(s¹), C and J equal.
 mod common;
 use common::*;
 use geoflat::bundle::{Bundle, ShapeDomain};
