@@ -11,7 +11,6 @@ use geoflat::map::build_bundle;
 use geoflat::problem::Problem;
 use geoflat::transcription::nd::{ShapeQuadPoint, ShapeTranscription};
 use geoflat::transcription::{Models, omega0};
-use nalgebra::DMatrix;
 use std::time::Instant;
 
 const P: usize = 6;
@@ -23,28 +22,11 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Points of `mesh` whose factor 0 is the bundle's shape space (any further factors trivial:
-/// 𝔾 = diag(G, 1), no Δ or connection along them).
+#[path = "../tests/common/embedded.rs"]
+mod embedded;
+
 fn quads_nd(b: &Bundle, mesh: &impl Basis, reference: usize) -> Vec<ShapeQuadPoint> {
-    let (d, dim) = (mesh.shape_dim(), b.group.dim());
-    mesh.quadrature(P)
-        .iter()
-        .map(|q| {
-            let geo = b.geometry(&q.s[..1], reference);
-            let mut g = DMatrix::identity(d, d);
-            g[(0, 0)] = geo.shape_metric[(0, 0)];
-            let mut k = DMatrix::zeros(d + dim, d + dim);
-            let at = |i: usize| if i == 0 { 0 } else { i + d - 1 };
-            for i in 0..=dim {
-                for j in 0..=dim {
-                    k[(at(i), at(j))] = geo.k[(i, j)];
-                }
-            }
-            let mut a = DMatrix::zeros(dim, d);
-            a.column_mut(0).copy_from(&geo.connection);
-            ShapeQuadPoint::new(mesh, q, &g, k, geo.locked_inertia.clone(), a).unwrap()
-        })
-        .collect()
+    embedded::quads_embedded(b, mesh, P, reference)
 }
 
 /// Times `reps` calls of `models` and of `step` (µs per call, median of 5 rounds) at the point

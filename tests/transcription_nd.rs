@@ -31,26 +31,7 @@ fn reference(b: &Bundle) -> usize {
 
 /// The points of `mesh` (factor 0: the bundle's shape space; any further factors trivial).
 fn quads_nd(b: &Bundle, mesh: &impl Basis) -> Vec<ShapeQuadPoint> {
-    let (d, dim) = (mesh.shape_dim(), b.group.dim());
-    mesh.quadrature(P)
-        .iter()
-        .map(|q| {
-            let geo = b.geometry(&q.s[..1], reference(b));
-            let mut g = DMatrix::identity(d, d);
-            g[(0, 0)] = geo.shape_metric[(0, 0)];
-            // K over (s¹, …, s^d, 𝔤): the 1-D K on (s¹, 𝔤), zero along the trivial directions.
-            let mut k = DMatrix::zeros(d + dim, d + dim);
-            let at = |i: usize| if i == 0 { 0 } else { i + d - 1 };
-            for i in 0..=dim {
-                for j in 0..=dim {
-                    k[(at(i), at(j))] = geo.k[(i, j)];
-                }
-            }
-            let mut a = DMatrix::zeros(dim, d);
-            a.column_mut(0).copy_from(&geo.connection);
-            ShapeQuadPoint::new(mesh, q, &g, k, geo.locked_inertia.clone(), a).unwrap()
-        })
-        .collect()
+    common::embedded::quads_embedded(b, mesh, P, reference(b))
 }
 
 struct Lcg(u64);

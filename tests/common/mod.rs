@@ -2,6 +2,7 @@
 //! Shared helpers: robot models written from physical parameters (independently of the shipped
 //! files) and solving.
 
+pub mod embedded;
 pub mod flight;
 pub mod netns;
 
