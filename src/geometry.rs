@@ -16,6 +16,7 @@ pub const RANK_TOL: f64 = 1e-9;
 /// Geometry at one shape (d shape coordinates).
 #[derive(Clone, Debug)]
 pub struct ShapeGeometry {
+    /// The shape point (d coordinates).
     pub s: Vec<f64>,
     /// Configuration q0(s) (reference link at the identity).
     pub q: Vec<f64>,
@@ -25,11 +26,13 @@ pub struct ShapeGeometry {
     pub metric: DMatrix<f64>,
     /// The shape block m(s) of the metric (d x d).
     pub m: DMatrix<f64>,
+    /// Locked inertia 𝕀 (dim G × dim G) in the reference trivialization.
     pub locked_inertia: DMatrix<f64>,
     /// Local mechanical connection, dim G x d: column i is 𝔸(∂_i).
     pub connection: DMatrix<f64>,
     /// Horizontal shape metric 𝔾 = m - 𝔸ᵀ 𝕀 𝔸 (d x d).
     pub shape_metric: DMatrix<f64>,
+    /// Rank of the underactuation distribution Δ at this point.
     pub rank_delta: usize,
     /// Sum P_i^T P_i in trivialized coordinates.
     pub k: DMatrix<f64>,

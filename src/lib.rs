@@ -22,27 +22,36 @@ pub mod bag;
 pub mod bundle;
 #[warn(missing_docs)]
 pub mod error;
+#[warn(missing_docs)]
 pub mod fem;
+#[warn(missing_docs)]
 pub mod geometry;
 pub mod io;
+#[warn(missing_docs)]
 pub mod jet;
 #[warn(missing_docs)]
 pub mod lie;
 pub mod lift;
 pub mod map;
+#[warn(missing_docs)]
 pub mod model;
 pub mod plot;
 #[warn(missing_docs)]
 pub mod pose;
 pub mod problem;
+#[warn(missing_docs)]
 pub mod qp;
+#[warn(missing_docs)]
 pub mod real;
 pub mod replay;
 pub mod ros;
 pub mod section;
+#[warn(missing_docs)]
 pub mod simulate;
+#[warn(missing_docs)]
 pub mod spline;
 pub mod stream;
+#[warn(missing_docs)]
 pub mod transcription;
 
 pub use error::{Error, Result};

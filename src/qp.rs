@@ -68,10 +68,12 @@ impl SymmetricPattern {
         SymmetricPattern { n, colptr, rowval }
     }
 
+    /// Number of unknowns.
     pub fn n(&self) -> usize {
         self.n
     }
 
+    /// Number of stored entries (upper triangle, diagonal included).
     pub fn nnz(&self) -> usize {
         self.rowval.len()
     }
@@ -119,6 +121,7 @@ const MULTIPLIER_UPDATES: usize = 2;
 /// Outcome of one step.
 #[derive(Clone, Debug)]
 pub struct StepSolution {
+    /// The step over the reduced unknowns.
     pub delta: Vec<f64>,
 }
 
@@ -304,6 +307,7 @@ impl StepSolver {
         Ok(StepSolver { pattern, factorization, tolerance })
     }
 
+    /// The pattern the step matrix is assembled in.
     pub fn pattern(&self) -> &SymmetricPattern {
         &self.pattern
     }

@@ -14,18 +14,23 @@ use nalgebra::DVector;
 /// A state of the robot at time `t`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct State {
+    /// Time (s).
     pub t: f64,
+    /// Configuration (the model's coordinates).
     pub q: Vec<f64>,
+    /// Velocity (the model's velocity coordinates).
     pub qd: Vec<f64>,
 }
 
 /// Integrates the equations of motion of one robot (immutable; cheap to create).
 #[derive(Clone, Copy, Debug)]
 pub struct Simulator<'a> {
+    /// The robot and its actuation.
     pub bundle: &'a Bundle,
 }
 
 impl<'a> Simulator<'a> {
+    /// A simulator of `bundle`'s robot.
     pub fn new(bundle: &'a Bundle) -> Simulator<'a> {
         Simulator { bundle }
     }

@@ -26,15 +26,19 @@ const MAX_DIM: usize = 3;
 /// Geometry and basis at one quadrature point of one reference trivialization.
 #[derive(Clone, Debug)]
 pub struct QuadPoint {
+    /// The shape coordinate.
     pub s: f64,
+    /// The element it lies in.
     pub element: usize,
     /// c_q / √G(s_q)
     pub weight: f64,
     /// c_q · √G(s_q): the point's share of the shape space's length.
     pub sqrt_g_weight: f64,
+    /// The geometry at the point.
     pub geo: ShapeGeometry,
     /// Connection in the cost (mechanical, or the chosen frame's flat connection).
     pub cost_connection: Vec<f64>,
+    /// The basis at the point.
     pub basis: BasisAt<f64>,
 }
 
@@ -49,9 +53,13 @@ pub fn omega0(group: &Group, winding: i32) -> Vec<f64> {
 
 /// The quadratic models of one linearization point, over the step's pattern.
 pub struct Models {
+    /// Hessian of C (the step pattern's values).
     pub d: Vec<f64>,
+    /// Gradient of C.
     pub e: Vec<f64>,
+    /// Hessian of J (the step pattern's values).
     pub a: Vec<f64>,
+    /// Gradient of J.
     pub b: Vec<f64>,
 }
 

@@ -11,23 +11,30 @@ use serde::{Deserialize, Serialize};
 /// An even mesh of the shape domain.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Mesh {
+    /// The shape domain (a circle or an interval of one coordinate).
     pub domain: ShapeDomain,
+    /// Number of equal elements.
     pub elements: usize,
 }
 
 /// The nonzero basis functions at one point: scalar dof indices, values and s-derivatives.
 #[derive(Clone, Copy, Debug)]
 pub struct BasisAt<T> {
+    /// Scalar degree-of-freedom indices of the nonzero functions.
     pub dofs: [usize; LOCAL],
+    /// Their values at the point.
     pub value: [T; LOCAL],
+    /// Their derivatives in s at the point.
     pub deriv: [T; LOCAL],
 }
 
 impl Mesh {
+    /// `elements` equal elements over `domain`.
     pub fn new(domain: ShapeDomain, elements: usize) -> Mesh {
         Mesh { domain, elements }
     }
 
+    /// The domain's lower end (0 on a circle).
     pub fn lower(&self) -> f64 {
         match self.domain {
             ShapeDomain::Circle => 0.0,
@@ -35,6 +42,7 @@ impl Mesh {
         }
     }
 
+    /// The domain's length (2π on a circle).
     pub fn length(&self) -> f64 {
         match self.domain {
             ShapeDomain::Circle => std::f64::consts::TAU,
@@ -42,14 +50,17 @@ impl Mesh {
         }
     }
 
+    /// The element length.
     pub fn h(&self) -> f64 {
         self.length() / self.elements as f64
     }
 
+    /// Whether the domain is a circle (the last node is the first).
     pub fn periodic(&self) -> bool {
         matches!(self.domain, ShapeDomain::Circle)
     }
 
+    /// Number of distinct nodes (elements on a circle, elements + 1 on an interval).
     pub fn nodes(&self) -> usize {
         if self.periodic() { self.elements } else { self.elements + 1 }
     }

@@ -59,6 +59,7 @@ impl ShapeSpace {
         self.factors.len()
     }
 
+    /// The factors, coordinate 0 first.
     pub fn factors(&self) -> &[ShapeDomain] {
         &self.factors
     }
@@ -118,10 +119,12 @@ impl TensorMesh {
         Ok(TensorMesh { factors })
     }
 
+    /// The 1-D mesh of each factor, coordinate 0 first.
     pub fn factors(&self) -> &[Mesh] {
         &self.factors
     }
 
+    /// The shape space it meshes.
     pub fn space(&self) -> ShapeSpace {
         ShapeSpace { factors: self.factors.iter().map(|f| f.domain).collect() }
     }

@@ -28,8 +28,9 @@ pub(super) struct Body<T: Real> {
 /// dynamics algorithms, sized once for the model and reused across calls.
 #[derive(Clone, Debug)]
 pub struct Data<T: Real> {
-    /// World rotation and position of every link frame.
+    /// World rotation of every link frame.
     pub rot: Vec<Matrix3<T>>,
+    /// World position of every link frame's origin (m).
     pub pos: Vec<Vector3<T>>,
     /// World motion subspace of every velocity coordinate (angular first, at the world origin).
     pub s: Vec<Vector6<T>>,

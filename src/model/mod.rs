@@ -37,9 +37,13 @@ use nalgebra::{Matrix3, Vector3};
 /// Kind of a joint.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum JointKind {
+    /// Rotation about the axis within limits: one coordinate (rad).
     Revolute,
+    /// Rotation about the axis without limits: one coordinate (rad).
     Continuous,
+    /// Translation along the axis: one coordinate (m).
     Prismatic,
+    /// No motion: no coordinate.
     Fixed,
     /// Translation along the joint frame's x and z and rotation about its y: q = (x, z, pitch).
     Planar,
@@ -76,9 +80,13 @@ impl JointKind {
 /// frame (m).
 #[derive(Clone, Debug)]
 pub struct Link {
+    /// Name in the URDF.
     pub name: String,
+    /// Mass (kg).
     pub mass: f64,
+    /// Centre of mass in the link frame (m).
     pub com: Vector3<f64>,
+    /// Inertia about the centre of mass, in the link frame (kg m²).
     pub inertia: Matrix3<f64>,
     /// The joint whose child this link is (None for the root).
     pub parent_joint: Option<usize>,
@@ -96,12 +104,17 @@ impl Link {
 /// A joint of the tree.
 #[derive(Clone, Debug)]
 pub struct Joint {
+    /// Name in the URDF.
     pub name: String,
+    /// Its type.
     pub kind: JointKind,
+    /// Index of the parent link.
     pub parent: usize,
+    /// Index of the child link.
     pub child: usize,
     /// Fixed transform parent frame -> joint frame.
     pub origin_rot: Matrix3<f64>,
+    /// Fixed translation parent frame -> joint frame (m).
     pub origin_pos: Vector3<f64>,
     /// Unit axis in the joint frame.
     pub axis: Vector3<f64>,
@@ -109,8 +122,11 @@ pub struct Joint {
     pub limits: Option<(f64, f64)>,
     /// Numbers of its configuration and velocity coordinates and the index of the first of each.
     pub nq: usize,
+    /// Number of velocity coordinates.
     pub nv: usize,
+    /// Index of its first configuration coordinate in q.
     pub idx_q: usize,
+    /// Index of its first velocity coordinate in v.
     pub idx_v: usize,
     /// Added by geoflat (free-flyer), not in the URDF.
     pub is_virtual: bool,
@@ -129,8 +145,11 @@ impl Joint {
 /// The immutable model. Links are stored parents-first (`links[0]` is the root).
 #[derive(Clone, Debug)]
 pub struct Model {
+    /// Name in the URDF.
     pub name: String,
+    /// The links, the root first, parents before children.
     pub links: Vec<Link>,
+    /// The joints (virtual free-flyer joints included).
     pub joints: Vec<Joint>,
     /// Joint index of each configuration coordinate, in tree order.
     pub coords: Vec<usize>,
@@ -179,10 +198,12 @@ impl Model {
         self.dofs.len()
     }
 
+    /// Index of the link named `name`.
     pub fn link_index(&self, name: &str) -> Option<usize> {
         self.links.iter().position(|l| l.name == name)
     }
 
+    /// Index of the joint named `name`.
     pub fn joint_index(&self, name: &str) -> Option<usize> {
         self.joints.iter().position(|j| j.name == name)
     }
@@ -192,10 +213,12 @@ impl Model {
         self.joint_index(name).and_then(|j| self.joints[j].coord())
     }
 
+    /// Name of configuration coordinate `c` (its joint's, or `JOINT_x` etc. for multi-coordinate joints).
     pub fn coord_name(&self, c: usize) -> &str {
         &self.coord_names[c]
     }
 
+    /// Type of the joint of configuration coordinate `c`.
     pub fn coord_kind(&self, c: usize) -> JointKind {
         self.joints[self.coords[c]].kind
     }
@@ -219,6 +242,7 @@ impl Model {
         (0..self.nq()).filter(|&c| !self.joints[self.coords[c]].is_virtual).collect()
     }
 
+    /// Sum of the link masses (kg).
     pub fn total_mass(&self) -> f64 {
         self.links.iter().map(|l| l.mass).sum()
     }

@@ -24,7 +24,9 @@ const MAX_DIM: usize = 3;
 /// Geometry and basis at one quadrature point of a d-dimensional shape space.
 #[derive(Clone, Debug)]
 pub struct ShapeQuadPoint {
+    /// The shape point (d coordinates).
     pub s: Vec<f64>,
+    /// The (tensor) element it lies in.
     pub element: usize,
     /// c_q √det 𝔾 · 𝔾⁻¹ (d × d): the quadrature weight of the trace's terms ij.
     pub weight: DMatrix<f64>,
@@ -37,6 +39,7 @@ pub struct ShapeQuadPoint {
     /// The connection in the cost (mechanical, or a frame's flat connection), dim G × d: column i
     /// is 𝔸(∂_i).
     pub cost_connection: DMatrix<f64>,
+    /// The basis and its partial derivatives at the point.
     pub basis: LocalBasis<f64>,
 }
 
