@@ -20,32 +20,57 @@ pub enum ShapeDomain {
     /// A continuous joint: S^1 = [0, 2 pi) periodic (rad).
     Circle,
     /// A joint with limits: [lower, upper] (rad or m).
-    Interval { lower: f64, upper: f64 },
+    Interval {
+        /// Lower limit (rad or m).
+        lower: f64,
+        /// Upper limit (rad or m).
+        upper: f64,
+    },
 }
 
 /// One input of an actuator.
 #[derive(Clone, Debug)]
 pub enum Input {
     /// Force along `dir` (link frame) at `point` (link frame).
-    Force { link: usize, point: Vector3<f64>, dir: Vector3<f64> },
+    Force {
+        /// The link it acts on.
+        link: usize,
+        /// Point of application in the link frame (m).
+        point: Vector3<f64>,
+        /// Unit direction in the link frame.
+        dir: Vector3<f64>,
+    },
     /// Torque about `axis` (link frame).
-    Torque { link: usize, axis: Vector3<f64> },
+    Torque {
+        /// The link it acts on.
+        link: usize,
+        /// Unit axis in the link frame.
+        axis: Vector3<f64>,
+    },
     /// Effort on a coordinate.
-    Joint { coord: usize },
+    Joint {
+        /// The configuration coordinate it drives.
+        coord: usize,
+    },
 }
 
 /// A named actuator and the inputs it contributes.
 #[derive(Clone, Debug)]
 pub struct Actuator {
+    /// The actuator's name in the problem file.
     pub name: String,
+    /// Its inputs (one column of F each).
     pub inputs: Vec<Input>,
 }
 
 /// The bundle structure of one robot (immutable).
 #[derive(Clone, Debug)]
 pub struct Bundle {
+    /// The multibody model (free-flyer joints included).
     pub model: Model,
+    /// The symmetry group G.
     pub group: Group,
+    /// Gravity in the world frame (m/s²).
     pub gravity: Vector3<f64>,
     /// Coordinates moved by G (the leading base joints), in chain order.
     pub sym_coords: Vec<usize>,
@@ -61,6 +86,7 @@ pub struct Bundle {
     sym_origin: Planar<f64>,
     sym_axes: Vec<[f64; 2]>,
     sym_revolute: Option<usize>,
+    /// The actuators, in the problem file's order (the order of the inputs u).
     pub actuators: Vec<Actuator>,
     /// What was accepted but is worth saying (from the URDF and the problem).
     pub warnings: Vec<String>,
@@ -165,6 +191,7 @@ fn check_gravity(model: &Model, sym: &[usize], g: &Vector3<f64>) -> Result<Vec<S
 }
 
 impl Bundle {
+    /// The bundle of `model` under `problem`'s symmetry, shape space and actuation (checked: gravity, rank F = dim G).
     pub fn new(model: Model, problem: &Problem) -> Result<Bundle> {
         Bundle::with_warnings(model, problem, Vec::new())
     }
@@ -371,6 +398,7 @@ impl Bundle {
         Ok(b)
     }
 
+    /// Number of configuration coordinates.
     pub fn nq(&self) -> usize {
         self.model.nq()
     }

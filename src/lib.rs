@@ -19,6 +19,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod bag;
+#[warn(missing_docs)]
 pub mod bundle;
 #[warn(missing_docs)]
 pub mod error;
@@ -31,7 +32,9 @@ pub mod io;
 pub mod jet;
 #[warn(missing_docs)]
 pub mod lie;
+#[warn(missing_docs)]
 pub mod lift;
+#[warn(missing_docs)]
 pub mod map;
 #[warn(missing_docs)]
 pub mod model;
@@ -45,6 +48,7 @@ pub mod qp;
 pub mod real;
 pub mod replay;
 pub mod ros;
+#[warn(missing_docs)]
 pub mod section;
 #[warn(missing_docs)]
 pub mod simulate;

@@ -35,7 +35,9 @@ pub type Jet4 = Jet<5>;
 /// coordinates (x, z, angle).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FlatSample {
+    /// Time (s).
     pub t: f64,
+    /// Jets of (x, z, angle): value and derivatives up to snap, as Taylor coefficients.
     pub y: [Jet4; 3],
 }
 
@@ -67,10 +69,12 @@ impl Default for LiftOptions {
 }
 
 impl LiftOptions {
+    /// The Newton tolerance on the normalized residual.
     pub fn tolerance(mut self, v: f64) -> Self {
         self.tolerance = v;
         self
     }
+    /// The regularity below which a sample is flagged near-singular.
     pub fn min_regularity(mut self, v: f64) -> Self {
         self.min_regularity = v;
         self
@@ -80,8 +84,11 @@ impl LiftOptions {
 /// The motion at one lifted sample.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LiftedState {
+    /// Configuration (the model's coordinates).
     pub q: Vec<f64>,
+    /// Velocity.
     pub qd: Vec<f64>,
+    /// Acceleration.
     pub qdd: Vec<f64>,
     /// Feed-forward inputs, in [`Bundle::input_layout`] order.
     pub inputs: Vec<f64>,
@@ -95,45 +102,99 @@ pub struct LiftedState {
 /// the explanation users see (the CLI's and the services' `message`).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum LiftStatus {
+    /// Lifted.
     #[error("lifted")]
     Lifted,
+    /// A NaN or infinite time, pose or derivative.
     #[error("the sample is not finite (NaN or infinite time, pose or derivative)")]
     NotFinite,
+    /// Not after the previous sample (skipped).
     #[error("t = {t} is not after the previous sample's t = {previous}: samples must be in increasing time; this one was skipped")]
-    NotIncreasing { t: f64, previous: f64 },
+    NotIncreasing {
+        /// This sample's time (s).
+        t: f64,
+        /// The previous sample's time (s).
+        previous: f64,
+    },
+    /// No shape satisfies the unactuated equations.
     #[error(
         "no shape satisfies the unactuated equations for this flat-output acceleration: the plan cannot be realised by the actuators ({shape} = any value)"
     )]
-    NoRoot { shape: String },
+    NoRoot {
+        /// The shape joints' names.
+        shape: String,
+    },
+    /// The lift gave non-finite values.
     #[error("the lift gave non-finite values: the sample is out of range (too large a pose, rate or time step)")]
     OutOfRange,
+    /// The feed-forward inputs' least squares did not converge.
     #[error("the feed-forward inputs could not be computed (least squares did not converge)")]
     InputsUnsolved,
+    /// The shape is barely determined here.
     #[error(
         "near-singular lift: regularity {regularity:.2e} < {min_regularity:.0e}, the unactuated equations barely depend on the shape here (e.g. free fall: no force to orient the robot), so {shape} is not determined"
     )]
-    NearSingular { regularity: f64, min_regularity: f64, shape: String },
+    NearSingular {
+        /// The regularity found.
+        regularity: f64,
+        /// The threshold.
+        min_regularity: f64,
+        /// The shape joints' names.
+        shape: String,
+    },
+    /// The Newton did not converge.
     #[error("the lift did not converge (residual {residual:.2e}, tolerance {tolerance:.0e})")]
-    Unconverged { residual: f64, tolerance: f64 },
+    Unconverged {
+        /// The residual reached.
+        residual: f64,
+        /// The tolerance.
+        tolerance: f64,
+    },
+    /// Off the branch the neighbours predict (not trusted).
     #[error(
         "inconsistent with its neighbours: {shape} = {value:.4}, but the Taylor prediction from the last trusted sample (t = {from}) is {predicted:.4} (another branch of the shape equation, or an outlier in the plan); not trusted: the next samples continue from t = {from}"
     )]
-    Inconsistent { shape: String, value: f64, predicted: f64, from: f64 },
+    Inconsistent {
+        /// The shape joints' names.
+        shape: String,
+        /// The shape found.
+        value: f64,
+        /// The Taylor prediction.
+        predicted: f64,
+        /// Time of the last trusted sample (s).
+        from: f64,
+    },
+    /// The plan moved to another branch; continuing from here.
     #[error(
         "{jumps} samples since the last trusted one (t = {from}) disagree with it: the plan has moved to another branch ({shape} = {value:.4}, predicted {predicted:.4}); continuing from this sample"
     )]
-    BranchChanged { jumps: usize, shape: String, value: f64, predicted: f64, from: f64 },
+    BranchChanged {
+        /// Samples since the last trusted one.
+        jumps: usize,
+        /// The shape joints' names.
+        shape: String,
+        /// The shape found.
+        value: f64,
+        /// The Taylor prediction.
+        predicted: f64,
+        /// Time of the last trusted sample (s).
+        from: f64,
+    },
 }
 
 /// One sample of a lifted trajectory: the motion where one was found (also for flagged samples
 /// that are near-singular, unconverged or off-branch), and the status.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LiftedSample {
+    /// Time (s).
     pub t: f64,
+    /// The motion, where one was found.
     pub state: Option<LiftedState>,
     /// |e| at the returned shape.
     pub residual: Option<f64>,
+    /// The lift's regularity at the returned shape.
     pub regularity: Option<f64>,
+    /// What happened.
     pub status: LiftStatus,
 }
 
@@ -200,6 +261,7 @@ impl<'a> Lifter<'a> {
         Ok(Lifter { ev, options, force_floor: (1e-6 * weight).max(1e-12) })
     }
 
+    /// The robot's bundle.
     pub fn bundle(&self) -> &Bundle {
         &self.ev.bundle
     }

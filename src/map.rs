@@ -20,7 +20,9 @@ use num_dual::Dual2_64;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+/// The `format` of every map file.
 pub const MAP_FORMAT: &str = "geoflat.flat_output_map";
+/// The map file version this build writes.
 pub const MAP_VERSION: u32 = 1;
 /// Largest map file the command line reads (bytes; the map embeds its URDF).
 pub const MAX_MAP_BYTES: u64 = 256 << 20;
@@ -28,9 +30,13 @@ pub const MAX_MAP_BYTES: u64 = 256 << 20;
 /// The serialized map.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FlatOutputMap {
+    /// Always [`MAP_FORMAT`].
     pub format: String,
+    /// The file version ([`MAP_VERSION`]).
     pub version: u32,
+    /// The robot's name in the URDF.
     pub robot: String,
+    /// The symmetry group G.
     pub group: Group,
     /// The shape joint (d = 1), or the shape joints comma-separated.
     pub shape_joint: String,
@@ -40,8 +46,11 @@ pub struct FlatOutputMap {
     pub shape_joints: Vec<String>,
     /// Generalized coordinates (joint names, free-flyer virtual joints included), in model order.
     pub coordinates: Vec<String>,
+    /// The solved section and its verdict.
     pub section: Section,
+    /// The problem it was solved for.
     pub problem: Problem,
+    /// The URDF text it was solved for.
     pub urdf: String,
 }
 
@@ -83,6 +92,7 @@ pub fn build_bundle(urdf: &str, problem: &Problem) -> Result<Bundle> {
 }
 
 impl FlatOutputMap {
+    /// The map of a solved `section`.
     pub fn new(bundle: &Bundle, problem: &Problem, urdf: &str, section: Section) -> FlatOutputMap {
         FlatOutputMap {
             format: MAP_FORMAT.into(),
@@ -98,6 +108,7 @@ impl FlatOutputMap {
         }
     }
 
+    /// Reads a map file's text (any supported version; validated).
     pub fn from_json(text: &str) -> Result<FlatOutputMap> {
         let m: FlatOutputMap = serde_json::from_str(text).map_err(|e| Error::Map(e.to_string()))?;
         if m.format != MAP_FORMAT {
@@ -150,6 +161,7 @@ impl FlatOutputMap {
         if self.shape_joints.is_empty() { vec![self.shape_joint.clone()] } else { self.shape_joints.clone() }
     }
 
+    /// The map file's text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }
@@ -187,13 +199,16 @@ impl FlatOutputMap {
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConfigurationInput {
+    /// The free-flyer base's world pose (the identity when absent).
     #[serde(default)]
     pub base: Option<WorldPose>,
+    /// Joint positions by name (rad or m).
     #[serde(default)]
     pub joints: BTreeMap<String, f64>,
     /// Optional joint velocities (and base velocity as free_flyer_* entries) for derivatives.
     #[serde(default)]
     pub joint_velocities: Option<BTreeMap<String, f64>>,
+    /// Optional joint accelerations (with the velocities) for second derivatives.
     #[serde(default)]
     pub joint_accelerations: Option<BTreeMap<String, f64>>,
 }
@@ -201,10 +216,14 @@ pub struct ConfigurationInput {
 /// The flat output as a world pose, with time derivatives of (x, z, angle) when asked.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FlatOutputPose {
+    /// [x, y, z] in the world frame (m).
     pub position: [f64; 3],
+    /// [qx, qy, qz, qw].
     pub orientation: [f64; 4],
+    /// d/dt of (x, z, angle), when velocities were given.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub velocity: Option<[f64; 3]>,
+    /// d²/dt² of (x, z, angle), when accelerations were given.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub acceleration: Option<[f64; 3]>,
 }
@@ -212,8 +231,11 @@ pub struct FlatOutputPose {
 /// Evaluates a flat-output map.
 #[derive(Clone, Debug)]
 pub struct Evaluator {
+    /// The robot's bundle, rebuilt from the map's URDF and problem.
     pub bundle: Bundle,
+    /// The reference link of the section's trivialization.
     pub reference: usize,
+    /// The solved section and its verdict.
     pub section: Section,
     /// The section's tensor mesh.
     pub mesh: TensorMesh,

@@ -77,6 +77,7 @@ impl Winding {
         Winding(vec![0; d])
     }
 
+    /// Whether no factor winds.
     pub fn is_zero(&self) -> bool {
         self.0.iter().all(|k| *k == 0)
     }
@@ -123,6 +124,7 @@ impl std::fmt::Display for Winding {
 /// `{domains: [...], elements}` otherwise; read from either.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SectionMesh {
+    /// The shape space.
     pub space: ShapeSpace,
     /// Elements per shape coordinate.
     pub elements: usize,
@@ -164,6 +166,7 @@ impl<'de> Deserialize<'de> for SectionMesh {
 }
 
 impl SectionMesh {
+    /// `elements` elements on every factor of `space`.
     pub fn new(space: &ShapeSpace, elements: usize) -> SectionMesh {
         SectionMesh { space: space.clone(), elements }
     }
@@ -184,8 +187,11 @@ impl SectionMesh {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum VerdictKind {
+    /// Orthogonal and regular: a geometric flat output.
     Flat,
+    /// Regular and nearly orthogonal: an approximate flat output.
     Approximate,
+    /// No geometric flat output found.
     None,
 }
 
@@ -199,38 +205,54 @@ pub const MIN_REGULARITY: f64 = 1e-3;
 /// What the solve found, for one candidate or the chosen one.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Verdict {
+    /// The verdict word.
     pub verdict: VerdictKind,
+    /// Why, in words.
     pub reason: String,
     /// True C of the group-valued section divided by d ∫√det 𝔾 ds (0 = orthogonal, 1 = Δ = TQ).
     pub constraint_residual: f64,
+    /// C itself.
     pub constraint: f64,
+    /// ∫√det 𝔾 over S (the shape space's volume in the metric).
     pub shape_length: f64,
+    /// The cost J.
     pub cost: f64,
     /// Rank of Δ at the quadrature points (min, max).
     pub rank_delta: usize,
+    /// The largest rank of Δ at the quadrature points.
     pub rank_delta_max: usize,
     /// Shapes where rank Δ differs from its typical value (sampled).
     pub rank_changes: Vec<ShapePoint>,
     /// Minimum over S of the lift's regularity (see `regularity`).
     pub min_regularity: f64,
+    /// Where the minimum is.
     pub min_regularity_at: ShapePoint,
+    /// Re-linearizations run.
     pub iterations: usize,
+    /// Whether the re-linearization stopped by its tests (not by the iteration limit).
     pub converged: bool,
 }
 
 /// Solver result: the section and how it was found.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Section {
+    /// The reference link of the trivialization.
     pub reference_link: String,
+    /// The initial map's winding per circle factor.
     pub winding: Winding,
+    /// The mesh.
     pub mesh: SectionMesh,
+    /// Gauss points per element and coordinate.
     pub quadrature: usize,
     /// Lie-algebra spline coefficients, index dof * dim G + k.
     pub coefficients: Vec<f64>,
     /// Gauge h: y = g φ⁻¹ h.
     pub gauge: Planar<f64>,
+    /// The chosen candidate's verdict.
     pub verdict: Verdict,
+    /// Every candidate tried.
     pub candidates: Vec<CandidateSummary>,
+    /// Where the time went (ms).
     pub timings_ms: Timings,
     /// How far the answer is from the mesh's limit (absent in maps of geoflat < 0.2).
     #[serde(default)]
@@ -247,25 +269,32 @@ pub struct Section {
 /// element's nominal order 6 where the quarter mesh has fewer than 2 elements.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ErrorEstimate {
-    /// Estimated error of the flat output's position (m) and orientation (rad).
+    /// Estimated error of the flat output's position (m).
     pub position: f64,
+    /// Estimated error of the flat output's orientation (rad).
     pub angle: f64,
-    /// Largest differences to the answer on the half-as-fine mesh (m, rad).
+    /// Largest position difference to the answer on the half-as-fine mesh (m).
     pub position_difference: f64,
+    /// Largest orientation difference to it (rad).
     pub angle_difference: f64,
     /// Observed convergence order, where a quarter-fine mesh could be solved.
     pub observed_order: Option<f64>,
     /// The order used to scale the difference.
     pub order: f64,
+    /// Elements per coordinate of the half-as-fine mesh.
     pub coarse_elements: usize,
+    /// Grid points of S compared.
     pub samples: usize,
 }
 
 /// The outcome of refining to `solver.tolerance`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ToleranceOutcome {
+    /// The tolerance asked for (m).
     pub tolerance: f64,
+    /// Whether the estimate got below it.
     pub met: bool,
+    /// Elements per coordinate of the final mesh.
     pub elements: usize,
 }
 
@@ -282,22 +311,34 @@ struct Answer<'m> {
     gauge: Planar<f64>,
 }
 
+/// Wall time per stage of a solve (ms).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Timings {
+    /// Geometry at the quadrature points.
     pub geometry: f64,
+    /// Assembly of the quadratic models.
     pub assembly: f64,
+    /// The sparse steps.
     pub qp: f64,
+    /// Rank, regularity and the true C.
     pub verification: f64,
+    /// The error estimate's coarse solves.
     #[serde(default)]
     pub error_estimate: f64,
+    /// The whole solve.
     pub total: f64,
 }
 
+/// One candidate (reference link and winding) and what it gave.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CandidateSummary {
+    /// The reference link of the trivialization.
     pub reference_link: String,
+    /// The initial map's winding per circle factor.
     pub winding: Winding,
+    /// C / (d ∫√det 𝔾).
     pub constraint_residual: f64,
+    /// The cost J.
     pub cost: f64,
     /// Checked only while no better candidate has a regular lift (null: not checked).
     pub min_regularity: Option<f64>,
@@ -308,46 +349,73 @@ pub struct CandidateSummary {
 /// Progress events for long solves.
 #[derive(Clone, Debug)]
 pub enum Progress {
+    /// The geometry of a reference trivialization is being computed.
     Geometry {
+        /// The reference link.
         reference: String,
+        /// Quadrature points.
         points: usize,
     },
+    /// One re-linearization of a candidate.
     Iteration {
+        /// The reference link.
         reference: String,
+        /// The winding.
         winding: Winding,
+        /// The iteration (from 1).
         iteration: usize,
+        /// Size of the step.
         step: f64,
+        /// C / (d ∫√det 𝔾).
         constraint_residual: f64,
     },
     /// A candidate solved (its verdict needs the regularity, checked best first).
     Candidate {
+        /// The reference link.
         reference: String,
+        /// The winding.
         winding: Winding,
+        /// Whether C is below the flat threshold.
         orthogonal: bool,
+        /// C / (d ∫√det 𝔾).
         constraint_residual: f64,
+        /// The cost J.
         cost: f64,
     },
     /// A candidate in the same homotopy class as one already tried (the same section).
     Skipped {
+        /// The reference link.
         reference: String,
+        /// The winding.
         winding: Winding,
+        /// The reference link of the candidate it equals.
         same_as: String,
+        /// Its winding.
         same_as_winding: Winding,
     },
+    /// A candidate's regularity was checked.
     Regularity {
+        /// The reference link.
         reference: String,
+        /// The winding.
         winding: Winding,
+        /// The minimum over S.
         min_regularity: f64,
     },
     /// Refining to `solver.tolerance`: `done` false when the largest mesh is reached first.
     Refine {
+        /// Elements per coordinate of this mesh.
         elements: usize,
+        /// Its error estimate (m), where computed.
         estimate: Option<f64>,
+        /// The tolerance (m).
         tolerance: f64,
+        /// Whether the estimate is below the tolerance.
         done: bool,
     },
     /// The error estimate could not be computed (the map is still valid).
     EstimateFailed {
+        /// Why.
         reason: String,
     },
 }
@@ -417,8 +485,11 @@ fn verdict_kind(cr: f64, regularity: Option<f64>) -> Option<VerdictKind> {
 
 /// The solver: a bundle and options.
 pub struct Solver<'a> {
+    /// The robot.
     pub bundle: &'a Bundle,
+    /// The solver settings.
     pub options: SolverOptions,
+    /// The cost that picks among orthogonal sections.
     pub cost: Cost,
 }
 
@@ -449,6 +520,7 @@ fn shape_grid(space: &ShapeSpace, n: usize, offset: f64) -> Vec<Vec<f64>> {
 }
 
 impl<'a> Solver<'a> {
+    /// A solver of `bundle` (checked: the cost's frame, the reference link, the gauge).
     pub fn new(bundle: &'a Bundle, options: &SolverOptions) -> Result<Solver<'a>> {
         if let Cost::Frame { frame } = &options.cost {
             bundle.model.link_index(frame).ok_or_else(|| Error::UnknownName {
