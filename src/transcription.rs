@@ -71,7 +71,7 @@ fn mul2<T: Real>(a: &Mat2<T>, b: &Mat2<T>) -> Mat2<T> {
     [[e(0, 0), e(0, 1)], [e(1, 0), e(1, 1)]]
 }
 
-/// Ω of SE(2) ([`se2_omega`]) and its Jacobians with respect to ζ and ζ′. With v = (ζ₁, ζ₂),
+/// Ω of SE(2) ([`crate::lie::Se2::winding_section_velocity`]) and its Jacobians with respect to ζ and ζ′. With v = (ζ₁, ζ₂),
 /// w = ζ₃ and winding rate k, Ω = (A v + B v′, w′ + k), where A = w′ R(−w) V′(w) + k N(w) V(w)
 /// and B = R(−w) V(w) depend on w and w′ only (N(w) V(w) v is the translation of
 /// Ad_{exp(−ζ)} (0, 0, k)): Ω is linear in v, v′ and w′, and one dual pass in w gives ∂A/∂w, ∂B/∂w.
@@ -142,36 +142,13 @@ impl Se2At {
     }
 }
 
-/// [`Group::omega`] for SE(2) on fixed-size arrays (no allocation; the element kernels call it
-/// once per quadrature point and step): Ω = Ad_{exp(−ζ)} Ω0 + exp(ζ)⁻¹ (exp ζ)′ with Ω0 =
-/// (0, 0, `winding_rate`) and exp(ζ) = (ζ₃, V(ζ₃) (ζ₁, ζ₂)), V = s₁ I + s₂ J.
-pub(crate) fn se2_omega<T: Real>(z: [T; 3], dz: [T; 3], winding_rate: f64) -> [T; 3] {
-    let (s1, s2, d1, d2) = vcoef(z[2]);
-    let (v, dv, w1) = ([z[0], z[1]], [dz[0], dz[1]], dz[2]);
-    let (jv, jdv) = ([v[1], -v[0]], [dv[1], -dv[0]]);
-    // t′ = V′(w) w′ v + V(w) v′, and the body velocity R(−w) t′.
-    let dt = [(v[0] * d1 + jv[0] * d2) * w1 + dv[0] * s1 + jdv[0] * s2, (v[1] * d1 + jv[1] * d2) * w1 + dv[1] * s1 + jdv[1] * s2];
-    let (sn, cs) = z[2].sin_cos();
-    let mut out = [cs * dt[0] - sn * dt[1], sn * dt[0] + cs * dt[1], w1];
-    if winding_rate != 0.0 {
-        // Ad_{exp(ζ)⁻¹} (0, 0, k) = (−k J t⁻, k) with t⁻ = −R(−w) t the inverse's translation.
-        let t = [v[0] * s1 + jv[0] * s2, v[1] * s1 + jv[1] * s2];
-        let ti = [-(cs * t[0] - sn * t[1]), -(sn * t[0] + cs * t[1])];
-        let k = T::c(winding_rate);
-        out[0] -= k * ti[1];
-        out[1] += k * ti[0];
-        out[2] += k;
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::SVector;
     use num_dual::{Derivative, DualSVec64};
 
-    /// The closed-form Jacobian of the SE(2) Ω against one 6-direction dual pass of [`se2_omega`].
+    /// The closed-form Jacobian of the SE(2) Ω against one 6-direction dual pass of `Se2::winding_section_velocity`.
     #[test]
     fn se2_jacobian_matches_duals() {
         let seed = |x: f64, k: usize| DualSVec64::<6>::new(x, Derivative::some(SVector::<f64, 6>::from_fn(|i, _| if i == k { 1.0 } else { 0.0 })));
@@ -180,7 +157,11 @@ mod tests {
             let dz = [1.1, -0.4 * i as f64, 0.6 - 0.3 * i as f64];
             for k in [0.0, 1.0, -1.0] {
                 let (om, jz, jdz) = se2_omega_jacobian(z, dz, k);
-                let od = se2_omega([seed(z[0], 0), seed(z[1], 1), seed(z[2], 2)], [seed(dz[0], 3), seed(dz[1], 4), seed(dz[2], 5)], k);
+                let od = crate::lie::Se2.winding_section_velocity(
+                    [seed(z[0], 0), seed(z[1], 1), seed(z[2], 2)],
+                    [seed(dz[0], 3), seed(dz[1], 4), seed(dz[2], 5)],
+                    k,
+                );
                 for r in 0..3 {
                     let g = od[r].eps.0.unwrap_or_else(SVector::zeros);
                     let close = |a: f64, b: f64| (a - b).abs() <= 1e-13 * (1.0 + b.abs());
@@ -195,23 +176,6 @@ mod tests {
                             g[3 + c]
                         );
                     }
-                }
-            }
-        }
-    }
-
-    /// The fixed-size SE(2) Ω is the group's, at small and large angles, with and without winding.
-    #[test]
-    fn se2_omega_matches_the_group() {
-        let g = Group::Se2;
-        for (i, w) in [0.0, 3e-3, -0.4, 1.7, -2.9].into_iter().enumerate() {
-            let z = [0.3 - 0.1 * i as f64, -0.7 + 0.2 * i as f64, w];
-            let dz = [1.1, -0.4 * i as f64, 0.6 - 0.3 * i as f64];
-            for k in [0.0, 1.0, -1.0] {
-                let a = se2_omega(z, dz, k);
-                let b = g.omega(&z, &dz, &[0.0, 0.0, k]);
-                for r in 0..3 {
-                    assert!((a[r] - b[r]).abs() <= 1e-14 * (1.0 + b[r].abs()), "w = {w}, k = {k}: {a:?} vs {b:?}");
                 }
             }
         }

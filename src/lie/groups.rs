@@ -245,6 +245,30 @@ pub(crate) fn vcoef<T: Real>(w: T) -> (T, T, T, T) {
 }
 
 impl Se2 {
+    /// [`LieGroup::section_velocity`] on fixed-size arrays for a winding about +y only
+    /// (ω0 = (0, 0, `winding_rate`)), without allocation (the transcription's kernels call it per
+    /// quadrature point and step): with exp(ζ) = (ζ₃, V(ζ₃) (ζ₁, ζ₂)), V = s₁ I + s₂ J,
+    /// Ω = R(−w) (V′(w) w′ v + V(w) v′) + Ad_{exp(ζ)⁻¹} (0, 0, k).
+    pub fn winding_section_velocity<T: Real>(&self, z: [T; 3], dz: [T; 3], winding_rate: f64) -> [T; 3] {
+        let (s1, s2, d1, d2) = vcoef(z[2]);
+        let (v, dv, w1) = ([z[0], z[1]], [dz[0], dz[1]], dz[2]);
+        let (jv, jdv) = (jmul(v), jmul(dv));
+        // t′ = V′(w) w′ v + V(w) v′, and the body velocity R(−w) t′.
+        let dt = [(v[0] * d1 + jv[0] * d2) * w1 + dv[0] * s1 + jdv[0] * s2, (v[1] * d1 + jv[1] * d2) * w1 + dv[1] * s1 + jdv[1] * s2];
+        let (sn, cs) = z[2].sin_cos();
+        let mut out = [cs * dt[0] - sn * dt[1], sn * dt[0] + cs * dt[1], w1];
+        if winding_rate != 0.0 {
+            // Ad_{exp(ζ)⁻¹} (0, 0, k) = (−k J t⁻, k) with t⁻ = −R(−w) t the inverse's translation.
+            let t = [v[0] * s1 + jv[0] * s2, v[1] * s1 + jv[1] * s2];
+            let ti = [-(cs * t[0] - sn * t[1]), -(sn * t[0] + cs * t[1])];
+            let k = T::c(winding_rate);
+            out[0] -= k * ti[1];
+            out[1] += k * ti[0];
+            out[2] += k;
+        }
+        out
+    }
+
     /// Body velocity g⁻¹ ġ of a curve with derivative (angle′, t′).
     pub fn body_velocity<T: Real>(&self, g: &Planar<T>, dangle: T, dt: [T; 2]) -> [T; 3] {
         let v = Planar { angle: -g.angle, t: [T::zero(), T::zero()] }.rotate(dt);
@@ -298,18 +322,12 @@ impl LieGroup for Se2 {
         let jt = jmul(g.t);
         vec![rv[0] - xi[2] * jt[0], rv[1] - xi[2] * jt[1], xi[2]]
     }
-    /// Closed form: the body velocity of exp(ζ(s)) differentiated through V(w), plus the winding.
+    /// Closed form ([`Se2::winding_section_velocity`]), plus Ad_{exp(−ζ)} of ω0's translation part.
     fn section_velocity<T: Real>(&self, zeta: &[T], dzeta: &[T], omega0: &[f64]) -> Vec<T> {
-        let e = self.exp(zeta);
-        let (s1, s2, d1, d2) = vcoef(zeta[2]);
-        let (v, dv) = ([zeta[0], zeta[1]], [dzeta[0], dzeta[1]]);
-        let (jv, jdv) = (jmul(v), jmul(dv));
-        let w1 = dzeta[2];
-        // t′ = V′(w) w′ v + V(w) v′
-        let dt = [(v[0] * d1 + jv[0] * d2) * w1 + dv[0] * s1 + jdv[0] * s2, (v[1] * d1 + jv[1] * d2) * w1 + dv[1] * s1 + jdv[1] * s2];
-        let mut out = self.body_velocity(&e, w1, dt).to_vec();
-        if omega0.iter().any(|x| *x != 0.0) {
-            let o: Vec<T> = omega0.iter().map(|x| T::c(*x)).collect();
+        let mut out = self.winding_section_velocity([zeta[0], zeta[1], zeta[2]], [dzeta[0], dzeta[1], dzeta[2]], omega0[2]).to_vec();
+        if omega0[0] != 0.0 || omega0[1] != 0.0 {
+            let o = [T::c(omega0[0]), T::c(omega0[1]), T::zero()];
+            let e = self.exp(zeta);
             for (a, b) in out.iter_mut().zip(self.adjoint(&e.inverse(), &o)) {
                 *a += b;
             }

@@ -594,7 +594,7 @@ impl<'q> ShapeTranscription<'q> {
                 let mut om = [[0.0; 3]; 3];
                 for r in 0..D {
                     match self.group {
-                        Group::Se2 if winding_only => om[r] = super::se2_omega(z, dz[r], o0[r][2]),
+                        Group::Se2 if winding_only => om[r] = crate::lie::Se2.winding_section_velocity(z, dz[r], o0[r][2]),
                         _ => om[r][..G].copy_from_slice(&self.group.omega(&z[..G], &dz[r][..G], &o0[r])),
                     }
                 }
