@@ -1,8 +1,8 @@
 //! Bench binary (`cargo bench --bench transcription`): the transcription kernel alone, on the planar
 //! aerial manipulator (momentum cost, reference base_link, winding −1: the solver's answer) at a
 //! Gauss–Newton linearization point two steps from the initial map: `models` and `step` per call.
-//! Cases: `nd1` (ShapeTranscription at d = 1; the 1-D Transcription it replaced took 398 k, 1.59 M
-//! and 6.35 M instructions per `models` call at m = 8, 32, 128) and `nd2` (ShapeTranscription at d = 2: the problem on S × [0, 1], m × 4 elements, the second factor
+//! Cases: `nd1` (ShapeTranscription at d = 1; the 1-D Transcription it replaced, measured before
+//! its removal, took 398 k, 1.59 M and 6.35 M instructions per `models` call at m = 8, 32, 128) and `nd2` (ShapeTranscription at d = 2: the problem on S × [0, 1], m × 4 elements, the second factor
 //! trivial). Without arguments every case at m = 8, 32, 128 (d = 2: m = 8, 32); with
 //! `-- CASE M REPS` one case and mesh, REPS calls of each (for `valgrind --tool=callgrind`).
 use geoflat::bundle::{Bundle, ShapeDomain};

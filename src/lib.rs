@@ -17,45 +17,39 @@
 // `!(x > y)` is how the numerical code says "not greater, or NaN"; index loops over several
 // parallel arrays (jets, derivatives, angles) read better than zipped iterators.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+// Every public item of the core is documented; the shells (bags, io, plot, problem file, replay,
+// ROS, live streams) are not yet.
+#![warn(missing_docs)]
 
+#[allow(missing_docs)]
 pub mod bag;
-#[warn(missing_docs)]
 pub mod bundle;
-#[warn(missing_docs)]
 pub mod error;
-#[warn(missing_docs)]
 pub mod fem;
-#[warn(missing_docs)]
 pub mod geometry;
+#[allow(missing_docs)]
 pub mod io;
-#[warn(missing_docs)]
 pub mod jet;
-#[warn(missing_docs)]
 pub mod lie;
-#[warn(missing_docs)]
 pub mod lift;
-#[warn(missing_docs)]
 pub mod map;
-#[warn(missing_docs)]
 pub mod model;
+#[allow(missing_docs)]
 pub mod plot;
-#[warn(missing_docs)]
 pub mod pose;
+#[allow(missing_docs)]
 pub mod problem;
-#[warn(missing_docs)]
 pub mod qp;
-#[warn(missing_docs)]
 pub mod real;
+#[allow(missing_docs)]
 pub mod replay;
+#[allow(missing_docs)]
 pub mod ros;
-#[warn(missing_docs)]
 pub mod section;
-#[warn(missing_docs)]
 pub mod simulate;
-#[warn(missing_docs)]
 pub mod spline;
+#[allow(missing_docs)]
 pub mod stream;
-#[warn(missing_docs)]
 pub mod transcription;
 
 pub use error::{Error, Result};

@@ -310,10 +310,10 @@ impl<'a> Lifter<'a> {
     /// coefficients (exact for e's first M when M ≤ N − 2).
     fn forces<const N: usize, const M: usize>(&self, q: &[Jet<N>], d: usize) -> (Vec<Jet<N>>, Vec<f64>, DMatrix<f64>) {
         let b = &self.ev.bundle;
-        let truncate = |x: &Jet<N>| Jet::<M>::new(std::array::from_fn(|k| if k < N { x.c[k] } else { 0.0 }));
-        let qm: Vec<Jet<M>> = q.iter().map(truncate).collect();
-        let qd: Vec<Jet<M>> = q.iter().map(|x| truncate(&x.shift())).collect();
-        let qdd: Vec<Jet<M>> = q.iter().map(|x| truncate(&x.shift().shift())).collect();
+        let cut = |x: &Jet<N>| Jet::<M>::new(std::array::from_fn(|k| if k < N { x.c[k] } else { 0.0 }));
+        let qm: Vec<Jet<M>> = q.iter().map(cut).collect();
+        let qd: Vec<Jet<M>> = q.iter().map(|x| cut(&x.shift())).collect();
+        let qdd: Vec<Jet<M>> = q.iter().map(|x| cut(&x.shift().shift())).collect();
         let mut data = b.model.kinematics(&qm);
         let tau = b.model.inverse_dynamics(&mut data, &qd, &qdd, &b.gravity);
         let f = b.input_matrix_at(&data);

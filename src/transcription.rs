@@ -71,18 +71,12 @@ fn mul2<T: Real>(a: &Mat2<T>, b: &Mat2<T>) -> Mat2<T> {
     [[e(0, 0), e(0, 1)], [e(1, 0), e(1, 1)]]
 }
 
-/// Ω of SE(2) ([`crate::lie::Se2::winding_section_velocity`]) and its Jacobians with respect to ζ and ζ′. With v = (ζ₁, ζ₂),
-/// w = ζ₃ and winding rate k, Ω = (A v + B v′, w′ + k), where A = w′ R(−w) V′(w) + k N(w) V(w)
-/// and B = R(−w) V(w) depend on w and w′ only (N(w) V(w) v is the translation of
-/// Ad_{exp(−ζ)} (0, 0, k)): Ω is linear in v, v′ and w′, and one dual pass in w gives ∂A/∂w, ∂B/∂w.
-#[cfg(test)]
-#[allow(clippy::type_complexity)]
-fn se2_omega_jacobian(z: [f64; 3], dz: [f64; 3], winding_rate: f64) -> ([f64; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM], [[f64; MAX_DIM]; MAX_DIM]) {
-    Se2At::new(z[2]).omega_jacobian([z[0], z[1]], dz, winding_rate)
-}
-
-/// The parts of [`se2_omega_jacobian`] that depend on w = ζ₃ alone (as duals in w): R(−w) V(w),
-/// R(−w) V′(w) and N(w) V(w), shared by the shape directions of one point.
+/// Ω of SE(2) ([`crate::lie::Se2::winding_section_velocity`]) and its Jacobians with respect to
+/// ζ and ζ′. With v = (ζ₁, ζ₂), w = ζ₃ and winding rate k, Ω = (A v + B v′, w′ + k), where
+/// A = w′ R(−w) V′(w) + k N(w) V(w) and B = R(−w) V(w) (N(w) V(w) v is the translation of
+/// Ad_{exp(−ζ)} (0, 0, k)): Ω is linear in v, v′ and w′. This holds the parts that depend on w
+/// alone, as duals in w (R(−w) V(w), R(−w) V′(w), N(w) V(w)), shared by the shape directions of
+/// one point.
 pub(crate) struct Se2At {
     b: Mat2<Dual64>,
     rdv: Mat2<Dual64>,
@@ -156,7 +150,7 @@ mod tests {
             let z = [0.3 - 0.1 * i as f64, -0.7 + 0.2 * i as f64, w];
             let dz = [1.1, -0.4 * i as f64, 0.6 - 0.3 * i as f64];
             for k in [0.0, 1.0, -1.0] {
-                let (om, jz, jdz) = se2_omega_jacobian(z, dz, k);
+                let (om, jz, jdz) = Se2At::new(z[2]).omega_jacobian([z[0], z[1]], dz, k);
                 let od = crate::lie::Se2.winding_section_velocity(
                     [seed(z[0], 0), seed(z[1], 1), seed(z[2], 2)],
                     [seed(dz[0], 3), seed(dz[1], 4), seed(dz[2], 5)],

@@ -170,7 +170,8 @@ impl Group {
 
     /// Adjoint action Ad_g on Lie algebra coordinates (g in the group's own subgroup).
     pub fn adjoint<T: Real>(&self, g: &Planar<T>, xi: &[T]) -> Vec<T> {
-        self.from_twist(<[T; 3]>::try_from(Se2.adjoint(g, &self.twist(xi))).unwrap_or([T::zero(); 3]))
+        let a = Se2.adjoint(g, &self.twist(xi));
+        self.from_twist([a[0], a[1], a[2]])
     }
 
     /// Body velocity of s ↦ φ0(s) exp(ζ(s)), where the initial map has constant body velocity
