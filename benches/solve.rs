@@ -51,7 +51,7 @@ fn main() {
             let mut acc = 0.0;
             for i in 0..n {
                 let x = i as f64 * 1e-6;
-                let y = ev.flat_output(&[x, 0.5, 0.3 * x, x]);
+                let y = ev.flat_output(&[x, 0.5, 0.3 * x, x]).planar();
                 acc += y.t[0];
             }
             let dt = t.elapsed().as_secs_f64();

@@ -5,12 +5,12 @@
 
 use crate::error::{Error, Result, known_names};
 use crate::fem::ShapeSpace;
-use crate::lie::{Group, Planar};
+use crate::lie::{Group, Motion};
 use crate::model::FREE_FLYER_JOINTS;
 use crate::model::{Data, JointKind, Model};
-use crate::problem::{ActuatorKind, FreeFlyerKind, Problem, Symmetry, SymmetryKind};
+use crate::problem::{ActuatorKind, FreeFlyerKind, Problem, ReferencePoint, Symmetry, SymmetryKind};
 use crate::real::Real;
-use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
+use nalgebra::{DMatrix, Vector3, Vector6};
 use num_dual::Dual64;
 
 /// The domain of one shape coordinate (a factor of the shape space).
@@ -82,40 +82,18 @@ pub struct Bundle {
     /// Link whose frame is moved by the symmetry coordinates (child of the last symmetry joint).
     pub sym_frame: usize,
     /// Pose of the symmetry frame when all symmetry coordinates are zero, and the world (x, z)
-    /// displacement per unit of each prismatic symmetry coordinate.
-    sym_origin: Planar<f64>,
+    /// displacement per unit of each prismatic symmetry coordinate (planar bases).
+    sym_origin: Motion<f64>,
     sym_axes: Vec<[f64; 2]>,
     sym_revolute: Option<usize>,
+    /// The floating joint whose pose G moves (a spatial free-flyer).
+    floating: Option<usize>,
+    /// The origin of the trivializations that links induce (see [`Bundle::link_group_component`]).
+    pub reference_point: ReferencePoint,
     /// The actuators, in the problem file's order (the order of the inputs u).
     pub actuators: Vec<Actuator>,
     /// What was accepted but is worth saying (from the URDF and the problem).
     pub warnings: Vec<String>,
-}
-
-/// Why a spatial free-flyer cannot be solved by this version.
-pub fn spatial_unsupported(problem: &Problem) -> Error {
-    if matches!(problem.symmetry, Symmetry::Kind(SymmetryKind::Translation)) {
-        Error::Unsupported(
-            "a spatial free-flyer with translation symmetry has SO(3) in its shape space, which this version cannot mesh (it meshes one-dimensional shape spaces)".into(),
-        )
-    } else {
-        Error::Unsupported("spatial free-flyers (SE(3) symmetry) are not supported by this version: it solves planar robots (x–z plane)".into())
-    }
-}
-
-/// Planar pose (angle about +y, (x, z)) of a 3-D pose.
-pub fn planar_pose<T: Real>(r: &Matrix3<T>, p: &Vector3<T>) -> Planar<T> {
-    Planar { angle: planar_angle(r[(0, 2)], r[(0, 0)]), t: [p.x, p.z] }
-}
-
-/// atan2(y, x) whose derivative parts stay finite where x = 0: dual numbers differentiate atan2
-/// as atan(y / x), so where |y| > |x| the angle is π/2 − atan(x / y) plus the right constant.
-fn planar_angle<T: Real>(y: T, x: T) -> T {
-    if x.re().abs() >= y.re().abs() {
-        return y.atan2(x);
-    }
-    let g = -(x / y).atan();
-    g + T::c(y.re().atan2(x.re()) - g.re())
 }
 
 /// Gravity must leave G a symmetry. Its component along the world translations of G is absorbed
@@ -130,7 +108,8 @@ fn check_gravity(model: &Model, sym: &[usize], g: &Vector3<f64>) -> Result<Vec<S
         warnings.push("gravity is zero (a robot in free fall or in space)".into());
         return Ok(warnings);
     }
-    if g.y.abs() > 1e-9 * gn {
+    let spatial = model.joints.iter().any(|j| j.kind == JointKind::Floating);
+    if !spatial && g.y.abs() > 1e-9 * gn {
         return Err(Error::Problem(format!(
             "gravity [{}, {}, {}] has a component along y, out of the x–z plane in which a planar robot moves (planar robots: gravity in x–z, usually [0, 0, -9.81])",
             g.x, g.y, g.z
@@ -140,9 +119,9 @@ fn check_gravity(model: &Model, sym: &[usize], g: &Vector3<f64>) -> Result<Vec<S
         warnings.push(format!("gravity [{}, {}, {}] points up (+z); the convention is [0, 0, -9.81]", g.x, g.y, g.z));
     }
     // World translation directions of G, orthonormalized; g_perp is what they cannot absorb.
-    let kin0 = model.kinematics(&vec![0.0; model.nq()]);
-    let mut basis: Vec<Vector3<f64>> = Vec::new();
-    for &c in sym {
+    let kin0 = model.kinematics(&model.neutral());
+    let mut basis: Vec<Vector3<f64>> = if spatial { vec![Vector3::x(), Vector3::y(), Vector3::z()] } else { Vec::new() };
+    for &c in sym.iter().filter(|_| !spatial) {
         if model.coord_kind(c) == JointKind::Prismatic {
             let mut a = kin0.s[c].fixed_rows::<3>(3).into_owned();
             for b in &basis {
@@ -239,16 +218,38 @@ impl Bundle {
             (None, Some(FreeFlyerKind::Planar), Symmetry::Joints(_)) => {
                 return Err(Error::Problem("with a free-flyer base, symmetry is `translation` or `rigid`".into()));
             }
-            (None, Some(FreeFlyerKind::Spatial), _) => return Err(spatial_unsupported(problem)),
+            (None, Some(FreeFlyerKind::Spatial), Symmetry::Kind(SymmetryKind::Rigid)) => {
+                let j =
+                    model.joint_index(crate::io::urdf::SPATIAL_FREE_FLYER_JOINT).filter(|&j| model.joints[j].kind == JointKind::Floating).ok_or_else(|| {
+                        Error::Problem(
+                            "base: {free_flyer: spatial} needs the model's floating free-flyer joint (read the URDF with the spatial free-flyer)".into(),
+                        )
+                    })?;
+                let coords: Vec<usize> = (model.joints[j].idx_q..model.joints[j].idx_q + 7).collect();
+                (coords.clone(), coords)
+            }
+            (None, Some(FreeFlyerKind::Spatial), Symmetry::Kind(SymmetryKind::Translation)) => {
+                return Err(Error::Unsupported(
+                    "a spatial free-flyer with translation symmetry (G = R^3) has SO(3) in its shape space, which geoflat cannot mesh: use `symmetry: rigid` (G = SE(3))".into(),
+                ));
+            }
+            (None, Some(FreeFlyerKind::Spatial), Symmetry::Joints(_)) => {
+                return Err(Error::Problem("with a free-flyer base, symmetry is `translation` or `rigid`".into()));
+            }
             _ => return Err(Error::Problem("base needs exactly one of joints or free_flyer".into())),
         };
         if sym.is_empty() {
             return Err(Error::Problem("symmetry is empty: list the base joints whose motions form G".into()));
         }
-        // Base joints must form a chain from the root, symmetry joints leading.
+        let floating = match problem.base.free_flyer {
+            Some(FreeFlyerKind::Spatial) => Some(model.coords[sym[0]]),
+            _ => None,
+        };
+        // Base joints must form a chain from the root, symmetry joints leading (a floating joint is
+        // one joint from the root).
         let root = 0usize;
         let mut expect_parent = root;
-        for (i, &c) in base.iter().enumerate() {
+        for (i, &c) in base.iter().enumerate().filter(|_| floating.is_none()) {
             let j = &model.joints[model.coords[c]];
             if j.parent != expect_parent {
                 let mut p = j.parent;
@@ -276,17 +277,19 @@ impl Bundle {
             }
             expect_parent = j.child;
         }
-        if let Err(why) = model.planarity() {
+        if floating.is_none()
+            && let Err(why) = model.planarity()
+        {
             return Err(Error::Unsupported(format!("the robot is not planar: {why}; this version solves planar robots (x–z plane)")));
         }
         let gravity = Vector3::from(problem.gravity);
         let mut warnings = check_gravity(&model, &sym, &gravity)?;
         // Classify the group.
-        let kin = model.kinematics(&vec![0.0; model.nq()]);
+        let kin = model.kinematics(&model.neutral());
         let sym_frame = model.joints[model.coords[*sym.last().unwrap_or(&0)]].child;
         let mut sym_axes = Vec::new();
         let mut sym_revolute = None;
-        for (i, &c) in sym.iter().enumerate() {
+        for (i, &c) in sym.iter().enumerate().filter(|_| floating.is_none()) {
             match model.coord_kind(c) {
                 JointKind::Prismatic => {
                     if sym_revolute.is_some() {
@@ -304,6 +307,7 @@ impl Bundle {
             }
         }
         let group = match (sym_axes.len(), sym_revolute) {
+            _ if floating.is_some() => Group::Se3,
             (1, None) => {
                 let a = sym_axes[0];
                 let n = (a[0] * a[0] + a[1] * a[1]).sqrt();
@@ -350,7 +354,7 @@ impl Bundle {
             });
         }
         let space = ShapeSpace::new(factors).map_err(|e| Error::Model(format!("shape space: {e}")))?;
-        let sym_origin = planar_pose(&kin.rot[sym_frame], &kin.pos[sym_frame]);
+        let sym_origin = Motion { r: kin.rot[sym_frame], t: kin.pos[sym_frame] };
         // Actuators.
         let link_named = |name: &str, what: &str| -> Result<usize> {
             model.link_index(name).ok_or_else(|| Error::UnknownName {
@@ -391,7 +395,23 @@ impl Bundle {
             actuators.push(Actuator { name: a.name.clone(), inputs });
         }
         warnings.extend(std::mem::take(&mut model_warnings));
-        let b = Bundle { model, group, gravity, sym_coords: sym, shape_coords, space, sym_frame, sym_origin, sym_axes, sym_revolute, actuators, warnings };
+        let reference_point = problem.solver.reference_point.unwrap_or(if group == Group::Se3 { ReferencePoint::Com } else { ReferencePoint::LinkOrigin });
+        let b = Bundle {
+            model,
+            group,
+            gravity,
+            sym_coords: sym,
+            shape_coords,
+            space,
+            sym_frame,
+            sym_origin,
+            sym_axes,
+            sym_revolute,
+            floating,
+            reference_point,
+            actuators,
+            warnings,
+        };
         b.check_equivariance()?;
         b.check_actuation()?;
         b.check_inertia()?;
@@ -486,6 +506,30 @@ impl Bundle {
     /// does not turn the links above the symmetry frame, nor the world axes of the translation
     /// joints, so inputs acting there are refused.
     fn check_equivariance(&self) -> Result<()> {
+        if self.floating.is_some() {
+            // SE(3) moves the whole robot: every input on a link of it, or on a shape joint, turns with it.
+            for a in &self.actuators {
+                for input in &a.inputs {
+                    match input {
+                        Input::Joint { coord } if self.sym_coords.contains(coord) => {
+                            return Err(Error::Problem(format!(
+                                "actuator '{}' pushes the free-flyer coordinate '{}' directly, along a world-fixed direction: the actuation is not G-equivariant (use a force or torque on a link)",
+                                a.name,
+                                self.model.coord_name(*coord)
+                            )));
+                        }
+                        Input::Force { link, .. } | Input::Torque { link, .. } if !self.is_at_or_below_sym_frame(*link) => {
+                            return Err(Error::Problem(format!(
+                                "actuator '{}' acts on '{}', which the free-flyer does not carry",
+                                a.name, self.model.links[*link].name
+                            )));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            return Ok(());
+        }
         let Some(rot) = self.sym_revolute else { return Ok(()) };
         let rot_name = self.model.coord_name(rot);
         for a in &self.actuators {
@@ -531,7 +575,7 @@ impl Bundle {
         let dim_g = self.group.dim();
         let mut rank = 0;
         for s in self.sample_shapes(5) {
-            let q = self.configuration(&s, &Planar::identity());
+            let q = self.configuration(&s, &Motion::identity());
             let f = self.input_matrix(&q);
             let sv = f.clone().svd(false, false).singular_values;
             let smax = sv.max();
@@ -544,10 +588,11 @@ impl Bundle {
                 rank_f: rank,
                 dim_g,
                 detail: format!(
-                    "actuators: {}; G = {} from {}; geometric flat outputs need exactly dim G independent inputs (directions out of the x–z plane contribute nothing to a planar robot)",
+                    "actuators: {}; G = {} from {}; geometric flat outputs need exactly dim G independent inputs{}",
                     names.join(", "),
                     self.group.name(),
-                    self.sym_coords.iter().map(|&c| self.model.coord_name(c)).collect::<Vec<_>>().join(", ")
+                    self.sym_coords.iter().map(|&c| self.model.coord_name(c)).collect::<Vec<_>>().join(", "),
+                    if self.group.is_planar() { " (directions out of the x–z plane contribute nothing to a planar robot)" } else { "" }
                 ),
             });
         }
@@ -556,7 +601,7 @@ impl Bundle {
 
     fn check_inertia(&self) -> Result<()> {
         for s in self.sample_shapes(3) {
-            let q = self.configuration(&s, &Planar::identity());
+            let q = self.configuration(&s, &Motion::identity());
             let mut kin = self.model.kinematics(&q);
             let m = self.model.mass_matrix(&mut kin);
             let scale = m.diagonal().max().max(1e-300);
@@ -574,9 +619,15 @@ impl Bundle {
         Ok(())
     }
 
-    /// Planar pose of the symmetry frame as a function of the symmetry coordinates.
-    fn sym_pose<T: Real>(&self, q: &[T]) -> Planar<T> {
-        let mut p = self.sym_origin.cast::<T>();
+    /// World pose of the symmetry frame as a function of the symmetry coordinates.
+    fn sym_pose<T: Real>(&self, q: &[T]) -> Motion<T> {
+        if let Some(j) = self.floating {
+            let j = &self.model.joints[j];
+            let c = &q[j.idx_q..j.idx_q + 7];
+            let local = Motion { r: crate::model::kinematics::quaternion_rotation(&c[3..7]), t: Vector3::new(c[0], c[1], c[2]) };
+            return Motion { r: j.origin_rot.map(T::c), t: j.origin_pos.map(T::c) }.compose(&local);
+        }
+        let mut p = self.sym_origin.planar().cast::<T>();
         for (k, &c) in self.sym_coords.iter().enumerate().take(self.sym_axes.len()) {
             p.t[0] += q[c] * T::c(self.sym_axes[k][0]);
             p.t[1] += q[c] * T::c(self.sym_axes[k][1]);
@@ -584,12 +635,24 @@ impl Bundle {
         if let Some(c) = self.sym_revolute {
             p.angle += q[c] * T::c(self.model.joints[self.model.coords[c]].axis.y);
         }
-        p
+        Motion::of_planar(&p)
     }
 
     /// Symmetry coordinates that put the symmetry frame at `pose` (inverse of `sym_pose`).
-    fn set_sym_pose<T: Real>(&self, q: &mut [T], pose: &Planar<T>) {
-        let d = [pose.t[0] - T::c(self.sym_origin.t[0]), pose.t[1] - T::c(self.sym_origin.t[1])];
+    fn set_sym_pose<T: Real>(&self, q: &mut [T], pose: &Motion<T>) {
+        if let Some(j) = self.floating {
+            let j = &self.model.joints[j];
+            let origin = Motion { r: j.origin_rot.map(T::c), t: j.origin_pos.map(T::c) };
+            let local = origin.inverse().compose(pose);
+            let u = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(local.r));
+            let c = &mut q[j.idx_q..j.idx_q + 7];
+            c[..3].copy_from_slice(local.t.as_slice());
+            c[3..].copy_from_slice(&[u.i, u.j, u.k, u.w]);
+            return;
+        }
+        let pose = pose.planar();
+        let origin = self.sym_origin.planar();
+        let d = [pose.t[0] - T::c(origin.t[0]), pose.t[1] - T::c(origin.t[1])];
         match self.sym_axes.len() {
             1 => {
                 let a = self.sym_axes[0];
@@ -604,28 +667,36 @@ impl Bundle {
             }
         }
         if let Some(c) = self.sym_revolute {
-            q[c] = (pose.angle - T::c(self.sym_origin.angle)) / T::c(self.model.joints[self.model.coords[c]].axis.y);
+            q[c] = (pose.angle - T::c(origin.angle)) / T::c(self.model.joints[self.model.coords[c]].axis.y);
         }
     }
 
     /// The left action of G on configurations: h · q.
-    pub fn act<T: Real>(&self, h: &Planar<T>, q: &[T]) -> Vec<T> {
+    pub fn act<T: Real>(&self, h: &Motion<T>, q: &[T]) -> Vec<T> {
         let mut out = q.to_vec();
         let p = h.compose(&self.sym_pose(q));
         self.set_sym_pose(&mut out, &p);
         out
     }
 
-    /// Group component of link `link` at configuration `q`: the trivialization that link induces.
-    pub fn link_group_component<T: Real>(&self, q: &[T], link: usize) -> Planar<T> {
-        let (r, p) = self.model.link_pose(q, link);
-        self.group.project(&planar_pose(&r, &p))
+    /// Group component of link `link` at configuration `q`: the trivialization that link induces,
+    /// the link's pose projected onto G, with the origin at the system COM when
+    /// [`Bundle::reference_point`] says so.
+    pub fn link_group_component<T: Real>(&self, q: &[T], link: usize) -> Motion<T> {
+        let (r, t) = match self.reference_point {
+            ReferencePoint::LinkOrigin => self.model.link_pose(q, link),
+            ReferencePoint::Com => {
+                let kin = self.model.kinematics(q);
+                (kin.rot[link], self.model.com(&kin))
+            }
+        };
+        self.group.project(&Motion { r, t })
     }
 
     /// Configuration with shape `s` (d coordinates) whose reference-link group component is `g`:
     /// q = g · q0(s).
-    pub fn configuration_at<T: Real>(&self, s: &[T], g: &Planar<T>, reference: usize) -> Vec<T> {
-        let mut q = vec![T::zero(); self.nq()];
+    pub fn configuration_at<T: Real>(&self, s: &[T], g: &Motion<T>, reference: usize) -> Vec<T> {
+        let mut q: Vec<T> = self.model.neutral().into_iter().map(T::c).collect();
         for (&c, x) in self.shape_coords.iter().zip(s) {
             q[c] = *x;
         }
@@ -634,11 +705,11 @@ impl Bundle {
     }
 
     /// Configuration in the trivialization of the symmetry frame itself.
-    pub fn configuration<T: Real>(&self, s: &[T], g: &Planar<T>) -> Vec<T> {
+    pub fn configuration<T: Real>(&self, s: &[T], g: &Motion<T>) -> Vec<T> {
         self.configuration_at(s, g, self.sym_frame)
     }
 
-    /// Generalized forces of all inputs, as columns (nq x inputs).
+    /// Generalized forces of all inputs, as columns (nv x inputs).
     pub fn input_matrix<T: Real>(&self, q: &[T]) -> DMatrix<T> {
         self.input_matrix_at(&self.model.kinematics(q))
     }
@@ -668,10 +739,10 @@ impl Bundle {
     /// [`Bundle::input_matrix`] from kinematics in `d`: column entries S_x · W of each input's
     /// world wrench W over the coordinates x supporting its link.
     pub fn input_matrix_at<T: Real>(&self, d: &Data<T>) -> DMatrix<T> {
-        let mut f = DMatrix::zeros(self.nq(), self.n_inputs());
+        let mut f = DMatrix::zeros(self.model.nv(), self.n_inputs());
         for (k, inp) in self.inputs().enumerate() {
             match (inp, self.input_wrench(d, inp)) {
-                (Input::Joint { coord }, _) => f[(*coord, k)] = T::one(),
+                (Input::Joint { coord }, _) => f[(self.model.velocity_index(*coord), k)] = T::one(),
                 (_, Some((link, w))) => {
                     for &x in &self.model.support[link] {
                         f[(x, k)] = d.s[x].dot(&w);
@@ -707,18 +778,17 @@ impl Bundle {
         }
     }
 
-    /// Infinitesimal generators of the Lie algebra basis at q (nq x dim G), by dual numbers.
+    /// Infinitesimal generators of the Lie algebra basis at q (nv x dim G: the velocity of
+    /// exp(εξ) · q at ε = 0 in velocity coordinates, see [`Model::tangent`]), by dual numbers.
     pub fn generators(&self, q: &[f64]) -> DMatrix<f64> {
         let dim = self.group.dim();
         let qd: Vec<Dual64> = q.iter().map(|x| Dual64::from_re(*x)).collect();
-        let mut out = DMatrix::zeros(self.nq(), dim);
+        let mut out = DMatrix::zeros(self.model.nv(), dim);
         for k in 0..dim {
             let xi: Vec<Dual64> = (0..dim).map(|i| Dual64::new(0.0, if i == k { 1.0 } else { 0.0 })).collect();
             let h = self.group.exp(&xi);
             let moved = self.act(&h, &qd);
-            for (i, v) in moved.iter().enumerate() {
-                out[(i, k)] = v.eps;
-            }
+            out.set_column(k, &nalgebra::DVector::from_vec(self.model.tangent(&moved)));
         }
         out
     }

@@ -4,11 +4,18 @@
 //! (Levi-Civita connection of the kinetic-energy metric, X in UQ = ker F) and
 //! K(s) = sum_i P_i^T P_i for a metric-orthonormal basis of Delta.
 //! Ordering of trivialized coordinates: (d/ds, Lie algebra basis).
+//!
+//! Tangent vectors are in velocity coordinates (length nv): coordinate rates, and for a floating
+//! joint its body twist. Those frame fields are left-invariant on SE(3), so M and F do not change
+//! along them and their brackets are SE(3)'s: the Levi-Civita connection carries the bracket
+//! terms of the Koszul formula.
 
-use crate::bundle::{Bundle, planar_pose};
-use crate::lie::Planar;
+use crate::bundle::Bundle;
+use crate::lie::{LieGroup, Motion, Se3};
+use crate::model::JointKind;
 use crate::real::Real;
 use nalgebra::{DMatrix, DVector};
+use num_dual::Dual64;
 
 /// Relative eigenvalue threshold for the rank of Delta.
 pub const RANK_TOL: f64 = 1e-9;
@@ -20,7 +27,8 @@ pub struct ShapeGeometry {
     pub s: Vec<f64>,
     /// Configuration q0(s) (reference link at the identity).
     pub q: Vec<f64>,
-    /// T = dq/d(s, xi) at q0(s) (nq x nq): columns ∂q0/∂s_i (i < d), then the generators.
+    /// T = dq/d(s, xi) at q0(s) (nv x nv, velocity coordinates): columns ∂q0/∂s_i (i < d), then
+    /// the generators.
     pub t: DMatrix<f64>,
     /// Trivialized metric T^T M T.
     pub metric: DMatrix<f64>,
@@ -36,8 +44,8 @@ pub struct ShapeGeometry {
     pub rank_delta: usize,
     /// Sum P_i^T P_i in trivialized coordinates.
     pub k: DMatrix<f64>,
-    /// System COM (x, z) in the reference frame.
-    pub com: [f64; 2],
+    /// System COM in the world at q0(s) (the reference link's group component at the identity), m.
+    pub com: [f64; 3],
 }
 
 /// Solve M x = b for small dense SPD matrices (LU fallback).
@@ -117,17 +125,15 @@ pub fn kernel_projector<T: Real>(f: &DMatrix<T>) -> DMatrix<T> {
 impl Bundle {
     /// Geometry at shape `s` (d coordinates) in the trivialization of link `reference`.
     pub fn geometry(&self, s: &[f64], reference: usize) -> ShapeGeometry {
-        let n = self.nq();
+        let n = self.model.nv();
         let d = self.shape_dim();
         let dim_g = self.group.dim();
-        let q = self.configuration_at(s, &Planar::identity(), reference);
+        let q = self.configuration_at(s, &Motion::identity(), reference);
         // T = [∂q0/∂s_i | generators], one dual pass per shape direction.
         let mut t = DMatrix::zeros(n, n);
         for i in 0..d {
-            let qd = self.configuration_at(&crate::real::variables(s, i), &Planar::identity(), reference);
-            for (r, x) in qd.iter().enumerate() {
-                t[(r, i)] = x.eps;
-            }
+            let qd = self.configuration_at(&crate::real::variables(s, i), &Motion::identity(), reference);
+            t.set_column(i, &DVector::from_vec(self.model.tangent(&qd)));
         }
         t.view_mut((0, d), (n, dim_g)).copy_from(&self.generators(&q));
         // M, ∂M/∂q_j, F, ∂F/∂q_j in closed form from one kinematics pass (see model::crba).
@@ -141,6 +147,11 @@ impl Bundle {
         let mut df = vec![DMatrix::zeros(n, f.ncols()); n];
         self.input_matrix_derivatives_into(&kin, &mut df);
         let projector = kernel_projector(&f);
+        // The floating joints' first velocity coordinates and se(3)'s brackets [e_a, e_b].
+        let floating: Vec<usize> = model.joints.iter().filter(|j| j.kind == JointKind::Floating).map(|j| j.idx_v).collect();
+        let unit = |a: usize| -> Vec<f64> { (0..6).map(|k| if k == a { 1.0 } else { 0.0 }).collect() };
+        let brackets: Vec<Vec<Vec<f64>>> =
+            if floating.is_empty() { Vec::new() } else { (0..6).map(|a| (0..6).map(|b| Se3.ad(&unit(a), &unit(b))).collect()).collect() };
         let cols = ukernel_columns(&f, n.saturating_sub(f.ncols()).max(1));
         // Δ = span{X_a, ∇_{e_j} X_a}: per unactuated field X_a, its value and covariant derivatives
         // ∂_j X_a + Γ(e_j, X_a).
@@ -158,6 +169,25 @@ impl Bundle {
                         acc += 0.5 * (dm[j][(l, i)] + dm[i][(l, j)] - dm[l][(i, j)]) * x[i];
                     }
                     first_kind[(l, j)] = acc;
+                }
+            }
+            // Koszul's bracket terms, ½ X^i (g([E_j, E_i], E_l) − g([E_j, E_l], E_i) − g([E_i, E_l], E_j)),
+            // nonzero where two of the fields are velocities of one floating joint.
+            if !floating.is_empty() {
+                let bracket_dot = |a: usize, b: usize, row: usize| -> f64 {
+                    match floating.iter().find(|&&f0| (f0..f0 + 6).contains(&a) && (f0..f0 + 6).contains(&b)) {
+                        Some(&f0) => (0..6).map(|k| brackets[a - f0][b - f0][k] * mm[(f0 + k, row)]).sum(),
+                        None => 0.0,
+                    }
+                };
+                for j in 0..n {
+                    for l in 0..n {
+                        let mut acc = 0.0;
+                        for i in (0..n).filter(|&i| x[i] != 0.0) {
+                            acc += x[i] * (bracket_dot(j, i, l) - bracket_dot(j, l, i) - bracket_dot(i, l, j));
+                        }
+                        first_kind[(l, j)] += 0.5 * acc;
+                    }
                 }
             }
             let gamma_x = minv_rhs(&first_kind); // column j: Gamma^k_{j i} X^i
@@ -187,22 +217,28 @@ impl Bundle {
         let metric = t.transpose() * &mm * &t;
         let k = t.transpose() * kq * &t;
         let c = model.com(&kin);
-        ShapeGeometry::from_blocks(s.to_vec(), q, t, metric, rank_delta, k, [c.x, c.z], d)
+        ShapeGeometry::from_blocks(s.to_vec(), q, t, metric, rank_delta, k, [c.x, c.y, c.z], d)
     }
 
     /// Transition map chi(s) from the reference trivialization to that of `link` (g_link = g chi(s))
     /// and its right-trivialized derivatives ∂_i chi chi^-1 (dim G x d, column i): the local form of
-    /// the canonical flat connection of `link`'s frame.
-    pub fn frame_connection(&self, s: &[f64], reference: usize, link: usize) -> (Planar<f64>, DMatrix<f64>) {
+    /// the canonical flat connection of `link`'s frame. `origin`: the link's own frame (a cost
+    /// frame); otherwise the trivialization `link` induces ([`Bundle::link_group_component`]).
+    pub fn frame_connection(&self, s: &[f64], reference: usize, link: usize, origin: bool) -> (Motion<f64>, DMatrix<f64>) {
         let d = s.len();
         let mut a = DMatrix::zeros(self.group.dim(), d);
-        let mut chi_re = Planar::identity();
+        let mut chi_re = Motion::identity();
         for i in 0..d {
-            let qd = self.configuration_at(&crate::real::variables(s, i), &Planar::identity(), reference);
-            let (r, p) = self.model.link_pose(&qd, link);
-            let chi = self.group.project(&planar_pose(&r, &p));
+            let qd = self.configuration_at(&crate::real::variables(s, i), &Motion::identity(), reference);
+            let chi = if origin {
+                let (r, t) = self.model.link_pose(&qd, link);
+                self.group.project(&Motion { r, t })
+            } else {
+                self.link_group_component(&qd, link)
+            };
             chi_re = chi.re();
-            let col = self.group.spatial_velocity(&chi_re, chi.angle.eps, [chi.t[0].eps, chi.t[1].eps]);
+            let dot = Motion { r: chi.r.map(|x: Dual64| x.eps), t: chi.t.map(|x: Dual64| x.eps) };
+            let col = self.group.spatial_velocity(&chi_re, &dot);
             for (k, v) in col.iter().enumerate() {
                 a[(k, i)] = *v;
             }
@@ -222,7 +258,7 @@ impl ShapeGeometry {
         metric: DMatrix<f64>,
         rank_delta: usize,
         k: DMatrix<f64>,
-        com: [f64; 2],
+        com: [f64; 3],
         d: usize,
     ) -> ShapeGeometry {
         let dim_g = metric.nrows() - d;

@@ -20,7 +20,7 @@ use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
 use crate::geometry::{kernel_projector, kernel_vector, ukernel_columns};
 use crate::jet::Jet;
-use crate::lie::{Group, Planar};
+use crate::lie::{Group, Motion, Planar};
 use crate::map::Evaluator;
 use crate::model::JointKind;
 use crate::real::Real;
@@ -257,6 +257,9 @@ impl<'a> Lifter<'a> {
             return Err(Error::Input(format!("this map has no geometric flat output (verdict none: {}), so there is nothing to lift", v.reason)));
         }
         let b = &ev.bundle;
+        if !b.group.is_planar() {
+            return Err(Error::Unsupported(format!("the lift of robots with {} symmetry is not in this version (it lifts planar robots)", b.group.name())));
+        }
         let weight = b.model.total_mass() * b.gravity.norm();
         Ok(Lifter { ev, options, force_floor: (1e-6 * weight).max(1e-12) })
     }
@@ -268,16 +271,16 @@ impl<'a> Lifter<'a> {
 
     /// The flat output as a planar element from world coordinates (translation groups drop the
     /// angle; a one-dimensional translation projects onto its axis).
-    fn flat_element<T: Real>(&self, y: &[T; 3]) -> Planar<T> {
-        match self.ev.bundle.group {
-            Group::Se2 => Planar { angle: y[2], t: [y[0], y[1]] },
-            Group::Translation2 => Planar { angle: T::zero(), t: [y[0], y[1]] },
+    fn flat_element<T: Real>(&self, y: &[T; 3]) -> Motion<T> {
+        Motion::of_planar(&match self.ev.bundle.group {
             Group::Translation1 { axis } => {
                 let a = [T::c(axis[0]), T::c(axis[1])];
                 let d = y[0] * a[0] + y[1] * a[1];
                 Planar { angle: T::zero(), t: [d * a[0], d * a[1]] }
             }
-        }
+            Group::Translation2 => Planar { angle: T::zero(), t: [y[0], y[1]] },
+            _ => Planar { angle: y[2], t: [y[0], y[1]] },
+        })
     }
 
     /// The normalized unactuated residuals e_i(t) as jets, for the shape jets s_r(t) = s0 + s1 t +

@@ -10,7 +10,7 @@ use crate::bundle::Bundle;
 use crate::error::{Error, Result};
 use crate::fem::{Basis, Mesh, TensorMesh};
 use crate::io::urdf::{BaseRequest, FreeFlyer, read};
-use crate::lie::{Group, Planar};
+use crate::lie::{Group, Motion};
 use crate::model::FREE_FLYER_JOINTS;
 use crate::pose::WorldPose;
 use crate::problem::{FreeFlyerKind, Problem};
@@ -60,7 +60,7 @@ pub struct FlatOutputMap {
 pub fn build_bundle(urdf: &str, problem: &Problem) -> Result<Bundle> {
     let request = match (&problem.base.joints, problem.base.free_flyer) {
         (_, Some(FreeFlyerKind::Planar)) => BaseRequest::FreeFlyer(FreeFlyer::Planar),
-        (_, Some(FreeFlyerKind::Spatial)) => return Err(crate::bundle::spatial_unsupported(problem)),
+        (_, Some(FreeFlyerKind::Spatial)) => BaseRequest::FreeFlyer(FreeFlyer::Spatial),
         (Some(_), None) => BaseRequest::Joints,
         (None, None) => BaseRequest::FromUrdf,
     };
@@ -150,7 +150,7 @@ impl FlatOutputMap {
             return Err(Error::Map(format!("section.coefficients contain {x}: they must be finite and at most 1e9 in magnitude")));
         }
         let g = &s.gauge;
-        if ![g.angle, g.t[0], g.t[1]].iter().all(|x| x.is_finite() && x.abs() <= 1e9) {
+        if !g.r.iter().chain(g.t.iter()).all(|x| x.is_finite() && x.abs() <= 1e9) {
             return Err(Error::Map("section.gauge must be finite and at most 1e9 in magnitude".into()));
         }
         Ok(())
@@ -244,8 +244,8 @@ pub struct Evaluator {
 }
 
 impl Evaluator {
-    /// y(q) as a planar group element (world frame).
-    pub fn flat_output<T: Real>(&self, q: &[T]) -> Planar<T> {
+    /// y(q) as a group element (a motion of the world).
+    pub fn flat_output<T: Real>(&self, q: &[T]) -> Motion<T> {
         let b = &self.bundle;
         let g = b.link_group_component(q, self.reference);
         let phi = match &self.line {
@@ -257,7 +257,7 @@ impl Evaluator {
 
     /// The configuration that puts the flat output at `y` with shape `s` (d coordinates):
     /// q = y h⁻¹ φ(s) · q0(s).
-    pub fn configuration<T: Real>(&self, s: &[T], y: &Planar<T>) -> Vec<T> {
+    pub fn configuration<T: Real>(&self, s: &[T], y: &Motion<T>) -> Vec<T> {
         let b = &self.bundle;
         let phi = match &self.line {
             Some(line) => transition_on_line(&b.group, line, &self.section.coefficients, &self.section.winding, s[0]),
@@ -268,14 +268,15 @@ impl Evaluator {
     }
 
     /// World pose of the flat output.
-    pub fn pose(&self, y: &Planar<f64>) -> WorldPose {
-        WorldPose::of_flat_output(&self.bundle.group, y)
+    pub fn pose(&self, y: &Motion<f64>) -> WorldPose {
+        WorldPose::of_flat_output(y)
     }
 
-    /// y, dy/dt, d²y/dt² of (x, z, angle) along q(t) = q + q̇ t + q̈ t²/2 at t = 0.
+    /// y, dy/dt, d²y/dt² of the planar coordinates (x, z, angle) along q(t) = q + q̇ t + q̈ t²/2
+    /// at t = 0 (planar groups).
     pub fn along_motion(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> ([f64; 3], [f64; 3], [f64; 3]) {
         let qt: Vec<Dual2_64> = (0..q.len()).map(|i| Dual2_64::new(q[i], qd[i], qdd[i])).collect();
-        let y = self.flat_output(&qt);
+        let y = self.flat_output(&qt).planar();
         let parts = [y.t[0], y.t[1], y.angle];
         let mut v = [[0.0; 3]; 3];
         for k in 0..3 {
@@ -313,7 +314,22 @@ impl Evaluator {
             }
             q[ci] = *v;
         }
-        if let Some(ff) = free_flyer {
+        if let Some(j) = m.joints.iter().find(|j| j.kind == crate::model::JointKind::Floating) {
+            let Some(p) = c.base else {
+                return Err(Error::Input("this robot has a free-flyer base: `base` {position, orientation} is required".into()));
+            };
+            if p.position.iter().chain(p.orientation.iter()).any(|x| !x.is_finite()) {
+                return Err(Error::Input("base pose is not finite".into()));
+            }
+            let n = p.orientation.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if !(n >= 1e-9) {
+                return Err(Error::Input("base pose: the orientation quaternion has zero norm".into()));
+            }
+            q[j.idx_q..j.idx_q + 3].copy_from_slice(&p.position);
+            for (k, x) in p.orientation.iter().enumerate() {
+                q[j.idx_q + 3 + k] = x / n;
+            }
+        } else if let Some(ff) = free_flyer {
             let Some(p) = c.base else {
                 return Err(Error::Input("this robot has a free-flyer base: `base` {position, orientation} is required".into()));
             };
@@ -376,10 +392,13 @@ impl Evaluator {
             let WorldPose { position, orientation } = self.pose(&y);
             return Ok(FlatOutputPose { position, orientation, velocity: None, acceleration: None });
         }
+        if !self.bundle.group.is_planar() {
+            return Err(Error::Unsupported("derivatives of the flat output along a motion are computed for planar robots only in this version".into()));
+        }
         let qd = self.rates(c.joint_velocities.as_ref().unwrap_or(&BTreeMap::new()))?;
         let qdd = self.rates(c.joint_accelerations.as_ref().unwrap_or(&BTreeMap::new()))?;
         let (y, yd, ydd) = self.along_motion(&q, &qd, &qdd);
-        let WorldPose { position, orientation } = self.pose(&Planar { angle: y[2], t: [y[0], y[1]] });
+        let WorldPose { position, orientation } = WorldPose::planar(y);
         Ok(FlatOutputPose { position, orientation, velocity: Some(yd), acceleration: Some(ydd) })
     }
 }

@@ -3,7 +3,7 @@
 //! world frame at the centre), the reference link's frame at each shape, and the offset of the
 //! flat output from the reference link over S.
 
-use crate::lie::Planar;
+use crate::lie::Motion;
 use crate::map::Evaluator;
 use crate::section::VerdictKind;
 use std::fmt::Write;
@@ -59,7 +59,7 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
     let mut offsets: Vec<(f64, f64, f64)> = Vec::new();
     for i in 0..n {
         let s = mesh.lower() + mesh.length() * i as f64 / n as f64;
-        let q = ev.configuration(&at(s), &Planar::identity());
+        let q = ev.configuration(&at(s), &Motion::identity());
         let kin = b.model.kinematics(&q);
         for (li, l) in b.model.links.iter().enumerate() {
             if let Some(j) = l.parent_joint {
@@ -150,7 +150,7 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
     let fine: Vec<(f64, f64, f64)> = (0..=120)
         .map(|i| {
             let s = mesh.lower() + mesh.length() * i as f64 / 120.0;
-            let q = ev.configuration(&at(s), &Planar::identity());
+            let q = ev.configuration(&at(s), &Motion::identity());
             let (_, p) = b.model.link_pose(&q, ev.reference);
             (s, -p.x, -p.z)
         })

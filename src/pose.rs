@@ -9,7 +9,7 @@
 //! see [`crate::lie`]); a planar pose has y = 0 and a rotation about +y, a planar twist
 //! [vx, vz, wy] has vy = wx = wz = 0.
 
-use crate::lie::{Group, LieGroup, Planar};
+use crate::lie::{Group, LieGroup, Motion, Planar};
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 /// Why a world pose is not one the robot's group can take.
@@ -85,11 +85,10 @@ impl WorldPose {
         Ok([self.position[0], self.position[2], planar_angle(&self.orientation)?])
     }
 
-    /// The world pose of the flat output y, an element of `group`: groups without rotation leave
-    /// the orientation at the identity.
-    pub fn of_flat_output(group: &Group, y: &Planar<f64>) -> WorldPose {
-        let angle = if group.has_rotation() { y.angle } else { 0.0 };
-        WorldPose::planar([y.t[0], y.t[1], angle])
+    /// The world pose of the flat output y (a motion of the world; groups without rotation have
+    /// the identity orientation).
+    pub fn of_flat_output(y: &Motion<f64>) -> WorldPose {
+        WorldPose { position: [y.t.x, y.t.y, y.t.z], orientation: y.quaternion() }
     }
 
     /// Flat-output coordinates (x, z, angle) of a pose for `group` (inverse of

@@ -120,6 +120,10 @@ pub struct SolverOptions {
     /// Reference trivialization: `auto` or a link name.
     #[serde(default = "default_reference")]
     pub reference_link: String,
+    /// The origin of the reference trivialization: the reference link's origin, or the system
+    /// COM (with the link's orientation). Absent: `com` for SE(3), `link_origin` otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_point: Option<ReferencePoint>,
     #[serde(default)]
     pub gauge: Gauge,
     /// Maximum re-linearization iterations.
@@ -161,6 +165,7 @@ impl Default for SolverOptions {
             quadrature: default_quadrature(),
             cost: Cost::default(),
             reference_link: default_reference(),
+            reference_point: None,
             gauge: Gauge::default(),
             max_iterations: default_iterations(),
             null_tolerance: default_null_tolerance(),
@@ -168,6 +173,17 @@ impl Default for SolverOptions {
             threads: None,
         }
     }
+}
+
+/// Where the reference trivialization puts the origin of G's element (its orientation is the
+/// reference link's): both are equivariant, q ↦ g(q) with g(h · q) = h g(q).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferencePoint {
+    /// The reference link's origin.
+    LinkOrigin,
+    /// The system centre of mass.
+    Com,
 }
 
 /// The cost that picks among orthogonal sections.

@@ -7,11 +7,11 @@
 //! (winding k_i around circle factor i), ζ a C² Lie-algebra spline. The flat output is
 //! y = g · φ(s)⁻¹ · h (pitfall 1), with h the gauge (a constant group element applied on the right).
 
-use crate::bundle::{Bundle, ShapeDomain, planar_pose};
+use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
 use crate::fem::{Basis, Mesh, QuadraturePoint, ShapeSpace, TensorMesh};
 use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_column, ukernel_columns};
-use crate::lie::{Group, Planar};
+use crate::lie::{Group, Motion, Planar};
 use crate::problem::{Cost, Gauge, SolverOptions};
 use crate::real::Real;
 use crate::transcription::nd::{ShapeQuadPoint, ShapeTranscription};
@@ -247,7 +247,7 @@ pub struct Section {
     /// Lie-algebra spline coefficients, index dof * dim G + k.
     pub coefficients: Vec<f64>,
     /// Gauge h: y = g φ⁻¹ h.
-    pub gauge: Planar<f64>,
+    pub gauge: Motion<f64>,
     /// The chosen candidate's verdict.
     pub verdict: Verdict,
     /// Every candidate tried.
@@ -308,7 +308,7 @@ struct Answer<'m> {
     mesh: &'m TensorMesh,
     winding: &'m Winding,
     w: &'m [f64],
-    gauge: Planar<f64>,
+    gauge: Motion<f64>,
 }
 
 /// Wall time per stage of a solve (ms).
@@ -421,20 +421,20 @@ pub enum Progress {
 }
 
 /// Transition map φ(s) = φ0(s) exp(ζ(s)) at s (d coordinates), φ0(s) = exp(Σ_i k_i s_i e_ω).
-pub fn transition<T: Real>(group: &Group, mesh: &impl Basis, w: &[f64], winding: &Winding, s: &[T]) -> Planar<T> {
+pub fn transition<T: Real>(group: &Group, mesh: &impl Basis, w: &[f64], winding: &Winding, s: &[T]) -> Motion<T> {
     let (z, _) = mesh.eval_at(w, group.dim(), s);
     wound(group, &z, winding, s)
 }
 
 /// [`transition`] on a one-dimensional mesh (the 1-D basis without the tensor product's
 /// allocations: the evaluator's path for d = 1).
-pub fn transition_on_line<T: Real>(group: &Group, mesh: &Mesh, w: &[f64], winding: &Winding, s: T) -> Planar<T> {
+pub fn transition_on_line<T: Real>(group: &Group, mesh: &Mesh, w: &[f64], winding: &Winding, s: T) -> Motion<T> {
     let (z, _) = mesh.eval(w, group.dim(), s);
     wound(group, &z, winding, &[s])
 }
 
 /// φ0(s) exp(ζ) with φ0(s) = exp(Σ_i k_i s_i e_ω).
-fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Planar<T> {
+fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Motion<T> {
     let e = group.exp(z);
     if winding.is_zero() {
         return e;
@@ -443,7 +443,7 @@ fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Planar<
     for (k, x) in winding.0.iter().zip(s) {
         angle += *x * T::c(*k as f64);
     }
-    Planar { angle, t: [T::zero(), T::zero()] }.compose(&e)
+    Motion::of_planar(&Planar { angle, t: [T::zero(), T::zero()] }).compose(&e)
 }
 
 /// One solved candidate (reference link, winding of the initial map).
@@ -578,7 +578,7 @@ impl<'a> Solver<'a> {
 
     /// Whether factor r's initial maps can wind: a rotation in G over a circle.
     fn winds(&self, r: usize) -> bool {
-        self.bundle.group.has_rotation() && self.bundle.space.factors()[r] == ShapeDomain::Circle
+        self.bundle.group == Group::Se2 && self.bundle.space.factors()[r] == ShapeDomain::Circle
     }
 
     /// The initial maps' windings: 0, +1, −1 around each factor that can wind (factor 0 fastest).
@@ -623,9 +623,9 @@ impl<'a> Solver<'a> {
                 for i in 0..n {
                     let mut s = lower.clone();
                     s[r] = std::f64::consts::TAU * i as f64 / n as f64;
-                    let q = b.configuration_at(&s, &Planar::identity(), base);
+                    let q = b.configuration_at(&s, &Motion::identity(), base);
                     let kin = b.model.kinematics(&q);
-                    let a = planar_pose(&kin.rot[link], &kin.pos[link]).angle;
+                    let a = Motion { r: kin.rot[link], t: kin.pos[link] }.planar().angle;
                     match prev {
                         Some(p) => total += crate::real::wrap_angle(a - p),
                         None => first = a,
@@ -663,7 +663,7 @@ impl<'a> Solver<'a> {
         }
         let cost_connection = match &self.cost {
             Cost::Frame { frame } => match self.bundle.model.link_index(frame) {
-                Some(l) => self.bundle.frame_connection(&q.s, reference, l).1,
+                Some(l) => self.bundle.frame_connection(&q.s, reference, l, true).1,
                 None => geo.connection.clone(),
             },
             Cost::Momentum => geo.connection.clone(),
@@ -710,7 +710,7 @@ impl<'a> Solver<'a> {
         if geo.metric.nrows() != n || geo.k.nrows() != n || geo.t.ncols() != n {
             return None;
         }
-        let (chi, a) = b.frame_connection(&geo.s, base, link);
+        let (chi, a) = b.frame_connection(&geo.s, base, link, false);
         let mut jc = DMatrix::zeros(n, n);
         for i in 0..d {
             jc[(i, i)] = 1.0;
@@ -729,18 +729,16 @@ impl<'a> Solver<'a> {
         let metric = jc.transpose() * &geo.metric * &jc;
         let k = jc.transpose() * &geo.k * &jc;
         metric.view((d, d), (dim, dim)).into_owned().cholesky()?;
-        let com = chi.inverse().apply(geo.com);
+        let com = chi.inverse().apply(&nalgebra::Vector3::from(geo.com));
         // T′ = [∂q0′/∂s_i | generators at q0′] at the link's own q0′(s) (kinematics only).
-        let q = b.configuration_at(&geo.s, &Planar::identity(), link);
+        let q = b.configuration_at(&geo.s, &Motion::identity(), link);
         let mut t = DMatrix::zeros(n, n);
         for i in 0..d {
-            let qd = b.configuration_at(&crate::real::variables(&geo.s, i), &Planar::identity(), link);
-            for (r, x) in qd.iter().enumerate() {
-                t[(r, i)] = x.eps;
-            }
+            let qd = b.configuration_at(&crate::real::variables(&geo.s, i), &Motion::identity(), link);
+            t.set_column(i, &nalgebra::DVector::from_vec(b.model.tangent(&qd)));
         }
         t.view_mut((0, d), (n, dim)).copy_from(&b.generators(&q));
-        Some(ShapeGeometry::from_blocks(geo.s.clone(), q, t, metric, geo.rank_delta, k, com, d))
+        Some(ShapeGeometry::from_blocks(geo.s.clone(), q, t, metric, geo.rank_delta, k, [com.x, com.y, com.z], d))
     }
 
     /// Solve: try the candidates (one per homotopy class), verify the best, keep it.
@@ -952,7 +950,7 @@ impl<'a> Solver<'a> {
     /// fine answer's nodal values at the shared nodes (its restriction), which is within the
     /// discretization error of the coarse answer, so few steps remain. Otherwise the coarse mesh
     /// gets its own quadrature points and starts from the initial map.
-    fn coarse_answer(&self, elements: usize, reference: usize, fine: &Answer, fine_points: &Points) -> Result<(TensorMesh, Vec<f64>, Planar<f64>)> {
+    fn coarse_answer(&self, elements: usize, reference: usize, fine: &Answer, fine_points: &Points) -> Result<(TensorMesh, Vec<f64>, Motion<f64>)> {
         let mesh = SectionMesh::new(&self.bundle.space, elements).tensor();
         let fine_m = fine.mesh.factors()[0].elements;
         let d = mesh.shape_dim();
@@ -1018,13 +1016,13 @@ impl<'a> Solver<'a> {
         let grid = self.sample_grid(m);
         let samples = grid.len();
         let y = |a: &Answer, s: &[f64]| transition(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
-        let yf: Vec<Planar<f64>> = grid.iter().map(|s| y(fine, s)).collect();
+        let yf: Vec<Motion<f64>> = grid.iter().map(|s| y(fine, s)).collect();
         let difference = |a: &Answer| {
             let (mut dp, mut da) = (0.0f64, 0.0f64);
             for (s, f) in grid.iter().zip(&yf) {
                 let c = y(a, s);
-                dp = dp.max(((c.t[0] - f.t[0]).powi(2) + (c.t[1] - f.t[1]).powi(2)).sqrt());
-                da = da.max(crate::real::wrap_angle(c.angle - f.angle).abs());
+                dp = dp.max((c.t - f.t).norm());
+                da = da.max(c.angle_to(f));
             }
             (dp, da)
         };
@@ -1051,8 +1049,8 @@ impl<'a> Solver<'a> {
             let (mut qp, mut qa) = (0.0f64, 0.0f64);
             for s in &grid {
                 let (a, b) = (y(&quarter, s), y(&half, s));
-                qp = qp.max(((a.t[0] - b.t[0]).powi(2) + (a.t[1] - b.t[1]).powi(2)).sqrt());
-                qa = qa.max(crate::real::wrap_angle(a.angle - b.angle).abs());
+                qp = qp.max((a.t - b.t).norm());
+                qa = qa.max(a.angle_to(&b));
             }
             let order_of = |coarse: f64, fine_d: f64| (coarse > 1e-13 && fine_d > 1e-13).then(|| (coarse / fine_d).log2());
             observed = [order_of(qp, dp), order_of(qa, da)].into_iter().flatten().reduce(f64::min);
@@ -1288,7 +1286,7 @@ impl<'a> Solver<'a> {
         let phi = transition(&b.group, mesh, w, winding, s);
         let q = b.configuration_at(s, &phi, reference);
         let mut kin = b.model.kinematics(&q);
-        let n = b.nq();
+        let n = b.model.nv();
         let mut mm = DMatrix::zeros(n, n);
         b.model.mass_matrix_into(&mut kin, &mut mm);
         let f = b.input_matrix_at(&kin);
@@ -1395,18 +1393,21 @@ impl<'a> Solver<'a> {
     /// The gauge h (y = g φ⁻¹ h): pinned by the user, or the default of pitfall 9 made intrinsic:
     /// flat-output origin at the √G-weighted mean of the COM over S, and zero mean rotation relative
     /// to the link whose orientation varies least (without winding) relative to the flat output.
-    fn gauge(&self, mesh: &TensorMesh, points: &Points, reference: usize, winding: &Winding, w: &[f64]) -> Result<Planar<f64>> {
+    fn gauge(&self, mesh: &TensorMesh, points: &Points, reference: usize, winding: &Winding, w: &[f64]) -> Result<Motion<f64>> {
         let b = self.bundle;
         let group = b.group;
         if let Gauge::Pinned { shape, position, angle } = &self.options.gauge {
             let phi = transition(&group, mesh, w, winding, &[*shape]);
-            let p = group.project(&Planar { angle: *angle, t: [position[0], position[2]] });
+            let turn = Motion::of_planar(&Planar { angle: *angle, t: [0.0, 0.0] });
+            let p = group.project(&Motion { r: turn.r, t: nalgebra::Vector3::from(*position) });
             return Ok(phi.compose(&p));
         }
         let mut wsum = 0.0;
-        let mut com = [0.0, 0.0];
+        let mut com = nalgebra::Vector3::zeros();
         let nl = b.model.links.len();
         let mut angles: Vec<Vec<f64>> = vec![Vec::new(); nl];
+        // Σ w R_l per link: the chordal mean orientation of each link relative to the flat output.
+        let mut rotations = vec![nalgebra::Matrix3::zeros(); nl];
         let mut weights = Vec::new();
         for qp in &points.quads {
             let wt = qp.volume_weight;
@@ -1414,18 +1415,40 @@ impl<'a> Solver<'a> {
             let q1 = b.configuration_at(&qp.s, &phi, reference);
             let kin = b.model.kinematics(&q1);
             let cm = b.model.com(&kin);
-            com[0] += wt * cm.x;
-            com[1] += wt * cm.z;
+            com += cm * wt;
             wsum += wt;
             for (l, a) in angles.iter_mut().enumerate() {
-                a.push(planar_pose(&kin.rot[l], &kin.pos[l]).angle);
+                a.push(Motion { r: kin.rot[l], t: kin.pos[l] }.planar().angle);
+                rotations[l] += kin.rot[l] * wt;
             }
             weights.push(wt);
         }
         if !(wsum > 0.0) {
             return Err(Error::Numerical("zero shape length".into()));
         }
-        let t = [com[0] / wsum, com[1] / wsum];
+        let t = com / wsum;
+        if group == Group::Se3 {
+            // The link whose orientation varies least over S (largest mean resultant); its chordal
+            // mean (the polar factor of Σ w R) as the flat output's orientation.
+            let mut best: Option<(f64, nalgebra::Matrix3<f64>)> = None;
+            for l in (0..nl).filter(|&l| b.model.links[l].mass > 0.0) {
+                let m = rotations[l] / wsum;
+                let svd = m.svd(true, true);
+                let (Some(u), Some(vt)) = (svd.u, svd.v_t) else { continue };
+                let mut r = u * vt;
+                if r.determinant() < 0.0 {
+                    let mut u = u;
+                    u.column_mut(2).neg_mut();
+                    r = u * vt;
+                }
+                let resultant = svd.singular_values.sum() / 3.0;
+                if resultant > 0.5 && best.as_ref().is_none_or(|(b, _)| resultant > *b) {
+                    best = Some((resultant, r));
+                }
+            }
+            let r = best.map_or_else(nalgebra::Matrix3::identity, |(_, r)| r);
+            return Ok(Motion { r, t });
+        }
         let mut angle = 0.0;
         let one_dim = b.shape_dim() == 1;
         if group.has_rotation() {
@@ -1466,7 +1489,7 @@ impl<'a> Solver<'a> {
             }
             angle = best.1;
         }
-        Ok(group.project(&Planar { angle, t }))
+        Ok(group.project(&Motion::of_planar(&Planar { angle, t: [t.x, t.z] })))
     }
 }
 

@@ -45,7 +45,7 @@ pub struct QuadPoint {
 /// Initial map's body velocity (a winding rotation about +y).
 pub fn omega0(group: &Group, winding: i32) -> Vec<f64> {
     let mut o = vec![0.0; group.dim()];
-    if winding != 0 && group.has_rotation() {
+    if winding != 0 && *group == Group::Se2 {
         o[2] = winding as f64;
     }
     o

@@ -24,7 +24,7 @@ fn errors(ev: &Evaluator) -> (f64, f64) {
     let (mut ep, mut ea) = (0.0f64, 0.0f64);
     for _ in 0..200 {
         let q = [2.0 * rng.next(), 2.0 * rng.next(), 3.0 * rng.next(), 4.0 * rng.next()];
-        let y = ev.flat_output(&q);
+        let y = ev.flat_output(&q).planar();
         let (c, a) = closed_form(&q);
         ep = ep.max(((y.t[0] - c[0]).powi(2) + (y.t[1] - c[1]).powi(2)).sqrt());
         ea = ea.max(geoflat::real::wrap_angle(y.angle - a).abs());
@@ -74,14 +74,14 @@ fn momentum_cost_origin_is_com_and_same_answer_for_every_reference() {
     let mut rng = Lcg(5);
     for _ in 0..100 {
         let q = [rng.next(), rng.next(), 3.0 * rng.next(), 4.0 * rng.next()];
-        let yf = fine.flat_output(&q);
+        let yf = fine.flat_output(&q).planar();
         for (m, tp, ta) in [(8, 1e-5, 2e-3), (16, 1e-7, 5e-5)] {
             let same: Vec<_> = evs.iter().filter(|e| e.1 == m).collect();
-            let y0 = same[0].2.flat_output(&q);
+            let y0 = same[0].2.flat_output(&q).planar();
             let df = geoflat::real::wrap_angle(y0.angle - yf.angle).abs();
             assert!(df <= ta, "m = {m}: auto is {df} rad from the answer at m = 96");
             for (name, _, ev) in &same[1..] {
-                let y = ev.flat_output(&q);
+                let y = ev.flat_output(&q).planar();
                 let dp = ((y.t[0] - y0.t[0]).powi(2) + (y.t[1] - y0.t[1]).powi(2)).sqrt();
                 let da = geoflat::real::wrap_angle(y.angle - y0.angle).abs();
                 assert!(dp <= tp && da <= ta, "m = {m}: {name} differs from auto: {dp} m, {da} rad");
@@ -98,7 +98,7 @@ fn orientation_regularity_bounded_away_from_zero() {
     for i in 0..200 {
         let psi = i as f64 * std::f64::consts::TAU / 200.0;
         let h = 1e-5;
-        let a = |p: f64| ev.flat_output(&[0.0, 0.0, 0.0, p]).angle;
+        let a = |p: f64| ev.flat_output(&[0.0, 0.0, 0.0, p]).planar().angle;
         let d = geoflat::real::wrap_angle(a(psi + h) - a(psi - h)) / (2.0 * h);
         min = min.min(d.abs());
     }

@@ -68,7 +68,7 @@ fn fly(ev: &Evaluator, x0: State, u: &Inputs, dt: f64, steps: usize, every: usiz
     for x in &states {
         let uj = u.at(Jet4::variable(x.t, 1.0));
         let qj = sim.motion_jet(&x.q, &x.qd, &uj).expect("motion jet");
-        let y = ev.flat_output(&qj);
+        let y = ev.flat_output(&qj).planar();
         samples.push(FlatSample { t: x.t, y: [y.t[0], y.t[1], y.angle] });
         inputs.push(u.at(x.t));
     }
@@ -171,7 +171,7 @@ fn forward_deviation(ev: &Evaluator, amp: [[f64; 2]; 3], seed: f64) -> f64 {
     let traj = sim.simulate(&State { t: 0.0, q: st0.q.clone(), qd: st0.qd.clone() }, dt, steps, &u).unwrap();
     let mut worst = 0.0f64;
     for (k, x) in traj.iter().enumerate() {
-        let y = ev.flat_output(&x.q);
+        let y = ev.flat_output(&x.q).planar();
         let p = &samples[2 * k].y;
         let mut d = ((y.t[0] - p[0].c[0]).powi(2) + (y.t[1] - p[1].c[0]).powi(2)).sqrt();
         if ev.bundle.group.has_rotation() {

@@ -83,7 +83,7 @@ fn check_robot(robot: &str, closed_form: &dyn Fn(&[f64], &Value) -> f64, closed_
             let tr = &tf["msg"]["transforms"][0];
             assert_eq!(tr["child_frame_id"], "flat_output");
             assert_eq!(tr["header"]["stamp"], msg["header"]["stamp"]);
-            let y = ev.flat_output(&r.q);
+            let y = ev.flat_output(&r.q).planar();
             let pos = &msg["pose"]["position"];
             let (x, z) = (pos["x"].as_f64().unwrap(), pos["z"].as_f64().unwrap());
             assert_eq!(tr["transform"]["translation"]["x"].as_f64().unwrap(), x);

@@ -16,7 +16,7 @@ fn offset_error_and_map(m: f64, j: f64, r: f64, elements: usize, reference: &str
     let mut err: f64 = 0.0;
     for _ in 0..200 {
         let (x, z, th) = (3.0 * rng.next(), 3.0 * rng.next(), 10.0 * rng.next());
-        let y = ev.flat_output(&[x, z, th]);
+        let y = ev.flat_output(&[x, z, th]).planar();
         let ex = x + d * th.sin();
         let ez = z + d * th.cos();
         err = err.max(((y.t[0] - ex).powi(2) + (y.t[1] - ez).powi(2)).sqrt() / d);
@@ -66,7 +66,7 @@ fn same_point_whichever_link_is_the_reference() {
         let mut rng = Lcg(3);
         for _ in 0..50 {
             let q = [rng.next(), rng.next(), 4.0 * rng.next()];
-            let (ya, yb) = (a.flat_output(&q), b.flat_output(&q));
+            let (ya, yb) = (a.flat_output(&q).planar(), b.flat_output(&q).planar());
             let d = ((ya.t[0] - yb.t[0]).powi(2) + (ya.t[1] - yb.t[1]).powi(2)).sqrt();
             assert!(d <= tol * j / (m * r), "m = {elements}: references disagree by {d}");
         }
@@ -97,7 +97,7 @@ fn tolerance_refines_the_mesh_until_the_estimate_is_below_it() {
     let d = j / (m * r);
     let mut worst: f64 = 0.0;
     for th in (0..100).map(|i| i as f64 * 0.0628) {
-        let y = ev.flat_output(&[0.0, 0.0, th]);
+        let y = ev.flat_output(&[0.0, 0.0, th]).planar();
         worst = worst.max(((y.t[0] - d * th.sin()).powi(2) + (y.t[1] - d * th.cos()).powi(2)).sqrt());
     }
     println!("tolerance {tolerance:e}: {} elements, estimate {:.2e} m, true error {worst:.2e} m", s.mesh.elements, e.position);

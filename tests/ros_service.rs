@@ -40,7 +40,7 @@ fn to_flat_output_agrees_with_the_evaluator_and_refuses_bad_configurations() {
     for (i, p) in r.flat_outputs.iter().enumerate() {
         let b = req.base_poses[i];
         let a = 2.0 * b.orientation.y.atan2(b.orientation.w);
-        let y = ev.flat_output(&[b.position.x, b.position.z, a, req.configurations[i].position[0]]);
+        let y = ev.flat_output(&[b.position.x, b.position.z, a, req.configurations[i].position[0]]).planar();
         assert!((p.position.x - y.t[0]).abs() < 1e-12 && (p.position.z - y.t[1]).abs() < 1e-12);
         assert!(
             (2.0 * p.orientation.y.atan2(p.orientation.w) - y.angle).abs() < 1e-9

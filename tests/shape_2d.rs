@@ -47,9 +47,9 @@ fn a_two_dimensional_shape_space_is_solved_end_to_end() {
         for j in 0..7 {
             let s = [0.3 + 0.9 * i as f64, -2.0 + 0.8 * j as f64];
             let y = Planar { angle: 0.4 - 0.1 * i as f64, t: [0.2 * j as f64, 1.0] };
-            let q = ev.configuration(&s, &y);
+            let q = ev.configuration(&s, &geoflat::lie::Motion::of_planar(&y));
             assert_eq!(bundle.shape_of(&q), s);
-            let y2 = ev.flat_output(&q);
+            let y2 = ev.flat_output(&q).planar();
             let d = (y2.t[0] - y.t[0]).abs() + (y2.t[1] - y.t[1]).abs() + geoflat::real::wrap_angle(y2.angle - y.angle).abs();
             assert!(d < 1e-12, "s = {s:?}: {y:?} -> {y2:?}");
         }
@@ -89,9 +89,19 @@ fn max_difference(a: &Value, b: &Value) -> f64 {
     match (a, b) {
         (Value::Number(x), Value::Number(y)) => (x.as_f64().unwrap() - y.as_f64().unwrap()).abs(),
         (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x.iter().zip(y).map(|(a, b)| max_difference(a, b)).fold(0.0, f64::max),
-        (Value::Object(x), Value::Object(y)) if x.len() == y.len() => {
-            x.iter().map(|(k, v)| y.get(k).map_or(f64::INFINITY, |w| max_difference(v, w))).fold(0.0, f64::max)
-        }
+        (Value::Object(x), Value::Object(y)) if x.len() == y.len() => x
+            .iter()
+            .map(|(k, v)| match (k.as_str(), y.get(k)) {
+                // q and −q are one rotation: this geoflat writes qw ≥ 0, geoflat 0.2 wrote the sign
+                // of its unwrapped angle.
+                ("orientation", Some(w)) => {
+                    let neg: Value = v.as_array().map(|a| a.iter().map(|x| Value::from(-x.as_f64().unwrap_or(f64::NAN))).collect()).unwrap_or_default();
+                    max_difference(v, w).min(max_difference(&neg, w))
+                }
+                (_, Some(w)) => max_difference(v, w),
+                (_, None) => f64::INFINITY,
+            })
+            .fold(0.0, f64::max),
         _ => f64::INFINITY,
     }
 }
@@ -139,8 +149,8 @@ fn the_unified_solver_at_d_1_reproduces_the_one_dimensional_maps() {
         assert_eq!((&s.reference_link, &s.winding), (&old.section.reference_link, &old.section.winding), "{name}");
         assert_eq!(s.verdict.verdict, old.section.verdict.verdict, "{name}");
         let dw = s.coefficients.iter().zip(&old.section.coefficients).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        let dg =
-            (s.gauge.angle - old.section.gauge.angle).abs() + (s.gauge.t[0] - old.section.gauge.t[0]).abs() + (s.gauge.t[1] - old.section.gauge.t[1]).abs();
+        let (g, go) = (s.gauge.planar(), old.section.gauge.planar());
+        let dg = (g.angle - go.angle).abs() + (g.t[0] - go.t[0]).abs() + (g.t[1] - go.t[1]).abs();
         // The two transcriptions number the unknowns differently, so the step's round-off differs:
         // in the cost-decided directions it is ~1e-16/τ = 1e-9 (τ = 1e-7, see `qp`).
         let ev_old = old.evaluator().unwrap();
@@ -150,7 +160,7 @@ fn the_unified_solver_at_d_1_reproduces_the_one_dimensional_maps() {
         for i in 0..200 {
             let mut q = vec![0.3, -0.2, 0.1, 0.2];
             q[bundle.shape_coords[0]] = 0.0314 * i as f64;
-            let (a, b) = (ev.flat_output(&q), ev_old.flat_output(&q));
+            let (a, b) = (ev.flat_output(&q).planar(), ev_old.flat_output(&q).planar());
             dy = dy.max((a.t[0] - b.t[0]).abs() + (a.t[1] - b.t[1]).abs() + geoflat::real::wrap_angle(a.angle - b.angle).abs());
         }
         println!("{name}: coefficients within {dw:.1e}, gauge within {dg:.1e}, flat output within {dy:.1e}");

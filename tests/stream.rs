@@ -64,7 +64,7 @@ fn free_flyer_pairs_nearest_within_tolerance_in_any_interleaving() {
     for (k, y) in oa.iter().enumerate() {
         assert_eq!(y.stamp, js[k].stamp);
         let q = [bs[k].position[0], bs[k].position[2], 0.02 * k as f64, 0.01 * k as f64];
-        let want = ev.flat_output(&q);
+        let want = ev.flat_output(&q).planar();
         assert!((y.position[0] - want.t[0]).abs() < 1e-12 && (y.position[2] - want.t[1]).abs() < 1e-12, "{k}");
     }
 }
@@ -107,7 +107,7 @@ fn joint_base_needs_no_pose_and_ignores_unknown_joints() {
     };
     let e = s.push_joints(&ev, j);
     let StreamEvent::Output(y) = &e[0] else { panic!("{e:?}") };
-    let want = ev.flat_output(&[1.0, 2.0, 0.3]);
+    let want = ev.flat_output(&[1.0, 2.0, 0.3]).planar();
     assert_eq!((y.stamp, y.tag), (5, 7));
     assert!((y.position[0] - want.t[0]).abs() < 1e-15 && (y.position[2] - want.t[1]).abs() < 1e-15);
 }

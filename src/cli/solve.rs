@@ -178,7 +178,14 @@ fn solve(
         if let Some(t) = &s.tolerance {
             println!("tolerance        {:.1e}: {}", t.tolerance, if t.met { "met" } else { "NOT met at the largest mesh" });
         }
-        println!("gauge h          angle {:.6} rad, t = ({:.6}, {:.6}) m", s.gauge.angle, s.gauge.t[0], s.gauge.t[1]);
+        let h = &s.gauge;
+        if h.t.y == 0.0 && h.r[(1, 1)] == 1.0 {
+            let p = h.planar();
+            println!("gauge h          angle {:.6} rad, t = ({:.6}, {:.6}) m", p.angle, p.t[0], p.t[1]);
+        } else {
+            let q = h.quaternion();
+            println!("gauge h          rotation [{:.6}, {:.6}, {:.6}, {:.6}], t = ({:.6}, {:.6}, {:.6}) m", q[0], q[1], q[2], q[3], h.t.x, h.t.y, h.t.z);
+        }
         println!("time             {:.1} ms", s.timings_ms.total);
         if let Some(p) = &out {
             println!("map              {p}");

@@ -1,8 +1,11 @@
-//! The symmetry groups of planar robots, as subgroups of the rigid motions of the world x–z plane.
+//! The symmetry groups, as subgroups of the rigid motions SE(3) of the world, and [`Motion`], the
+//! one element type the pipeline computes with (bundle, geometry, section, map, lift): a rigid
+//! motion p ↦ R p + t of the world. The planar groups are the subgroups of the world x–z plane.
 //!
-//! Conventions: an element is (angle, t) acting on world points (x, z) by p -> R(angle) p + t, with
-//! R(a) = [[cos a, sin a], [-sin a, cos a]] on (x, z): rotation about +y, turning +z towards +x.
-//! Lie algebra coordinates: R^1: [t] along the group's axis; R^2: [t_x, t_z]; SE(2): [v_x, v_z, w].
+//! Planar conventions: an element of SE(2) is a rotation about +y by an angle (positive turns +z
+//! towards +x) and a translation (x, z): R(angle) = [[cos, 0, sin], [0, 1, 0], [−sin, 0, cos]].
+//! Lie-algebra coordinates: R^1: [t] along the group's axis; R^2: [t_x, t_z]; SE(2): [v_x, v_z, w];
+//! R^3: [t_x, t_y, t_z]; SE(3): [v, ω] (world twist p ↦ ω × p + v).
 
 use crate::real::Real;
 use nalgebra::{Matrix3, Vector3};
@@ -59,6 +62,123 @@ impl Planar<f64> {
     }
 }
 
+/// A rigid motion of the world, p ↦ r p + t (r a rotation matrix, t in m): the element type of
+/// every symmetry group in the pipeline.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion<T: Real> {
+    /// The rotation.
+    pub r: Matrix3<T>,
+    /// The translation (m).
+    pub t: Vector3<T>,
+}
+
+impl<T: Real> Motion<T> {
+    /// No motion.
+    pub fn identity() -> Self {
+        Motion { r: Matrix3::identity(), t: Vector3::zeros() }
+    }
+    /// self · o (o first, then self).
+    pub fn compose(&self, o: &Motion<T>) -> Motion<T> {
+        Motion { r: self.r * o.r, t: self.r * o.t + self.t }
+    }
+    /// self⁻¹.
+    pub fn inverse(&self) -> Motion<T> {
+        let rt = self.r.transpose();
+        Motion { r: rt, t: -(rt * self.t) }
+    }
+    /// Apply to a world point.
+    pub fn apply(&self, p: &Vector3<T>) -> Vector3<T> {
+        self.r * p + self.t
+    }
+    /// The value part (derivative parts of dual or jet scalars dropped).
+    pub fn re(&self) -> Motion<f64> {
+        Motion { r: self.r.map(|x| x.re()), t: self.t.map(|x| x.re()) }
+    }
+    /// A planar motion (rotation about +y) as a motion of the world.
+    pub fn of_planar(p: &Planar<T>) -> Motion<T> {
+        let (s, c) = p.angle.sin_cos();
+        let (o, z) = (T::one(), T::zero());
+        Motion { r: Matrix3::new(c, z, s, z, o, z, -s, z, c), t: Vector3::new(p.t[0], z, p.t[1]) }
+    }
+    /// The planar part: the angle about +y of r's x–z block and (t_x, t_z) (exact for motions of
+    /// the x–z plane).
+    pub fn planar(&self) -> Planar<T> {
+        Planar { angle: planar_angle(self.r[(0, 2)], self.r[(0, 0)]), t: [self.t.x, self.t.z] }
+    }
+    /// The world twist (v, ω) of a curve through this motion whose derivative is `dot`
+    /// (the right-trivialized velocity ġ g⁻¹: ω̂ = ṙ rᵀ, v = ṫ − ω × t).
+    pub fn spatial_velocity(&self, dot: &Motion<T>) -> (Vector3<T>, Vector3<T>) {
+        let w = dot.r * self.r.transpose();
+        let half = T::c(0.5);
+        let omega = Vector3::new((w[(2, 1)] - w[(1, 2)]) * half, (w[(0, 2)] - w[(2, 0)]) * half, (w[(1, 0)] - w[(0, 1)]) * half);
+        (dot.t - omega.cross(&self.t), omega)
+    }
+    /// The body twist (v, ω) of a curve through this motion whose derivative is `dot`
+    /// (the left-trivialized velocity g⁻¹ ġ: ω̂ = rᵀ ṙ, v = rᵀ ṫ).
+    pub fn body_velocity(&self, dot: &Motion<T>) -> (Vector3<T>, Vector3<T>) {
+        let rt = self.r.transpose();
+        let w = rt * dot.r;
+        let half = T::c(0.5);
+        (rt * dot.t, Vector3::new((w[(2, 1)] - w[(1, 2)]) * half, (w[(0, 2)] - w[(2, 0)]) * half, (w[(1, 0)] - w[(0, 1)]) * half))
+    }
+}
+
+impl Motion<f64> {
+    /// The angle (rad, in [0, π]) of the rotation between this motion's and `o`'s orientation.
+    pub fn angle_to(&self, o: &Motion<f64>) -> f64 {
+        let d = self.r.transpose() * o.r;
+        let axis = Vector3::new(d[(2, 1)] - d[(1, 2)], d[(0, 2)] - d[(2, 0)], d[(1, 0)] - d[(0, 1)]);
+        (0.5 * axis.norm()).atan2(0.5 * (d.trace() - 1.0))
+    }
+    /// As constants of another scalar type.
+    pub fn cast<T: Real>(&self) -> Motion<T> {
+        Motion { r: self.r.map(T::c), t: self.t.map(T::c) }
+    }
+    /// The rotation as a unit quaternion [qx, qy, qz, qw].
+    pub fn quaternion(&self) -> [f64; 4] {
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(self.r));
+        [q.i, q.j, q.k, q.w]
+    }
+}
+
+/// A motion in a map file: a planar motion as `{angle, t: [x, z]}` (the form maps of planar robots
+/// have always had), any other as `{rotation: [qx, qy, qz, qw], translation: [x, y, z]}`.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(untagged)]
+enum MotionFile {
+    Planar { angle: f64, t: [f64; 2] },
+    Spatial { rotation: [f64; 4], translation: [f64; 3] },
+}
+
+impl serde::Serialize for Motion<f64> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let r = &self.r;
+        let planar = r[(1, 1)] == 1.0 && r[(0, 1)] == 0.0 && r[(1, 0)] == 0.0 && r[(1, 2)] == 0.0 && r[(2, 1)] == 0.0 && self.t.y == 0.0;
+        let p = self.planar();
+        if planar && Motion::of_planar(&p) == *self {
+            MotionFile::Planar { angle: p.angle, t: p.t }.serialize(s)
+        } else {
+            MotionFile::Spatial { rotation: self.quaternion(), translation: [self.t.x, self.t.y, self.t.z] }.serialize(s)
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Motion<f64> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        Ok(match MotionFile::deserialize(d)? {
+            MotionFile::Planar { angle, t } => Motion::of_planar(&Planar { angle, t }),
+            MotionFile::Spatial { rotation: q, translation: t } => {
+                let n = (q.iter().map(|x| x * x).sum::<f64>()).sqrt();
+                if !(n > 0.5 && n < 2.0) {
+                    return Err(serde::de::Error::custom(format!("rotation {q:?} is not a unit quaternion")));
+                }
+                let u = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
+                Motion { r: u.to_rotation_matrix().into_inner(), t: Vector3::from(t) }
+            }
+        })
+    }
+}
+
 /// The symmetry group G.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "kind")]
@@ -72,34 +192,46 @@ pub enum Group {
     Translation2,
     /// Rigid motions of the x–z plane.
     Se2,
+    /// Translations of space.
+    Translation3,
+    /// Rigid motions of space.
+    Se3,
 }
 
 impl Group {
-    /// Dimension of the group (and of its Lie-algebra coordinates).
+    /// Dimension of the group (and of its Lie algebra coordinates).
     pub fn dim(&self) -> usize {
         match self {
             Group::Translation1 { .. } => 1,
             Group::Translation2 => 2,
-            Group::Se2 => 3,
+            Group::Se2 | Group::Translation3 => 3,
+            Group::Se3 => 6,
         }
     }
 
     /// Whether the group commutes (the translation groups).
     pub fn is_abelian(&self) -> bool {
-        !matches!(self, Group::Se2)
+        !self.has_rotation()
     }
 
-    /// Whether the group rotates (SE(2)).
+    /// Whether the group rotates (SE(2), SE(3)).
     pub fn has_rotation(&self) -> bool {
-        matches!(self, Group::Se2)
+        matches!(self, Group::Se2 | Group::Se3)
     }
 
-    /// The group's name in maps and messages: "R1", "R2", "SE2".
+    /// Whether the group is a subgroup of the motions of the world x–z plane.
+    pub fn is_planar(&self) -> bool {
+        !matches!(self, Group::Translation3 | Group::Se3)
+    }
+
+    /// The group's name in maps and messages: "R1", "R2", "SE2", "R3", "SE3".
     pub fn name(&self) -> &'static str {
         match self {
             Group::Translation1 { .. } => "R1",
             Group::Translation2 => "R2",
             Group::Se2 => "SE2",
+            Group::Translation3 => "R3",
+            Group::Se3 => "SE3",
         }
     }
 
@@ -107,85 +239,107 @@ impl Group {
     pub fn translation_dim(&self) -> usize {
         match self {
             Group::Translation1 { .. } => 1,
-            _ => 2,
+            Group::Translation2 | Group::Se2 => 2,
+            Group::Translation3 | Group::Se3 => 3,
+        }
+    }
+
+    /// The translation subgroup's implementation (every group's translations).
+    fn translations(&self) -> Translations {
+        match self {
+            Group::Translation1 { axis } => Translations::planar_axis(*axis),
+            Group::Translation2 | Group::Se2 => Translations::planar(),
+            Group::Translation3 | Group::Se3 => Translations::spatial(),
         }
     }
 
     /// Exponential map from Lie algebra coordinates.
-    pub fn exp<T: Real>(&self, xi: &[T]) -> Planar<T> {
+    pub fn exp<T: Real>(&self, xi: &[T]) -> Motion<T> {
         match self {
-            Group::Translation1 { axis } => planar_translation(&Translations::planar_axis(*axis).exp(xi)),
-            Group::Translation2 => planar_translation(&Translations::planar().exp(xi)),
-            Group::Se2 => Se2.exp(xi),
+            Group::Se2 => Motion::of_planar(&Se2.exp(xi)),
+            Group::Se3 => {
+                let g = Se3.exp(xi);
+                Motion { r: g.rotation.to_rotation_matrix().into_inner(), t: g.translation.vector }
+            }
+            _ => Motion { r: Matrix3::identity(), t: self.translations().exp(xi) },
         }
     }
 
-    /// Logarithm (angle wrapped to (−π, π]).
-    pub fn log(&self, g: &Planar<f64>) -> Vec<f64> {
-        let t = Vector3::new(g.t[0], 0.0, g.t[1]);
+    /// Logarithm (rotation angles in (−π, π]).
+    pub fn log(&self, g: &Motion<f64>) -> Vec<f64> {
         match self {
-            Group::Translation1 { axis } => Translations::planar_axis(*axis).log(&t),
-            Group::Translation2 => Translations::planar().log(&t),
-            Group::Se2 => Se2.log(g),
+            Group::Se2 => Se2.log(&g.planar()),
+            Group::Se3 => Se3.log(&Se3.project(&g.r, &g.t)),
+            _ => self.translations().log(&g.t),
         }
     }
 
-    /// The group component of a planar pose (projection of a link's world pose onto G).
-    pub fn project<T: Real>(&self, pose: &Planar<T>) -> Planar<T> {
-        let t = Vector3::new(pose.t[0], T::zero(), pose.t[1]);
+    /// The group component of a world pose (a link's pose projected onto G): SE(3): the pose;
+    /// SE(2): the angle about +y of its x–z block and (t_x, t_z); translations: t along the axes.
+    pub fn project<T: Real>(&self, pose: &Motion<T>) -> Motion<T> {
         match self {
-            Group::Translation1 { axis } => planar_translation(&Translations::planar_axis(*axis).project(&Matrix3::identity(), &t)),
-            Group::Translation2 => Planar { angle: T::zero(), t: pose.t },
-            Group::Se2 => *pose,
+            Group::Se3 => *pose,
+            Group::Se2 => Motion::of_planar(&pose.planar()),
+            _ => Motion { r: Matrix3::identity(), t: self.translations().project(&pose.r, &pose.t) },
         }
     }
 
-    /// Lie algebra element as a planar twist (v_x, v_z, w).
-    pub fn twist<T: Real>(&self, xi: &[T]) -> [T; 3] {
+    /// Lie algebra coordinates as a world twist (v, ω).
+    pub fn twist<T: Real>(&self, xi: &[T]) -> (Vector3<T>, Vector3<T>) {
         match self {
-            Group::Translation1 { axis } => [xi[0] * T::c(axis[0]), xi[0] * T::c(axis[1]), T::zero()],
-            Group::Translation2 => [xi[0], xi[1], T::zero()],
-            Group::Se2 => [xi[0], xi[1], xi[2]],
+            Group::Se2 => Se2.twist(xi),
+            Group::Se3 => Se3.twist(xi),
+            _ => self.translations().twist(xi),
         }
     }
 
-    /// Coordinates of a planar twist that lies in the Lie algebra.
-    pub fn from_twist<T: Real>(&self, tw: [T; 3]) -> Vec<T> {
+    /// Coordinates of a world twist (v, ω) in the Lie algebra (its projection otherwise).
+    pub fn from_twist<T: Real>(&self, v: &Vector3<T>, w: &Vector3<T>) -> Vec<T> {
         match self {
-            Group::Translation1 { axis } => vec![tw[0] * T::c(axis[0]) + tw[1] * T::c(axis[1])],
-            Group::Translation2 => vec![tw[0], tw[1]],
-            Group::Se2 => vec![tw[0], tw[1], tw[2]],
+            Group::Se2 => Se2.coordinates_of_twist(v, w),
+            Group::Se3 => Se3.coordinates_of_twist(v, w),
+            _ => self.translations().coordinates_of_twist(v, w),
         }
     }
 
-    /// Body velocity g⁻¹ dg of a curve with derivative (angle′, t′).
-    pub fn body_velocity<T: Real>(&self, g: &Planar<T>, dangle: T, dt: [T; 2]) -> Vec<T> {
-        self.from_twist(Se2.body_velocity(g, dangle, dt))
+    /// Right-trivialized velocity ġ g⁻¹ of a curve through `g` with derivative `dot`, in
+    /// Lie algebra coordinates.
+    pub fn spatial_velocity<T: Real>(&self, g: &Motion<T>, dot: &Motion<T>) -> Vec<T> {
+        let (v, w) = g.spatial_velocity(dot);
+        self.from_twist(&v, &w)
     }
 
-    /// Right-trivialized velocity dg g⁻¹ of a curve with derivative (angle′, t′).
-    pub fn spatial_velocity<T: Real>(&self, g: &Planar<T>, dangle: T, dt: [T; 2]) -> Vec<T> {
-        self.from_twist([dt[0] - dangle * g.t[1], dt[1] + dangle * g.t[0], dangle])
+    /// Body velocity g⁻¹ ġ of a curve through `g` with derivative `dot`, in Lie algebra
+    /// coordinates.
+    pub fn body_velocity<T: Real>(&self, g: &Motion<T>, dot: &Motion<T>) -> Vec<T> {
+        let (v, w) = g.body_velocity(dot);
+        self.from_twist(&v, &w)
     }
 
-    /// Adjoint action Ad_g on Lie algebra coordinates (g in the group's own subgroup).
-    pub fn adjoint<T: Real>(&self, g: &Planar<T>, xi: &[T]) -> Vec<T> {
-        let a = Se2.adjoint(g, &self.twist(xi));
-        self.from_twist([a[0], a[1], a[2]])
+    /// Adjoint action Ad_g on Lie algebra coordinates (g in the group).
+    pub fn adjoint<T: Real>(&self, g: &Motion<T>, xi: &[T]) -> Vec<T> {
+        let (v, w) = self.twist(xi);
+        let rw = g.r * w;
+        self.from_twist(&(g.r * v + g.t.cross(&rw)), &rw)
     }
 
     /// Body velocity of s ↦ φ0(s) exp(ζ(s)), where the initial map has constant body velocity
     /// `omega0` (a winding rotation): Ω = Ad_{exp(−ζ)} ω0 + dexp_{−ζ} ζ′ ([`LieGroup::section_velocity`]).
     pub fn omega<T: Real>(&self, zeta: &[T], dzeta: &[T], omega0: &[f64]) -> Vec<T> {
         match self {
-            Group::Translation1 { axis } => Translations::planar_axis(*axis).section_velocity(zeta, dzeta, omega0),
-            Group::Translation2 => Translations::planar().section_velocity(zeta, dzeta, omega0),
             Group::Se2 => Se2.section_velocity(zeta, dzeta, omega0),
+            Group::Se3 => Se3.section_velocity(zeta, dzeta, omega0),
+            _ => self.translations().section_velocity(zeta, dzeta, omega0),
         }
     }
 }
 
-/// A translation of the x–z plane as a planar motion.
-fn planar_translation<T: Real>(t: &Vector3<T>) -> Planar<T> {
-    Planar { angle: T::zero(), t: [t.x, t.z] }
+/// atan2(y, x) whose derivative parts stay finite where x = 0: dual numbers differentiate atan2
+/// as atan(y / x), so where |y| > |x| the angle is π/2 − atan(x / y) plus the right constant.
+fn planar_angle<T: Real>(y: T, x: T) -> T {
+    if x.re().abs() >= y.re().abs() {
+        return y.atan2(x);
+    }
+    let g = -(x / y).atan();
+    g + T::c(y.re().atan2(x.re()) - g.re())
 }

@@ -6,10 +6,12 @@
 //! q = (x, y, z, qx, qy, qz, qw) is the pose M = (R, p) and its v = (linear, angular) velocity in
 //! the child frame, so q ⊕ v = M · exp(v) and q1 ⊖ q0 = log(M0⁻¹ M1) in SE(3) (see [`crate::lie`]).
 
+use super::kinematics::quaternion_rotation;
 use super::{JointKind, Model};
 use crate::lie::{LieGroup, Se3};
 use crate::real::wrap_angle;
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use num_dual::Dual64;
 
 /// The pose of a floating joint's coordinates (the quaternion normalized).
 fn floating_pose(q: &[f64]) -> Isometry3<f64> {
@@ -71,6 +73,34 @@ impl Model {
                 _ => {
                     for k in 0..j.nq {
                         v[iv + k] = q1[iq + k] - q0[iq + k];
+                    }
+                }
+            }
+        }
+        v
+    }
+
+    /// The tangent vector (length `nv()`) of a curve q(ε) given as dual numbers (q and dq/dε):
+    /// dq/dε for one-coordinate and planar joints; for a floating joint the body twist
+    /// (Rᵀ ṗ, (Rᵀ Ṙ)^∨) of its pose, as its velocity coordinates are.
+    pub fn tangent(&self, q: &[Dual64]) -> Vec<f64> {
+        let mut v = vec![0.0; self.nv()];
+        for j in &self.joints {
+            let (iq, iv) = (j.idx_q, j.idx_v);
+            match j.kind {
+                JointKind::Fixed => {}
+                JointKind::Floating => {
+                    let r = quaternion_rotation(&q[iq + 3..iq + 7]);
+                    let (r0, dr) = (r.map(|x| x.re), r.map(|x| x.eps));
+                    let dp = Vector3::new(q[iq].eps, q[iq + 1].eps, q[iq + 2].eps);
+                    let (lin, w) = (r0.transpose() * dp, r0.transpose() * dr);
+                    let ang = Vector3::new(w[(2, 1)] - w[(1, 2)], w[(0, 2)] - w[(2, 0)], w[(1, 0)] - w[(0, 1)]) * 0.5;
+                    v[iv..iv + 3].copy_from_slice(lin.as_slice());
+                    v[iv + 3..iv + 6].copy_from_slice(ang.as_slice());
+                }
+                _ => {
+                    for k in 0..j.nq {
+                        v[iv + k] = q[iq + k].eps;
                     }
                 }
             }

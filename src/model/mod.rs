@@ -237,6 +237,13 @@ impl Model {
         }
     }
 
+    /// The velocity coordinate of configuration coordinate `c` of a one-coordinate or planar
+    /// joint (the same index when no floating joint precedes it).
+    pub fn velocity_index(&self, c: usize) -> usize {
+        let j = &self.joints[self.coords[c]];
+        j.idx_v + (c - j.idx_q).min(j.nv.saturating_sub(1))
+    }
+
     /// Coordinates of real (URDF) joints, in model order: every coordinate but the free-flyer's.
     pub fn joint_coords(&self) -> Vec<usize> {
         (0..self.nq()).filter(|&c| !self.joints[self.coords[c]].is_virtual).collect()

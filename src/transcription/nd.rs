@@ -250,6 +250,13 @@ impl<'q> ShapeTranscription<'q> {
     fn with_order(group: Group, basis: &impl Basis, quads: &'q [ShapeQuadPoint], null_tolerance: f64, banded: bool) -> Result<ShapeTranscription<'q>> {
         let dim = group.dim();
         let shape_dim = basis.shape_dim();
+        if dim > super::MAX_DIM {
+            return Err(Error::Unsupported(format!(
+                "the transcription's kernels handle Lie algebras of dimension up to {}; {} has {dim}",
+                super::MAX_DIM,
+                group.name()
+            )));
+        }
         if quads.iter().any(|q| q.s.len() != shape_dim || q.locked_inertia.nrows() != dim || q.element >= basis.elements()) {
             return Err(Error::Numerical(format!("quadrature points that do not match a {shape_dim}-dimensional mesh and dim G = {dim}")));
         }

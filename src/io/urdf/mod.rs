@@ -24,7 +24,7 @@ pub enum FreeFlyer {
     /// x–z plane translation and rotation about +y: virtual joints free_flyer_x/z/pitch.
     Planar,
     /// Translation and rotation in space (SE(3)): one floating joint `free_flyer` (see
-    /// [`read_spatial`]; the solver does not take it yet).
+    /// [`read_spatial`]).
     Spatial,
 }
 
@@ -74,11 +74,9 @@ pub const SPATIAL_FREE_FLYER_JOINT: &str = "free_flyer";
 
 /// Parse URDF text into a model with a spatial free-flyer: one floating joint `free_flyer` from a
 /// virtual `world` to the body (the child of a floating / planar root joint, or the root link),
-/// whose coordinates are the body's pose in the world. For the dynamics of SE(3) robots; the
-/// solver takes planar robots only.
+/// whose coordinates are the body's pose in the world.
 pub fn read_spatial(text: &str) -> Result<Urdf> {
-    let raw = xml::read(text)?;
-    build(raw, BaseRequest::FreeFlyer(FreeFlyer::Spatial), true)
+    read(text, BaseRequest::FreeFlyer(FreeFlyer::Spatial))
 }
 
 /// Smallest mass accepted for a link that has one (kg); below it a mass is a units slip, and a
@@ -149,10 +147,10 @@ fn check_origin(o: &xml::Origin, what: &dyn Fn() -> String) -> Result<()> {
 
 /// Build the model from a read URDF.
 pub fn from_raw(raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
-    build(raw, request, false)
+    build(raw, request)
 }
 
-fn build(mut raw: RawRobot, request: BaseRequest, spatial: bool) -> Result<Urdf> {
+fn build(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
     let mut warnings = std::mem::take(&mut raw.warnings);
     if raw.links.is_empty() {
         return Err(Error::Urdf("the URDF has no links".into()));
@@ -274,11 +272,6 @@ fn build(mut raw: RawRobot, request: BaseRequest, spatial: bool) -> Result<Urdf>
         }
         (BaseRequest::Joints | BaseRequest::FromUrdf, None) => (None, root, None),
     };
-    if free_flyer == Some(FreeFlyer::Spatial) && !spatial {
-        return Err(Error::Unsupported(
-            "spatial free-flyers (SE(3) symmetry) are not supported by this version: it solves planar robots (x–z plane); declare `base: {free_flyer: planar}` to solve the robot's motion in the x–z plane".into(),
-        ));
-    }
     let mut links: Vec<Link> = Vec::new();
     let mut joints: Vec<Joint> = Vec::new();
     let joint = |name: &str, kind, parent, child, axis| Joint {
