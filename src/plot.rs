@@ -96,6 +96,7 @@ pub fn svg(ev: &Evaluator, title: &str) -> String {
     let mut y = text(&mut o, 10.0, 20.0, w - 20.0, 14.0, "", title);
     let verdict = match v.verdict {
         VerdictKind::Flat => format!("verdict: flat. {}", v.reason),
+        VerdictKind::FlatExcept => format!("verdict: flat except on a singular set. {}", v.reason),
         VerdictKind::Approximate => format!("verdict: approximate flat output. {}", v.reason),
         VerdictKind::None => {
             format!("verdict: none, no geometric flat output: {}. The section drawn is the solver's best attempt, not a flat output.", v.reason)

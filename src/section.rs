@@ -189,6 +189,10 @@ impl SectionMesh {
 pub enum VerdictKind {
     /// Orthogonal and regular: a geometric flat output.
     Flat,
+    /// Orthogonal, and regular on S minus a singular set (reported in
+    /// [`Verdict::singular_set`]): a flat output away from it.
+    #[serde(rename = "flat_except")]
+    FlatExcept,
     /// Regular and nearly orthogonal: an approximate flat output.
     Approximate,
     /// No geometric flat output found.
@@ -201,6 +205,27 @@ pub const FLAT_C: f64 = 1e-6;
 pub const APPROX_C: f64 = 1e-2;
 /// Minimum regularity for a valid lift.
 pub const MIN_REGULARITY: f64 = 1e-3;
+/// Regularity below which a grid point of S belongs to the singular set of a `flat_except`
+/// section (the regularity is scale-free: ~1 where the lift is well conditioned).
+pub const SINGULAR_REGULARITY: f64 = 1e-2;
+/// Most singular points a verdict lists.
+pub const MAX_SINGULAR_POINTS: usize = 256;
+
+/// Where an orthogonal section's lift is singular (d > 1), on the regularity's sample grid.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SingularSet {
+    /// Fraction of the grid's points in it.
+    pub fraction: f64,
+    /// Grid points sampled.
+    pub samples: usize,
+    /// Its grid points (shape joints' values, in the order of the shape coordinates; at most
+    /// [`MAX_SINGULAR_POINTS`], evenly thinned).
+    pub points: Vec<ShapePoint>,
+    /// Smallest regularity on the rest of S.
+    pub min_regularity_elsewhere: f64,
+    /// Median regularity on the rest of S.
+    pub median_regularity_elsewhere: f64,
+}
 
 /// What the solve found, for one candidate or the chosen one.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -227,6 +252,9 @@ pub struct Verdict {
     pub min_regularity: f64,
     /// Where the minimum is.
     pub min_regularity_at: ShapePoint,
+    /// `flat_except`: where the lift is singular (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub singular_set: Option<SingularSet>,
     /// Re-linearizations run.
     pub iterations: usize,
     /// Whether the re-linearization stopped by its tests (not by the iteration limit).
@@ -461,6 +489,8 @@ struct CandidateResult {
     converged: bool,
     /// (minimum, where), once checked.
     regularity: Option<(f64, Vec<f64>)>,
+    /// Where the lift is singular (d > 1, once the regularity is checked).
+    singular: Option<SingularSet>,
 }
 
 impl CandidateResult {
@@ -471,11 +501,15 @@ impl CandidateResult {
 }
 
 /// The verdict word from the scale-free residual and, where it matters, the regularity.
-fn verdict_kind(cr: f64, regularity: Option<f64>) -> Option<VerdictKind> {
+/// `singular`: the singular set's fraction of S, where measured (d > 1).
+fn verdict_kind(cr: f64, regularity: Option<f64>, singular: Option<f64>) -> Option<VerdictKind> {
     if cr > APPROX_C || !cr.is_finite() {
         return Some(VerdictKind::None);
     }
     let regular = regularity? >= MIN_REGULARITY;
+    if !regular && cr <= FLAT_C && singular.is_some_and(|f| f < 1.0) {
+        return Some(VerdictKind::FlatExcept);
+    }
     Some(match (cr <= FLAT_C, regular) {
         (true, true) => VerdictKind::Flat,
         (false, true) => VerdictKind::Approximate,
@@ -880,22 +914,31 @@ impl<'a> Solver<'a> {
         order.extend(by(|r| r.residual(), |cr| cr > FLAT_C && cr <= APPROX_C, &results));
         let mut chosen = None;
         for i in order {
-            let reg = self.regularity(&mesh, results[i].reference, &results[i].winding, &results[i].w);
+            let (reg, singular) = self.regularity_and_singular_set(&mesh, results[i].reference, &results[i].winding, &results[i].w);
             let min = reg.0;
             results[i].regularity = Some(reg);
+            results[i].singular = singular;
             progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding.clone(), min_regularity: min });
             if min >= MIN_REGULARITY {
                 chosen = Some(i);
                 break;
             }
         }
-        let chosen = match chosen {
+        // Else the orthogonal candidate with the smallest singular set, else the smallest residual.
+        let least_singular = (0..results.len())
+            .filter(|&i| results[i].residual() <= FLAT_C)
+            .filter_map(|i| results[i].singular.as_ref().filter(|s| s.fraction < 1.0).map(|s| (i, s.fraction)))
+            .min_by(|a, b| a.1.total_cmp(&b.1).then(results[a.0].cost.total_cmp(&results[b.0].cost)))
+            .map(|(i, _)| i);
+        let chosen = match chosen.or(least_singular) {
             Some(i) => i,
             None => (0..results.len()).min_by(|&a, &b| results[a].residual().total_cmp(&results[b].residual())).unwrap_or(0),
         };
         if results[chosen].regularity.is_none() {
             let r = &results[chosen];
-            results[chosen].regularity = Some(self.regularity(&mesh, r.reference, &r.winding, &r.w));
+            let (reg, singular) = self.regularity_and_singular_set(&mesh, r.reference, &r.winding, &r.w);
+            results[chosen].regularity = Some(reg);
+            results[chosen].singular = singular;
         }
         let candidates = results
             .iter()
@@ -905,7 +948,7 @@ impl<'a> Solver<'a> {
                 constraint_residual: r.residual(),
                 cost: r.cost,
                 min_regularity: r.regularity.as_ref().map(|x| x.0),
-                verdict: verdict_kind(r.residual(), r.regularity.as_ref().map(|x| x.0)),
+                verdict: verdict_kind(r.residual(), r.regularity.as_ref().map(|x| x.0), r.singular.as_ref().map(|x| x.fraction)),
             })
             .collect();
         let best = results.swap_remove(chosen);
@@ -1123,7 +1166,19 @@ impl<'a> Solver<'a> {
                 break;
             }
         }
-        Ok(CandidateResult { reference, winding: winding.clone(), w, constraint: c, cost: j, shape_length, shape_dim, iterations, converged, regularity: None })
+        Ok(CandidateResult {
+            reference,
+            winding: winding.clone(),
+            w,
+            constraint: c,
+            cost: j,
+            shape_length,
+            shape_dim,
+            iterations,
+            converged,
+            regularity: None,
+            singular: None,
+        })
     }
 
     /// The chosen candidate's verdict (regularity already checked).
@@ -1133,9 +1188,21 @@ impl<'a> Solver<'a> {
         let (reg, reg_at) = r.regularity.clone().unwrap_or((0.0, vec![0.0; self.bundle.shape_dim()]));
         let reg_at = ShapePoint(reg_at);
         let cr = r.residual();
-        let n = self.bundle.nq();
-        let kind = verdict_kind(cr, Some(reg)).unwrap_or(VerdictKind::None);
+        let n = self.bundle.model.nv();
+        let kind = verdict_kind(cr, Some(reg), r.singular.as_ref().map(|x| x.fraction)).unwrap_or(VerdictKind::None);
+        let reason = match (kind, &r.singular) {
+            (VerdictKind::FlatExcept, Some(set)) => format!(
+                "orthogonal section (C/∫√G = {cr:.2e}) whose lift is singular on {:.1} % of S ({} of {} grid points, e.g. at s = {reg_at:.4}); regular elsewhere (min regularity {:.3}, median {:.3})",
+                100.0 * set.fraction,
+                (set.fraction * set.samples as f64).round(),
+                set.samples,
+                set.min_regularity_elsewhere,
+                set.median_regularity_elsewhere
+            ),
+            _ => String::new(),
+        };
         let reason = match kind {
+            VerdictKind::FlatExcept => reason,
             VerdictKind::Flat => format!("orthogonal section (C/∫√G = {cr:.2e}) with a regular lift (min regularity {reg:.3})"),
             VerdictKind::Approximate => format!("no exactly orthogonal section on this mesh: C/∫√G = {cr:.2e} (small but not zero)"),
             VerdictKind::None if cr <= FLAT_C => {
@@ -1158,6 +1225,7 @@ impl<'a> Solver<'a> {
             rank_changes,
             min_regularity: reg,
             min_regularity_at: reg_at,
+            singular_set: if kind == VerdictKind::FlatExcept { r.singular.clone() } else { None },
             iterations: r.iterations,
             converged: r.converged,
         }
@@ -1198,7 +1266,7 @@ impl<'a> Solver<'a> {
     /// with the configuration moving along the section; a sign change of det ∂e/∂s between grid
     /// neighbours means a singular lift (0).
     pub fn regularity(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (f64, Vec<f64>) {
-        if self.bundle.shape_dim() > 1 {
+        if self.bundle.shape_dim() > 1 || !self.bundle.group.is_planar() {
             return self.regularity_nd(mesh, reference, winding, w);
         }
         let m1 = &mesh.factors()[0];
@@ -1303,91 +1371,222 @@ impl<'a> Solver<'a> {
     }
 
     /// σ_min and det of the normalized static Jacobian ∂e/∂s at s (see [`Self::regularity`]).
+    ///
+    /// Where the consistent accelerations v (the null space of the d momenta c_i(s), dimension
+    /// k = dim G − d) are one direction, e_i = ĉ_i · v* for that v*. Where they are several (SE(3)
+    /// over a 2-D S: k = 4), the lift may realize any of them, so the regularity at s is the best
+    /// over them: max over unit v in the null space of σ_min[∂_s (ĉ_i · v)] (the Jacobian is linear
+    /// in v; the maximum is searched over directions of the null space, then refined).
     fn static_jacobian(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], s: &[f64]) -> Option<(f64, f64)> {
         let d = s.len();
         let (c, cols) = self.unactuated_momenta(mesh, reference, winding, w, s, None);
         if d >= c.ncols() {
             return None;
         }
-        let svd = c.clone().svd(false, true);
-        let vt = svd.v_t?;
-        // The right singular vector of the smallest singular value (nalgebra sorts them descending
-        // for full rank; pick by value to be safe).
-        let (imin, _) = svd.singular_values.iter().enumerate().fold((0, f64::INFINITY), |a, (i, v)| if *v < a.1 { (i, *v) } else { a });
-        let vstar = if c.ncols() > svd.singular_values.len() {
-            // Wide C: the null space is orthogonal to every row of Vᵀ.
-            let mut v = nalgebra::DVector::from_fn(c.ncols(), |k, _| ((k * 7 + 3) % 5) as f64 + 1.0);
-            for r in 0..vt.nrows() {
-                let row = vt.row(r).transpose();
-                v -= &row * row.dot(&v);
+        let normalized = |c: &DMatrix<f64>| -> Option<DMatrix<f64>> {
+            let mut out = c.clone();
+            for i in 0..d {
+                let nr = c.row(i).norm();
+                if nr <= 1e-12 {
+                    return None;
+                }
+                out.row_mut(i).scale_mut(1.0 / nr);
             }
-            v
-        } else {
-            vt.row(imin).transpose()
+            Some(out)
         };
-        let nv = vstar.norm();
-        if nv < 1e-9 {
-            return None;
-        }
-        let e = |c: &DMatrix<f64>| -> Option<Vec<f64>> {
-            (0..d)
-                .map(|i| {
-                    let row = c.row(i);
-                    let nr = row.norm();
-                    (nr > 1e-12).then(|| row.transpose().dot(&vstar) / (nr * nv))
-                })
-                .collect()
-        };
-        let mut jac = DMatrix::zeros(d, d);
+        let cn = normalized(&c)?;
+        // ∂ĉ/∂s_j by central differences (the projector's columns held).
+        let h = 1e-5;
+        let mut dc = Vec::with_capacity(d);
         for j in 0..d {
-            let h = 1e-5;
             let (mut sp, mut sm) = (s.to_vec(), s.to_vec());
             sp[j] += h;
             sm[j] -= h;
-            let ep = e(&self.unactuated_momenta(mesh, reference, winding, w, &sp, Some(&cols)).0)?;
-            let em = e(&self.unactuated_momenta(mesh, reference, winding, w, &sm, Some(&cols)).0)?;
-            for i in 0..d {
-                jac[(i, j)] = (ep[i] - em[i]) / (2.0 * h);
+            let cp = normalized(&self.unactuated_momenta(mesh, reference, winding, w, &sp, Some(&cols)).0)?;
+            let cm = normalized(&self.unactuated_momenta(mesh, reference, winding, w, &sm, Some(&cols)).0)?;
+            dc.push((cp - cm) / (2.0 * h));
+        }
+        let jacobian = |v: &nalgebra::DVector<f64>| -> DMatrix<f64> { DMatrix::from_fn(d, d, |i, j| dc[j].row(i).dot(&v.transpose())) };
+        let score = |jac: &DMatrix<f64>| jac.singular_values().iter().fold(f64::INFINITY, |a, b| a.min(*b));
+        // Orthonormal basis of the null space of ĉ (Gram–Schmidt of the complement of its rows).
+        let g = cn.ncols();
+        let mut rows: Vec<nalgebra::DVector<f64>> = Vec::new();
+        for i in 0..d {
+            let mut r = cn.row(i).transpose();
+            for b in &rows {
+                r -= b * b.dot(&r);
+            }
+            let n = r.norm();
+            if n > 1e-9 {
+                rows.push(r / n);
             }
         }
-        let det = jac.determinant();
-        let smin = jac.singular_values().iter().fold(f64::INFINITY, |a, b| a.min(*b));
-        Some((smin, det))
+        let mut null: Vec<nalgebra::DVector<f64>> = Vec::new();
+        for k in 0..g {
+            let mut v = nalgebra::DVector::from_fn(g, |i, _| if i == k { 1.0 } else { 0.0 });
+            for b in rows.iter().chain(&null) {
+                v -= b * b.dot(&v);
+            }
+            let n = v.norm();
+            if n > 1e-6 {
+                null.push(v / n);
+            }
+        }
+        if null.len() <= 1 {
+            // One consistent direction: the planar construction (a fixed vector projected, so
+            // that its sign is continuous over S and det's sign changes mark singular lifts).
+            let svd = c.clone().svd(false, true);
+            let vt = svd.v_t?;
+            let (imin, _) = svd.singular_values.iter().enumerate().fold((0, f64::INFINITY), |a, (i, v)| if *v < a.1 { (i, *v) } else { a });
+            let vstar = if c.ncols() > svd.singular_values.len() {
+                let mut v = nalgebra::DVector::from_fn(c.ncols(), |k, _| ((k * 7 + 3) % 5) as f64 + 1.0);
+                for r in 0..vt.nrows() {
+                    let row = vt.row(r).transpose();
+                    v -= &row * row.dot(&v);
+                }
+                v
+            } else {
+                vt.row(imin).transpose()
+            };
+            let nv = vstar.norm();
+            if nv < 1e-9 {
+                return None;
+            }
+            let jac = jacobian(&(vstar / nv));
+            return Some((score(&jac), jac.determinant()));
+        }
+        // Several: the best unit v = Σ a_k n_k over a fixed set of directions, then a shrinking
+        // local search.
+        let k = null.len();
+        let at = |a: &[f64]| -> f64 {
+            let n = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let v = null.iter().zip(a).fold(nalgebra::DVector::zeros(g), |acc, (b, x)| acc + b * (*x / n));
+            score(&jacobian(&v))
+        };
+        let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut uniform = || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut best = (f64::NEG_INFINITY, vec![0.0; k]);
+        for trial in 0..(16 * k) {
+            let a: Vec<f64> = if trial < k { (0..k).map(|i| if i == trial { 1.0 } else { 0.0 }).collect() } else { (0..k).map(|_| uniform() - 0.5).collect() };
+            let v = at(&a);
+            if v > best.0 {
+                best = (v, a);
+            }
+        }
+        let mut step = 0.25;
+        while step > 1e-3 {
+            let mut improved = false;
+            for i in 0..k {
+                for sign in [1.0, -1.0] {
+                    let mut a = best.1.clone();
+                    a[i] += sign * step;
+                    let v = at(&a);
+                    if v > best.0 {
+                        best = (v, a);
+                        improved = true;
+                    }
+                }
+            }
+            if !improved {
+                step *= 0.5;
+            }
+        }
+        Some((best.0, 1.0))
     }
 
-    /// [`Self::regularity`] for d > 1, on the grid of [`Self::sample_grid`].
-    fn regularity_nd(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (f64, Vec<f64>) {
-        let m = mesh.factors()[0].elements;
-        let grid = self.sample_grid(m);
-        let d = self.bundle.shape_dim();
-        let n = (grid.len() as f64).powf(1.0 / d as f64).round() as usize;
-        let vals: Vec<Option<(f64, f64)>> = grid.iter().map(|s| self.static_jacobian(mesh, reference, winding, w, s)).collect();
-        let mut min = (f64::INFINITY, vec![0.0; d]);
-        for (k, (s, v)) in grid.iter().zip(&vals).enumerate() {
-            let Some((smin, det)) = v else { continue };
-            if *smin < min.0 {
-                min = (*smin, s.clone());
-            }
-            // Neighbours along each coordinate (wrapping on circles).
+    /// [`Self::regularity`] with, for d > 1, the singular set (see [`SingularSet`]).
+    fn regularity_and_singular_set(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> ((f64, Vec<f64>), Option<SingularSet>) {
+        if self.bundle.shape_dim() == 1 && self.bundle.group.is_planar() {
+            return (self.regularity(mesh, reference, winding, w), None);
+        }
+        let (grid, vals) = self.regularity_grid(mesh, reference, winding, w);
+        (Self::grid_minimum(&self.bundle.space, &grid, &vals), Some(self.singular_set(&grid, &vals)))
+    }
+
+    /// The regularity's samples on the grid of [`Self::sample_grid`]: (σ_min, det) of the static
+    /// Jacobian per point (None where it is undefined).
+    #[allow(clippy::type_complexity)]
+    fn regularity_grid(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (Vec<Vec<f64>>, Vec<Option<(f64, f64)>>) {
+        let grid = self.sample_grid(mesh.factors()[0].elements);
+        let threads = self.options.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+        let vals = parallel_map(&grid, threads, &mut |_| {}, |s, _| self.static_jacobian(mesh, reference, winding, w, s));
+        (grid, vals)
+    }
+
+    /// Grid neighbours (k, next along r) of a grid with `n` points per coordinate, wrapping on circles.
+    fn grid_neighbours(space: &ShapeSpace, len: usize) -> Vec<(usize, usize)> {
+        let d = space.dim();
+        let n = (len as f64).powf(1.0 / d as f64).round() as usize;
+        let mut out = Vec::new();
+        for k in 0..len {
             let mut stride = 1;
             for r in 0..d {
                 let i = (k / stride) % n;
-                let next = if i + 1 < n {
-                    Some(k + stride)
-                } else if self.bundle.space.factors()[r] == ShapeDomain::Circle {
-                    Some(k + stride - n * stride)
-                } else {
-                    None
-                };
-                if let Some(Some((_, det2))) = next.map(|j| vals[j])
-                    && det * det2 < 0.0
-                {
-                    return (0.0, s.clone());
+                if i + 1 < n {
+                    out.push((k, k + stride));
+                } else if space.factors()[r] == ShapeDomain::Circle {
+                    out.push((k, k + stride - n * stride));
                 }
                 stride *= n;
             }
         }
+        out
+    }
+
+    /// The minimum regularity and where; 0 at a sign change of det ∂e/∂s between neighbours (only
+    /// meaningful where the consistent accelerations are one direction, see [`Self::static_jacobian`]).
+    fn grid_minimum(space: &ShapeSpace, grid: &[Vec<f64>], vals: &[Option<(f64, f64)>]) -> (f64, Vec<f64>) {
+        let d = space.dim();
+        for (a, b) in Self::grid_neighbours(space, grid.len()) {
+            if let (Some((_, da)), Some((_, db))) = (vals[a], vals[b])
+                && da * db < 0.0
+            {
+                return (0.0, grid[a].clone());
+            }
+        }
+        let mut min = (f64::INFINITY, vec![0.0; d]);
+        for (s, v) in grid.iter().zip(vals) {
+            if let Some((smin, _)) = v
+                && *smin < min.0
+            {
+                min = (*smin, s.clone());
+            }
+        }
         if min.0.is_finite() { min } else { (0.0, vec![0.0; d]) }
+    }
+
+    /// The grid points where the lift is singular: regularity below [`SINGULAR_REGULARITY`] or
+    /// undefined, or on either side of a sign change of det ∂e/∂s.
+    fn singular_set(&self, grid: &[Vec<f64>], vals: &[Option<(f64, f64)>]) -> SingularSet {
+        let mut singular: Vec<bool> = vals.iter().map(|v| v.is_none_or(|(smin, _)| smin < SINGULAR_REGULARITY)).collect();
+        for (a, b) in Self::grid_neighbours(&self.bundle.space, grid.len()) {
+            if let (Some((_, da)), Some((_, db))) = (vals[a], vals[b])
+                && da * db < 0.0
+            {
+                singular[a] = true;
+                singular[b] = true;
+            }
+        }
+        let mut rest: Vec<f64> = vals.iter().zip(&singular).filter(|(_, s)| !**s).filter_map(|(v, _)| v.map(|x| x.0)).collect();
+        rest.sort_by(f64::total_cmp);
+        let inside: Vec<usize> = (0..grid.len()).filter(|&k| singular[k]).collect();
+        let stride = inside.len().div_ceil(MAX_SINGULAR_POINTS).max(1);
+        SingularSet {
+            fraction: inside.len() as f64 / grid.len().max(1) as f64,
+            samples: grid.len(),
+            points: inside.iter().step_by(stride).map(|&k| ShapePoint(grid[k].clone())).collect(),
+            min_regularity_elsewhere: rest.first().copied().unwrap_or(0.0),
+            median_regularity_elsewhere: rest.get(rest.len() / 2).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// [`Self::regularity`] for d > 1, on the grid of [`Self::sample_grid`].
+    fn regularity_nd(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (f64, Vec<f64>) {
+        let (grid, vals) = self.regularity_grid(mesh, reference, winding, w);
+        Self::grid_minimum(&self.bundle.space, &grid, &vals)
     }
 
     /// The gauge h (y = g φ⁻¹ h): pinned by the user, or the default of pitfall 9 made intrinsic:

@@ -7,7 +7,7 @@
 std_msgs/Header header      # stamp: when the map was solved; frame_id: the world frame
 string robot                # robot name from the URDF
 uint32 generation           # 1 for the first map, +1 for every new one; service answers carry it
-string verdict              # "flat", "approximate" or "none"
+string verdict              # "flat", "flat_except" (regular away from a singular set), "approximate" or "none"
 string reason               # why (for "approximate" and "none")
 float64 constraint_residual # C / integral of sqrt(G) over S (0 for an exact flat output)
 float64 cost                # J, the momentum perturbation of the section

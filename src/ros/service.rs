@@ -44,6 +44,7 @@ impl Served {
             generation: self.generation,
             verdict: match v.verdict {
                 VerdictKind::Flat => "flat",
+                VerdictKind::FlatExcept => "flat_except",
                 VerdictKind::Approximate => "approximate",
                 VerdictKind::None => "none",
             }
