@@ -121,7 +121,7 @@ class Robot:
     """Pinocchio's model of a URDF with a free-flyer root, the shape joints and the YAML's inputs."""
 
     def __init__(self, urdf, problem=None):
-        self.model = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())
+        self.model = self._build(urdf)
         self.data = self.model.createData()
         m = self.model
         self.joints = []  # (name, joint id, continuous?, lower, upper)
@@ -134,7 +134,8 @@ class Robot:
             self.joints.append((m.names[jid], jid, continuous, lo, hi))
         self.coordinates = [f"{FREE_FLYER}_{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw")] + [j[0] for j in self.joints]
         self.velocities = [f"{FREE_FLYER}_{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")] + [j[0] for j in self.joints]
-        self.links = [f.name for f in m.frames if f.type == pin.FrameType.BODY]
+        # the links that move (not a `world` fixed to the universe)
+        self.links = [f.name for f in m.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0]
         self.base_link = m.frames[m.getFrameId(self.links[0], pin.BODY)].name
         self.gravity = np.array([0.0, 0.0, -9.81])
         self.inputs, self.actuators = [], []
@@ -164,6 +165,20 @@ class Robot:
                 else:
                     raise SystemExit(f"actuator {name}: neither force, torque nor joint")
         m.gravity.linear = self.gravity
+
+    @staticmethod
+    def _build(urdf):
+        """A root link as the body gets a JointModelFreeFlyer root; a URDF with a floating root
+        joint (from a `world` link, at the identity origin) is one already."""
+        import xml.etree.ElementTree as ET
+        root = ET.parse(urdf).getroot()
+        floating = [j for j in root.iter("joint") if j.get("type") == "floating"]
+        if not floating:
+            return pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())
+        o = floating[0].find("origin")
+        if len(floating) > 1 or (o is not None and any(float(x) != 0.0 for k in ("xyz", "rpy") for x in (o.get(k) or "0 0 0").split())):
+            raise SystemExit("one floating root joint at the identity origin is supported")
+        return pin.buildModelFromUrdf(urdf)
 
     def _frame(self, link):
         fid = self.model.getFrameId(link, pin.BODY)

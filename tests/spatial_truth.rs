@@ -29,7 +29,11 @@ fn truth(args: &[&str]) -> Option<Value> {
 }
 
 fn model(robot: &str) -> Model {
-    geoflat::io::urdf::read_spatial(&std::fs::read_to_string(format!("robots/{robot}.urdf")).unwrap()).unwrap().model
+    model_file(&format!("robots/{robot}.urdf"))
+}
+
+fn model_file(path: &str) -> Model {
+    geoflat::io::urdf::read_spatial(&std::fs::read_to_string(path).unwrap()).unwrap().model
 }
 
 fn vec3(v: &Value) -> Vector3<f64> {
@@ -204,7 +208,7 @@ fn input_matrix(m: &Model, d: &Data<f64>, problem: &geoflat::problem::Problem) -
 /// poses equal the flight's; the flight stays where the lift is
 /// regular (|sin tilt| ≥ 0.5) and moves the shape (pan over ≥ 1.5 rad, tilt over ≥ 0.5 rad). A third
 /// flight has the thrust off the origin and tilted torque axes, so that the point and axis
-/// conventions are exercised.
+/// conventions are exercised; a fourth has the robot written with a floating root joint.
 #[test]
 fn flight_inverse_dynamics_equals_the_actuators() {
     let work = std::env::temp_dir().join(format!("geoflat-spatial-truth-{}", std::process::id()));
@@ -216,21 +220,33 @@ fn flight_inverse_dynamics_equals_the_actuators() {
         .replace("axes: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]", "axes: [[1, 0, 0], [0, 0.8, 0.6], [0, -0.6, 0.8]]");
     assert_ne!(moved, shipped);
     std::fs::write(&offset, moved).unwrap();
+    // the same robot written with a floating root joint from `world`
+    let floating = work.join("floating_root.urdf");
+    let urdf = std::fs::read_to_string("robots/spatial_aerial_manipulator.urdf").unwrap();
+    let root = urdf.replacen(
+        "<link name=\"base_link\">",
+        "<link name=\"world\"/><joint name=\"base_joint\" type=\"floating\"><parent link=\"world\"/><child link=\"base_link\"/></joint><link name=\"base_link\">",
+        1,
+    );
+    assert_ne!(root, urdf);
+    std::fs::write(&floating, root).unwrap();
+    let shipped = |robot: &str| (format!("robots/{robot}.urdf"), format!("robots/{robot}.yaml"));
     let cases = [
-        (ROBOTS[0], format!("robots/{}.yaml", ROBOTS[0]), "0"),
-        (ROBOTS[1], format!("robots/{}.yaml", ROBOTS[1]), "1"),
-        (ROBOTS[0], offset.to_str().unwrap().to_string(), "2"),
+        (shipped(ROBOTS[0]), "0"),
+        (shipped(ROBOTS[1]), "1"),
+        ((shipped(ROBOTS[0]).0, offset.to_str().unwrap().to_string()), "2"),
+        ((floating.to_str().unwrap().to_string(), shipped(ROBOTS[0]).1), "3"),
     ];
-    for (robot, yaml, seed) in &cases {
-        let (urdf, yaml) = (format!("robots/{robot}.urdf"), yaml.clone());
-        let Some(t) = truth(&["fly", &urdf, &yaml, "--seconds", "2", "--rate", "50", "--seed", seed]) else { return };
-        let robot = format!("{robot} (seed {seed})");
+    for ((urdf, yaml), seed) in &cases {
+        let robot = urdf.rsplit('/').next().unwrap();
+        let Some(t) = truth(&["fly", urdf, yaml, "--seconds", "2", "--rate", "50", "--seed", seed]) else { return };
+        let robot = format!("{robot}, {} (seed {seed})", yaml.rsplit('/').next().unwrap());
         assert_eq!(floats(&t["gravity"]), [0.0, 0.0, -9.81], "geoflat mass-matrix uses gravity -9.81 z");
         assert!(t["integration_check"].as_f64().unwrap() < 1e-8, "{}", t["integration_check"]);
         let samples = t["samples"].as_array().unwrap();
         assert_eq!(samples.len(), 101);
         let mut child = Command::new(env!("CARGO_BIN_EXE_geoflat"))
-            .args(["mass-matrix", &urdf, "--spatial-free-flyer"])
+            .args(["mass-matrix", urdf, "--spatial-free-flyer"])
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()
@@ -245,8 +261,8 @@ fn flight_inverse_dynamics_equals_the_actuators() {
         let lines: Vec<Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
         assert_eq!(lines[0]["coordinates"], t["coordinates"], "coordinate order");
         assert_eq!(lines[0]["velocities"], t["velocities"], "velocity order");
-        let m = model(&t["urdf"].as_str().unwrap().trim_start_matches("robots/").replace(".urdf", ""));
-        let problem = geoflat::problem::Problem::parse(&std::fs::read_to_string(&yaml).unwrap()).unwrap();
+        let m = model_file(urdf);
+        let problem = geoflat::problem::Problem::parse(&std::fs::read_to_string(yaml).unwrap()).unwrap();
         let (mut worst_m, mut worst_tau, mut worst_pose, mut worst_f) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut tilt_lo, mut tilt_hi, mut pan_lo, mut pan_hi, mut sin_min) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY, 1.0f64);
         for (s, g) in samples.iter().zip(&lines[1..]) {
@@ -287,5 +303,80 @@ fn flight_inverse_dynamics_equals_the_actuators() {
             "{robot}: M {worst_m:e}, tau {worst_tau:e} / {worst_f:e}, poses {worst_pose:e}"
         );
         assert!(sin_min >= 0.5 && pan_hi - pan_lo >= 1.5 && tilt_hi - tilt_lo >= 0.5, "{robot}: the flight leaves the regular region or hardly moves");
+    }
+}
+
+/// The flight's derivatives are those of one smooth motion: at 1 kHz over 0.1 s (the smooth start,
+/// where they are largest), 4th-order central differences of the samples give, within 1e-6 of each
+/// quantity's largest value (measured: 1e-8 or better, the differences' own truncation): v from
+/// q by geoflat's `Model::difference` (so v is geoflat's body-frame velocity), a from v, jerk from
+/// a, snap from jerk; the COM's velocity to snap; every link's world angular velocity from its
+/// orientations, and its angular acceleration to snap. Newton: m c̈ = thrust · (world thrust axis)
+/// + m g within 1e-12.
+#[test]
+fn flight_derivatives_are_those_of_one_motion() {
+    let Some(t) = truth(&["fly", "robots/spatial_aerial_manipulator.urdf", "robots/spatial_aerial_manipulator.yaml", "--seconds", "0.1", "--rate", "1000"])
+    else {
+        return;
+    };
+    let m = model(ROBOTS[0]);
+    let samples = t["samples"].as_array().unwrap();
+    let h = 1e-3;
+    // 4th-order central difference at sample k of the vectors y(k + j) (j = ±1, ±2)
+    let diff = |y: &dyn Fn(usize, i64) -> DVector<f64>, k: usize| (8.0 * (y(k, 1) - y(k, -1)) - (y(k, 2) - y(k, -2))) / (12.0 * h);
+    let at = |k: usize, j: i64| &samples[(k as i64 + j) as usize];
+    let field = |path: &[&str]| {
+        let path: Vec<String> = path.iter().map(|s| s.to_string()).collect();
+        move |s: &Value| DVector::from_vec(floats(path.iter().fold(s, |v, p| &v[p.as_str()])))
+    };
+    type Extract = Box<dyn Fn(&Value) -> DVector<f64>>;
+    let mut pairs: Vec<(String, Extract, Extract)> = vec![
+        ("a from v".into(), Box::new(field(&["v"])), Box::new(field(&["a"]))),
+        ("jerk from a".into(), Box::new(field(&["a"])), Box::new(field(&["jerk"]))),
+        ("snap from jerk".into(), Box::new(field(&["jerk"])), Box::new(field(&["snap"]))),
+    ];
+    for (x, y) in [("position", "velocity"), ("velocity", "acceleration"), ("acceleration", "jerk"), ("jerk", "snap")] {
+        pairs.push((format!("COM {y}"), Box::new(field(&["com", x])), Box::new(field(&["com", y]))));
+    }
+    for link in t["samples"][0]["links"].as_object().unwrap().keys() {
+        for (x, y) in [("angular_velocity", "angular_acceleration"), ("angular_acceleration", "angular_jerk"), ("angular_jerk", "angular_snap")] {
+            pairs.push((format!("{link} {y}"), Box::new(field(&["links", link, x])), Box::new(field(&["links", link, y]))));
+        }
+    }
+    let mut report = Vec::new();
+    let mut check = |name: &str, y: &dyn Fn(usize, i64) -> DVector<f64>, want: &dyn Fn(usize) -> DVector<f64>| {
+        let (mut err, mut scale) = (0.0f64, 0.0f64);
+        for k in 2..samples.len() - 2 {
+            let w = want(k);
+            err = err.max((diff(y, k) - &w).amax());
+            scale = scale.max(w.amax());
+        }
+        report.push(format!("{name} {:.0e}", err / scale));
+        assert!(err <= 1e-6 * scale, "{name}: differences of the samples differ by {err:e} (largest value {scale:e})");
+    };
+    for (name, x, y) in &pairs {
+        check(name, &|k, j| x(at(k, j)), &|k| y(&samples[k]));
+    }
+    let q = |k: usize| floats(&samples[k]["q"]);
+    check("v from q", &|k, j| DVector::from_vec(m.difference(&q(k), &q((k as i64 + j) as usize))), &|k| field(&["v"])(&samples[k]));
+    for link in t["samples"][0]["links"].as_object().unwrap().keys() {
+        let rot = |k: usize| {
+            let o = floats(&samples[k]["links"][link]["orientation"]);
+            UnitQuaternion::new_normalize(Quaternion::new(o[3], o[0], o[1], o[2]))
+        };
+        let log = |k: usize, j: i64| {
+            let w = (rot((k as i64 + j) as usize) * rot(k).inverse()).scaled_axis();
+            DVector::from_column_slice(w.as_slice())
+        };
+        check(&format!("{link} angular_velocity"), &log, &|k| field(&["links", link, "angular_velocity"])(&samples[k]));
+    }
+    println!("relative differences: {}", report.join(", "));
+    let (mass, g) = (t["total_mass"].as_f64().unwrap(), Vector3::new(0.0, 0.0, -9.81));
+    for s in samples {
+        let o = floats(&s["links"]["base_link"]["orientation"]);
+        let r = UnitQuaternion::new_normalize(Quaternion::new(o[3], o[0], o[1], o[2]));
+        let thrust = r * Vector3::z() * floats(&s["u"])[0];
+        let newton = vec3(&s["com"]["acceleration"]) * mass - thrust - g * mass;
+        assert!(newton.amax() < 1e-12, "m c'' - thrust - m g = {newton:?}");
     }
 }
