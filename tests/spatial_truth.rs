@@ -94,7 +94,7 @@ fn com_table_equals_model_com_in_every_link_frame() {
 /// Δ from the truth at every grid point: rank 3 with σ₃/σ₄ ≥ 1e6, the chart and the frame
 /// computations agreeing, Δ = the world translations; its basis is orthonormal in geoflat's mass
 /// matrix and contains the translations of geoflat's model (so the truth's velocity convention is
-/// geoflat's).
+/// geoflat's); geoflat's `Bundle::geometry` has the same rank and K = Σ PᵢᵀPᵢ within 1e-9.
 #[test]
 fn delta_has_rank_three_and_is_the_translations() {
     for robot in ROBOTS {
@@ -115,8 +115,14 @@ fn delta_has_rank_three_and_is_the_translations() {
             .collect();
         let (p, quat) = (floats(&t["base_pose"]["position"]), floats(&t["base_pose"]["orientation"]));
         let rot = UnitQuaternion::new_normalize(Quaternion::new(quat[3], quat[0], quat[1], quat[2])).to_rotation_matrix().into_inner();
+        let bundle = geoflat::map::build_bundle(
+            &std::fs::read_to_string(&urdf).unwrap(),
+            &geoflat::problem::Problem::parse(&std::fs::read_to_string(&yaml).unwrap()).unwrap(),
+        )
+        .unwrap();
+        let base = bundle.model.link_index("base_link").unwrap();
         let mut min_gap = f64::INFINITY;
-        let (mut worst_orth, mut worst_trans) = (0.0f64, 0.0f64);
+        let (mut worst_orth, mut worst_trans, mut worst_k) = (0.0f64, 0.0f64, 0.0f64);
         for pt in t["points"].as_array().unwrap() {
             assert_eq!((pt["rank_F"].as_u64(), pt["dim_UQ"].as_u64()), (Some(6), Some(2)), "{robot}: {}", pt["s"]);
             assert_eq!((pt["rank"].as_u64(), pt["rank_frame"].as_u64()), (Some(3), Some(3)), "{robot}: rank Δ at {}: {}", pt["s"], pt["sigma"]);
@@ -142,12 +148,22 @@ fn delta_has_rank_three_and_is_the_translations() {
                 let inside = &b * (b.transpose() * &mm * &tr);
                 worst_trans = worst_trans.max((inside - &tr).amax() / tr.amax());
             }
+            // geoflat's Δ (Bundle::geometry, base_link's trivialization): the same rank and
+            // K = Tᵀ (M D)(M D)ᵀ T. In body-frame velocity components Δ does not depend on the
+            // root's pose (M, F and the frame's connection are SE(3)-invariant), so D serves at q0(s).
+            let geo = bundle.geometry(&floats(&pt["s"]), base);
+            assert_eq!(geo.rank_delta, 3, "{robot}: geoflat's rank Δ at {}", pt["s"]);
+            let m0 = bundle.model.mass_matrix(&mut bundle.model.kinematics(&geo.q));
+            let md = &m0 * &b;
+            let want = geo.t.transpose() * (&md * md.transpose()) * &geo.t;
+            worst_k = worst_k.max((&geo.k - &want).amax() / want.amax());
         }
         println!(
-            "{robot}: rank Δ = 3 at all 64 points, min σ₃/σ₄ = {min_gap:.2e}; in geoflat's M: basis orthonormal within {worst_orth:.1e}, translations inside within {worst_trans:.1e}"
+            "{robot}: rank Δ = 3 at all 64 points, min σ₃/σ₄ = {min_gap:.2e}; in geoflat's M: basis orthonormal within {worst_orth:.1e}, translations inside within {worst_trans:.1e}; geoflat's K within {worst_k:.1e} (relative)"
         );
         assert!(min_gap >= 1e6, "{robot}: σ₃/σ₄ = {min_gap:e}");
         assert!(worst_orth < 1e-9 && worst_trans < 1e-9, "{robot}: {worst_orth:e} {worst_trans:e}");
+        assert!(worst_k < 1e-9, "{robot}: geoflat's K differs from the truth's by {worst_k:e}");
     }
 }
 
@@ -205,7 +221,7 @@ fn input_matrix(m: &Model, d: &Data<f64>, problem: &geoflat::problem::Problem) -
 /// the F(q) u of the YAML's actuators (thrust, body torques, joint efforts) built from geoflat's
 /// Jacobians: this checks the simulator and the input convention the lift will use (forces and
 /// axes in the link frame, v with the root's velocities in its frame); geoflat's COM and link
-/// poses equal the flight's; the flight stays where the lift is
+/// poses equal the flight's, and so does `Bundle::input_matrix` (F u); the flight stays where the lift is
 /// regular (|sin tilt| ≥ 0.5) and moves the shape (pan over ≥ 1.5 rad, tilt over ≥ 0.5 rad). A third
 /// flight has the thrust off the origin and tilted torque axes, so that the point and axis
 /// conventions are exercised; a fourth has the robot written with a floating root joint.
@@ -263,6 +279,8 @@ fn flight_inverse_dynamics_equals_the_actuators() {
         assert_eq!(lines[0]["velocities"], t["velocities"], "velocity order");
         let m = model_file(urdf);
         let problem = geoflat::problem::Problem::parse(&std::fs::read_to_string(yaml).unwrap()).unwrap();
+        let bundle = geoflat::map::build_bundle(&std::fs::read_to_string(urdf).unwrap(), &problem).unwrap_or_else(|e| panic!("{robot}: {e}"));
+        let mut worst_bundle = 0.0f64;
         let (mut worst_m, mut worst_tau, mut worst_pose, mut worst_f) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut tilt_lo, mut tilt_hi, mut pan_lo, mut pan_hi, mut sin_min) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY, 1.0f64);
         for (s, g) in samples.iter().zip(&lines[1..]) {
@@ -281,7 +299,10 @@ fn flight_inverse_dynamics_equals_the_actuators() {
             let d = m.kinematics(&q);
             let u = floats(&s["u"]);
             assert_eq!(u.len(), t["inputs"].as_array().unwrap().len());
-            let fu = input_matrix(&m, &d, &problem) * DVector::from_vec(u);
+            let u = DVector::from_vec(u);
+            let fu = input_matrix(&m, &d, &problem) * &u;
+            let fb = bundle.input_matrix(&q) * &u;
+            worst_bundle = worst_bundle.max(fb.iter().zip(&tau_f).fold(0.0f64, |a, (x, y)| a.max((x - y).abs())) / scale);
             worst_f = worst_f.max(fu.iter().zip(&tau_g).fold(0.0f64, |a, (x, y)| a.max((x - y).abs())) / scale);
             worst_pose = worst_pose.max((m.com(&d) - vec3(&s["com"]["position"])).amax());
             for (link, pose) in s["links"].as_object().unwrap() {
@@ -295,7 +316,7 @@ fn flight_inverse_dynamics_equals_the_actuators() {
             sin_min = sin_min.min(sh[1].sin().abs());
         }
         println!(
-            "{robot}: {} samples, max relative difference M {worst_m:.1e}, τ - F u {worst_tau:.1e} (the truth's F), {worst_f:.1e} (geoflat's Jacobians); COM and poses {worst_pose:.1e}; pan [{pan_lo:.2}, {pan_hi:.2}], tilt [{tilt_lo:.2}, {tilt_hi:.2}] rad",
+            "{robot}: {} samples, max relative difference M {worst_m:.1e}, τ - F u {worst_tau:.1e} (the truth's F), {worst_f:.1e} (geoflat's Jacobians), {worst_bundle:.1e} (Bundle::input_matrix); COM and poses {worst_pose:.1e}; pan [{pan_lo:.2}, {pan_hi:.2}], tilt [{tilt_lo:.2}, {tilt_hi:.2}] rad",
             samples.len()
         );
         assert!(
