@@ -10,7 +10,7 @@ use geoflat::fem::{Basis, Mesh, ShapeSpace, TensorMesh};
 use geoflat::map::build_bundle;
 use geoflat::problem::Problem;
 use geoflat::transcription::nd::{ShapeQuadPoint, ShapeTranscription};
-use geoflat::transcription::{Models, omega0};
+use geoflat::transcription::{Algebra, Models, omega0};
 use std::time::Instant;
 
 const P: usize = 6;
@@ -22,6 +22,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+#[allow(dead_code)]
 #[path = "../tests/common/embedded.rs"]
 mod embedded;
 
@@ -83,7 +84,20 @@ fn run(b: &Bundle, case: &str, m: usize, reps: usize) {
             let o = [o0.clone(), vec![0.0; dim]];
             time(&format!("nd d=2 m={m}x4"), tr.coefficients(), reps, |w| tr.models(w, &o), |x| tr.step(x).unwrap().delta, |w, x| tr.apply(w, x));
         }
-        _ => panic!("unknown case {case} (nd1, nd2)"),
+        "se3" => {
+            // SE(3) over T² (m × m periodic elements), synthetic spatial geometry, a winding
+            // about body z along the first circle (issue 10's target size at m = 8: 3,456 unknowns).
+            let space = ShapeSpace::new(vec![ShapeDomain::Circle, ShapeDomain::Circle]).unwrap();
+            let mesh = TensorMesh::new(&space, &[m, m]).unwrap();
+            let quads = embedded::synthetic_se3(&mesh, P);
+            let t = Instant::now();
+            let tr = ShapeTranscription::new(Algebra::Se3, &mesh, &quads, TAU).unwrap();
+            let setup = t.elapsed().as_secs_f64() * 1e3;
+            let o = [vec![0.0, 0.0, 0.0, 0.0, 0.0, 1.0], vec![0.0; 6]];
+            println!("se3 d=2 m={m}x{m}: setup (pattern, ordering, symbolic factorization) {setup:.1} ms; {}", tr.step_statistics());
+            time(&format!("se3 d=2 m={m}x{m}"), tr.coefficients(), reps, |w| tr.models(w, &o), |x| tr.step(x).unwrap().delta, |w, x| tr.apply(w, x));
+        }
+        _ => panic!("unknown case {case} (nd1, nd2, se3)"),
     }
 }
 
@@ -103,4 +117,6 @@ fn main() {
             run(&b, "nd2", m, reps / 4);
         }
     }
+    run(&b, "se3", 8, 2);
+    run(&b, "se3", 16, 1);
 }

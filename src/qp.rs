@@ -25,7 +25,7 @@
 use crate::error::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky};
+use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
@@ -153,6 +153,35 @@ struct Envelope {
 /// The envelope is used while it holds at most this many times the pattern's nonzeros.
 const ENVELOPE_FILL: usize = 4;
 
+/// Envelopes up to this many entries are used without comparing with the supernodal factorization
+/// (the 1-D meshes' banded patterns: no symbolic analysis for them).
+const ENVELOPE_SMALL: usize = 100_000;
+
+/// The supernodal symbolic analysis (AMD order) of a pattern. Supernodal always: the element
+/// cliques make dense blocks (BLAS-3 kernels), where the up-looking simplicial factorization
+/// spends its time on the elimination reach.
+fn supernodal_symbolic(pattern: &SymmetricPattern) -> Result<SymbolicCholesky<usize>> {
+    let params = CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL, ..Default::default() };
+    factorize_symbolic_cholesky(pattern.faer(), Side::Upper, SymmetricOrdering::Amd, params)
+        .map_err(|e| Error::Numerical(format!("sparse Cholesky analysis: {e:?}")))
+}
+
+/// Multiply–adds of a supernodal factorization: per supernode of c columns and r rows below its
+/// diagonal block, c³/6 (its dense Cholesky) + c² r / 2 (the triangular solve) + c r² / 2 (its
+/// update of the later supernodes).
+fn supernodal_flops(symbolic: &SymbolicCholesky<usize>) -> f64 {
+    match symbolic.raw() {
+        SymbolicCholeskyRaw::Supernodal(sn) => (0..sn.n_supernodes())
+            .map(|k| {
+                let c = (sn.supernode_end()[k] - sn.supernode_begin()[k]) as f64;
+                let r = (sn.col_ptr_for_row_idx()[k + 1] - sn.col_ptr_for_row_idx()[k]) as f64;
+                c * c * c / 6.0 + c * c * r / 2.0 + c * r * r / 2.0
+            })
+            .sum(),
+        SymbolicCholeskyRaw::Simplicial(_) => f64::INFINITY,
+    }
+}
+
 impl Envelope {
     fn new(p: &SymmetricPattern) -> Envelope {
         // Upper-triangle column j is lower-triangle row j; its rows are sorted, so the first one
@@ -176,6 +205,12 @@ impl Envelope {
 
     fn len(&self) -> usize {
         self.start[self.start.len() - 1]
+    }
+
+    /// Multiply–adds of the factorization: row i's entry j costs its overlap with row j,
+    /// about Σ_i len_i² / 2.
+    fn flops(&self) -> f64 {
+        self.start.windows(2).map(|w| ((w[1] - w[0]) as f64).powi(2) / 2.0).sum()
     }
 
     /// Factor in place: `l` holds the matrix's envelope on entry and L's on return, `inv` the
@@ -277,6 +312,26 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     s0 + s1
 }
 
+/// The sizes of a step's factorization.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FactorStatistics {
+    /// Unknowns n.
+    pub unknowns: usize,
+    /// Stored entries of the matrix (upper triangle).
+    pub pattern_nnz: usize,
+    /// Stored entries of the Cholesky factor L (the envelope, or the supernodes' dense blocks).
+    pub factor_nnz: usize,
+    /// Whether the envelope factorization is used (else the supernodal one).
+    pub envelope: bool,
+}
+
+impl std::fmt::Display for FactorStatistics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let kind = if self.envelope { "envelope" } else { "supernodal" };
+        write!(f, "{} unknowns, {} stored entries, {kind} factor with {} entries", self.unknowns, self.pattern_nnz, self.factor_nnz)
+    }
+}
+
 /// Sparse solver of the lexicographic step on one pattern (analysis done once).
 pub struct StepSolver {
     pattern: SymmetricPattern,
@@ -288,21 +343,28 @@ impl StepSolver {
     /// `tolerance`: τ, the relative curvature of C below which the cost decides a direction.
     pub fn new(pattern: SymmetricPattern, tolerance: f64) -> Result<StepSolver> {
         let envelope = Envelope::new(&pattern);
-        let use_envelope = envelope.len() <= ENVELOPE_FILL * pattern.nnz();
-        StepSolver::with(pattern, tolerance, use_envelope.then_some(envelope))
+        if envelope.len() > ENVELOPE_FILL * pattern.nnz() {
+            return StepSolver::with(pattern, tolerance, None);
+        }
+        if envelope.len() <= ENVELOPE_SMALL {
+            return StepSolver::with(pattern, tolerance, Some(envelope));
+        }
+        // A large envelope within the fill bound (a 2-D mesh in a banded order): whichever
+        // factorization needs fewer operations, the envelope's up-looking one unless the
+        // supernodal one (with its fill-reducing order) saves more than half.
+        let symbolic = supernodal_symbolic(&pattern)?;
+        if envelope.flops() <= 2.0 * supernodal_flops(&symbolic) {
+            StepSolver::with(pattern, tolerance, Some(envelope))
+        } else {
+            Ok(StepSolver { pattern, factorization: Factorization::Supernodal(Box::new(symbolic)), tolerance })
+        }
     }
 
     /// With the envelope factorization if given, else the supernodal one.
     fn with(pattern: SymmetricPattern, tolerance: f64, envelope: Option<Envelope>) -> Result<StepSolver> {
-        let factorization = if let Some(envelope) = envelope {
-            Factorization::Envelope(envelope)
-        } else {
-            // Supernodal always: the element cliques make dense blocks (BLAS-3 kernels), where
-            // the up-looking simplicial factorization spends its time on the elimination reach.
-            let params = CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL, ..Default::default() };
-            let symbolic = factorize_symbolic_cholesky(pattern.faer(), Side::Upper, SymmetricOrdering::Amd, params)
-                .map_err(|e| Error::Numerical(format!("sparse Cholesky analysis: {e:?}")))?;
-            Factorization::Supernodal(Box::new(symbolic))
+        let factorization = match envelope {
+            Some(envelope) => Factorization::Envelope(envelope),
+            None => Factorization::Supernodal(Box::new(supernodal_symbolic(&pattern)?)),
         };
         Ok(StepSolver { pattern, factorization, tolerance })
     }
@@ -315,6 +377,15 @@ impl StepSolver {
     /// Whether the envelope factorization is used (else the supernodal one).
     pub fn uses_envelope(&self) -> bool {
         matches!(self.factorization, Factorization::Envelope(_))
+    }
+
+    /// The sizes of the factorization (for benchmarks and reports).
+    pub fn statistics(&self) -> FactorStatistics {
+        let factor_nnz = match &self.factorization {
+            Factorization::Envelope(env) => env.len(),
+            Factorization::Supernodal(sym) => sym.len_val(),
+        };
+        FactorStatistics { unknowns: self.pattern.n, pattern_nnz: self.pattern.nnz(), factor_nnz, envelope: self.uses_envelope() }
     }
 
     /// Solve the step for C = ½δᵀDδ + eᵀδ and J = ½δᵀAδ + bᵀδ (D, A as values over the pattern).

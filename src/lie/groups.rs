@@ -359,7 +359,7 @@ fn factorial(n: usize) -> f64 {
 const SERIES_BELOW: f64 = 0.25;
 
 /// (sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³) from θ² (series near 0, dual-safe: no √0).
-fn rotation_coefficients<T: Real>(theta2: T) -> (T, T, T) {
+pub(crate) fn rotation_coefficients<T: Real>(theta2: T) -> (T, T, T) {
     if theta2.re() < SERIES_BELOW {
         (
             alternating_series(theta2, |k| 1.0 / factorial(2 * k + 1)),
@@ -375,7 +375,7 @@ fn rotation_coefficients<T: Real>(theta2: T) -> (T, T, T) {
 
 /// ((θ² + 2 cos θ − 2)/(2θ⁴), (2θ − 3 sin θ + θ cos θ)/(2θ⁵)): the higher coefficients of SE(3)'s
 /// dexp (the Q block), from θ² as above.
-fn se3_coefficients<T: Real>(theta2: T) -> (T, T) {
+pub(crate) fn se3_coefficients<T: Real>(theta2: T) -> (T, T) {
     if theta2.re() < SERIES_BELOW {
         (alternating_series(theta2, |k| 1.0 / factorial(2 * k + 4)), alternating_series(theta2, |k| (k + 1) as f64 / factorial(2 * k + 5)))
     } else {

@@ -11,15 +11,19 @@
 //! Parametrization and gauge as there: φ = φ0 · exp(ζ), ζ with `dim G` coefficients per scalar dof,
 //! the first node's values fixed; φ0 has the constant body velocity `o0[i]` along ∂_i.
 
-use super::{Models, QuadPoint};
+use super::{Algebra, Models, QuadPoint, Se3At, se3_section_velocity};
 use crate::error::{Error, Result};
 use crate::fem::{Basis, LocalBasis, MAX_SHAPE_DIM, QuadraturePoint};
-use crate::lie::Group;
 use crate::qp::{StepSolution, StepSolver, SymmetricPattern};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 use nalgebra::DMatrix;
 
-/// Largest Lie algebra handled by the element kernels.
+/// Largest Lie algebra handled by the planar element kernels (SE(3) has its own).
 const MAX_DIM: usize = 3;
+
+/// Largest shape-space dimension of SE(3)'s kernel (its element matrices grow like (6^d · 6)²).
+const SE3_MAX_SHAPE_DIM: usize = 2;
 
 /// Geometry and basis at one quadrature point of a d-dimensional shape space.
 #[derive(Clone, Debug)]
@@ -92,28 +96,30 @@ impl ShapeQuadPoint {
     }
 }
 
-/// Fixed-size geometry of one point (d ≤ 3, dim G ≤ 3), laid out once by [`ShapeTranscription::new`].
-#[derive(Clone, Copy, Debug, Default)]
-struct Point {
+/// Fixed-size geometry of one point (d ≤ 3, dim G ≤ N), laid out once by [`ShapeTranscription::new`]:
+/// N = 3 for the planar kernels, 6 for SE(3)'s.
+#[derive(Clone, Copy, Debug)]
+struct Point<const N: usize> {
     /// 2 W (d × d).
     w2: [[f64; 3]; 3],
     /// K_{s_i s_j}.
     kss: [[f64; 3]; 3],
     /// K_{g_a s_j} at `kgs[j][a]`.
-    kgs: [[f64; 3]; 3],
+    kgs: [[f64; N]; 3],
     /// K_{s_i g_a} at `ksg[i][a]`.
-    ksg: [[f64; 3]; 3],
+    ksg: [[f64; N]; 3],
     /// K_{g_a g_b}.
-    kgg: [[f64; 3]; 3],
+    kgg: [[f64; N]; N],
     /// 𝕀.
-    li: [[f64; 3]; 3],
+    li: [[f64; N]; N],
     /// 𝔸(∂_j)^a at `conn[j][a]`.
-    conn: [[f64; 3]; 3],
+    conn: [[f64; N]; 3],
 }
 
-impl Point {
-    fn new(q: &ShapeQuadPoint, d: usize, dim: usize) -> Point {
-        let mut p = Point::default();
+impl<const N: usize> Point<N> {
+    fn new(q: &ShapeQuadPoint, d: usize, dim: usize) -> Point<N> {
+        let mut p =
+            Point { w2: [[0.0; 3]; 3], kss: [[0.0; 3]; 3], kgs: [[0.0; N]; 3], ksg: [[0.0; N]; 3], kgg: [[0.0; N]; N], li: [[0.0; N]; N], conn: [[0.0; N]; 3] };
         for i in 0..d {
             for j in 0..d {
                 p.w2[i][j] = 2.0 * q.weight[(i, j)];
@@ -141,7 +147,7 @@ impl Point {
 /// (banded where it can be, see [`Self::unknown`]); [`Self::apply`] maps a step back onto the
 /// coefficients.
 pub struct ShapeTranscription<'q> {
-    group: Group,
+    algebra: Algebra,
     quads: &'q [ShapeQuadPoint],
     /// dim G.
     dim: usize,
@@ -168,8 +174,10 @@ pub struct ShapeTranscription<'q> {
     unread_start: Vec<usize>,
     /// Quadrature points per element: quads[element_start[e]..element_start[e + 1]].
     element_start: Vec<usize>,
-    /// The points' geometry as fixed-size blocks.
-    points: Vec<Point>,
+    /// The points' geometry as fixed-size blocks (dim G ≤ 3; empty for SE(3)).
+    points: Vec<Point<3>>,
+    /// The points' geometry for SE(3) (else empty).
+    points6: Vec<Point<6>>,
     /// Per point: values, then ∂_0, …, ∂_{d−1} of the local functions ((1 + d) · local numbers).
     basis: Vec<f64>,
     solver: StepSolver,
@@ -240,15 +248,17 @@ fn unknown_order(dofs: &[usize], local: usize, scalar_dofs: usize, dim: usize) -
 }
 
 impl<'q> ShapeTranscription<'q> {
-    /// `quads` in element order (as [`Basis::quadrature`] gives them, each with its element's
-    /// basis), `null_tolerance` the τ of the step.
-    pub fn new(group: Group, basis: &impl Basis, quads: &'q [ShapeQuadPoint], null_tolerance: f64) -> Result<ShapeTranscription<'q>> {
-        Self::with_order(group, basis, quads, null_tolerance, true)
+    /// `algebra` (an [`Algebra`], or a [`crate::lie::Group`] converted to one), `quads` in element
+    /// order (as [`Basis::quadrature`] gives them, each with its element's basis), `null_tolerance`
+    /// the τ of the step.
+    pub fn new(algebra: impl Into<Algebra>, basis: &impl Basis, quads: &'q [ShapeQuadPoint], null_tolerance: f64) -> Result<ShapeTranscription<'q>> {
+        Self::with_order(algebra.into(), basis, quads, null_tolerance, true)
     }
 
     /// [`Self::new`]; `banded`: choose the unknowns' order (else coefficient order).
-    fn with_order(group: Group, basis: &impl Basis, quads: &'q [ShapeQuadPoint], null_tolerance: f64, banded: bool) -> Result<ShapeTranscription<'q>> {
-        let dim = group.dim();
+    fn with_order(algebra: Algebra, basis: &impl Basis, quads: &'q [ShapeQuadPoint], null_tolerance: f64, banded: bool) -> Result<ShapeTranscription<'q>> {
+        let dim = algebra.dim();
+        let se3 = algebra == Algebra::Se3;
         let shape_dim = basis.shape_dim();
         if dim > super::MAX_DIM {
             return Err(Error::Unsupported(format!(
@@ -263,7 +273,7 @@ impl<'q> ShapeTranscription<'q> {
         if quads.windows(2).any(|w| w[1].element < w[0].element) {
             return Err(Error::Numerical("quadrature points out of element order".into()));
         }
-        if dim > MAX_DIM || shape_dim > MAX_SHAPE_DIM {
+        if !(1..=MAX_DIM).contains(&dim) && !se3 || shape_dim > MAX_SHAPE_DIM || se3 && shape_dim > SE3_MAX_SHAPE_DIM {
             return Err(Error::Unsupported(format!("a transcription with dim G = {dim} over a {shape_dim}-dimensional shape space")));
         }
         let (elements, local, scalar_dofs) = (basis.elements(), basis.local_dofs(), basis.scalar_dofs());
@@ -327,7 +337,17 @@ impl<'q> ShapeTranscription<'q> {
             hessian_start.push(hessian_scatter.len());
             gradient_start.push(gradient_scatter.len());
         }
-        let points = quads.iter().map(|q| Point::new(q, shape_dim, dim)).collect();
+        if se3 {
+            // SE(3)'s kernel writes the element Hessians in block order (i, j, [C|J], k, m): local
+            // pair (u, v) = (i·G + k, j·G + m), u ≤ v, at i · L·2G² + j · 2G² + k · G + m.
+            let gg = dim * dim;
+            for entry in &mut hessian_scatter {
+                let (u, v) = (entry.0 / l, entry.0 % l);
+                entry.0 = (u / dim) * local * 2 * gg + (v / dim) * 2 * gg + (u % dim) * dim + v % dim;
+            }
+        }
+        let points = if se3 { Vec::new() } else { quads.iter().map(|q| Point::new(q, shape_dim, dim)).collect() };
+        let points6 = if se3 { quads.iter().map(|q| Point::new(q, shape_dim, dim)).collect() } else { Vec::new() };
         let mut values = Vec::with_capacity(quads.len() * (1 + shape_dim) * local);
         for q in quads {
             values.extend_from_slice(&q.basis.value);
@@ -335,7 +355,7 @@ impl<'q> ShapeTranscription<'q> {
         }
         let solver = StepSolver::new(pattern, null_tolerance)?;
         Ok(ShapeTranscription {
-            group,
+            algebra,
             quads,
             dim,
             shape_dim,
@@ -350,6 +370,7 @@ impl<'q> ShapeTranscription<'q> {
             unread_start,
             element_start,
             points,
+            points6,
             basis: values,
             solver,
         })
@@ -365,6 +386,11 @@ impl<'q> ShapeTranscription<'q> {
         self.solver.uses_envelope()
     }
 
+    /// The sizes of the step's factorization.
+    pub fn step_statistics(&self) -> crate::qp::FactorStatistics {
+        self.solver.statistics()
+    }
+
     /// Number of spline coefficients (including the fixed first node's values).
     pub fn coefficients(&self) -> usize {
         self.unknown.len()
@@ -378,6 +404,12 @@ impl<'q> ShapeTranscription<'q> {
     /// The quadratic models of C and J in the step δ at coefficients `w`; `o0[i]` is the initial
     /// map's body velocity along ∂_i.
     pub fn models(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
+        if self.algebra == Algebra::Se3 {
+            return match self.shape_dim {
+                1 => self.models_se3::<1, 6>(w, o0),
+                _ => self.models_se3::<2, 36>(w, o0),
+            };
+        }
         match (self.shape_dim, self.dim) {
             (1, 1) => self.models_of::<1, 1, 6>(w, o0),
             (1, 2) => self.models_of::<1, 2, 6>(w, o0),
@@ -399,8 +431,8 @@ impl<'q> ShapeTranscription<'q> {
     }
 
     /// ζ and ∂_r ζ (dz[r], r < D) at a point from its basis numbers `f` and the element's coefficients.
-    fn spline_at<const D: usize, const G: usize, const L: usize>(f: &[f64], wl: &[f64]) -> ([f64; 3], [[f64; 3]; 3]) {
-        let (mut z, mut dz) = ([0.0; 3], [[0.0; 3]; 3]);
+    fn spline_at<const D: usize, const G: usize, const L: usize, const N: usize>(f: &[f64], wl: &[f64]) -> ([f64; N], [[f64; N]; 3]) {
+        let (mut z, mut dz) = ([0.0; N], [[0.0; N]; 3]);
         for i in 0..L {
             let c = &wl[i * G..(i + 1) * G];
             let v = f[i];
@@ -438,7 +470,7 @@ impl<'q> ShapeTranscription<'q> {
         let (bl, rest) = rest.split_at_mut(rows);
         let (kb, rest) = rest.split_at_mut(rows);
         let (ib, wl) = rest.split_at_mut(rows);
-        let se2 = !self.group.is_abelian();
+        let se2 = self.algebra == Algebra::Se2;
         let stride = (1 + D) * L;
         let mut o = [[0.0; 3]; 3];
         for (r, or) in o0.iter().enumerate().take(D) {
@@ -451,7 +483,7 @@ impl<'q> ShapeTranscription<'q> {
             for qi in self.element_start[e]..self.element_start[e + 1] {
                 let pt = &self.points[qi];
                 let f = &self.basis[qi * stride..(qi + 1) * stride];
-                let (z, dz) = Self::spline_at::<D, G, L>(f, wl);
+                let (z, dz) = Self::spline_at::<D, G, L, 3>(f, wl);
                 let frame = se2.then(|| super::Se2At::new(z[2]));
                 let mut om = [[0.0; 3]; 3];
                 for r in 0..D {
@@ -554,6 +586,168 @@ impl<'q> ShapeTranscription<'q> {
         out
     }
 
+    /// [`Self::models`] for SE(3) (G = 6) at d = `D`, `L` = 6^D local functions. B_r =
+    /// ∂Ω_r/∂(local coefficients) = Σ_α φ_αᵀ ⊗ C^r_α over the local functions' values and partials
+    /// φ_0 = φ, φ_{1+t} = ∂_t φ, with C^r_0 = ∂Ω_r/∂ζ and C^r_{1+r} = ∂Ω_r/∂ζ′ = dexp_{−ζ} (else
+    /// 0), so the Gauss–Newton Hessian Σ_rs B_rᵀ M_rs B_s (M_rs = 2 W_rs K_gg, or 2 W_rs 𝕀) is
+    /// Σ_αβ φ_α φ_βᵀ ⊗ N_αβ with 6 × 6 blocks N_αβ = Σ_rs C^r_αᵀ M_rs C^s_β per point. Over an
+    /// element's points the sum is one matrix product: H[i, (j, f, k, m)] = Σ_{(α, q)} φ_α^q[i] ·
+    /// Z[(α, q), (j, f, k, m)] with Z = Σ_β N^f_αβ[k][m] φ_β^q[j] (f: C or J), taken in row blocks
+    /// of i against the columns j ≥ the block's first (the upper block triangle), by faer's matmul.
+    fn models_se3<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
+        const G: usize = 6;
+        const GG: usize = G * G;
+        let l = L * G;
+        let p = self.solver.pattern();
+        let mut out = Models { d: vec![0.0; p.nnz()], e: vec![0.0; p.n()], a: vec![0.0; p.nnz()], b: vec![0.0; p.n()] };
+        let o: Vec<[f64; 6]> = (0..D).map(|r| std::array::from_fn(|k| o0.get(r).and_then(|x| x.get(k)).copied().unwrap_or(0.0))).collect();
+        let most = self.element_start.windows(2).map(|x| x[1] - x[0]).max().unwrap_or(0);
+        let ncol = L * 2 * GG;
+        // Φ (column-major, (1 + D)·Q × L), Z (row-major, (1 + D)·Q × ncol), H (row-major, L × ncol).
+        let mut phi = vec![0.0; (1 + D) * most * L];
+        let mut z = vec![0.0; (1 + D) * most * ncol];
+        let mut h = vec![0.0; L * ncol];
+        let (mut g, mut wl) = (vec![0.0; 2 * l], vec![0.0; l]);
+        let stride = (1 + D) * L;
+        for e in 0..self.element_start.len() - 1 {
+            self.gather::<G>(e, w, &mut wl);
+            let (q0, q1) = (self.element_start[e], self.element_start[e + 1]);
+            let nq = q1 - q0;
+            let np = (1 + D) * nq;
+            g.fill(0.0);
+            for qi in q0..q1 {
+                let (pt, f) = (&self.points6[qi], &self.basis[qi * stride..(qi + 1) * stride]);
+                let (zeta, dz) = Self::spline_at::<D, G, L, 6>(f, &wl);
+                let at = Se3At::new(zeta);
+                let jd = &at.dexp;
+                let (mut om, mut jz) = ([[0.0; 6]; 3], [[[0.0; 6]; 6]; 3]);
+                for r in 0..D {
+                    (om[r], jz[r]) = at.omega_jacobian(&dz[r], &o[r]);
+                }
+                // Per functional f (C: M = K_gg, ρ_r = Σ_s 2W_rs (K_{g s_s} + K_gg Ω_s); J: M = 𝕀,
+                // ρ_r = Σ_s 2W_rs 𝕀 (Ω_s + 𝔸_s)): S_r = Σ_s 2W_rs ∂Ω_s/∂ζ, and the blocks
+                // N_00 = Σ_r Jz_rᵀ M S_r, N_{0,1+s} = S_sᵀ M Jd = N_{1+s,0}ᵀ, N_{1+r,1+s} = 2W_rs Jdᵀ M Jd.
+                let mut s = [[[0.0; 6]; 6]; 3];
+                for (r, sr) in s.iter_mut().enumerate().take(D) {
+                    for (t, jzt) in jz.iter().enumerate().take(D) {
+                        let c = pt.w2[r][t];
+                        for a in 0..G {
+                            for b in 0..G {
+                                sr[a][b] += c * jzt[a][b];
+                            }
+                        }
+                    }
+                }
+                // n[f][α][β]: the 6 × 6 block, rows k, columns m.
+                let mut n = [[[[0.0; GG]; 3]; 3]; 2];
+                for (fi, nf) in n.iter_mut().enumerate() {
+                    let m = if fi == 0 { &pt.kgg } else { &pt.li };
+                    let mjd = mat6(m, jd);
+                    let ms: Vec<[[f64; 6]; 6]> = (0..D).map(|r| mat6(m, &s[r])).collect();
+                    for r in 0..D {
+                        add_tmat6(&mut nf[0][0], &jz[r], &ms[r], 1.0);
+                        let x = tmat6(&s[r], &mjd);
+                        for k in 0..G {
+                            for mm in 0..G {
+                                nf[0][1 + r][k * G + mm] = x[k][mm];
+                                nf[1 + r][0][mm * G + k] = x[k][mm];
+                            }
+                        }
+                    }
+                    let jmj = tmat6(jd, &mjd);
+                    for r in 0..D {
+                        for t in 0..D {
+                            let c = pt.w2[r][t];
+                            for k in 0..G {
+                                for mm in 0..G {
+                                    nf[1 + r][1 + t][k * G + mm] = c * jmj[k][mm];
+                                }
+                            }
+                        }
+                    }
+                    // Gradient: γ_0 = Σ_r Jz_rᵀ ρ_r, γ_{1+r} = Jdᵀ ρ_r; g[(i, k)] += Σ_α φ_α[i] γ_α[k].
+                    let mut rho = [[0.0; 6]; 3];
+                    for (r, rr) in rho.iter_mut().enumerate().take(D) {
+                        for t in 0..D {
+                            let c = pt.w2[r][t];
+                            for a in 0..G {
+                                let mut x = if fi == 0 { pt.kgs[t][a] } else { 0.0 };
+                                for b in 0..G {
+                                    x += m[a][b] * (om[t][b] + if fi == 0 { 0.0 } else { pt.conn[t][b] });
+                                }
+                                rr[a] += c * x;
+                            }
+                        }
+                    }
+                    let mut gamma = [[0.0; 6]; 4];
+                    for r in 0..D {
+                        for k in 0..G {
+                            for a in 0..G {
+                                gamma[0][k] += jz[r][a][k] * rho[r][a];
+                                gamma[1 + r][k] += jd[a][k] * rho[r][a];
+                            }
+                        }
+                    }
+                    let gf = &mut g[fi * l..(fi + 1) * l];
+                    for i in 0..L {
+                        for (alpha, ga) in gamma.iter().enumerate().take(1 + D) {
+                            let v = f[alpha * L + i];
+                            for k in 0..G {
+                                gf[i * G + k] += v * ga[k];
+                            }
+                        }
+                    }
+                }
+                // Rows (α, q) of Z and of Φ.
+                let ql = qi - q0;
+                for alpha in 0..=D {
+                    let row = alpha * nq + ql;
+                    let zr = &mut z[row * ncol..(row + 1) * ncol];
+                    for j in 0..L {
+                        let dst = &mut zr[j * 2 * GG..(j + 1) * 2 * GG];
+                        let fj: [f64; 3] = std::array::from_fn(|beta| if beta <= D { f[beta * L + j] } else { 0.0 });
+                        for (fi, nf) in n.iter().enumerate() {
+                            let d = &mut dst[fi * GG..(fi + 1) * GG];
+                            let na = &nf[alpha];
+                            for km in 0..GG {
+                                let mut x = fj[0] * na[0][km];
+                                for beta in 1..=D {
+                                    x += fj[beta] * na[beta][km];
+                                }
+                                d[km] = x;
+                            }
+                        }
+                    }
+                    for i in 0..L {
+                        phi[i * np + row] = f[alpha * L + i];
+                    }
+                }
+            }
+            // H's upper block triangle by row blocks of i.
+            let chunk = L.div_ceil(6).max(1);
+            let mut i0 = 0;
+            while i0 < L {
+                let i1 = (i0 + chunk).min(L);
+                let n0 = i0 * 2 * GG;
+                let rows = ncol - n0;
+                let dst = MatMut::from_column_major_slice_with_stride_mut(&mut h[i0 * ncol + n0..], rows, i1 - i0, ncol);
+                let lhs = MatRef::from_column_major_slice_with_stride(&z[n0..], rows, np, ncol);
+                let rhs = MatRef::from_column_major_slice_with_stride(&phi[i0 * np..], np, i1 - i0, np);
+                matmul(dst, Accum::Replace, lhs, rhs, 1.0, Par::Seq);
+                i0 = i1;
+            }
+            for &(loc, gi) in &self.gradient_scatter[self.gradient_start[e]..self.gradient_start[e + 1]] {
+                out.e[gi] += g[loc];
+                out.b[gi] += g[l + loc];
+            }
+            for &(loc, pos) in &self.hessian_scatter[self.hessian_start[e]..self.hessian_start[e + 1]] {
+                out.d[pos] += h[loc];
+                out.a[pos] += h[loc + GG];
+            }
+        }
+        out
+    }
+
     /// One step: δ on the reduced unknowns.
     pub fn step(&self, models: &Models) -> Result<StepSolution> {
         self.solver.solve(&models.d, &models.e, &models.a, &models.b)
@@ -573,39 +767,53 @@ impl<'q> ShapeTranscription<'q> {
 
     /// True (nonlinear) C and J of the group-valued section.
     pub fn functionals(&self, w: &[f64], o0: &[Vec<f64>]) -> (f64, f64) {
+        if self.algebra == Algebra::Se3 {
+            return match self.shape_dim {
+                1 => self.functionals_of::<1, 6, 6, 6>(&self.points6, w, o0),
+                _ => self.functionals_of::<2, 6, 36, 6>(&self.points6, w, o0),
+            };
+        }
+        let p = &self.points;
         match (self.shape_dim, self.dim) {
-            (1, 1) => self.functionals_of::<1, 1, 6>(w, o0),
-            (1, 2) => self.functionals_of::<1, 2, 6>(w, o0),
-            (1, _) => self.functionals_of::<1, 3, 6>(w, o0),
-            (2, 1) => self.functionals_of::<2, 1, 36>(w, o0),
-            (2, 2) => self.functionals_of::<2, 2, 36>(w, o0),
-            (2, _) => self.functionals_of::<2, 3, 36>(w, o0),
-            (_, 1) => self.functionals_of::<3, 1, 216>(w, o0),
-            (_, 2) => self.functionals_of::<3, 2, 216>(w, o0),
-            _ => self.functionals_of::<3, 3, 216>(w, o0),
+            (1, 1) => self.functionals_of::<1, 1, 6, 3>(p, w, o0),
+            (1, 2) => self.functionals_of::<1, 2, 6, 3>(p, w, o0),
+            (1, _) => self.functionals_of::<1, 3, 6, 3>(p, w, o0),
+            (2, 1) => self.functionals_of::<2, 1, 36, 3>(p, w, o0),
+            (2, 2) => self.functionals_of::<2, 2, 36, 3>(p, w, o0),
+            (2, _) => self.functionals_of::<2, 3, 36, 3>(p, w, o0),
+            (_, 1) => self.functionals_of::<3, 1, 216, 3>(p, w, o0),
+            (_, 2) => self.functionals_of::<3, 2, 216, 3>(p, w, o0),
+            _ => self.functionals_of::<3, 3, 216, 3>(p, w, o0),
         }
     }
 
-    /// [`Self::functionals`] for d = `D`, dim G = `G`, `L` = 6^D local functions.
-    fn functionals_of<const D: usize, const G: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> (f64, f64) {
+    /// [`Self::functionals`] for d = `D`, dim G = `G`, `L` = 6^D local functions, the points'
+    /// geometry in blocks of `N` ≥ G.
+    fn functionals_of<const D: usize, const G: usize, const L: usize, const N: usize>(&self, points: &[Point<N>], w: &[f64], o0: &[Vec<f64>]) -> (f64, f64) {
         let stride = (1 + D) * L;
         let mut wl = vec![0.0; L * G];
         // SE(2)'s closed form takes the initial map's rotation rate; any other Ω0 the group's.
         let winding_only = o0.iter().all(|o| o.iter().take(2).all(|x| *x == 0.0));
+        let o6: Vec<[f64; 6]> = o0.iter().map(|o| std::array::from_fn(|k| o.get(k).copied().unwrap_or(0.0))).collect();
         let (mut c, mut j) = (0.0, 0.0);
         for e in 0..self.element_start.len() - 1 {
             self.gather::<G>(e, w, &mut wl);
             for qi in self.element_start[e]..self.element_start[e + 1] {
-                let (pt, f) = (&self.points[qi], &self.basis[qi * stride..(qi + 1) * stride]);
-                let (z, dz) = Self::spline_at::<D, G, L>(f, &wl);
-                let mut om = [[0.0; 3]; 3];
+                let (pt, f) = (&points[qi], &self.basis[qi * stride..(qi + 1) * stride]);
+                let (z, dz) = Self::spline_at::<D, G, L, N>(f, &wl);
+                let mut om = [[0.0; N]; 3];
                 for r in 0..D {
-                    match self.group {
-                        Group::Se2 if winding_only => om[r] = crate::lie::Se2.winding_section_velocity(z, dz[r], o0[r][2]),
-                        _ => om[r][..G].copy_from_slice(&self.group.omega(&z[..G], &dz[r][..G], &o0[r])),
+                    match self.algebra {
+                        Algebra::Se2 if winding_only => {
+                            om[r][..3].copy_from_slice(&crate::lie::Se2.winding_section_velocity([z[0], z[1], z[2]], [dz[r][0], dz[r][1], dz[r][2]], o0[r][2]))
+                        }
+                        Algebra::Se3 => {
+                            om[r][..6].copy_from_slice(&se3_section_velocity(&std::array::from_fn(|k| z[k]), &std::array::from_fn(|k| dz[r][k]), &o6[r]))
+                        }
+                        _ => om[r][..G].copy_from_slice(&self.algebra.section_velocity(&z[..G], &dz[r][..G], &o0[r])),
                     }
                 }
-                let (qc, qj) = point_functionals::<D, G>(pt, &om);
+                let (qc, qj) = point_functionals::<D, G, N>(pt, &om);
                 c += qc;
                 j += qj;
             }
@@ -648,13 +856,51 @@ fn row_update<const G: usize>(hc: &mut [f64], hj: &mut [f64], bu: &[f64; G], kb:
     }
 }
 
+/// A B of 6 × 6 matrices (rows first).
+fn mat6(a: &[[f64; 6]; 6], b: &[[f64; 6]; 6]) -> [[f64; 6]; 6] {
+    let mut c = [[0.0; 6]; 6];
+    for i in 0..6 {
+        for k in 0..6 {
+            let x = a[i][k];
+            for j in 0..6 {
+                c[i][j] += x * b[k][j];
+            }
+        }
+    }
+    c
+}
+
+/// Aᵀ B of 6 × 6 matrices.
+fn tmat6(a: &[[f64; 6]; 6], b: &[[f64; 6]; 6]) -> [[f64; 6]; 6] {
+    let mut c = [[0.0; 6]; 6];
+    for k in 0..6 {
+        for i in 0..6 {
+            let x = a[k][i];
+            for j in 0..6 {
+                c[i][j] += x * b[k][j];
+            }
+        }
+    }
+    c
+}
+
+/// acc += s · Aᵀ B, acc a row-major 6 × 6 block.
+fn add_tmat6(acc: &mut [f64; 36], a: &[[f64; 6]; 6], b: &[[f64; 6]; 6], s: f64) {
+    let c = tmat6(a, b);
+    for i in 0..6 {
+        for j in 0..6 {
+            acc[i * 6 + j] += s * c[i][j];
+        }
+    }
+}
+
 /// Row `k` (of length `l`) of a row-major matrix.
 fn row(m: &[f64], k: usize, l: usize) -> &[f64] {
     &m[k * l..(k + 1) * l]
 }
 
 /// The point's weighted terms Σ_ij W_ij [e_i; Ω_i]ᵀ K [e_j; Ω_j] and Σ_ij W_ij (Ω_i + 𝔸_i)ᵀ 𝕀 (Ω_j + 𝔸_j).
-fn point_functionals<const D: usize, const G: usize>(p: &Point, om: &[[f64; 3]; 3]) -> (f64, f64) {
+fn point_functionals<const D: usize, const G: usize, const N: usize>(p: &Point<N>, om: &[[f64; N]; 3]) -> (f64, f64) {
     let (mut c, mut j) = (0.0, 0.0);
     for i in 0..D {
         for jj in 0..D {
@@ -702,6 +948,90 @@ mod tests {
             .collect()
     }
 
+    /// SE(3)'s models (Kronecker blocks, one matrix product per element, block-order scatter)
+    /// against the plain dense Gauss–Newton assembly Σ_q Σ_rs B_rᵀ 2W_rs M B_s and Σ_r B_rᵀ ρ_r,
+    /// with B_r = ∂Ω_r/∂(coefficients) built from [`Se3At`] (whose Jacobians are checked against
+    /// duals in transcription.rs), on 1-D and 2-D meshes with a winding ω0 in each direction.
+    #[test]
+    fn se3_models_match_the_dense_assembly() {
+        use crate::transcription::Se3At;
+        let interval = ShapeDomain::Interval { lower: -0.5, upper: 1.0 };
+        for (factors, elements) in [(vec![ShapeDomain::Circle], vec![3]), (vec![ShapeDomain::Circle, interval], vec![3, 2])] {
+            let mesh = TensorMesh::new(&ShapeSpace::new(factors).unwrap(), &elements).unwrap();
+            let (d, dim) = (mesh.shape_dim(), 6);
+            let quads = synthetic(&mesh, dim, 11);
+            let tr = ShapeTranscription::new(Algebra::Se3, &mesh, &quads, 1e-7).unwrap();
+            let nc = tr.coefficients();
+            let w: Vec<f64> = (0..nc).map(|i| if i < dim { 0.0 } else { 0.4 * (((i * 7919) % 23) as f64 / 11.0 - 1.0) }).collect();
+            let o0: Vec<Vec<f64>> =
+                (0..d).map(|r| (0..dim).map(|k| if k == 3 + (r + 1) % 3 { 1.0 - 2.0 * r as f64 } else { 0.1 * k as f64 * r as f64 }).collect()).collect();
+            let models = tr.models(&w, &o0);
+            let (mut hd, mut ha) = (DMatrix::<f64>::zeros(nc, nc), DMatrix::<f64>::zeros(nc, nc));
+            let (mut ge, mut gb) = (vec![0.0; nc], vec![0.0; nc]);
+            for q in &quads {
+                let b = &q.basis;
+                let n = b.len();
+                let mut zeta = [0.0; 6];
+                let mut dz = vec![[0.0; 6]; d];
+                for (i, &dof) in b.dofs.iter().enumerate() {
+                    for k in 0..6 {
+                        zeta[k] += b.value[i] * w[dof * 6 + k];
+                        for (r, dzr) in dz.iter_mut().enumerate() {
+                            dzr[k] += b.deriv[r * n + i] * w[dof * 6 + k];
+                        }
+                    }
+                }
+                let at = Se3At::new(zeta);
+                let mut bm = Vec::new();
+                let mut om = Vec::new();
+                for r in 0..d {
+                    let o: [f64; 6] = std::array::from_fn(|k| o0[r][k]);
+                    let (omr, jz) = at.omega_jacobian(&dz[r], &o);
+                    let mut br = DMatrix::<f64>::zeros(6, nc);
+                    for (i, &dof) in b.dofs.iter().enumerate() {
+                        for a in 0..6 {
+                            for k in 0..6 {
+                                br[(a, dof * 6 + k)] += jz[a][k] * b.value[i] + at.dexp[a][k] * b.deriv[r * n + i];
+                            }
+                        }
+                    }
+                    bm.push(br);
+                    om.push(nalgebra::DVector::from_column_slice(&omr));
+                }
+                let kgg = q.k.view((d, d), (6, 6)).into_owned();
+                for r in 0..d {
+                    let (mut rc, mut rj) = (nalgebra::DVector::<f64>::zeros(6), nalgebra::DVector::<f64>::zeros(6));
+                    for s in 0..d {
+                        let c = 2.0 * q.weight[(r, s)];
+                        hd += bm[r].transpose() * &kgg * &bm[s] * c;
+                        ha += bm[r].transpose() * &q.locked_inertia * &bm[s] * c;
+                        rc += (q.k.view((d, s), (6, 1)).into_owned() + &kgg * &om[s]) * c;
+                        rj += &q.locked_inertia * (&om[s] + q.cost_connection.column(s)) * c;
+                    }
+                    let (gc, gj) = (bm[r].transpose() * rc, bm[r].transpose() * rj);
+                    for c in 0..nc {
+                        ge[c] += gc[c];
+                        gb[c] += gj[c];
+                    }
+                }
+            }
+            let scale = hd.amax().max(ha.amax());
+            let mut worst: f64 = 0.0;
+            for c1 in dim..nc {
+                let i = tr.unknown(c1).unwrap();
+                worst = worst.max((models.e[i] - ge[c1]).abs()).max((models.b[i] - gb[c1]).abs());
+                for c2 in dim..nc {
+                    let j = tr.unknown(c2).unwrap();
+                    match tr.pattern().index(i, j) {
+                        Some(k) => worst = worst.max((models.d[k] - hd[(c1, c2)]).abs()).max((models.a[k] - ha[(c1, c2)]).abs()),
+                        None => assert!(hd[(c1, c2)] == 0.0 && ha[(c1, c2)] == 0.0, "{elements:?}: entry ({c1}, {c2}) outside the pattern"),
+                    }
+                }
+            }
+            assert!(worst <= 1e-12 * scale, "{elements:?}: SE(3) models differ from the dense assembly by {worst:e} (of {scale:e})");
+        }
+    }
+
     /// On a circle the first node's free coefficients are numbered last (a banded matrix with a
     /// border, a smaller envelope than coefficient order), and the models and the step do not
     /// depend on the order: the same to round-off, mapped through `apply`.
@@ -716,7 +1046,7 @@ mod tests {
             (vec![ShapeDomain::Circle, interval], vec![4, 2], false),
         ] {
             let mesh = TensorMesh::new(&ShapeSpace::new(factors).unwrap(), &elements).unwrap();
-            for group in [Group::Translation2, Group::Se2] {
+            for group in [Algebra::Abelian(2), Algebra::Se2, Algebra::Se3] {
                 let dim = group.dim();
                 let quads = synthetic(&mesh, dim, 5 + elements[0] as u64);
                 let banded = ShapeTranscription::new(group, &mesh, &quads, 1e-7).unwrap();
