@@ -30,6 +30,14 @@ fn quads_nd(b: &Bundle, mesh: &impl Basis, reference: usize) -> Vec<ShapeQuadPoi
     embedded::quads_embedded(b, mesh, P, reference)
 }
 
+/// CPU time of the calling thread (s): less inflated than wall time on a loaded machine.
+fn cpu_seconds() -> f64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: a valid timespec to fill.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
 /// Times `reps` calls of `models` and of `step` (µs per call, median of 5 rounds) at the point
 /// two Gauss–Newton steps from w = 0.
 fn time(
@@ -46,22 +54,30 @@ fn time(
         apply(&mut w, &delta);
     }
     let m = models(&w);
-    let (mut tm, mut ts) = (Vec::new(), Vec::new());
+    let (mut tm, mut ts, mut cm, mut cs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut check = 0.0;
     for _ in 0..5 {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu_seconds());
         for _ in 0..reps {
             check += models(&w).e[0];
         }
         tm.push(t.elapsed().as_secs_f64() * 1e6 / reps as f64);
-        let t = Instant::now();
+        cm.push((cpu_seconds() - c) * 1e6 / reps as f64);
+        let (t, c) = (Instant::now(), cpu_seconds());
         for _ in 0..reps {
             check += step(&m)[0];
         }
         ts.push(t.elapsed().as_secs_f64() * 1e6 / reps as f64);
+        cs.push((cpu_seconds() - c) * 1e6 / reps as f64);
     }
     let n = m.e.len();
-    println!("{label:<24} {n:>5} unknowns: models {:8.1} µs, step {:8.1} µs  (checksum {check:.3e})", median(tm), median(ts));
+    println!(
+        "{label:<24} {n:>5} unknowns: models {:8.1} µs, step {:8.1} µs; thread CPU time models {:8.1} µs, step {:8.1} µs  (checksum {check:.3e})",
+        median(tm),
+        median(ts),
+        median(cm),
+        median(cs)
+    );
 }
 
 fn run(b: &Bundle, case: &str, m: usize, reps: usize) {

@@ -313,7 +313,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// The sizes of a step's factorization.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FactorStatistics {
     /// Unknowns n.
     pub unknowns: usize,
@@ -321,6 +321,8 @@ pub struct FactorStatistics {
     pub pattern_nnz: usize,
     /// Stored entries of the Cholesky factor L (the envelope, or the supernodes' dense blocks).
     pub factor_nnz: usize,
+    /// Estimated multiply–adds of one numeric factorization.
+    pub flops: f64,
     /// Whether the envelope factorization is used (else the supernodal one).
     pub envelope: bool,
 }
@@ -328,7 +330,11 @@ pub struct FactorStatistics {
 impl std::fmt::Display for FactorStatistics {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let kind = if self.envelope { "envelope" } else { "supernodal" };
-        write!(f, "{} unknowns, {} stored entries, {kind} factor with {} entries", self.unknowns, self.pattern_nnz, self.factor_nnz)
+        write!(
+            f,
+            "{} unknowns, {} stored entries, {kind} factor with {} entries ({:.2e} multiply–adds)",
+            self.unknowns, self.pattern_nnz, self.factor_nnz, self.flops
+        )
     }
 }
 
@@ -381,11 +387,11 @@ impl StepSolver {
 
     /// The sizes of the factorization (for benchmarks and reports).
     pub fn statistics(&self) -> FactorStatistics {
-        let factor_nnz = match &self.factorization {
-            Factorization::Envelope(env) => env.len(),
-            Factorization::Supernodal(sym) => sym.len_val(),
+        let (factor_nnz, flops) = match &self.factorization {
+            Factorization::Envelope(env) => (env.len(), env.flops()),
+            Factorization::Supernodal(sym) => (sym.len_val(), supernodal_flops(sym)),
         };
-        FactorStatistics { unknowns: self.pattern.n, pattern_nnz: self.pattern.nnz(), factor_nnz, envelope: self.uses_envelope() }
+        FactorStatistics { unknowns: self.pattern.n, pattern_nnz: self.pattern.nnz(), factor_nnz, flops, envelope: self.uses_envelope() }
     }
 
     /// Solve the step for C = ½δᵀDδ + eᵀδ and J = ½δᵀAδ + bᵀδ (D, A as values over the pattern).

@@ -149,6 +149,14 @@ fn banded_kkt(cliques: usize, width: usize, periodic: bool, raw: &[f64]) -> std:
         if k < wrap { n - wrap + k } else { k - wrap }
     };
     let members: Vec<Vec<usize>> = (0..cliques).map(|c| (0..width).map(|k| id(c * shift + k)).collect()).collect();
+    clique_kkt(n, &members, raw, Some(true))
+}
+
+/// The KKT residuals of the step for D = Σ_c v_c v_cᵀ, e = Σ_c γ_c v_c, A = Σ_c (W_c W_cᵀ + I/10)
+/// over the cliques `members` of n unknowns (see [`banded_kkt`]); `envelope`: the factorization
+/// the solver must choose, if given.
+fn clique_kkt(n: usize, members: &[Vec<usize>], raw: &[f64], envelope: Option<bool>) -> std::result::Result<(), TestCaseError> {
+    let cliques = members.len();
     let opt: Vec<Vec<Option<usize>>> = members.iter().map(|m| m.iter().map(|&i| Some(i)).collect()).collect();
     let pattern = SymmetricPattern::from_cliques(n, opt.iter().map(|c| c.as_slice()));
     let mut it = raw.iter().cycle();
@@ -157,8 +165,8 @@ fn banded_kkt(cliques: usize, width: usize, periodic: bool, raw: &[f64]) -> std:
     let mut v = nalgebra::DMatrix::zeros(n, cliques);
     let mut e = vec![0.0; n];
     for (c, m) in members.iter().enumerate() {
-        let vc: Vec<f64> = (0..width).map(|_| next()).collect();
-        let wc: Vec<f64> = (0..width).map(|_| next()).collect();
+        let vc: Vec<f64> = (0..m.len()).map(|_| next()).collect();
+        let wc: Vec<f64> = (0..m.len()).map(|_| next()).collect();
         let gamma = next();
         for (x, &i) in m.iter().enumerate() {
             v[(i, c)] = vc[x];
@@ -174,7 +182,9 @@ fn banded_kkt(cliques: usize, width: usize, periodic: bool, raw: &[f64]) -> std:
     }
     let b: Vec<f64> = (0..n).map(|_| next()).collect();
     let solver = StepSolver::new(pattern.clone(), 1e-7).unwrap();
-    prop_assert!(solver.uses_envelope());
+    if let Some(env) = envelope {
+        prop_assert_eq!(solver.uses_envelope(), env);
+    }
     let step = solver.solve(&d, &e, &a, &b).unwrap();
     let dd = pattern.mul(&d, &step.delta);
     let stat = dd.iter().zip(&e).map(|(x, y)| (x + y).abs()).fold(0.0, f64::max);
@@ -196,5 +206,33 @@ proptest! {
     #[test]
     fn banded_step_satisfies_kkt(cliques in 3usize..12, width in 4usize..10, periodic in any::<bool>(), raw in proptest::collection::vec(-1.0f64..1.0, 64..256)) {
         banded_kkt(cliques, width, periodic, &raw)?;
+    }
+}
+
+/// The cliques of a periodic p × q mesh of square elements (a torus, as the 2-D transcription's
+/// T² mesh), each node carrying `per_node` unknowns (scalar dofs × dim G = 6): one clique of the
+/// four corner nodes' unknowns per element.
+fn torus_cliques(p: usize, q: usize, per_node: usize) -> (usize, Vec<Vec<usize>>) {
+    let node = |i: usize, j: usize| (i % p) * q + j % q;
+    let members = (0..p)
+        .flat_map(|i| (0..q).map(move |j| (i, j)))
+        .map(|(i, j)| {
+            [node(i, j), node(i + 1, j), node(i, j + 1), node(i + 1, j + 1)].iter().flat_map(|&k| (0..per_node).map(move |u| k * per_node + u)).collect()
+        })
+        .collect();
+    (p * q * per_node, members)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// The KKT residuals of the step on the pattern of a periodic 2-D mesh with dim G = 6 blocks
+    /// (9 scalar dofs per node as the tensor quintic Hermite basis has, 54 unknowns), where the
+    /// supernodal factorization (AMD order) is chosen over the envelope (from 7 × 7 elements on;
+    /// at 5 × 5 the envelope still needs fewer operations).
+    #[test]
+    fn torus_step_with_six_dimensional_blocks_satisfies_kkt(p in 7usize..9, q in 7usize..9, raw in proptest::collection::vec(-1.0f64..1.0, 64..256)) {
+        let (n, members) = torus_cliques(p, q, 54);
+        clique_kkt(n, &members, &raw, Some(false))?;
     }
 }

@@ -345,6 +345,12 @@ impl<'q> ShapeTranscription<'q> {
                 let (u, v) = (entry.0 / l, entry.0 % l);
                 entry.0 = (u / dim) * local * 2 * gg + (v / dim) * 2 * gg + (u % dim) * dim + v % dim;
             }
+            // Each element's entries in the order of the pattern's values (stable: repeated
+            // positions keep their order), so that the scatter runs along the global columns
+            // rather than jumping across the 2 × 6.7 MB of values at 8 × 8.
+            for w in hessian_start.windows(2) {
+                hessian_scatter[w[0]..w[1]].sort_by_key(|&(_, pos)| pos);
+            }
         }
         let points = if se3 { Vec::new() } else { quads.iter().map(|q| Point::new(q, shape_dim, dim)).collect() };
         let points6 = if se3 { quads.iter().map(|q| Point::new(q, shape_dim, dim)).collect() } else { Vec::new() };
@@ -595,6 +601,25 @@ impl<'q> ShapeTranscription<'q> {
     /// Z[(α, q), (j, f, k, m)] with Z = Σ_β N^f_αβ[k][m] φ_β^q[j] (f: C or J), taken in row blocks
     /// of i against the columns j ≥ the block's first (the upper block triangle), by faer's matmul.
     fn models_se3<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.models_se3_avx2::<D, L>(w, o0) };
+        }
+        self.models_se3_body::<D, L>(w, o0)
+    }
+
+    /// [`Self::models_se3`] compiled for AVX2 (the per-point loops vectorize 4 wide; Rust does not
+    /// contract floating-point operations, so the results are the same bit for bit).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn models_se3_avx2<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
+        self.models_se3_body::<D, L>(w, o0)
+    }
+
+    /// [`Self::models_se3`]'s body, inlined into each instruction-set variant.
+    #[inline(always)]
+    fn models_se3_body<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
         const G: usize = 6;
         const GG: usize = G * G;
         let l = L * G;
@@ -703,19 +728,10 @@ impl<'q> ShapeTranscription<'q> {
                 for alpha in 0..=D {
                     let row = alpha * nq + ql;
                     let zr = &mut z[row * ncol..(row + 1) * ncol];
-                    for j in 0..L {
-                        let dst = &mut zr[j * 2 * GG..(j + 1) * 2 * GG];
+                    for (j, dst) in zr.chunks_exact_mut(2 * GG).enumerate() {
                         let fj: [f64; 3] = std::array::from_fn(|beta| if beta <= D { f[beta * L + j] } else { 0.0 });
-                        for (fi, nf) in n.iter().enumerate() {
-                            let d = &mut dst[fi * GG..(fi + 1) * GG];
-                            let na = &nf[alpha];
-                            for km in 0..GG {
-                                let mut x = fj[0] * na[0][km];
-                                for beta in 1..=D {
-                                    x += fj[beta] * na[beta][km];
-                                }
-                                d[km] = x;
-                            }
+                        for (nf, d) in n.iter().zip(dst.chunks_exact_mut(GG)) {
+                            combine::<D>(d.try_into().expect("a 6 × 6 block"), &nf[alpha], &fj);
                         }
                     }
                     for i in 0..L {
@@ -854,6 +870,25 @@ fn row_update<const G: usize>(hc: &mut [f64], hj: &mut [f64], bu: &[f64; G], kb:
         hc[v] += sc;
         hj[v] += sj;
     }
+}
+
+/// d = Σ_{β ≤ D} f[β] n[β] over 6 × 6 blocks (a function of its own, so that its arguments do
+/// not alias and the loop vectorizes).
+#[inline(always)]
+fn combine<const D: usize>(d: &mut [f64; 36], n: &[[f64; 36]; 3], f: &[f64; 3]) {
+    let (n0, n1, n2) = (&n[0], &n[1], &n[2]);
+    let (f0, f1, f2) = (f[0], f[1], f[2]);
+    let mut out = [0.0; 36];
+    if D == 1 {
+        for ((o, a), b) in out.iter_mut().zip(n0).zip(n1) {
+            *o = f0 * a + f1 * b;
+        }
+    } else {
+        for (((o, a), b), c) in out.iter_mut().zip(n0).zip(n1).zip(n2) {
+            *o = f0 * a + f1 * b + f2 * c;
+        }
+    }
+    *d = out;
 }
 
 /// A B of 6 × 6 matrices (rows first).
