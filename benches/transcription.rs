@@ -3,8 +3,18 @@
 //! Gauss–Newton linearization point two steps from the initial map: `models` and `step` per call.
 //! Cases: `nd1` (ShapeTranscription at d = 1; the 1-D Transcription it replaced, measured before
 //! its removal, took 398 k, 1.59 M and 6.35 M instructions per `models` call at m = 8, 32, 128) and `nd2` (ShapeTranscription at d = 2: the problem on S × [0, 1], m × 4 elements, the second factor
-//! trivial). Without arguments every case at m = 8, 32, 128 (d = 2: m = 8, 32); with
-//! `-- CASE M REPS` one case and mesh, REPS calls of each (for `valgrind --tool=callgrind`).
+//! trivial), and `se3` (ShapeTranscription with SE(3) on T² = m × m periodic elements, the
+//! synthetic spatial geometry of tests/common/embedded.rs, a winding about body z along the first
+//! circle: issue 10's size, 3,450 unknowns at m = 8). Without arguments every case at m = 8, 32,
+//! 128 (d = 2: m = 8, 32; se3: m = 8, 16); with `-- CASE M REPS` one case and mesh, REPS calls of
+//! each (for `valgrind --tool=callgrind`). Wall and thread CPU time are printed.
+//!
+//! se3 figures (2 cores shared, load average 7–10 while measured, so wall times are ~2× and CPU
+//! times somewhat inflated): m = 8: 3,450 unknowns, 838,635 stored entries, supernodal factor
+//! 3.08 M entries, 9.5e8 multiply–adds; CPU time per call models 50–57 ms, step 92–140 ms; setup
+//! (pattern, order, symbolic analysis) 280–370 ms wall. m = 16: 13,818 unknowns, 3.36 M stored
+//! entries, factor 18.1 M entries, 1.0e10 multiply–adds; models 237 ms, step 1,142 ms CPU; setup
+//! 861 ms wall (load 4–7).
 use geoflat::bundle::{Bundle, ShapeDomain};
 use geoflat::fem::{Basis, Mesh, ShapeSpace, TensorMesh};
 use geoflat::map::build_bundle;

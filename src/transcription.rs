@@ -70,6 +70,8 @@ impl From<&Group> for Algebra {
             Group::Translation1 { .. } => Algebra::Abelian(1),
             Group::Translation2 => Algebra::Abelian(2),
             Group::Se2 => Algebra::Se2,
+            Group::Translation3 => Algebra::Abelian(3),
+            Group::Se3 => Algebra::Se3,
         }
     }
 }

@@ -260,13 +260,6 @@ impl<'q> ShapeTranscription<'q> {
         let dim = algebra.dim();
         let se3 = algebra == Algebra::Se3;
         let shape_dim = basis.shape_dim();
-        if dim > super::MAX_DIM {
-            return Err(Error::Unsupported(format!(
-                "the transcription's kernels handle Lie algebras of dimension up to {}; {} has {dim}",
-                super::MAX_DIM,
-                group.name()
-            )));
-        }
         if quads.iter().any(|q| q.s.len() != shape_dim || q.locked_inertia.nrows() != dim || q.element >= basis.elements()) {
             return Err(Error::Numerical(format!("quadrature points that do not match a {shape_dim}-dimensional mesh and dim G = {dim}")));
         }
