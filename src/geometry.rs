@@ -198,10 +198,17 @@ impl Bundle {
                 span.set_column(base + j + 1, &v);
             }
         }
-        // Metric-orthonormal basis of Delta with rank detection.
+        // Metric-orthonormal basis of Delta with rank detection. Columns whose metric norm is below
+        // 1e-12 of the largest cannot lift an eigenvalue over RANK_TOL (their squares are 1e-24) and
+        // are dropped first: left in, their cascades of tiny entries (1e-60 … 1e-130) can make the
+        // symmetric eigensolver return NaN.
+        let norms: Vec<f64> = (0..span.ncols()).map(|c| span.column(c).dot(&(&mm * span.column(c))).max(0.0).sqrt()).collect();
+        let largest = norms.iter().copied().fold(0.0, f64::max);
+        let kept: Vec<usize> = (0..span.ncols()).filter(|&c| norms[c] > 1e-12 * largest).collect();
+        let span = span.select_columns(&kept);
         let gram = span.transpose() * &mm * &span;
         let eig = gram.symmetric_eigen();
-        let lmax = eig.eigenvalues.max().max(1e-300);
+        let lmax = eig.eigenvalues.iter().copied().filter(|x| x.is_finite()).fold(1e-300, f64::max);
         let mut basis = Vec::new();
         for (i, lam) in eig.eigenvalues.iter().enumerate() {
             if *lam > RANK_TOL * lmax {

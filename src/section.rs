@@ -214,17 +214,69 @@ pub const MAX_SINGULAR_POINTS: usize = 256;
 /// Where an orthogonal section's lift is singular (d > 1), on the regularity's sample grid.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SingularSet {
-    /// Fraction of the grid's points in it.
+    /// Its estimated fraction of S: grid points below [`SINGULAR_REGULARITY`] as their cells, folds
+    /// between grid points as the thin strips where the regularity is below it.
     pub fraction: f64,
     /// Grid points sampled.
     pub samples: usize,
-    /// Its grid points (shape joints' values, in the order of the shape coordinates; at most
-    /// [`MAX_SINGULAR_POINTS`], evenly thinned).
+    /// Its grid points and the folds found between grid points (shape joints' values, in the
+    /// order of the shape coordinates; at most [`MAX_SINGULAR_POINTS`], evenly thinned).
     pub points: Vec<ShapePoint>,
     /// Smallest regularity on the rest of S.
     pub min_regularity_elsewhere: f64,
     /// Median regularity on the rest of S.
     pub median_regularity_elsewhere: f64,
+}
+
+/// The regularity sampled over S: per grid point (σ_min, det) of the static Jacobian (None where
+/// undefined), and the folds found between neighbours (the pair, the regularity at the fold, where,
+/// and the share of the segment between the pair where the regularity is below
+/// [`SINGULAR_REGULARITY`]).
+struct RegularityGrid {
+    grid: Vec<Vec<f64>>,
+    vals: Vec<Option<(f64, f64)>>,
+    folds: Vec<(usize, usize, f64, Vec<f64>, f64)>,
+}
+
+impl RegularityGrid {
+    /// The minimum regularity and where (a fold's, when there is one).
+    fn minimum(&self, d: usize) -> (f64, Vec<f64>) {
+        if let Some((_, _, v, at, _)) = self.folds.iter().min_by(|a, b| a.2.total_cmp(&b.2)) {
+            return (*v, at.clone());
+        }
+        let mut min = (f64::INFINITY, vec![0.0; d]);
+        for (s, v) in self.grid.iter().zip(&self.vals) {
+            if let Some((smin, _)) = v
+                && *smin < min.0
+            {
+                min = (*smin, s.clone());
+            }
+        }
+        if min.0.is_finite() { min } else { (0.0, vec![0.0; d]) }
+    }
+
+    /// The grid points where the lift is singular (regularity below [`SINGULAR_REGULARITY`] or
+    /// undefined) and the folds between grid points. Its fraction of S counts each such point as
+    /// its grid cell, each fold as the share of its segment below the threshold (a fold curve
+    /// between grid points is a thin strip, not the two cells beside it).
+    fn singular_set(&self) -> SingularSet {
+        let (grid, vals) = (&self.grid, &self.vals);
+        let singular: Vec<bool> = vals.iter().map(|v| v.is_none_or(|(smin, _)| smin < SINGULAR_REGULARITY)).collect();
+        let mut rest: Vec<f64> = vals.iter().zip(&singular).filter(|(_, s)| !**s).filter_map(|(v, _)| v.map(|x| x.0)).collect();
+        rest.sort_by(f64::total_cmp);
+        let mut inside: Vec<Vec<f64>> = (0..grid.len()).filter(|&k| singular[k]).map(|k| grid[k].clone()).collect();
+        let strips: f64 = self.folds.iter().filter(|f| !singular[f.0] && !singular[f.1]).map(|f| f.4).sum();
+        let fraction = ((inside.len() as f64 + strips) / grid.len().max(1) as f64).min(1.0);
+        inside.extend(self.folds.iter().map(|f| f.3.clone()));
+        let stride = inside.len().div_ceil(MAX_SINGULAR_POINTS).max(1);
+        SingularSet {
+            fraction,
+            samples: grid.len(),
+            points: inside.into_iter().step_by(stride).map(ShapePoint).collect(),
+            min_regularity_elsewhere: rest.first().copied().unwrap_or(0.0),
+            median_regularity_elsewhere: rest.get(rest.len() / 2).copied().unwrap_or(0.0),
+        }
+    }
 }
 
 /// What the solve found, for one candidate or the chosen one.
@@ -503,7 +555,7 @@ impl CandidateResult {
 /// The verdict word from the scale-free residual and, where it matters, the regularity.
 /// `singular`: the singular set's fraction of S, where measured (d > 1).
 fn verdict_kind(cr: f64, regularity: Option<f64>, singular: Option<f64>) -> Option<VerdictKind> {
-    if cr > APPROX_C || !cr.is_finite() {
+    if cr > APPROX_C || !cr.is_finite() || cr < 0.0 {
         return Some(VerdictKind::None);
     }
     let regular = regularity? >= MIN_REGULARITY;
@@ -822,7 +874,10 @@ impl<'a> Solver<'a> {
             return Err(Error::Model("no reference link to try".into()));
         };
         let name = |l: usize| self.bundle.model.links[l].name.clone();
-        // One candidate per homotopy class, in link order.
+        // One candidate per homotopy class, in link order. In SE(3) the section's exponential chart
+        // is local (rotations below π), so links whose relative rotation does not wind still start
+        // from different initial maps: each link is its own candidate.
+        let prune = self.bundle.group.is_planar();
         let mut plan: Vec<(usize, Vec<Winding>)> = Vec::new();
         let mut classes: Vec<(Vec<i32>, usize, Winding)> = Vec::new();
         for link in links {
@@ -834,7 +889,7 @@ impl<'a> Solver<'a> {
             };
             for k in windings {
                 let class: Vec<i32> = rel.iter().zip(&k.0).map(|(r, k)| r - k).collect();
-                if let Some((_, l0, k0)) = classes.iter().find(|c| c.0 == class) {
+                if let Some((_, l0, k0)) = classes.iter().find(|c| prune && c.0 == class) {
                     progress(Progress::Skipped { reference: name(link), winding: k, same_as: name(*l0), same_as_winding: k0.clone() });
                 } else {
                     classes.push((class, link, k.clone()));
@@ -1373,13 +1428,16 @@ impl<'a> Solver<'a> {
     /// σ_min and det of the normalized static Jacobian ∂e/∂s at s (see [`Self::regularity`]).
     ///
     /// Where the consistent accelerations v (the null space of the d momenta c_i(s), dimension
-    /// k = dim G − d) are one direction, e_i = ĉ_i · v* for that v*. Where they are several (SE(3)
-    /// over a 2-D S: k = 4), the lift may realize any of them, so the regularity at s is the best
-    /// over them: max over unit v in the null space of σ_min[∂_s (ĉ_i · v)] (the Jacobian is linear
-    /// in v; the maximum is searched over directions of the null space, then refined).
-    fn static_jacobian(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], s: &[f64]) -> Option<(f64, f64)> {
+    /// k = dim G − d) are one direction, e_i = ĉ_i · v* for that v*. Where they are several: SE(3)
+    /// over a 2-D S (k = 4) takes the rest acceleration, a pure translation (see below); otherwise
+    /// the best over them, max over unit v in the null space of σ_min[∂_s (ĉ_i · v)] (the Jacobian
+    /// is linear in v; searched over directions of the null space, then refined).
+    ///
+    /// `fixed`: the projector columns that give the unactuated fields (one choice for a whole
+    /// grid keeps their orientation, and so det's sign, continuous); None: chosen at s.
+    fn static_jacobian(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], s: &[f64], fixed: Option<&[usize]>) -> Option<(f64, f64)> {
         let d = s.len();
-        let (c, cols) = self.unactuated_momenta(mesh, reference, winding, w, s, None);
+        let (c, cols) = self.unactuated_momenta(mesh, reference, winding, w, s, fixed);
         if d >= c.ncols() {
             return None;
         }
@@ -1455,7 +1513,25 @@ impl<'a> Solver<'a> {
             let jac = jacobian(&(vstar / nv));
             return Some((score(&jac), jac.determinant()));
         }
-        // Several: the best unit v = Σ a_k n_k over a fixed set of directions, then a shrinking
+        // Several (SE(3)): at rest the flat output's acceleration is a pure translation (gravity
+        // absorbed as a proper acceleration, no angular acceleration), so v* = (v_t, 0) with v_t
+        // in the null space of the momenta's translation block; for d = 2 the cross product of its
+        // two rows (on T² the lift must be singular somewhere: s ↦ v_t(s) maps T² to S²).
+        if self.bundle.group == Group::Se3 && d == 2 {
+            let (a, b) = (cn.fixed_view::<1, 3>(0, 0).transpose(), cn.fixed_view::<1, 3>(1, 0).transpose());
+            let vt = a.cross(&b);
+            let nv = vt.norm();
+            if nv < 1e-9 {
+                return None;
+            }
+            let mut v = nalgebra::DVector::zeros(g);
+            v.rows_mut(0, 3).copy_from(&(vt / nv));
+            // det's sign follows the orientation of the unactuated fields: comparable between
+            // neighbours only with the grid's fixed columns (NaN otherwise: σ_min alone then).
+            let jac = jacobian(&v);
+            return Some((score(&jac), if fixed.is_some() { jac.determinant() } else { f64::NAN }));
+        }
+        // Otherwise the best unit v = Σ a_k n_k over a fixed set of directions, then a shrinking
         // local search.
         let k = null.len();
         let at = |a: &[f64]| -> f64 {
@@ -1502,18 +1578,70 @@ impl<'a> Solver<'a> {
         if self.bundle.shape_dim() == 1 && self.bundle.group.is_planar() {
             return (self.regularity(mesh, reference, winding, w), None);
         }
-        let (grid, vals) = self.regularity_grid(mesh, reference, winding, w);
-        (Self::grid_minimum(&self.bundle.space, &grid, &vals), Some(self.singular_set(&grid, &vals)))
+        let g = self.regularity_grid(mesh, reference, winding, w);
+        (g.minimum(self.bundle.shape_dim()), Some(g.singular_set()))
     }
 
-    /// The regularity's samples on the grid of [`Self::sample_grid`]: (σ_min, det) of the static
-    /// Jacobian per point (None where it is undefined).
-    #[allow(clippy::type_complexity)]
-    fn regularity_grid(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (Vec<Vec<f64>>, Vec<Option<(f64, f64)>>) {
+    /// The regularity's samples on the grid of [`Self::sample_grid`] (see [`RegularityGrid`]).
+    fn regularity_grid(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> RegularityGrid {
         let grid = self.sample_grid(mesh.factors()[0].elements);
         let threads = self.options.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-        let vals = parallel_map(&grid, threads, &mut |_| {}, |s, _| self.static_jacobian(mesh, reference, winding, w, s));
-        (grid, vals)
+        // One choice of the unactuated fields' projector columns for the whole grid (SE(3): see
+        // [`Self::static_jacobian`]), where it spans them everywhere; else per point.
+        let spatial = self.bundle.group == Group::Se3;
+        let fixed = spatial.then(|| grid.first().map(|s0| self.unactuated_momenta(mesh, reference, winding, w, s0, None).1)).flatten();
+        let at = |s: &[f64]| {
+            fixed
+                .as_deref()
+                .and_then(|f| self.static_jacobian(mesh, reference, winding, w, s, Some(f)))
+                .or_else(|| self.static_jacobian(mesh, reference, winding, w, s, None))
+        };
+        let vals = parallel_map(&grid, threads, &mut |_| {}, |s, _| at(s));
+        // Folds: det ∂e/∂s changes sign between neighbours. Planar: every sign change. SE(3): the
+        // fixed columns' orientation can also flip between neighbours (σ_min stays large across),
+        // so a sign change is a fold only where σ_min along the segment between them (a ternary
+        // search, σ_min being V-shaped at a fold) falls below SINGULAR_REGULARITY.
+        let lengths: Vec<f64> = self.bundle.space.factors().iter().map(|f| Mesh::new(*f, 1).length()).collect();
+        let mut folds = Vec::new();
+        for (a, b) in Self::grid_neighbours(&self.bundle.space, grid.len()) {
+            let (Some((_, da)), Some((_, db))) = (vals[a], vals[b]) else { continue };
+            if !(da * db < 0.0) {
+                continue;
+            }
+            if !spatial {
+                folds.push((a, b, 0.0, grid[a].clone(), 1.0));
+                continue;
+            }
+            // The segment from a to b (across the wrap of a circle when b is behind).
+            let (sa, mut sb) = (grid[a].clone(), grid[b].clone());
+            for r in 0..sa.len() {
+                if sb[r] < sa[r] - 0.5 * lengths[r] {
+                    sb[r] += lengths[r];
+                }
+            }
+            let point = |t: f64| -> Vec<f64> { sa.iter().zip(&sb).map(|(x, y)| x + t * (y - x)).collect() };
+            let value = |t: f64| at(&point(t)).map_or(0.0, |v| v.0);
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..12 {
+                let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+                if value(m1) <= value(m2) {
+                    hi = m2;
+                } else {
+                    lo = m1;
+                }
+            }
+            let t = 0.5 * (lo + hi);
+            let v = value(t);
+            if v < SINGULAR_REGULARITY {
+                // The part of the segment where σ_min < SINGULAR_REGULARITY, from the slopes of the
+                // V between the fold and the two grid points.
+                let (va, vb) = (vals[a].map_or(0.0, |x| x.0), vals[b].map_or(0.0, |x| x.0));
+                let side = |value_end: f64, span: f64| if value_end > v { (SINGULAR_REGULARITY - v) * span / (value_end - v) } else { span };
+                let width = (side(va, t) + side(vb, 1.0 - t)).clamp(0.0, 1.0);
+                folds.push((a, b, v, point(t), width));
+            }
+        }
+        RegularityGrid { grid, vals, folds }
     }
 
     /// Grid neighbours (k, next along r) of a grid with `n` points per coordinate, wrapping on circles.
@@ -1536,57 +1664,9 @@ impl<'a> Solver<'a> {
         out
     }
 
-    /// The minimum regularity and where; 0 at a sign change of det ∂e/∂s between neighbours (only
-    /// meaningful where the consistent accelerations are one direction, see [`Self::static_jacobian`]).
-    fn grid_minimum(space: &ShapeSpace, grid: &[Vec<f64>], vals: &[Option<(f64, f64)>]) -> (f64, Vec<f64>) {
-        let d = space.dim();
-        for (a, b) in Self::grid_neighbours(space, grid.len()) {
-            if let (Some((_, da)), Some((_, db))) = (vals[a], vals[b])
-                && da * db < 0.0
-            {
-                return (0.0, grid[a].clone());
-            }
-        }
-        let mut min = (f64::INFINITY, vec![0.0; d]);
-        for (s, v) in grid.iter().zip(vals) {
-            if let Some((smin, _)) = v
-                && *smin < min.0
-            {
-                min = (*smin, s.clone());
-            }
-        }
-        if min.0.is_finite() { min } else { (0.0, vec![0.0; d]) }
-    }
-
-    /// The grid points where the lift is singular: regularity below [`SINGULAR_REGULARITY`] or
-    /// undefined, or on either side of a sign change of det ∂e/∂s.
-    fn singular_set(&self, grid: &[Vec<f64>], vals: &[Option<(f64, f64)>]) -> SingularSet {
-        let mut singular: Vec<bool> = vals.iter().map(|v| v.is_none_or(|(smin, _)| smin < SINGULAR_REGULARITY)).collect();
-        for (a, b) in Self::grid_neighbours(&self.bundle.space, grid.len()) {
-            if let (Some((_, da)), Some((_, db))) = (vals[a], vals[b])
-                && da * db < 0.0
-            {
-                singular[a] = true;
-                singular[b] = true;
-            }
-        }
-        let mut rest: Vec<f64> = vals.iter().zip(&singular).filter(|(_, s)| !**s).filter_map(|(v, _)| v.map(|x| x.0)).collect();
-        rest.sort_by(f64::total_cmp);
-        let inside: Vec<usize> = (0..grid.len()).filter(|&k| singular[k]).collect();
-        let stride = inside.len().div_ceil(MAX_SINGULAR_POINTS).max(1);
-        SingularSet {
-            fraction: inside.len() as f64 / grid.len().max(1) as f64,
-            samples: grid.len(),
-            points: inside.iter().step_by(stride).map(|&k| ShapePoint(grid[k].clone())).collect(),
-            min_regularity_elsewhere: rest.first().copied().unwrap_or(0.0),
-            median_regularity_elsewhere: rest.get(rest.len() / 2).copied().unwrap_or(0.0),
-        }
-    }
-
     /// [`Self::regularity`] for d > 1, on the grid of [`Self::sample_grid`].
     fn regularity_nd(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (f64, Vec<f64>) {
-        let (grid, vals) = self.regularity_grid(mesh, reference, winding, w);
-        Self::grid_minimum(&self.bundle.space, &grid, &vals)
+        self.regularity_grid(mesh, reference, winding, w).minimum(self.bundle.shape_dim())
     }
 
     /// The gauge h (y = g φ⁻¹ h): pinned by the user, or the default of pitfall 9 made intrinsic:
