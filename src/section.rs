@@ -10,7 +10,7 @@
 use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
 use crate::fem::{Basis, Mesh, QuadraturePoint, ShapeSpace, TensorMesh};
-use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_column, ukernel_columns};
+use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_columns};
 use crate::lie::{Group, Motion, Planar};
 use crate::problem::{Cost, Gauge, SolverOptions};
 use crate::real::Real;
@@ -461,6 +461,15 @@ pub fn transition_on_line<T: Real>(group: &Group, mesh: &Mesh, w: &[f64], windin
     wound(group, &z, winding, &[s])
 }
 
+/// [`transition`] on a tensor mesh, through [`transition_on_line`] when it has one factor (the
+/// same values without the tensor product's allocations).
+fn transition_at<T: Real>(group: &Group, mesh: &TensorMesh, w: &[f64], winding: &Winding, s: &[T]) -> Motion<T> {
+    match mesh.factors() {
+        [line] => transition_on_line(group, line, w, winding, s[0]),
+        _ => transition(group, mesh, w, winding, s),
+    }
+}
+
 /// φ0(s) exp(ζ) with φ0(s) = exp(Σ_i k_i s_i e_ω).
 fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Motion<T> {
     let e = group.exp(z);
@@ -472,6 +481,16 @@ fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Motion<
         angle += *x * T::c(*k as f64);
     }
     Motion::of_planar(&Planar { angle, t: [T::zero(), T::zero()] }).compose(&e)
+}
+
+/// How far [`Solver::solve_candidate`] re-linearizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Accuracy {
+    /// To convergence: the answer.
+    Converged,
+    /// To well below the distance from the fine answer's restriction: a coarse answer of the
+    /// error estimate, which only its difference to the fine answer enters.
+    Estimate,
 }
 
 /// One solved candidate (reference link, winding of the initial map).
@@ -532,6 +551,20 @@ pub struct Solver<'a> {
 struct Points {
     quads: Vec<ShapeQuadPoint>,
     geo: Vec<ShapeGeometry>,
+    /// Per point, every link's world rotation at q0(s) (computed once, for the gauges).
+    link_rotations: std::sync::OnceLock<Vec<Vec<nalgebra::Matrix3<f64>>>>,
+}
+
+impl Points {
+    fn new(quads: Vec<ShapeQuadPoint>, geo: Vec<ShapeGeometry>) -> Points {
+        Points { quads, geo, link_rotations: std::sync::OnceLock::new() }
+    }
+
+    /// Per point, the world rotation of each link of `bundle` at q0(s) (the geometry's
+    /// configuration).
+    fn link_rotations(&self, bundle: &Bundle) -> &[Vec<nalgebra::Matrix3<f64>>] {
+        self.link_rotations.get_or_init(|| self.geo.iter().map(|g| bundle.model.kinematics(&g.q).rot).collect())
+    }
 }
 
 /// Points of a regular grid over S, `n` per factor (coordinate 0 fastest), at
@@ -683,7 +716,7 @@ impl<'a> Solver<'a> {
     /// The transcription's points from the geometry at each quadrature point.
     fn with_quads(&self, mesh: &TensorMesh, nodes: &[QuadraturePoint], geo: Vec<ShapeGeometry>, reference: usize) -> Result<Points> {
         let quads = nodes.iter().zip(&geo).map(|(q, g)| self.quad_point(mesh, q, reference, g)).collect::<Result<Vec<_>>>()?;
-        Ok(Points { quads, geo })
+        Ok(Points::new(quads, geo))
     }
 
     /// A quadrature point with its geometry in `reference`'s trivialization.
@@ -883,7 +916,7 @@ impl<'a> Solver<'a> {
         let jobs: Vec<(usize, usize, Winding)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, k.clone()))).collect();
         let solved = parallel_map(&jobs, threads, progress, |(i, link, winding), report| {
             let mut t = Timings::default();
-            let r = self.solve_candidate(&transcriptions[*i], *link, winding, None, &mut t, report);
+            let r = self.solve_candidate(&transcriptions[*i], *link, winding, None, Accuracy::Converged, &mut t, report);
             if let Ok(r) = &r {
                 report(Progress::Candidate {
                     reference: name(*link),
@@ -989,28 +1022,30 @@ impl<'a> Solver<'a> {
     ///
     /// Where the fine mesh subdivides this one, its quadrature points serve as a composite rule
     /// (the fine elements' Gauss points inside each coarse element: at least as exact as the
-    /// coarse element's own rule, with no new geometry), and the re-linearization starts from the
-    /// fine answer's nodal values at the shared nodes (its restriction), which is within the
-    /// discretization error of the coarse answer, so few steps remain. Otherwise the coarse mesh
-    /// gets its own quadrature points and starts from the initial map.
+    /// coarse element's own rule, with no new geometry; the gauge's sums run over the same points),
+    /// and the re-linearization starts from the fine answer's nodal values at the shared nodes (its
+    /// restriction), which is within the discretization error of the coarse answer, so few steps
+    /// remain. Otherwise the coarse mesh gets its own quadrature points and starts from the initial
+    /// map.
     fn coarse_answer(&self, elements: usize, reference: usize, fine: &Answer, fine_points: &Points) -> Result<(TensorMesh, Vec<f64>, Motion<f64>)> {
         let mesh = SectionMesh::new(&self.bundle.space, elements).tensor();
         let fine_m = fine.mesh.factors()[0].elements;
         let d = mesh.shape_dim();
         let ratio = fine_m / elements;
         let nested = ratio >= 1 && fine_m.is_multiple_of(elements) && fine_points.quads.len() == fine.mesh.elements() * self.options.quadrature.pow(d as u32);
-        let (points, start) = if nested {
+        let own: Points;
+        let rebased: Vec<ShapeQuadPoint>;
+        let (quads, gauge_points, start): (&[ShapeQuadPoint], &Points, _) = if nested {
             // The fine points re-based on the coarse elements, in coarse element order.
             let mut order: Vec<(usize, usize)> = fine_points.quads.iter().enumerate().map(|(i, q)| (mesh.basis_at(&q.s).element, i)).collect();
             order.sort_by_key(|&(e, i)| (e, i));
-            let quads = order
+            rebased = order
                 .iter()
                 .map(|&(e, i)| {
                     let q = &fine_points.quads[i];
                     ShapeQuadPoint { element: e, basis: mesh.basis_at(&q.s), ..q.clone() }
                 })
                 .collect();
-            let geo = order.iter().map(|&(_, i)| fine_points.geo[i].clone()).collect();
             let dim = self.bundle.group.dim();
             // Coarse node j (multi-index) is fine node j·ratio; both carry the same 3^d derivative
             // dofs per Lie-algebra component.
@@ -1028,13 +1063,14 @@ impl<'a> Solver<'a> {
                     w[n * per_node * dim + a] = fine.w[nf * per_node * dim + a];
                 }
             }
-            (Points { quads, geo }, Some(w))
+            (&rebased, fine_points, Some(w))
         } else {
-            (self.points(&mesh, reference)?, None)
+            own = self.points(&mesh, reference)?;
+            (&own.quads, &own, None)
         };
-        let tr = ShapeTranscription::new(self.bundle.group, &mesh, &points.quads, self.options.null_tolerance)?;
-        let r = self.solve_candidate(&tr, reference, fine.winding, start, &mut Timings::default(), &mut |_| {})?;
-        let gauge = self.gauge(&mesh, &points, reference, fine.winding, &r.w)?;
+        let tr = ShapeTranscription::new(self.bundle.group, &mesh, quads, self.options.null_tolerance)?;
+        let r = self.solve_candidate(&tr, reference, fine.winding, start, Accuracy::Estimate, &mut Timings::default(), &mut |_| {})?;
+        let gauge = self.gauge(&mesh, gauge_points, reference, fine.winding, &r.w)?;
         Ok((mesh, r.w, gauge))
     }
 
@@ -1058,7 +1094,7 @@ impl<'a> Solver<'a> {
         let group = self.bundle.group;
         let grid = self.sample_grid(m);
         let samples = grid.len();
-        let y = |a: &Answer, s: &[f64]| transition(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
+        let y = |a: &Answer, s: &[f64]| transition_at(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
         let yf: Vec<Motion<f64>> = grid.iter().map(|s| y(fine, s)).collect();
         let difference = |a: &Answer| {
             let (mut dp, mut da) = (0.0f64, 0.0f64);
@@ -1113,13 +1149,16 @@ impl<'a> Solver<'a> {
     }
 
     /// Re-linearization from `start` (default: the initial map, ζ = 0): Gauss–Newton steps on the
-    /// spline coefficients until the step vanishes or the true C and J stop improving.
+    /// spline coefficients until the step vanishes or the true C and J stop improving, or, for
+    /// [`Accuracy::Estimate`], until what remains is far below the distance travelled.
+    #[allow(clippy::too_many_arguments)]
     fn solve_candidate(
         &self,
         tr: &ShapeTranscription,
         reference: usize,
         winding: &Winding,
         start: Option<Vec<f64>>,
+        accuracy: Accuracy,
         timings: &mut Timings,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<CandidateResult> {
@@ -1128,6 +1167,7 @@ impl<'a> Solver<'a> {
         let shape_length = tr.shape_volume();
         let shape_dim = self.bundle.shape_dim();
         let mut w = start.filter(|w| w.len() == tr.coefficients()).unwrap_or_else(|| vec![0.0; tr.coefficients()]);
+        let w0 = w.clone();
         let (mut c, mut j) = tr.functionals(&w, &o0);
         let mut iterations = 0;
         let mut converged = false;
@@ -1160,8 +1200,14 @@ impl<'a> Solver<'a> {
             let small = smax <= 1e-6 * wmax && smax <= 0.1 * last_step;
             // C and J at round-off level of their quadrature sums: nothing left to improve.
             let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
+            // For an estimate: a step below 1 % of the distance from the start that shrank tenfold
+            // leaves about a tenth of itself, ≤ 0.1 % of the difference the estimate measures.
+            let enough = accuracy == Accuracy::Estimate && smax <= 0.1 * last_step && {
+                let travelled = w.iter().zip(&w0).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+                smax <= 1e-2 * travelled
+            };
             last_step = smax;
-            if small || stalled {
+            if small || stalled || enough {
                 converged = true;
                 break;
             }
@@ -1303,14 +1349,14 @@ impl<'a> Solver<'a> {
     fn balance_rate(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], s: f64) -> Option<f64> {
         let b = self.bundle;
         let sd = [crate::real::variable(s)];
-        let phi = transition(&b.group, mesh, w, winding, &sd);
+        let phi = transition_at(&b.group, mesh, w, winding, &sd);
         let q1 = b.configuration_at(&sd, &phi, reference);
-        let q1r: Vec<f64> = q1.iter().map(|x| x.re).collect();
-        let col = ukernel_column(&b.input_matrix(&q1r));
-        let f = b.input_matrix(&q1);
-        let x = kernel_projector(&f).column(col).into_owned();
         let kin = b.model.kinematics(&q1);
-        let bm = b.model.momentum_jacobian(&kin) * x;
+        // X: the projector's column of largest norm at the value (as `ukernel_column` picks it).
+        let p = kernel_projector(&b.input_matrix_at(&kin));
+        let norms = p.map(|x| x.re);
+        let col = norms.column_iter().enumerate().fold((0, -1.0), |best, (c, v)| if v.norm() > best.1 { (c, v.norm()) } else { best }).0;
+        let bm = b.model.momentum_jacobian(&kin) * p.column(col);
         let bv = [bm[0].re, bm[2].re];
         let bd = [bm[0].eps, bm[2].eps];
         let nb = (bv[0] * bv[0] + bv[1] * bv[1]).sqrt();
@@ -1351,7 +1397,7 @@ impl<'a> Solver<'a> {
         cols: Option<&[usize]>,
     ) -> (DMatrix<f64>, Vec<usize>) {
         let b = self.bundle;
-        let phi = transition(&b.group, mesh, w, winding, s);
+        let phi = transition_at(&b.group, mesh, w, winding, s);
         let q = b.configuration_at(s, &phi, reference);
         let mut kin = b.model.kinematics(&q);
         let n = b.model.nv();
@@ -1596,7 +1642,7 @@ impl<'a> Solver<'a> {
         let b = self.bundle;
         let group = b.group;
         if let Gauge::Pinned { shape, position, angle } = &self.options.gauge {
-            let phi = transition(&group, mesh, w, winding, &[*shape]);
+            let phi = transition_at(&group, mesh, w, winding, &[*shape]);
             let turn = Motion::of_planar(&Planar { angle: *angle, t: [0.0, 0.0] });
             let p = group.project(&Motion { r: turn.r, t: nalgebra::Vector3::from(*position) });
             return Ok(phi.compose(&p));
@@ -1608,17 +1654,34 @@ impl<'a> Solver<'a> {
         // Σ w R_l per link: the chordal mean orientation of each link relative to the flat output.
         let mut rotations = vec![nalgebra::Matrix3::zeros(); nl];
         let mut weights = Vec::new();
-        for qp in &points.quads {
+        // Where every link with mass moves rigidly with G, the configuration over s is φ(s) · q0(s):
+        // its COM is φ(s) applied to q0(s)'s and each link's rotation is φ(s)'s times q0(s)'s, so
+        // the kinematics at q0(s) serve every answer on these points (the fine one and the coarse
+        // ones). Checked at the first point against the kinematics at φ(s) · q0(s).
+        let rigid = points.geo.len() == points.quads.len() && b.model.links.iter().enumerate().all(|(l, link)| link.mass <= 0.0 || b.is_rigidly_moved(l));
+        let at_q0 = rigid.then(|| points.link_rotations(b)).filter(|r0| {
+            let (Some(qp), Some(r0)) = (points.quads.first(), r0.first()) else { return false };
+            let phi = transition_at(&group, mesh, w, winding, &qp.s);
+            let kin = b.model.kinematics(&b.configuration_at(&qp.s, &phi, reference));
+            let com = phi.apply(&nalgebra::Vector3::from(points.geo[0].com));
+            (com - b.model.com(&kin)).amax() <= 1e-9 * (1.0 + com.amax()) && r0.iter().zip(&kin.rot).all(|(r, k)| (phi.r * r - k).amax() <= 1e-9)
+        });
+        for (i, qp) in points.quads.iter().enumerate() {
             let wt = qp.volume_weight;
-            let phi = transition(&group, mesh, w, winding, &qp.s);
-            let q1 = b.configuration_at(&qp.s, &phi, reference);
-            let kin = b.model.kinematics(&q1);
-            let cm = b.model.com(&kin);
+            let phi = transition_at(&group, mesh, w, winding, &qp.s);
+            let (cm, rot) = match at_q0 {
+                Some(r0) => (phi.apply(&nalgebra::Vector3::from(points.geo[i].com)), r0[i].iter().map(|r| phi.r * r).collect()),
+                None => {
+                    let q1 = b.configuration_at(&qp.s, &phi, reference);
+                    let kin = b.model.kinematics(&q1);
+                    (b.model.com(&kin), kin.rot)
+                }
+            };
             com += cm * wt;
             wsum += wt;
-            for (l, a) in angles.iter_mut().enumerate() {
-                a.push(Motion { r: kin.rot[l], t: kin.pos[l] }.planar().angle);
-                rotations[l] += kin.rot[l] * wt;
+            for ((a, sum), r) in angles.iter_mut().zip(&mut rotations).zip(rot) {
+                a.push(Motion { r, t: nalgebra::Vector3::zeros() }.planar().angle);
+                *sum += r * wt;
             }
             weights.push(wt);
         }
