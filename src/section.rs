@@ -843,6 +843,17 @@ impl<'a> Solver<'a> {
     /// One solve on `elements` elements per shape coordinate: every candidate (or only `only`),
     /// verified, with its error estimate.
     fn solve_on(&self, elements: usize, only: Option<(usize, Winding)>, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
+        std::thread::scope(|scope| self.solve_in(scope, elements, only, progress))
+    }
+
+    /// [`Self::solve_on`] with `scope` for work beside the main line.
+    fn solve_in<'s, 'e>(
+        &'e self,
+        scope: &'s std::thread::Scope<'s, 'e>,
+        elements: usize,
+        only: Option<(usize, Winding)>,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Section> {
         let t0 = Instant::now();
         let section_mesh = SectionMesh::new(&self.bundle.space, elements);
         let mesh = section_mesh.tensor();
@@ -880,8 +891,11 @@ impl<'a> Solver<'a> {
         }
         // Geometry, then the candidates, each spread over the cores. Below 16 elements a thread
         // costs more than it saves (measured: m = 8 is 10 % slower on 2).
-        let cores = || if elements < 16 { 1 } else { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) };
-        let threads = self.options.threads.unwrap_or_else(cores);
+        let available = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let threads = self.options.threads.unwrap_or(if elements < 16 { 1 } else { available });
+        // On one thread by that choice (not by solver.threads) and with a second core, the scan of
+        // rank Δ runs beside everything up to the verdict (it is needed only there).
+        let beside = (threads == 1 && self.options.threads.is_none() && available > 1).then(|| scope.spawn(move || self.rank_changes(base)));
         // Geometry in the first link's trivialization, its points in chunks beside the scan of
         // rank Δ over S (a property of Δ ⊂ TQ, the same in every trivialization, so done once);
         // the other links' by the change of trivialization (a kinematic evaluation per point).
@@ -891,7 +905,9 @@ impl<'a> Solver<'a> {
         report_geometry(progress, name(first), nodes.len());
         let chunk = nodes.len().div_ceil(if threads > 1 { 2 * threads } else { 1 }).max(1);
         let mut geo_jobs: Vec<Option<&[QuadraturePoint]>> = nodes.chunks(chunk).map(Some).collect();
-        geo_jobs.push(None);
+        if beside.is_none() {
+            geo_jobs.push(None);
+        }
         let geometry = parallel_map(&geo_jobs, threads, progress, |job, _| match job {
             Some(pts) => (pts.iter().map(|q| self.bundle.geometry(&q.s, first)).collect(), Vec::new()),
             None => (Vec::new(), self.rank_changes(base)),
@@ -988,6 +1004,9 @@ impl<'a> Solver<'a> {
         let Some(ref_points) = points.iter().find(|(l, _)| *l == best.reference).map(|(_, p)| p) else {
             return Err(Error::Numerical("the chosen candidate's points are missing".into()));
         };
+        if let Some(scan) = beside {
+            rank_changes = scan.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+        }
         let verdict = self.verdict(&best, &ref_points.geo, rank_changes);
         let gauge = self.gauge(&mesh, ref_points, best.reference, &best.winding, &best.w)?;
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
@@ -1037,15 +1056,17 @@ impl<'a> Solver<'a> {
         let rebased: Vec<ShapeQuadPoint>;
         let (quads, gauge_points, start): (&[ShapeQuadPoint], &Points, _) = if nested {
             // The fine points re-based on the coarse elements, in coarse element order.
-            let mut order: Vec<(usize, usize)> = fine_points.quads.iter().enumerate().map(|(i, q)| (mesh.basis_at(&q.s).element, i)).collect();
-            order.sort_by_key(|&(e, i)| (e, i));
-            rebased = order
+            let mut order: Vec<(usize, usize, _)> = fine_points
+                .quads
                 .iter()
-                .map(|&(e, i)| {
-                    let q = &fine_points.quads[i];
-                    ShapeQuadPoint { element: e, basis: mesh.basis_at(&q.s), ..q.clone() }
+                .enumerate()
+                .map(|(i, q)| {
+                    let basis = mesh.basis_at(&q.s);
+                    (basis.element, i, basis)
                 })
                 .collect();
+            order.sort_by_key(|&(e, i, _)| (e, i));
+            rebased = order.into_iter().map(|(element, i, basis)| ShapeQuadPoint { element, basis, ..fine_points.quads[i].clone() }).collect();
             let dim = self.bundle.group.dim();
             // Coarse node j (multi-index) is fine node j·ratio; both carry the same 3^d derivative
             // dofs per Lie-algebra component.
