@@ -1116,16 +1116,17 @@ impl<'a> Solver<'a> {
         let grid = self.sample_grid(m);
         let samples = grid.len();
         let y = |a: &Answer, s: &[f64]| transition_at(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
-        let yf: Vec<Motion<f64>> = grid.iter().map(|s| y(fine, s)).collect();
-        let difference = |a: &Answer| {
+        let sampled = |a: &Answer| grid.iter().map(|s| y(a, s)).collect::<Vec<Motion<f64>>>();
+        // The largest position and angle differences of a coarser answer's samples from a finer one's.
+        let gap = |coarse: &[Motion<f64>], finer: &[Motion<f64>]| {
             let (mut dp, mut da) = (0.0f64, 0.0f64);
-            for (s, f) in grid.iter().zip(&yf) {
-                let c = y(a, s);
+            for (c, f) in coarse.iter().zip(finer) {
                 dp = dp.max((c.t - f.t).norm());
                 da = da.max(c.angle_to(f));
             }
             (dp, da)
         };
+        let yf = sampled(fine);
         // The half and quarter meshes solved side by side.
         let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine, points));
         let (half, quarter) = if self.options.threads == Some(1) || m < 16 {
@@ -1138,20 +1139,14 @@ impl<'a> Solver<'a> {
             })
         };
         let (hm, hw, hg) = half?;
-        let half = Answer { mesh: &hm, winding: fine.winding, w: &hw, gauge: hg };
-        let (dp, da) = difference(&half);
+        let yh = sampled(&Answer { mesh: &hm, winding: fine.winding, w: &hw, gauge: hg });
+        let (dp, da) = gap(&yh, &yf);
         // The observed order from the quarter mesh: per component above round-off, the smaller
         // order (the larger estimate) counts.
         let mut observed = None;
         if let Some(quarter) = quarter {
             let (qm, qw, qg) = quarter?;
-            let quarter = Answer { mesh: &qm, winding: fine.winding, w: &qw, gauge: qg };
-            let (mut qp, mut qa) = (0.0f64, 0.0f64);
-            for s in &grid {
-                let (a, b) = (y(&quarter, s), y(&half, s));
-                qp = qp.max((a.t - b.t).norm());
-                qa = qa.max(a.angle_to(&b));
-            }
+            let (qp, qa) = gap(&sampled(&Answer { mesh: &qm, winding: fine.winding, w: &qw, gauge: qg }), &yh);
             let order_of = |coarse: f64, fine_d: f64| (coarse > 1e-13 && fine_d > 1e-13).then(|| (coarse / fine_d).log2());
             observed = [order_of(qp, dp), order_of(qa, da)].into_iter().flatten().reduce(f64::min);
         }
