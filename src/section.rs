@@ -10,7 +10,7 @@
 use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
 use crate::fem::{Basis, Mesh, QuadraturePoint, ShapeSpace, TensorMesh};
-use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_column, ukernel_columns};
+use crate::geometry::{ShapeGeometry, kernel_projector, ukernel_columns};
 use crate::lie::{Group, Motion, Planar};
 use crate::problem::{Cost, Gauge, SolverOptions};
 use crate::real::Real;
@@ -513,6 +513,15 @@ pub fn transition_on_line<T: Real>(group: &Group, mesh: &Mesh, w: &[f64], windin
     wound(group, &z, winding, &[s])
 }
 
+/// [`transition`] on a tensor mesh, through [`transition_on_line`] when it has one factor (the
+/// same values without the tensor product's allocations).
+fn transition_at<T: Real>(group: &Group, mesh: &TensorMesh, w: &[f64], winding: &Winding, s: &[T]) -> Motion<T> {
+    match mesh.factors() {
+        [line] => transition_on_line(group, line, w, winding, s[0]),
+        _ => transition(group, mesh, w, winding, s),
+    }
+}
+
 /// φ0(s) exp(ζ) with φ0(s) = exp(Σ_i k_i s_i e_ω).
 fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Motion<T> {
     let e = group.exp(z);
@@ -524,6 +533,16 @@ fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Motion<
         angle += *x * T::c(*k as f64);
     }
     Motion::of_planar(&Planar { angle, t: [T::zero(), T::zero()] }).compose(&e)
+}
+
+/// How far [`Solver::solve_candidate`] re-linearizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Accuracy {
+    /// To convergence: the answer.
+    Converged,
+    /// To well below the distance from the fine answer's restriction: a coarse answer of the
+    /// error estimate, which only its difference to the fine answer enters.
+    Estimate,
 }
 
 /// One solved candidate (reference link, winding of the initial map).
@@ -584,6 +603,20 @@ pub struct Solver<'a> {
 struct Points {
     quads: Vec<ShapeQuadPoint>,
     geo: Vec<ShapeGeometry>,
+    /// Per point, every link's world rotation at q0(s) (computed once, for the gauges).
+    link_rotations: std::sync::OnceLock<Vec<Vec<nalgebra::Matrix3<f64>>>>,
+}
+
+impl Points {
+    fn new(quads: Vec<ShapeQuadPoint>, geo: Vec<ShapeGeometry>) -> Points {
+        Points { quads, geo, link_rotations: std::sync::OnceLock::new() }
+    }
+
+    /// Per point, the world rotation of each link of `bundle` at q0(s) (the geometry's
+    /// configuration).
+    fn link_rotations(&self, bundle: &Bundle) -> &[Vec<nalgebra::Matrix3<f64>>] {
+        self.link_rotations.get_or_init(|| self.geo.iter().map(|g| bundle.model.kinematics(&g.q).rot).collect())
+    }
 }
 
 /// Points of a regular grid over S, `n` per factor (coordinate 0 fastest), at
@@ -735,7 +768,7 @@ impl<'a> Solver<'a> {
     /// The transcription's points from the geometry at each quadrature point.
     fn with_quads(&self, mesh: &TensorMesh, nodes: &[QuadraturePoint], geo: Vec<ShapeGeometry>, reference: usize) -> Result<Points> {
         let quads = nodes.iter().zip(&geo).map(|(q, g)| self.quad_point(mesh, q, reference, g)).collect::<Result<Vec<_>>>()?;
-        Ok(Points { quads, geo })
+        Ok(Points::new(quads, geo))
     }
 
     /// A quadrature point with its geometry in `reference`'s trivialization.
@@ -862,6 +895,17 @@ impl<'a> Solver<'a> {
     /// One solve on `elements` elements per shape coordinate: every candidate (or only `only`),
     /// verified, with its error estimate.
     fn solve_on(&self, elements: usize, only: Option<(usize, Winding)>, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
+        std::thread::scope(|scope| self.solve_in(scope, elements, only, progress))
+    }
+
+    /// [`Self::solve_on`] with `scope` for work beside the main line.
+    fn solve_in<'s, 'e>(
+        &'e self,
+        scope: &'s std::thread::Scope<'s, 'e>,
+        elements: usize,
+        only: Option<(usize, Winding)>,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Section> {
         let t0 = Instant::now();
         let section_mesh = SectionMesh::new(&self.bundle.space, elements);
         let mesh = section_mesh.tensor();
@@ -902,8 +946,11 @@ impl<'a> Solver<'a> {
         }
         // Geometry, then the candidates, each spread over the cores. Below 16 elements a thread
         // costs more than it saves (measured: m = 8 is 10 % slower on 2).
-        let cores = || if elements < 16 { 1 } else { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) };
-        let threads = self.options.threads.unwrap_or_else(cores);
+        let available = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let threads = self.options.threads.unwrap_or(if elements < 16 { 1 } else { available });
+        // On one thread by that choice (not by solver.threads) and with a second core, the scan of
+        // rank Δ runs beside everything up to the verdict (it is needed only there).
+        let beside = (threads == 1 && self.options.threads.is_none() && available > 1).then(|| scope.spawn(move || self.rank_changes(base)));
         // Geometry in the first link's trivialization, its points in chunks beside the scan of
         // rank Δ over S (a property of Δ ⊂ TQ, the same in every trivialization, so done once);
         // the other links' by the change of trivialization (a kinematic evaluation per point).
@@ -913,7 +960,9 @@ impl<'a> Solver<'a> {
         report_geometry(progress, name(first), nodes.len());
         let chunk = nodes.len().div_ceil(if threads > 1 { 2 * threads } else { 1 }).max(1);
         let mut geo_jobs: Vec<Option<&[QuadraturePoint]>> = nodes.chunks(chunk).map(Some).collect();
-        geo_jobs.push(None);
+        if beside.is_none() {
+            geo_jobs.push(None);
+        }
         let geometry = parallel_map(&geo_jobs, threads, progress, |job, _| match job {
             Some(pts) => (pts.iter().map(|q| self.bundle.geometry(&q.s, first)).collect(), Vec::new()),
             None => (Vec::new(), self.rank_changes(base)),
@@ -938,7 +987,7 @@ impl<'a> Solver<'a> {
         let jobs: Vec<(usize, usize, Winding)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, k.clone()))).collect();
         let solved = parallel_map(&jobs, threads, progress, |(i, link, winding), report| {
             let mut t = Timings::default();
-            let r = self.solve_candidate(&transcriptions[*i], *link, winding, None, &mut t, report);
+            let r = self.solve_candidate(&transcriptions[*i], *link, winding, None, Accuracy::Converged, &mut t, report);
             if let Ok(r) = &r {
                 report(Progress::Candidate {
                     reference: name(*link),
@@ -1010,6 +1059,9 @@ impl<'a> Solver<'a> {
         let Some(ref_points) = points.iter().find(|(l, _)| *l == best.reference).map(|(_, p)| p) else {
             return Err(Error::Numerical("the chosen candidate's points are missing".into()));
         };
+        if let Some(scan) = beside {
+            rank_changes = scan.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+        }
         let verdict = self.verdict(&best, &ref_points.geo, rank_changes);
         let gauge = self.gauge(&mesh, ref_points, best.reference, &best.winding, &best.w)?;
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
@@ -1044,28 +1096,32 @@ impl<'a> Solver<'a> {
     ///
     /// Where the fine mesh subdivides this one, its quadrature points serve as a composite rule
     /// (the fine elements' Gauss points inside each coarse element: at least as exact as the
-    /// coarse element's own rule, with no new geometry), and the re-linearization starts from the
-    /// fine answer's nodal values at the shared nodes (its restriction), which is within the
-    /// discretization error of the coarse answer, so few steps remain. Otherwise the coarse mesh
-    /// gets its own quadrature points and starts from the initial map.
+    /// coarse element's own rule, with no new geometry; the gauge's sums run over the same points),
+    /// and the re-linearization starts from the fine answer's nodal values at the shared nodes (its
+    /// restriction), which is within the discretization error of the coarse answer, so few steps
+    /// remain. Otherwise the coarse mesh gets its own quadrature points and starts from the initial
+    /// map.
     fn coarse_answer(&self, elements: usize, reference: usize, fine: &Answer, fine_points: &Points) -> Result<(TensorMesh, Vec<f64>, Motion<f64>)> {
         let mesh = SectionMesh::new(&self.bundle.space, elements).tensor();
         let fine_m = fine.mesh.factors()[0].elements;
         let d = mesh.shape_dim();
         let ratio = fine_m / elements;
         let nested = ratio >= 1 && fine_m.is_multiple_of(elements) && fine_points.quads.len() == fine.mesh.elements() * self.options.quadrature.pow(d as u32);
-        let (points, start) = if nested {
+        let own: Points;
+        let rebased: Vec<ShapeQuadPoint>;
+        let (quads, gauge_points, start): (&[ShapeQuadPoint], &Points, _) = if nested {
             // The fine points re-based on the coarse elements, in coarse element order.
-            let mut order: Vec<(usize, usize)> = fine_points.quads.iter().enumerate().map(|(i, q)| (mesh.basis_at(&q.s).element, i)).collect();
-            order.sort_by_key(|&(e, i)| (e, i));
-            let quads = order
+            let mut order: Vec<(usize, usize, _)> = fine_points
+                .quads
                 .iter()
-                .map(|&(e, i)| {
-                    let q = &fine_points.quads[i];
-                    ShapeQuadPoint { element: e, basis: mesh.basis_at(&q.s), ..q.clone() }
+                .enumerate()
+                .map(|(i, q)| {
+                    let basis = mesh.basis_at(&q.s);
+                    (basis.element, i, basis)
                 })
                 .collect();
-            let geo = order.iter().map(|&(_, i)| fine_points.geo[i].clone()).collect();
+            order.sort_by_key(|&(e, i, _)| (e, i));
+            rebased = order.into_iter().map(|(element, i, basis)| ShapeQuadPoint { element, basis, ..fine_points.quads[i].clone() }).collect();
             let dim = self.bundle.group.dim();
             // Coarse node j (multi-index) is fine node j·ratio; both carry the same 3^d derivative
             // dofs per Lie-algebra component.
@@ -1083,13 +1139,14 @@ impl<'a> Solver<'a> {
                     w[n * per_node * dim + a] = fine.w[nf * per_node * dim + a];
                 }
             }
-            (Points { quads, geo }, Some(w))
+            (&rebased, fine_points, Some(w))
         } else {
-            (self.points(&mesh, reference)?, None)
+            own = self.points(&mesh, reference)?;
+            (&own.quads, &own, None)
         };
-        let tr = ShapeTranscription::new(self.bundle.group, &mesh, &points.quads, self.options.null_tolerance)?;
-        let r = self.solve_candidate(&tr, reference, fine.winding, start, &mut Timings::default(), &mut |_| {})?;
-        let gauge = self.gauge(&mesh, &points, reference, fine.winding, &r.w)?;
+        let tr = ShapeTranscription::new(self.bundle.group, &mesh, quads, self.options.null_tolerance)?;
+        let r = self.solve_candidate(&tr, reference, fine.winding, start, Accuracy::Estimate, &mut Timings::default(), &mut |_| {})?;
+        let gauge = self.gauge(&mesh, gauge_points, reference, fine.winding, &r.w)?;
         Ok((mesh, r.w, gauge))
     }
 
@@ -1113,17 +1170,18 @@ impl<'a> Solver<'a> {
         let group = self.bundle.group;
         let grid = self.sample_grid(m);
         let samples = grid.len();
-        let y = |a: &Answer, s: &[f64]| transition(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
-        let yf: Vec<Motion<f64>> = grid.iter().map(|s| y(fine, s)).collect();
-        let difference = |a: &Answer| {
+        let y = |a: &Answer, s: &[f64]| transition_at(&group, a.mesh, a.w, a.winding, s).inverse().compose(&a.gauge);
+        let sampled = |a: &Answer| grid.iter().map(|s| y(a, s)).collect::<Vec<Motion<f64>>>();
+        // The largest position and angle differences of a coarser answer's samples from a finer one's.
+        let gap = |coarse: &[Motion<f64>], finer: &[Motion<f64>]| {
             let (mut dp, mut da) = (0.0f64, 0.0f64);
-            for (s, f) in grid.iter().zip(&yf) {
-                let c = y(a, s);
+            for (c, f) in coarse.iter().zip(finer) {
                 dp = dp.max((c.t - f.t).norm());
                 da = da.max(c.angle_to(f));
             }
             (dp, da)
         };
+        let yf = sampled(fine);
         // The half and quarter meshes solved side by side.
         let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine, points));
         let (half, quarter) = if self.options.threads == Some(1) || m < 16 {
@@ -1136,20 +1194,14 @@ impl<'a> Solver<'a> {
             })
         };
         let (hm, hw, hg) = half?;
-        let half = Answer { mesh: &hm, winding: fine.winding, w: &hw, gauge: hg };
-        let (dp, da) = difference(&half);
+        let yh = sampled(&Answer { mesh: &hm, winding: fine.winding, w: &hw, gauge: hg });
+        let (dp, da) = gap(&yh, &yf);
         // The observed order from the quarter mesh: per component above round-off, the smaller
         // order (the larger estimate) counts.
         let mut observed = None;
         if let Some(quarter) = quarter {
             let (qm, qw, qg) = quarter?;
-            let quarter = Answer { mesh: &qm, winding: fine.winding, w: &qw, gauge: qg };
-            let (mut qp, mut qa) = (0.0f64, 0.0f64);
-            for s in &grid {
-                let (a, b) = (y(&quarter, s), y(&half, s));
-                qp = qp.max((a.t - b.t).norm());
-                qa = qa.max(a.angle_to(&b));
-            }
+            let (qp, qa) = gap(&sampled(&Answer { mesh: &qm, winding: fine.winding, w: &qw, gauge: qg }), &yh);
             let order_of = |coarse: f64, fine_d: f64| (coarse > 1e-13 && fine_d > 1e-13).then(|| (coarse / fine_d).log2());
             observed = [order_of(qp, dp), order_of(qa, da)].into_iter().flatten().reduce(f64::min);
         }
@@ -1168,13 +1220,16 @@ impl<'a> Solver<'a> {
     }
 
     /// Re-linearization from `start` (default: the initial map, ζ = 0): Gauss–Newton steps on the
-    /// spline coefficients until the step vanishes or the true C and J stop improving.
+    /// spline coefficients until the step vanishes or the true C and J stop improving, or, for
+    /// [`Accuracy::Estimate`], until what remains is far below the distance travelled.
+    #[allow(clippy::too_many_arguments)]
     fn solve_candidate(
         &self,
         tr: &ShapeTranscription,
         reference: usize,
         winding: &Winding,
         start: Option<Vec<f64>>,
+        accuracy: Accuracy,
         timings: &mut Timings,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<CandidateResult> {
@@ -1183,6 +1238,7 @@ impl<'a> Solver<'a> {
         let shape_length = tr.shape_volume();
         let shape_dim = self.bundle.shape_dim();
         let mut w = start.filter(|w| w.len() == tr.coefficients()).unwrap_or_else(|| vec![0.0; tr.coefficients()]);
+        let w0 = w.clone();
         let (mut c, mut j) = tr.functionals(&w, &o0);
         let mut iterations = 0;
         let mut converged = false;
@@ -1215,8 +1271,14 @@ impl<'a> Solver<'a> {
             let small = smax <= 1e-6 * wmax && smax <= 0.1 * last_step;
             // C and J at round-off level of their quadrature sums: nothing left to improve.
             let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
+            // For an estimate: a step below 1 % of the distance from the start that shrank tenfold
+            // leaves about a tenth of itself, ≤ 0.1 % of the difference the estimate measures.
+            let enough = accuracy == Accuracy::Estimate && smax <= 0.1 * last_step && {
+                let travelled = w.iter().zip(&w0).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+                smax <= 1e-2 * travelled
+            };
             last_step = smax;
-            if small || stalled {
+            if small || stalled || enough {
                 converged = true;
                 break;
             }
@@ -1358,14 +1420,14 @@ impl<'a> Solver<'a> {
     fn balance_rate(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], s: f64) -> Option<f64> {
         let b = self.bundle;
         let sd = [crate::real::variable(s)];
-        let phi = transition(&b.group, mesh, w, winding, &sd);
+        let phi = transition_at(&b.group, mesh, w, winding, &sd);
         let q1 = b.configuration_at(&sd, &phi, reference);
-        let q1r: Vec<f64> = q1.iter().map(|x| x.re).collect();
-        let col = ukernel_column(&b.input_matrix(&q1r));
-        let f = b.input_matrix(&q1);
-        let x = kernel_projector(&f).column(col).into_owned();
         let kin = b.model.kinematics(&q1);
-        let bm = b.model.momentum_jacobian(&kin) * x;
+        // X: the projector's column of largest norm at the value (as `ukernel_column` picks it).
+        let p = kernel_projector(&b.input_matrix_at(&kin));
+        let norms = p.map(|x| x.re);
+        let col = norms.column_iter().enumerate().fold((0, -1.0), |best, (c, v)| if v.norm() > best.1 { (c, v.norm()) } else { best }).0;
+        let bm = b.model.momentum_jacobian(&kin) * p.column(col);
         let bv = [bm[0].re, bm[2].re];
         let bd = [bm[0].eps, bm[2].eps];
         let nb = (bv[0] * bv[0] + bv[1] * bv[1]).sqrt();
@@ -1406,7 +1468,7 @@ impl<'a> Solver<'a> {
         cols: Option<&[usize]>,
     ) -> (DMatrix<f64>, Vec<usize>) {
         let b = self.bundle;
-        let phi = transition(&b.group, mesh, w, winding, s);
+        let phi = transition_at(&b.group, mesh, w, winding, s);
         let q = b.configuration_at(s, &phi, reference);
         let mut kin = b.model.kinematics(&q);
         let n = b.model.nv();
@@ -1676,7 +1738,7 @@ impl<'a> Solver<'a> {
         let b = self.bundle;
         let group = b.group;
         if let Gauge::Pinned { shape, position, angle } = &self.options.gauge {
-            let phi = transition(&group, mesh, w, winding, &[*shape]);
+            let phi = transition_at(&group, mesh, w, winding, &[*shape]);
             let turn = Motion::of_planar(&Planar { angle: *angle, t: [0.0, 0.0] });
             let p = group.project(&Motion { r: turn.r, t: nalgebra::Vector3::from(*position) });
             return Ok(phi.compose(&p));
@@ -1688,17 +1750,34 @@ impl<'a> Solver<'a> {
         // Σ w R_l per link: the chordal mean orientation of each link relative to the flat output.
         let mut rotations = vec![nalgebra::Matrix3::zeros(); nl];
         let mut weights = Vec::new();
-        for qp in &points.quads {
+        // Where every link with mass moves rigidly with G, the configuration over s is φ(s) · q0(s):
+        // its COM is φ(s) applied to q0(s)'s and each link's rotation is φ(s)'s times q0(s)'s, so
+        // the kinematics at q0(s) serve every answer on these points (the fine one and the coarse
+        // ones). Checked at the first point against the kinematics at φ(s) · q0(s).
+        let rigid = points.geo.len() == points.quads.len() && b.model.links.iter().enumerate().all(|(l, link)| link.mass <= 0.0 || b.is_rigidly_moved(l));
+        let at_q0 = rigid.then(|| points.link_rotations(b)).filter(|r0| {
+            let (Some(qp), Some(r0)) = (points.quads.first(), r0.first()) else { return false };
+            let phi = transition_at(&group, mesh, w, winding, &qp.s);
+            let kin = b.model.kinematics(&b.configuration_at(&qp.s, &phi, reference));
+            let com = phi.apply(&nalgebra::Vector3::from(points.geo[0].com));
+            (com - b.model.com(&kin)).amax() <= 1e-9 * (1.0 + com.amax()) && r0.iter().zip(&kin.rot).all(|(r, k)| (phi.r * r - k).amax() <= 1e-9)
+        });
+        for (i, qp) in points.quads.iter().enumerate() {
             let wt = qp.volume_weight;
-            let phi = transition(&group, mesh, w, winding, &qp.s);
-            let q1 = b.configuration_at(&qp.s, &phi, reference);
-            let kin = b.model.kinematics(&q1);
-            let cm = b.model.com(&kin);
+            let phi = transition_at(&group, mesh, w, winding, &qp.s);
+            let (cm, rot) = match at_q0 {
+                Some(r0) => (phi.apply(&nalgebra::Vector3::from(points.geo[i].com)), r0[i].iter().map(|r| phi.r * r).collect()),
+                None => {
+                    let q1 = b.configuration_at(&qp.s, &phi, reference);
+                    let kin = b.model.kinematics(&q1);
+                    (b.model.com(&kin), kin.rot)
+                }
+            };
             com += cm * wt;
             wsum += wt;
-            for (l, a) in angles.iter_mut().enumerate() {
-                a.push(Motion { r: kin.rot[l], t: kin.pos[l] }.planar().angle);
-                rotations[l] += kin.rot[l] * wt;
+            for ((a, sum), r) in angles.iter_mut().zip(&mut rotations).zip(rot) {
+                a.push(Motion { r, t: nalgebra::Vector3::zeros() }.planar().angle);
+                *sum += r * wt;
             }
             weights.push(wt);
         }
