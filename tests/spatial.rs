@@ -78,3 +78,63 @@ fn delta_is_the_translations_and_the_locked_inertia_is_block_diagonal_at_the_com
         }
     }
 }
+
+fn solve(name: &str, elements: usize) -> (geoflat::map::FlatOutputMap, geoflat::map::Evaluator) {
+    let urdf = std::fs::read_to_string(format!("robots/{name}.urdf")).unwrap();
+    let mut problem = Problem::parse(&std::fs::read_to_string(format!("robots/{name}.yaml")).unwrap()).unwrap();
+    problem.solver.elements = elements;
+    let b = build_bundle(&urdf, &problem).unwrap();
+    let section = geoflat::section::Solver::new(&b, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
+    let map = geoflat::map::FlatOutputMap::new(&b, &problem, &urdf, section);
+    let ev = geoflat::map::FlatOutputMap::from_json(&map.to_json()).unwrap().evaluator().unwrap();
+    (map, ev)
+}
+
+/// The flat output's origin is the system COM (Δ = the translations): y(q) against the model's
+/// COM (which tests/spatial_truth.rs checks against Pinocchio) at configurations with random base
+/// poses and shapes.
+fn origin_is_the_com(ev: &geoflat::map::Evaluator) -> f64 {
+    let b = &ev.bundle;
+    let mut worst = 0.0f64;
+    for k in 0..20 {
+        let x = k as f64;
+        let mut q = b.model.neutral();
+        q[..3].copy_from_slice(&[0.3 * x.sin(), -0.2 * x, 1.0 + 0.1 * x.cos()]);
+        let quat = nalgebra::UnitQuaternion::from_euler_angles(0.3 * x, -0.2 * x.cos(), 0.7 * x.sin());
+        q[3..7].copy_from_slice(&[quat.i, quat.j, quat.k, quat.w]);
+        q[7] = 0.37 * x;
+        q[8] = 0.25 + 0.13 * x;
+        let y = ev.flat_output(&q);
+        let com = b.model.com(&b.model.kinematics(&q));
+        worst = worst.max((y.t - com).norm());
+    }
+    worst
+}
+
+#[test]
+fn the_torus_robot_is_flat_except_on_a_thin_singular_set() {
+    let (map, ev) = solve("spatial_aerial_manipulator", 4);
+    let v = &map.section.verdict;
+    assert!(v.constraint_residual.abs() <= 1e-12, "C/∫vol = {:e}", v.constraint_residual);
+    assert_eq!((v.rank_delta, v.rank_delta_max), (3, 3));
+    // No smooth map T² → S² (the rest thrust direction) is regular everywhere: not `flat`.
+    assert_eq!(v.verdict, geoflat::section::VerdictKind::FlatExcept, "{}", v.reason);
+    let set = v.singular_set.as_ref().unwrap();
+    assert!(set.fraction <= 0.05 && set.min_regularity_elsewhere >= 0.1, "{set:?}");
+    let e = origin_is_the_com(&ev);
+    assert!(e <= 1e-9, "flat-output origin off the COM by {e:e} m");
+}
+
+#[test]
+fn the_tilt_limited_robot_is_flat_and_its_cost_converges() {
+    let (m4, ev) = solve("spatial_aerial_manipulator_tilt_limited", 4);
+    let v = &m4.section.verdict;
+    assert_eq!(v.verdict, geoflat::section::VerdictKind::Flat, "{}", v.reason);
+    assert!(v.constraint_residual.abs() <= 1e-12 && v.min_regularity >= 0.1, "{v:?}");
+    let e = origin_is_the_com(&ev);
+    assert!(e <= 1e-9, "flat-output origin off the COM by {e:e} m");
+    let (m6, _) = solve("spatial_aerial_manipulator_tilt_limited", 6);
+    assert_eq!(m6.section.reference_link, m4.section.reference_link);
+    let (j4, j6) = (v.cost, m6.section.verdict.cost);
+    assert!((j4 - j6).abs() <= 1e-5 * j6.abs().max(1.0), "J = {j4} at 4×4, {j6} at 6×6");
+}
