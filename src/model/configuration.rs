@@ -8,7 +8,7 @@
 
 use super::kinematics::quaternion_rotation;
 use super::{JointKind, Model};
-use crate::lie::{LieGroup, Se3};
+use crate::lie::{LieGroup, Motion, Se3};
 use crate::real::wrap_angle;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use num_dual::Dual64;
@@ -91,10 +91,9 @@ impl Model {
                 JointKind::Fixed => {}
                 JointKind::Floating => {
                     let r = quaternion_rotation(&q[iq + 3..iq + 7]);
-                    let (r0, dr) = (r.map(|x| x.re), r.map(|x| x.eps));
-                    let dp = Vector3::new(q[iq].eps, q[iq + 1].eps, q[iq + 2].eps);
-                    let (lin, w) = (r0.transpose() * dp, r0.transpose() * dr);
-                    let ang = Vector3::new(w[(2, 1)] - w[(1, 2)], w[(0, 2)] - w[(2, 0)], w[(1, 0)] - w[(0, 1)]) * 0.5;
+                    let pose = Motion { r: r.map(|x| x.re), t: Vector3::new(q[iq].re, q[iq + 1].re, q[iq + 2].re) };
+                    let dot = Motion { r: r.map(|x| x.eps), t: Vector3::new(q[iq].eps, q[iq + 1].eps, q[iq + 2].eps) };
+                    let (lin, ang) = pose.body_velocity(&dot);
                     v[iv..iv + 3].copy_from_slice(lin.as_slice());
                     v[iv + 3..iv + 6].copy_from_slice(ang.as_slice());
                 }
