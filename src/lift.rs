@@ -10,9 +10,13 @@
 //! differentiating the jet, and the residual e(t) by the recursive Newton–Euler algorithm on jets.
 //! The inputs follow from the actuated equations: u = argmin |F u − τ|.
 //!
-//! Conventions: y is given by the world coordinates (x, z, angle) of the flat output and their time
-//! derivatives (angle about +y; ignored for translation groups); q, q̇, q̈ in model order; u in
-//! [`Bundle::input_layout`] order. The residual e_i = N_iᵀτ / (|N_i| |τ|) is dimensionless (N_i
+//! Every group shares one path: a sample is the flat output's Taylor jet in time as a motion of the
+//! world ([`MotionSample`]: for SE(3) built from the position's derivatives up to snap and the
+//! orientation with the world angular velocity's derivatives up to its third, by Ṙ = ω̂ R; planar
+//! samples [`FlatSample`] are the world coordinates (x, z, angle) and their derivatives, angle about
+//! +y, ignored for translation groups). q in model order (a floating joint: position, unit
+//! quaternion x y z w); q̇, q̈ in velocity coordinates (a floating joint: the body twist, linear then
+//! angular, in the child frame, and its time derivative); u in [`Bundle::input_layout`] order. The residual e_i = N_iᵀτ / (|N_i| |τ|) is dimensionless (N_i
 //! spanning ker Fᵀ); the regularity is the smallest singular value of ∂e/∂s (|∂e/∂s| for d = 1;
 //! per rad or per m of shape).
 
@@ -23,9 +27,10 @@ use crate::jet::Jet;
 use crate::lie::{Group, Motion, Planar};
 use crate::map::Evaluator;
 use crate::model::JointKind;
+use crate::model::kinematics::quaternion_rotation;
 use crate::real::Real;
 use crate::section::VerdictKind;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Matrix3, Vector3};
 use std::f64::consts::TAU;
 
 /// Taylor jet of order 4 (value to snap).
@@ -46,6 +51,49 @@ impl FlatSample {
     pub fn from_derivatives(t: f64, d: &[[f64; 3]; 5]) -> FlatSample {
         let y = std::array::from_fn(|i| Jet4::from_derivatives(&[d[0][i], d[1][i], d[2][i], d[3][i], d[4][i]]));
         FlatSample { t, y }
+    }
+}
+
+/// One flat-output sample of any group: time (s) and the order-4 Taylor jet in time of the flat
+/// output as a motion of the world (p ↦ r p + t). The lift projects it onto the robot's group
+/// (for planar groups: the x–z plane's angle about +y and (x, z); translations: the translation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionSample {
+    /// Time (s).
+    pub t: f64,
+    /// The flat output's rotation and translation as jets (value and derivatives up to snap).
+    pub y: Motion<Jet4>,
+}
+
+impl MotionSample {
+    /// A sample from world-frame derivatives: `position[k]` = k-th time derivative of the flat
+    /// output's origin (m, m/s, …, k = 0..=4), `rotation` its orientation (world from flat-output
+    /// frame), `angular[k]` = k-th time derivative of its world angular velocity ω (rad/s, …,
+    /// k = 0..=3). The rotation's jet solves Ṙ = ω̂ R: R_{k+1} = Σ_{j ≤ k} W_j R_{k−j} / (k + 1) in
+    /// Taylor coefficients (W_j those of ω̂).
+    pub fn from_world_derivatives(t: f64, position: &[Vector3<f64>; 5], rotation: &Matrix3<f64>, angular: &[Vector3<f64>; 4]) -> MotionSample {
+        let mut fact = 1.0;
+        let w: Vec<Matrix3<f64>> = (0..4)
+            .map(|j| {
+                if j > 0 {
+                    fact *= j as f64;
+                }
+                angular[j].cross_matrix() / fact
+            })
+            .collect();
+        let mut r = vec![*rotation];
+        for k in 0..4 {
+            let next = (0..=k).fold(Matrix3::zeros(), |acc, j| acc + w[j] * r[k - j]) / (k + 1) as f64;
+            r.push(next);
+        }
+        let rj = Matrix3::from_fn(|i, j| Jet4::new(std::array::from_fn(|k| r[k][(i, j)])));
+        let tj = Vector3::from_fn(|i, _| Jet4::from_derivatives(&std::array::from_fn::<f64, 5, _>(|k| position[k][i])));
+        MotionSample { t, y: Motion { r: rj, t: tj } }
+    }
+
+    /// Whether the time and every coefficient are finite.
+    fn is_finite(&self) -> bool {
+        self.t.is_finite() && self.y.r.iter().chain(self.y.t.iter()).all(|x| x.c.iter().all(|c| c.is_finite()))
     }
 }
 
@@ -86,9 +134,10 @@ impl LiftOptions {
 pub struct LiftedState {
     /// Configuration (the model's coordinates).
     pub q: Vec<f64>,
-    /// Velocity.
+    /// Velocity, in velocity coordinates (length nv; a floating joint's body twist, linear then
+    /// angular, in the child frame).
     pub qd: Vec<f64>,
-    /// Acceleration.
+    /// Acceleration: the time derivative of `qd` (length nv).
     pub qdd: Vec<f64>,
     /// Feed-forward inputs, in [`Bundle::input_layout`] order.
     pub inputs: Vec<f64>,
@@ -224,6 +273,7 @@ struct Solved {
     slope: Slope,
     converged: bool,
     q: Vec<Jet4>,
+    v: Vec<Jet4>,
     tau: Vec<f64>,
     f: DMatrix<f64>,
 }
@@ -236,6 +286,8 @@ struct Residual<const N: usize> {
     /// e_i, one per unactuated direction.
     e: Vec<Jet<N>>,
     q: Vec<Jet<N>>,
+    /// The velocity jets (velocity coordinates).
+    v: Vec<Jet<N>>,
     /// τ and the input matrix F at t = 0.
     tau: Vec<f64>,
     f: DMatrix<f64>,
@@ -257,9 +309,6 @@ impl<'a> Lifter<'a> {
             return Err(Error::Input(format!("this map has no geometric flat output (verdict none: {}), so there is nothing to lift", v.reason)));
         }
         let b = &ev.bundle;
-        if !b.group.is_planar() {
-            return Err(Error::Unsupported(format!("the lift of robots with {} symmetry is not in this version (it lifts planar robots)", b.group.name())));
-        }
         let weight = b.model.total_mass() * b.gravity.norm();
         Ok(Lifter { ev, options, force_floor: (1e-6 * weight).max(1e-12) })
     }
@@ -267,6 +316,11 @@ impl<'a> Lifter<'a> {
     /// The robot's bundle.
     pub fn bundle(&self) -> &Bundle {
         &self.ev.bundle
+    }
+
+    /// A planar sample as a motion sample of the robot's group.
+    pub fn motion_sample(&self, sample: &FlatSample) -> MotionSample {
+        MotionSample { t: sample.t, y: self.flat_element(&sample.y) }
     }
 
     /// The flat output as a planar element from world coordinates (translation groups drop the
@@ -286,7 +340,7 @@ impl<'a> Lifter<'a> {
     /// The normalized unactuated residuals e_i(t) as jets, for the shape jets s_r(t) = s0 + s1 t +
     /// s2 t²/2 (per coordinate) and flat-output jets `y`; also q(t), and τ and F at t = 0.
     /// Coefficients k ≤ N − 3 of e are exact. (τ and F at t = 0 serve the feed-forward inputs.)
-    fn residual<const N: usize>(&self, s: &[[f64; 3]], y: &[Jet<N>; 3]) -> Residual<N> {
+    fn residual<const N: usize>(&self, s: &[[f64; 3]], y: &Motion<Jet<N>>) -> Residual<N> {
         let sj: Vec<Jet<N>> = s
             .iter()
             .map(|s| {
@@ -301,22 +355,54 @@ impl<'a> Lifter<'a> {
                 Jet::new(c)
             })
             .collect();
-        let q = self.ev.configuration(&sj, &self.flat_element(y));
+        let q = self.ev.configuration(&sj, y);
         // Only coefficients k ≤ N − 3 of e are exact, so the forces run on q, q̇, q̈ truncated to
         // them (Jet<3> for the Newton's Jet<5>, Jet<1> for the static scan's Jet<3>).
-        let (e, tau, f) = if N >= 5 { self.forces::<N, 3>(&q, s.len()) } else { self.forces::<N, 1>(&q, s.len()) };
-        Residual { e, q, tau, f }
+        let v = self.velocity_jets(&q);
+        let (e, tau, f) = if N >= 5 { self.forces::<N, 3>(&q, &v, s.len()) } else { self.forces::<N, 1>(&q, &v, s.len()) };
+        Residual { e, q, v, tau, f }
+    }
+
+    /// The velocity jets v(t) (velocity coordinates, length nv) of the configuration jets q(t):
+    /// q′ for one-coordinate and planar joints; for a floating joint the body twist (Rᵀ ṗ, ω with
+    /// ω̂ = Rᵀ Ṙ). The highest coefficient is not known (0).
+    fn velocity_jets<const N: usize>(&self, q: &[Jet<N>]) -> Vec<Jet<N>> {
+        let m = &self.ev.bundle.model;
+        let mut v = vec![Jet::<N>::constant(0.0); m.nv()];
+        for j in &m.joints {
+            let (iq, iv) = (j.idx_q, j.idx_v);
+            match j.kind {
+                JointKind::Fixed => {}
+                JointKind::Floating => {
+                    let r = quaternion_rotation(&q[iq + 3..iq + 7]);
+                    let rt = r.transpose();
+                    let dp = Vector3::new(q[iq].shift(), q[iq + 1].shift(), q[iq + 2].shift());
+                    let w = rt * r.map(|x| x.shift());
+                    let lin = rt * dp;
+                    let half = Jet::constant(0.5);
+                    let ang = [(w[(2, 1)] - w[(1, 2)]) * half, (w[(0, 2)] - w[(2, 0)]) * half, (w[(1, 0)] - w[(0, 1)]) * half];
+                    v[iv..iv + 3].copy_from_slice(lin.as_slice());
+                    v[iv + 3..iv + 6].copy_from_slice(&ang);
+                }
+                _ => {
+                    for k in 0..j.nq {
+                        v[iv + k] = q[iq + k].shift();
+                    }
+                }
+            }
+        }
+        v
     }
 
     /// The d normalized residuals e (their first M coefficients, the rest zero), and τ and F at
-    /// t = 0, from q(t): kinematics, RNEA and input matrix on q, q̇ = q′, q̈ = q″ truncated to M
-    /// coefficients (exact for e's first M when M ≤ N − 2).
-    fn forces<const N: usize, const M: usize>(&self, q: &[Jet<N>], d: usize) -> (Vec<Jet<N>>, Vec<f64>, DMatrix<f64>) {
+    /// t = 0, from q(t) and v(t): kinematics, RNEA and input matrix on q, q̇ = v, q̈ = v′ truncated
+    /// to M coefficients (exact for e's first M when M ≤ N − 2).
+    fn forces<const N: usize, const M: usize>(&self, q: &[Jet<N>], v: &[Jet<N>], d: usize) -> (Vec<Jet<N>>, Vec<f64>, DMatrix<f64>) {
         let b = &self.ev.bundle;
         let cut = |x: &Jet<N>| Jet::<M>::new(std::array::from_fn(|k| if k < N { x.c[k] } else { 0.0 }));
         let qm: Vec<Jet<M>> = q.iter().map(cut).collect();
-        let qd: Vec<Jet<M>> = q.iter().map(|x| cut(&x.shift())).collect();
-        let qdd: Vec<Jet<M>> = q.iter().map(|x| cut(&x.shift().shift())).collect();
+        let qd: Vec<Jet<M>> = v.iter().map(cut).collect();
+        let qdd: Vec<Jet<M>> = v.iter().map(|x| cut(&x.shift())).collect();
         let mut data = b.model.kinematics(&qm);
         let tau = b.model.inverse_dynamics(&mut data, &qd, &qdd, &b.gravity);
         let f = b.input_matrix_at(&data);
@@ -336,7 +422,7 @@ impl<'a> Lifter<'a> {
     }
 
     /// e at (s, ṡ = 0, s̈ = 0) for the value of y, ẏ, ÿ (the static-shape residuals of the scan).
-    fn residual0(&self, s: &[f64], y: &[Jet4; 3]) -> Vec<f64> {
+    fn residual0(&self, s: &[f64], y: &Motion<Jet4>) -> Vec<f64> {
         let s: Vec<[f64; 3]> = s.iter().map(|x| [*x, 0.0, 0.0]).collect();
         self.residual::<3>(&s, &truncate(y)).e.iter().map(|e| e.c[0]).collect()
     }
@@ -345,7 +431,7 @@ impl<'a> Lifter<'a> {
     /// in t. To first order δe(t) = D(t) δs(t) with D(t) = ∂e/∂s along the motion (a block
     /// lower-triangular Toeplitz Jacobian), so the Newton step is the jet quotient D⁻¹ e; D comes
     /// from forward differences of the exact residual jets.
-    fn solve(&self, y: &[Jet4; 3], guess: &[[f64; 3]], hint: Option<Slope>) -> Solved {
+    fn solve(&self, y: &Motion<Jet4>, guess: &[[f64; 3]], hint: Option<Slope>) -> Solved {
         let d = guess.len();
         let mut s = guess.to_vec();
         let mut r = self.residual::<5>(&s, y);
@@ -382,12 +468,17 @@ impl<'a> Lifter<'a> {
         }
         let residual = r.e.iter().fold(0.0f64, |a, e| a.max(e.c[0].abs()));
         let regularity = regularity_of(&jac, d);
-        Solved { shape: s, residual, regularity, slope: jac, converged, q: r.q, tau: r.tau, f: r.f }
+        Solved { shape: s, residual, regularity, slope: jac, converged, q: r.q, v: r.v, tau: r.tau, f: r.f }
     }
 
     /// Roots of the static-shape residual over S (global search), each refined by bisection.
     /// (One shape coordinate; see [`Self::nearest_root`] for more.)
     pub fn roots(&self, sample: &FlatSample) -> Vec<f64> {
+        self.roots_of(&self.flat_element(&sample.y))
+    }
+
+    /// [`Self::roots`] for the flat output's jet as a motion of the group.
+    fn roots_of(&self, y: &Motion<Jet4>) -> Vec<f64> {
         let b = &self.ev.bundle;
         let n = self.options.scan_points.max(8);
         let (lo, hi, periodic) = match b.space.factors()[0] {
@@ -400,7 +491,7 @@ impl<'a> Lifter<'a> {
             ShapeDomain::Interval { lower, upper } => (lower, upper, false),
         };
         let grid: Vec<f64> = (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).collect();
-        let vals: Vec<f64> = grid.iter().map(|&s| self.residual0(&[s], &sample.y)[0]).collect();
+        let vals: Vec<f64> = grid.iter().map(|&s| self.residual0(&[s], y)[0]).collect();
         let mut roots = Vec::new();
         for i in 0..n {
             let (a, fa, c, fc) = (grid[i], vals[i], grid[i + 1], vals[i + 1]);
@@ -413,7 +504,7 @@ impl<'a> Lifter<'a> {
             let (mut a, mut fa, mut c) = (a, fa, c);
             for _ in 0..60 {
                 let m = 0.5 * (a + c);
-                let fm = self.residual0(&[m], &sample.y)[0];
+                let fm = self.residual0(&[m], y)[0];
                 if fm.signum() == fa.signum() {
                     a = m;
                     fa = fm;
@@ -436,19 +527,19 @@ impl<'a> Lifter<'a> {
     /// nearest it. One coordinate: every root of the scan over S, refined by bisection. More: the
     /// static Newton from `near`, else from the points of a coarse grid over S (nearest first),
     /// the first that converges.
-    fn nearest_root(&self, sample: &FlatSample, near: &[f64]) -> Option<Vec<f64>> {
+    fn nearest_root(&self, y: &Motion<Jet4>, near: &[f64]) -> Option<Vec<f64>> {
         let b = &self.ev.bundle;
         if near.len() == 1 {
             let near = near[0];
             let circle = matches!(b.space.factors()[0], ShapeDomain::Circle);
             return self
-                .roots(sample)
+                .roots_of(y)
                 .into_iter()
                 .map(|r| if circle { r + TAU * ((near - r) / TAU).round() } else { r })
                 .min_by(|a, b| (a - near).abs().total_cmp(&(b - near).abs()))
                 .map(|r| vec![r]);
         }
-        if let Some(r) = self.static_newton(sample, near) {
+        if let Some(r) = self.static_newton(y, near) {
             return Some(r);
         }
         let n: usize = 8;
@@ -470,12 +561,12 @@ impl<'a> Lifter<'a> {
             })
             .collect();
         seeds.sort_by(|a, b| a.0.total_cmp(&b.0));
-        seeds.into_iter().find_map(|(_, s)| self.static_newton(sample, &s))
+        seeds.into_iter().find_map(|(_, s)| self.static_newton(y, &s))
     }
 
     /// Newton on the static-shape residuals from `start` (d > 1; forward-difference Jacobian),
     /// within the shape space; None when it does not converge.
-    fn static_newton(&self, sample: &FlatSample, start: &[f64]) -> Option<Vec<f64>> {
+    fn static_newton(&self, y: &Motion<Jet4>, start: &[f64]) -> Option<Vec<f64>> {
         let b = &self.ev.bundle;
         let d = start.len();
         let mut s = start.to_vec();
@@ -486,7 +577,7 @@ impl<'a> Lifter<'a> {
             })
         };
         for _ in 0..30 {
-            let e = self.residual0(&s, &sample.y);
+            let e = self.residual0(&s, y);
             if !e.iter().all(|x| x.is_finite()) {
                 return None;
             }
@@ -498,7 +589,7 @@ impl<'a> Lifter<'a> {
                 let h = 1e-7 * (1.0 + s[j].abs());
                 let mut sh = s.clone();
                 sh[j] += h;
-                let eh = self.residual0(&sh, &sample.y);
+                let eh = self.residual0(&sh, y);
                 for i in 0..d {
                     jac[(i, j)] = (eh[i] - e[i]) / h;
                 }
@@ -517,19 +608,32 @@ impl<'a> Lifter<'a> {
     /// Lift one sample from a guess of (s, ṡ, s̈) per shape coordinate; `global` first replaces
     /// the guess of s by the nearest root of the global search.
     pub fn lift_sample(&self, sample: &FlatSample, guess: &[[f64; 3]], global: bool) -> LiftedSample {
-        self.lift_one(sample, guess, global, None).0
+        if sample.y.iter().any(|j| j.c.iter().any(|x| !x.is_finite())) {
+            return LiftedSample::failed(sample.t, LiftStatus::NotFinite);
+        }
+        self.lift_one(&self.motion_sample(sample), guess, global, None).0
+    }
+
+    /// [`Self::lift_sample`] for a motion sample (projected onto the robot's group).
+    pub fn lift_motion_sample(&self, sample: &MotionSample, guess: &[[f64; 3]], global: bool) -> LiftedSample {
+        self.lift_one(&self.project(sample), guess, global, None).0
+    }
+
+    /// A motion sample projected onto the robot's group.
+    fn project(&self, sample: &MotionSample) -> MotionSample {
+        MotionSample { t: sample.t, y: self.ev.bundle.group.project(&sample.y) }
     }
 
     /// As [`Lifter::lift_sample`], with a predicted Newton Jacobian; also returns the Jacobian.
-    fn lift_one(&self, sample: &FlatSample, guess: &[[f64; 3]], global: bool, hint: Option<Slope>) -> (LiftedSample, Option<Slope>) {
+    fn lift_one(&self, sample: &MotionSample, guess: &[[f64; 3]], global: bool, hint: Option<Slope>) -> (LiftedSample, Option<Slope>) {
         let t = sample.t;
-        if !t.is_finite() || sample.y.iter().any(|j| j.c.iter().any(|x| !x.is_finite())) {
+        if !sample.is_finite() {
             return (LiftedSample::failed(t, LiftStatus::NotFinite), None);
         }
         let mut guess = guess.to_vec();
         let values = |g: &[[f64; 3]]| g.iter().map(|x| x[0]).collect::<Vec<f64>>();
         if global {
-            match self.nearest_root(sample, &values(&guess)) {
+            match self.nearest_root(&sample.y, &values(&guess)) {
                 Some(r) => guess = r.iter().map(|x| [*x, 0.0, 0.0]).collect(),
                 None => return (self.no_root(sample), None),
             }
@@ -538,7 +642,7 @@ impl<'a> Lifter<'a> {
         let strayed = sol.shape.iter().zip(&guess).any(|(a, b)| (a[0] - b[0]).abs() > 0.5);
         if !global && (!sol.converged || strayed) {
             // Continuation lost the branch: restart from the global search near the guess.
-            match self.nearest_root(sample, &values(&guess)) {
+            match self.nearest_root(&sample.y, &values(&guess)) {
                 Some(r) => {
                     let start: Vec<[f64; 3]> = r.iter().zip(&guess).map(|(x, g)| [*x, g[1], g[2]]).collect();
                     sol = self.solve(&sample.y, &start, None)
@@ -550,15 +654,15 @@ impl<'a> Lifter<'a> {
         (self.finish(t, sol), Some(slope))
     }
 
-    fn no_root(&self, sample: &FlatSample) -> LiftedSample {
+    fn no_root(&self, sample: &MotionSample) -> LiftedSample {
         LiftedSample::failed(sample.t, LiftStatus::NoRoot { shape: self.ev.bundle.shape_name().to_string() })
     }
 
     fn finish(&self, t: f64, sol: Solved) -> LiftedSample {
         let b = &self.ev.bundle;
         let q: Vec<f64> = sol.q.iter().map(|x| x.c[0]).collect();
-        let qd: Vec<f64> = sol.q.iter().map(|x| x.c[1]).collect();
-        let qdd: Vec<f64> = sol.q.iter().map(|x| 2.0 * x.c[2]).collect();
+        let qd: Vec<f64> = sol.v.iter().map(|x| x.c[0]).collect();
+        let qdd: Vec<f64> = sol.v.iter().map(|x| x.c[1]).collect();
         let f = sol.f;
         let tau = nalgebra::DVector::from_column_slice(&sol.tau);
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
@@ -612,6 +716,12 @@ impl<'a> Lifter<'a> {
     pub fn lift_from(&self, samples: &[FlatSample], seed: Option<Vec<f64>>) -> Vec<LiftedSample> {
         let mut stream = self.stream(seed);
         samples.iter().map(|s| stream.push(s)).collect()
+    }
+
+    /// [`Self::lift_from`] for motion samples (any group; each projected onto the robot's).
+    pub fn lift_motions(&self, samples: &[MotionSample], seed: Option<Vec<f64>>) -> Vec<LiftedSample> {
+        let mut stream = self.stream(seed);
+        samples.iter().map(|s| stream.push_motion(s)).collect()
     }
 
     /// A lift that takes one sample at a time (memory independent of the trajectory's length),
@@ -669,8 +779,23 @@ pub struct LiftStream<'l, 'a> {
 }
 
 impl LiftStream<'_, '_> {
-    /// Lift the next sample.
+    /// Lift the next planar sample.
     pub fn push(&mut self, sample: &FlatSample) -> LiftedSample {
+        if sample.t.is_finite() && sample.t > self.last_t && sample.y.iter().any(|j| j.c.iter().any(|x| !x.is_finite())) {
+            // Not finite (checked on the coordinates: sin and cos of an infinite angle are NaN).
+            self.last_t = sample.t;
+            return LiftedSample::failed(sample.t, LiftStatus::NotFinite);
+        }
+        self.push_group(&self.lifter.motion_sample(sample))
+    }
+
+    /// Lift the next motion sample (projected onto the robot's group).
+    pub fn push_motion(&mut self, sample: &MotionSample) -> LiftedSample {
+        self.push_group(&self.lifter.project(sample))
+    }
+
+    /// Lift the next sample, already an element of the robot's group.
+    fn push_group(&mut self, sample: &MotionSample) -> LiftedSample {
         let lifter = self.lifter;
         if sample.t.is_finite() && sample.t <= self.last_t {
             return LiftedSample::failed(sample.t, LiftStatus::NotIncreasing { t: sample.t, previous: self.last_t });
@@ -760,14 +885,10 @@ impl LiftStream<'_, '_> {
     }
 }
 
-fn truncate<const N: usize, const M: usize>(y: &[Jet<N>; 3]) -> [Jet<M>; 3] {
-    std::array::from_fn(|i| {
-        let mut c = [0.0; M];
-        for (k, v) in c.iter_mut().enumerate() {
-            *v = if k < N { y[i].c[k] } else { 0.0 };
-        }
-        Jet::new(c)
-    })
+/// The motion's jets truncated (or padded with zeros) to M coefficients.
+fn truncate<const N: usize, const M: usize>(y: &Motion<Jet<N>>) -> Motion<Jet<M>> {
+    let cut = |x: &Jet<N>| Jet::<M>::new(std::array::from_fn(|k| if k < N { x.c[k] } else { 0.0 }));
+    Motion { r: y.r.map(|x| cut(&x)), t: y.t.map(|x| cut(&x)) }
 }
 
 /// A basis N_i of ker Fᵀ (`d` vectors) as smooth functions of F: for d = 1 [`kernel_vector`];

@@ -1,0 +1,233 @@
+//! The lift of a spatial flat output (issue 10) against an independent simulation
+//! (tests/spatial_truth.py `fly`: Pinocchio ABA + RK4 on the same URDF and YAML).
+//!
+//! The robot is the shipped tilt-limited aerial manipulator with the pan joint made revolute on
+//! [−2, 2] (S = [−2, 2] × [0.2, π − 0.2], a box), and the flat output a hand-built orthogonal map
+//! (Δ = the translations, so any rotation-valued section with the origin at the system COM is
+//! orthogonal): y(q) = (R_arm(q) R_z(−pan), COM(q)), i.e. reference link arm_link, reference point
+//! the COM, and the section ζ(s) = (0, 0, 0, 0, 0, pan) (a rotation about the arm's z by the pan).
+//! Its lift is regular where sin(tilt) ≠ 0: the thrust axis in the flat output's frame is
+//! R_z(pan) R_y(−tilt) e_z, spherical coordinates of S². (With zero coefficients no link gives a
+//! regular lift on this robot: the thrust axis in the pan or base frame is constant, in the arm
+//! frame it depends on the tilt alone.)
+//!
+//! Round trip: the flight's COM (position to snap) and the arm link's orientation and world angular
+//! velocity with 3 derivatives, with the pan's derivatives, give y's jets; the lift returns the
+//! shape, its rates, the base's motion and the inputs, compared with the simulated ones. A control
+//! with the flat output's origin off the COM (0.05 m along its z) must fail.
+//! Needs a Python with `pin` (GEOFLAT_PYTHON); GEOFLAT_SKIP_PINOCCHIO=1 skips.
+use geoflat::jet::Jet;
+use geoflat::lie::Motion;
+use geoflat::lift::{Jet4, LiftOptions, LiftedSample, Lifter, MotionSample};
+use geoflat::map::{Evaluator, FlatOutputMap, build_bundle};
+use geoflat::problem::Problem;
+use geoflat::section::Section;
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use serde_json::{Value, json};
+use std::process::Command;
+
+const URDF: &str = "robots/spatial_aerial_manipulator_tilt_limited.urdf";
+const YAML: &str = "robots/spatial_aerial_manipulator_tilt_limited.yaml";
+
+/// The tilt-limited robot with the pan joint revolute on [−2, 2], written to a temporary file.
+fn robot() -> (String, String, Problem) {
+    let text = std::fs::read_to_string(URDF).unwrap();
+    let pan = text.replace(r#"<joint name="pan_joint" type="continuous">"#, r#"<joint name="pan_joint" type="revolute">"#).replacen(
+        r#"<limit effort="2.0" velocity="6.0"/>"#,
+        r#"<limit lower="-2.0" upper="2.0" effort="2.0" velocity="6.0"/>"#,
+        1,
+    );
+    assert!(pan.contains(r#"<joint name="pan_joint" type="revolute">"#) && pan.contains(r#"lower="-2.0""#), "the pan joint was not rewritten");
+    let path = std::env::temp_dir().join(format!("geoflat_lift_spatial_{}.urdf", std::process::id()));
+    std::fs::write(&path, &pan).unwrap();
+    let problem = Problem::parse(&std::fs::read_to_string(YAML).unwrap()).unwrap();
+    (pan, path.to_string_lossy().into_owned(), problem)
+}
+
+/// `spatial_truth.py fly` on the rewritten URDF, or None when skipping is asked for.
+fn fly(urdf_path: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> {
+    let Ok(py) = std::env::var("GEOFLAT_PYTHON") else {
+        if std::env::var("GEOFLAT_SKIP_PINOCCHIO").as_deref() == Ok("1") {
+            eprintln!("skipped: GEOFLAT_SKIP_PINOCCHIO=1 (no Python with `pin`)");
+            return None;
+        }
+        panic!("GEOFLAT_PYTHON (a Python with `pin`) is not set: run `bash .ci/setup` and the README's test command");
+    };
+    let args = ["tests/spatial_truth.py", "fly", urdf_path, YAML, "--seconds", seconds, "--rate", rate, "--seed", seed];
+    let out = Command::new(py).args(args).output().expect("python");
+    assert!(out.status.success(), "spatial_truth.py {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    Some(serde_json::from_slice(&out.stdout).expect("JSON"))
+}
+
+/// The map y(q) = (R_arm R_z(−pan), COM): reference arm_link, ζ(s) = (0, 0, 0, 0, 0, pan) on a
+/// 2 × 2 mesh (exact: ζ is linear), gauge identity.
+fn evaluator(urdf: &str, problem: &Problem) -> Evaluator {
+    let mut problem = problem.clone();
+    problem.solver.reference_link = "arm_link".into();
+    let bundle = build_bundle(urdf, &problem).unwrap();
+    assert_eq!(bundle.shape_names(), ["pan_joint", "tilt_joint"]);
+    let template: Value = serde_json::from_str(&std::fs::read_to_string("tests/data/maps/aerial_manipulator_v0.2.json").unwrap()).unwrap();
+    let mut section = template["section"].clone();
+    section["reference_link"] = json!("arm_link");
+    section["winding"] = json!([0, 0]);
+    section["mesh"] = json!({"domains": serde_json::to_value(bundle.space.factors()).unwrap(), "elements": 2});
+    section["gauge"] = json!({"rotation": [0.0, 0.0, 0.0, 1.0], "translation": [0.0, 0.0, 0.0]});
+    section["candidates"] = json!([]);
+    section["error_estimate"] = Value::Null;
+    section["verdict"]["reason"] = json!("hand-built orthogonal section (test)");
+    let mut section: Section = serde_json::from_value(section).unwrap();
+    let mesh = section.mesh.tensor();
+    let mut w = vec![0.0; mesh.nodes() * mesh.per_node() * 6];
+    for n in 0..mesh.nodes() {
+        w[mesh.dof(n, &[0, 0]) * 6 + 5] = mesh.node_position(n)[0];
+        w[mesh.dof(n, &[1, 0]) * 6 + 5] = 1.0;
+    }
+    section.coefficients = w;
+    FlatOutputMap::new(&bundle, &problem, urdf, section).evaluator().unwrap()
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array().unwrap_or_else(|| panic!("not an array: {v}")).iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+fn vec3(v: &Value) -> Vector3<f64> {
+    let f = floats(v);
+    Vector3::new(f[0], f[1], f[2])
+}
+
+fn rotation(v: &Value) -> Matrix3<f64> {
+    let o = floats(v);
+    UnitQuaternion::new_normalize(Quaternion::new(o[3], o[0], o[1], o[2])).to_rotation_matrix().into_inner()
+}
+
+/// R_z(a) for a jet.
+fn rot_z(a: Jet4) -> Matrix3<Jet4> {
+    let (s, c) = a.sin_cos();
+    let (o, z) = (Jet::constant(1.0), Jet::constant(0.0));
+    Matrix3::new(c, -s, z, s, c, z, z, z, o)
+}
+
+/// The flat output's sample at one simulated state: y = (R_arm R_z(−pan), COM + R_y · offset),
+/// from the world-frame derivatives of the arm link and the COM and the pan's derivatives.
+fn flat_sample(s: &Value, pan_index: usize, offset: Vector3<f64>) -> MotionSample {
+    let com = &s["com"];
+    let position: [Vector3<f64>; 5] = ["position", "velocity", "acceleration", "jerk", "snap"].map(|k| vec3(&com[k]));
+    let arm = &s["links"]["arm_link"];
+    let angular: [Vector3<f64>; 4] = ["angular_velocity", "angular_acceleration", "angular_jerk", "angular_snap"].map(|k| vec3(&arm[k]));
+    let t = s["t"].as_f64().unwrap();
+    let arm = MotionSample::from_world_derivatives(t, &position, &rotation(&arm["orientation"]), &angular);
+    let d: Vec<f64> = ["q", "v", "a", "jerk", "snap"].iter().map(|k| floats(&s[*k])[if *k == "q" { pan_index + 1 } else { pan_index }]).collect();
+    let pan = Jet4::from_derivatives(&d);
+    let r = arm.y.r * rot_z(-pan);
+    let t_jet = arm.y.t + r * offset.map(Jet::constant);
+    MotionSample { t, y: Motion { r, t: t_jet } }
+}
+
+/// Errors of a lifted flight against the simulation: (shape, shape rate, shape acceleration (rad,
+/// rad/s, rad/s²), the base's body twist (m/s, rad/s), inputs (relative to the largest)), over the
+/// samples lifted (None when a sample has no motion).
+fn errors(lifted: &[LiftedSample], samples: &[Value], ev: &Evaluator) -> Option<[f64; 5]> {
+    let m = &ev.bundle.model;
+    let shape_v: Vec<usize> = ["pan_joint", "tilt_joint"].iter().map(|n| m.coord_of_joint(n).unwrap() - 1).collect();
+    let mut e = [0.0f64; 5];
+    for (l, s) in lifted.iter().zip(samples) {
+        let st = l.state.as_ref()?;
+        let (v, a, u) = (floats(&s["v"]), floats(&s["a"]), floats(&s["u"]));
+        let sq = floats(&s["s"]);
+        for r in 0..2 {
+            e[0] = e[0].max((st.shape[r][0] - sq[r]).abs());
+            e[1] = e[1].max((st.shape[r][1] - v[shape_v[r]]).abs());
+            e[2] = e[2].max((st.shape[r][2] - a[shape_v[r]]).abs());
+        }
+        for (x, y) in st.qd.iter().zip(&v).take(6) {
+            e[3] = e[3].max((x - y).abs());
+        }
+        let un = u.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+        for (x, y) in st.inputs.iter().zip(&u) {
+            e[4] = e[4].max((x - y).abs() / un);
+        }
+    }
+    Some(e)
+}
+
+#[test]
+fn the_spatial_lift_recovers_a_simulated_flight() {
+    let (urdf, path, problem) = robot();
+    let Some(truth) = fly(&path, "2", "50", "3") else { return };
+    let ev = evaluator(&urdf, &problem);
+    let m = &ev.bundle.model;
+    let names: Vec<String> = floats_names(&truth["coordinates"]);
+    assert_eq!(names, (0..m.nq()).map(|c| m.coord_name(c).to_string()).collect::<Vec<_>>(), "coordinate order");
+    let samples = truth["samples"].as_array().unwrap();
+    let pan_index = m.coord_of_joint("pan_joint").unwrap() - 1;
+
+    // The map is the one described: y(q) = (R_arm R_z(−pan), COM) at a simulated state.
+    let s0 = &samples[samples.len() / 2];
+    let q0 = floats(&s0["q"]);
+    let y = ev.flat_output(&q0);
+    let r_want = rotation(&s0["links"]["arm_link"]["orientation"]) * rot_z(Jet4::constant(-q0[pan_index + 1])).map(|x| x.c[0]);
+    assert!((y.r - r_want).amax() < 1e-12 && (y.t - vec3(&s0["com"]["position"])).amax() < 1e-12, "y(q) = {y:?}");
+
+    let flat: Vec<MotionSample> = samples.iter().map(|s| flat_sample(s, pan_index, Vector3::zeros())).collect();
+    let lifter = Lifter::new(&ev, LiftOptions::default()).unwrap();
+    let t0 = std::time::Instant::now();
+    let lifted = lifter.lift_motions(&flat, None);
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    for l in &lifted {
+        assert!(l.ok(), "t = {}: {}", l.t, l.status);
+    }
+    let e = errors(&lifted, samples, &ev).unwrap();
+    let min_reg = lifted.iter().filter_map(|l| l.regularity).fold(f64::INFINITY, f64::min);
+    println!(
+        "{} samples in {ms:.1} ms; shape {:.1e} rad, rate {:.1e} rad/s, acceleration {:.1e} rad/s², base twist {:.1e} (m/s, rad/s), inputs {:.1e} (relative); min regularity {min_reg:.3}",
+        lifted.len(),
+        e[0],
+        e[1],
+        e[2],
+        e[3],
+        e[4]
+    );
+    assert!(e[0] <= 1e-8, "shape error {:e} rad", e[0]);
+    assert!(e[1] <= 1e-6 && e[2] <= 1e-4, "shape rate error {:e} rad/s, acceleration {:e} rad/s²", e[1], e[2]);
+    assert!(e[3] <= 1e-6, "base twist error {:e}", e[3]);
+    assert!(e[4] <= 1e-5, "input error {:e} (relative)", e[4]);
+
+    // The control: the flat output's origin 0.05 m off the COM (along its z) is not flat.
+    let off: Vec<MotionSample> = samples.iter().map(|s| flat_sample(s, pan_index, Vector3::new(0.0, 0.0, 0.05))).collect();
+    let control = lifter.lift_motions(&off, None);
+    let failed = control.iter().filter(|l| !l.ok()).count();
+    let ec = errors(&control, samples, &ev);
+    println!("control (origin off the COM): {failed} of {} samples flagged, errors {ec:?}", control.len());
+    assert!(failed > 0 || ec.is_none_or(|e| e[0] > 1e-3 && e[4] > 1e-2), "the control lifted like a flat output: {ec:?}");
+}
+
+fn floats_names(v: &Value) -> Vec<String> {
+    v.as_array().unwrap().iter().map(|x| x.as_str().unwrap().to_string()).collect()
+}
+
+/// The rotation's jet from Ṙ = ω̂ R: for a constant ω it is exp(ω̂ t) R0, and the world angular
+/// velocity of the jet (Ṙ Rᵀ) is ω with the given derivatives.
+#[test]
+fn the_rotation_jet_solves_the_angular_velocity_equation() {
+    let r0 = UnitQuaternion::from_euler_angles(0.3, -0.7, 1.1).to_rotation_matrix().into_inner();
+    let w = Vector3::new(0.4, -1.3, 0.8);
+    let zero = Vector3::zeros();
+    let s = MotionSample::from_world_derivatives(0.0, &[zero; 5], &r0, &[w, zero, zero, zero]);
+    for h in [0.05, 0.1] {
+        let want = UnitQuaternion::from_scaled_axis(w * h).to_rotation_matrix().into_inner() * r0;
+        let got = s.y.r.map(|x| (0..5).rev().fold(0.0, |acc, k| acc * h + x.c[k]));
+        // Truncation after the h⁴ term: the error is of order |ω h|⁵ / 5!.
+        let bound = 2.0 * (w.norm() * h).powi(5) / 120.0;
+        assert!((got - want).amax() < bound, "h = {h}: {:e} > {bound:e}", (got - want).amax());
+    }
+    // A varying ω: ω(t) = ω0 + ω1 t + ω2 t²/2 + ω3 t³/6; the jet of Ṙ Rᵀ has those coefficients.
+    let d = [Vector3::new(0.4, -1.3, 0.8), Vector3::new(2.0, 0.5, -1.0), Vector3::new(-3.0, 1.0, 4.0), Vector3::new(10.0, -7.0, 2.0)];
+    let s = MotionSample::from_world_derivatives(0.0, &[zero; 5], &r0, &d);
+    let rd = s.y.r.map(|x| x.shift());
+    let omega = rd * s.y.r.transpose();
+    for (k, dk) in d.iter().enumerate() {
+        let want = dk / (1..=k).product::<usize>() as f64;
+        let got = Vector3::new(omega[(2, 1)].c[k], omega[(0, 2)].c[k], omega[(1, 0)].c[k]);
+        assert!((got - want).amax() < 1e-12, "ω coefficient {k}: {got:?} vs {want:?}");
+    }
+}
