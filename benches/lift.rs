@@ -2,18 +2,23 @@
 //! (continuation, the usual planner case) for the planar aerial manipulator and the planar rocket,
 //! and the same from timed poses only (spline fit included); then the multibody stack on jets
 //! (kinematics + RNEA, what one lift residual costs in the model) for the spatial aerial
-//! manipulator (a quadrotor with a pan–tilt arm on a floating base).
+//! manipulator (a quadrotor with a pan–tilt arm on a floating base), and the lift of 1000 samples of
+//! a spatial flat output (SE(3): the hand-built map of tests/common/spatial_map.rs).
 //!
 //! `GEOFLAT_BENCH_REPS` (default 30) sets the repetitions, `GEOFLAT_BENCH_ONLY` (one robot's
 //! name) runs one case only: with `GEOFLAT_BENCH_REPS=1` that is a small run for callgrind.
 use geoflat::io::plan::{PlanSample, complete};
 use geoflat::jet::Jet;
-use geoflat::lift::{FlatSample, Jet4, LiftOptions, Lifter};
+use geoflat::lie::{Group, Motion};
+use geoflat::lift::{FlatSample, Jet4, LiftOptions, Lifter, MotionSample};
 use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
 use geoflat::section::Solver;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;
+
+#[path = "../tests/common/spatial_map.rs"]
+mod spatial_map;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -24,6 +29,35 @@ fn plan(t: f64) -> FlatSample {
     let tj = Jet4::variable(t, 1.0);
     let c = Jet::constant;
     FlatSample { t, y: [c(0.5) * (tj * c(1.3)).sin(), c(0.3) * (tj * c(0.9)).sin(), c(0.2) * (tj * c(1.7)).sin()] }
+}
+
+/// A spatial flat-output plan: the COM and the orientation wobbling about a hover whose thrust
+/// axis is in the middle of the map's regular region (pan 0, tilt π/2).
+fn spatial_plan(t: f64) -> MotionSample {
+    let tj = Jet4::variable(t, 1.0);
+    let c = Jet::constant;
+    let wobble = Group::Se3.exp(&[c(0.0), c(0.0), c(0.0), c(0.15) * (tj * c(1.1)).sin(), c(0.1) * (tj * c(0.7)).sin(), c(0.3) * (tj * c(0.5)).sin()]);
+    let (s, co) = std::f64::consts::FRAC_PI_2.sin_cos();
+    let r0 = Matrix3::new(co, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, co).map(c);
+    let p = Vector3::new(c(0.3) * (tj * c(0.8)).sin(), c(0.2) * (tj * c(1.2)).sin(), c(1.0) + c(0.1) * (tj * c(1.5)).sin());
+    MotionSample { t, y: Motion { r: r0 * wobble.r, t: p } }
+}
+
+/// The lift of 1000 spatial flat-output samples (continuation) on the map of
+/// tests/common/spatial_map.rs.
+fn spatial_lift(reps: usize) {
+    let (urdf, problem) = spatial_map::robot();
+    let ev = spatial_map::evaluator(&urdf, &problem);
+    let lifter = Lifter::new(&ev, LiftOptions::default()).unwrap();
+    let samples: Vec<MotionSample> = (0..1000).map(|k| spatial_plan(k as f64 * 0.005)).collect();
+    let (mut times, mut ok) = (Vec::new(), 0);
+    for _ in 0..reps {
+        let t = Instant::now();
+        let lifted = lifter.lift_motions(&samples, None);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        ok = lifted.iter().filter(|l| l.ok()).count();
+    }
+    println!("lift spatial_aerial_manipulator (SE(3), S = box): 1000 samples with derivatives: median {:.2} ms ({ok} ok)", median(times));
 }
 
 /// Kinematics + RNEA on `Jet<N>` for the spatial aerial manipulator (quadrotor with a pan–tilt arm
@@ -111,5 +145,8 @@ fn main() {
     if run("spatial_aerial_manipulator") {
         spatial_aerial_manipulator::<5>(reps);
         spatial_aerial_manipulator::<3>(reps);
+    }
+    if run("spatial_lift") {
+        spatial_lift(reps);
     }
 }

@@ -22,7 +22,7 @@
 
 use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
-use crate::geometry::{kernel_projector, kernel_vector, ukernel_columns};
+use crate::geometry::{kernel_projector, kernel_vector};
 use crate::jet::Jet;
 use crate::lie::{Group, Motion, Planar};
 use crate::map::Evaluator;
@@ -409,16 +409,29 @@ impl<'a> Lifter<'a> {
         let tau_re: Vec<f64> = tau.iter().map(|x| x.re()).collect();
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         let tau_norm = norm(&tau_re).max(self.force_floor);
-        let e = kernel_basis(&f, d)
+        let pad = |e: Jet<M>| Jet::new(std::array::from_fn(|k| if k < M { e.c[k] } else { 0.0 }));
+        let f_re = f.map(|x| x.re());
+        if d == 1 {
+            let n = kernel_vector(&f);
+            let n_re: Vec<f64> = n.iter().map(|x| x.re()).collect();
+            let scale = norm(&n_re).max(1e-300) * tau_norm;
+            let e = n.iter().zip(&tau).fold(Jet::<M>::constant(0.0), |acc, (a, b)| acc + *a * *b) / Jet::constant(scale);
+            return (vec![pad(e)], tau_re, f_re);
+        }
+        // N_i = P e_{c_i} (P = I − F (FᵀF)⁻¹ Fᵀ, columns chosen at the value), so N_iᵀ τ = (P τ)_{c_i}:
+        // one solve with FᵀF instead of P itself; |N_i| = |P e_{c_i}| at the value.
+        let p_re = kernel_projector(&f_re);
+        let cols = spanning_columns(&p_re, d);
+        let ptau = projected_components(&f, tau.as_slice(), &cols);
+        let e = cols
             .iter()
-            .map(|n| {
-                let n_re: Vec<f64> = n.iter().map(|x| x.re()).collect();
-                let scale = norm(&n_re).max(1e-300) * tau_norm;
-                let e = n.iter().zip(&tau).fold(Jet::<M>::constant(0.0), |acc, (a, b)| acc + *a * *b) / Jet::constant(scale);
-                Jet::new(std::array::from_fn(|k| if k < M { e.c[k] } else { 0.0 }))
+            .enumerate()
+            .map(|(i, &c)| {
+                let scale = p_re.column(c).norm().max(1e-300) * tau_norm;
+                pad(ptau.as_ref().map_or(Jet::constant(f64::NAN), |p| p[i] / Jet::constant(scale)))
             })
             .collect();
-        (e, tau_re, f.map(|x| x.re()))
+        (e, tau_re, f_re)
     }
 
     /// e at (s, ṡ = 0, s̈ = 0) for the value of y, ẏ, ÿ (the static-shape residuals of the scan).
@@ -891,14 +904,104 @@ fn truncate<const N: usize, const M: usize>(y: &Motion<Jet<N>>) -> Motion<Jet<M>
     Motion { r: y.r.map(|x| cut(&x)), t: y.t.map(|x| cut(&x)) }
 }
 
+/// `count` columns of the projector `p` that span its range, chosen greedily (largest norm, then
+/// largest part orthogonal to those chosen), as [`crate::geometry::ukernel_columns`] does from F.
+fn spanning_columns(p: &DMatrix<f64>, count: usize) -> Vec<usize> {
+    let mut chosen: Vec<usize> = Vec::with_capacity(count);
+    let mut basis: Vec<nalgebra::DVector<f64>> = Vec::with_capacity(count);
+    for _ in 0..count.min(p.ncols()) {
+        let mut best = (usize::MAX, -1.0, nalgebra::DVector::zeros(p.nrows()));
+        for c in (0..p.ncols()).filter(|c| !chosen.contains(c)) {
+            let mut v = p.column(c).into_owned();
+            for b in &basis {
+                v -= b * b.dot(&v);
+            }
+            let n = v.norm();
+            if n > best.1 {
+                best = (c, n, v);
+            }
+        }
+        if best.0 == usize::MAX {
+            break;
+        }
+        chosen.push(best.0);
+        basis.push(best.2 / best.1.max(1e-300));
+    }
+    chosen
+}
+
+/// Components `cols` of P τ, P = I − F (FᵀF)⁻¹ Fᵀ the projector onto ker Fᵀ (F: n × k), by
+/// Gaussian elimination on FᵀF (pivots chosen at the value); None where FᵀF is singular.
+fn projected_components<T: Real>(f: &DMatrix<T>, tau: &[T], cols: &[usize]) -> Option<Vec<T>> {
+    let (n, k) = f.shape();
+    let mut g = vec![T::zero(); k * (k + 1)];
+    for a in 0..k {
+        for b in a..k {
+            let mut x = T::zero();
+            for r in 0..n {
+                x += f[(r, a)] * f[(r, b)];
+            }
+            g[a * (k + 1) + b] = x;
+            g[b * (k + 1) + a] = x;
+        }
+        let mut x = T::zero();
+        for r in 0..n {
+            x += f[(r, a)] * tau[r];
+        }
+        g[a * (k + 1) + k] = x;
+    }
+    // Row-major augmented [FᵀF | Fᵀτ].
+    let w = k + 1;
+    for c in 0..k {
+        let p = (c..k).max_by(|&i, &j| g[i * w + c].re().abs().total_cmp(&g[j * w + c].re().abs()))?;
+        let pivot = g[p * w + c].re().abs();
+        if pivot.is_nan() || pivot <= 1e-300 {
+            return None;
+        }
+        if p != c {
+            for j in 0..w {
+                g.swap(c * w + j, p * w + j);
+            }
+        }
+        let inv = T::one() / g[c * w + c];
+        for r in c + 1..k {
+            let m = g[r * w + c] * inv;
+            for j in c..w {
+                let x = g[c * w + j];
+                g[r * w + j] -= m * x;
+            }
+        }
+    }
+    let mut x = vec![T::zero(); k];
+    for c in (0..k).rev() {
+        let mut v = g[c * w + k];
+        for j in c + 1..k {
+            v -= g[c * w + j] * x[j];
+        }
+        x[c] = v / g[c * w + c];
+    }
+    Some(
+        cols.iter()
+            .map(|&c| {
+                let mut v = tau[c];
+                for (j, xj) in x.iter().enumerate() {
+                    v -= f[(c, j)] * *xj;
+                }
+                v
+            })
+            .collect(),
+    )
+}
+
 /// A basis N_i of ker Fᵀ (`d` vectors) as smooth functions of F: for d = 1 [`kernel_vector`];
 /// otherwise the columns of the projector I − F (FᵀF)⁻¹ Fᵀ chosen at the value part.
+#[cfg(test)]
 fn kernel_basis<T: Real>(f: &DMatrix<T>, d: usize) -> Vec<Vec<T>> {
     if d == 1 {
         return vec![kernel_vector(f)];
     }
     let p = kernel_projector(f);
-    ukernel_columns(&f.map(|x| x.re()), d).into_iter().map(|c| p.column(c).iter().copied().collect()).collect()
+    crate::geometry::ukernel_columns(&f.map(|x| x.re()), d).into_iter().map(|c| p.column(c).iter().copied().collect()).collect()
 }
 
 /// x(t) = D(t)⁻¹ e(t) for jets: D (d × d, column-major) and e (d). One coordinate: the jet
@@ -940,6 +1043,7 @@ fn regularity_of(jac: &[Jet<3>], d: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::ukernel_columns;
 
     /// D(t)⁻¹ e(t) by the block Toeplitz recursion inverts the jet product e = D x, for d = 1 and 2.
     #[test]
@@ -975,5 +1079,14 @@ mod tests {
         let nm = DMatrix::from_fn(5, 2, |i, j| n[j][i]);
         assert!((f.transpose() * &nm).amax() < 1e-14);
         assert_eq!(nm.rank(1e-9), 2);
+        // N_iᵀ τ = (P τ)_{c_i}: the same residuals as from the basis.
+        let tau = [0.3, -1.2, 0.7, 2.0, -0.4];
+        let cols = ukernel_columns(&f, 2);
+        assert_eq!(spanning_columns(&kernel_projector(&f), 2), cols);
+        let got = projected_components(&f, &tau, &cols).unwrap();
+        for (g, n) in got.iter().zip(&n) {
+            let want: f64 = n.iter().zip(&tau).map(|(a, b)| a * b).sum();
+            assert!((g - want).abs() < 1e-14, "{g} vs {want}");
+        }
     }
 }

@@ -1,15 +1,8 @@
 //! The lift of a spatial flat output (issue 10) against an independent simulation
 //! (tests/spatial_truth.py `fly`: Pinocchio ABA + RK4 on the same URDF and YAML).
 //!
-//! The robot is the shipped tilt-limited aerial manipulator with the pan joint made revolute on
-//! [−2, 2] (S = [−2, 2] × [0.2, π − 0.2], a box), and the flat output a hand-built orthogonal map
-//! (Δ = the translations, so any rotation-valued section with the origin at the system COM is
-//! orthogonal): y(q) = (R_arm(q) R_z(−pan), COM(q)), i.e. reference link arm_link, reference point
-//! the COM, and the section ζ(s) = (0, 0, 0, 0, 0, pan) (a rotation about the arm's z by the pan).
-//! Its lift is regular where sin(tilt) ≠ 0: the thrust axis in the flat output's frame is
-//! R_z(pan) R_y(−tilt) e_z, spherical coordinates of S². (With zero coefficients no link gives a
-//! regular lift on this robot: the thrust axis in the pan or base frame is constant, in the arm
-//! frame it depends on the tilt alone.)
+//! The robot and the flat output: tests/common/spatial_map.rs (the tilt-limited aerial manipulator
+//! with the pan revolute on [−2, 2], the hand-built orthogonal map y(q) = (R_arm R_z(−pan), COM)).
 //!
 //! Round trip: the flight's COM (position to snap) and the arm link's orientation and world angular
 //! velocity with 3 derivatives, with the pan's derivatives, give y's jets; the lift returns the
@@ -19,29 +12,22 @@
 use geoflat::jet::Jet;
 use geoflat::lie::Motion;
 use geoflat::lift::{Jet4, LiftOptions, LiftedSample, Lifter, MotionSample};
-use geoflat::map::{Evaluator, FlatOutputMap, build_bundle};
+use geoflat::map::Evaluator;
 use geoflat::problem::Problem;
-use geoflat::section::Section;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
-use serde_json::{Value, json};
+use serde_json::Value;
 use std::process::Command;
 
-const URDF: &str = "robots/spatial_aerial_manipulator_tilt_limited.urdf";
-const YAML: &str = "robots/spatial_aerial_manipulator_tilt_limited.yaml";
+#[path = "common/spatial_map.rs"]
+mod spatial_map;
+use spatial_map::{YAML, evaluator};
 
-/// The tilt-limited robot with the pan joint revolute on [−2, 2], written to a temporary file.
+/// The robot (tests/common/spatial_map.rs) with its URDF written to a temporary file for the truth.
 fn robot() -> (String, String, Problem) {
-    let text = std::fs::read_to_string(URDF).unwrap();
-    let pan = text.replace(r#"<joint name="pan_joint" type="continuous">"#, r#"<joint name="pan_joint" type="revolute">"#).replacen(
-        r#"<limit effort="2.0" velocity="6.0"/>"#,
-        r#"<limit lower="-2.0" upper="2.0" effort="2.0" velocity="6.0"/>"#,
-        1,
-    );
-    assert!(pan.contains(r#"<joint name="pan_joint" type="revolute">"#) && pan.contains(r#"lower="-2.0""#), "the pan joint was not rewritten");
+    let (urdf, problem) = spatial_map::robot();
     let path = std::env::temp_dir().join(format!("geoflat_lift_spatial_{}.urdf", std::process::id()));
-    std::fs::write(&path, &pan).unwrap();
-    let problem = Problem::parse(&std::fs::read_to_string(YAML).unwrap()).unwrap();
-    (pan, path.to_string_lossy().into_owned(), problem)
+    std::fs::write(&path, &urdf).unwrap();
+    (urdf, path.to_string_lossy().into_owned(), problem)
 }
 
 /// `spatial_truth.py fly` on the rewritten URDF, or None when skipping is asked for.
@@ -57,33 +43,6 @@ fn fly(urdf_path: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> 
     let out = Command::new(py).args(args).output().expect("python");
     assert!(out.status.success(), "spatial_truth.py {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     Some(serde_json::from_slice(&out.stdout).expect("JSON"))
-}
-
-/// The map y(q) = (R_arm R_z(−pan), COM): reference arm_link, ζ(s) = (0, 0, 0, 0, 0, pan) on a
-/// 2 × 2 mesh (exact: ζ is linear), gauge identity.
-fn evaluator(urdf: &str, problem: &Problem) -> Evaluator {
-    let mut problem = problem.clone();
-    problem.solver.reference_link = "arm_link".into();
-    let bundle = build_bundle(urdf, &problem).unwrap();
-    assert_eq!(bundle.shape_names(), ["pan_joint", "tilt_joint"]);
-    let template: Value = serde_json::from_str(&std::fs::read_to_string("tests/data/maps/aerial_manipulator_v0.2.json").unwrap()).unwrap();
-    let mut section = template["section"].clone();
-    section["reference_link"] = json!("arm_link");
-    section["winding"] = json!([0, 0]);
-    section["mesh"] = json!({"domains": serde_json::to_value(bundle.space.factors()).unwrap(), "elements": 2});
-    section["gauge"] = json!({"rotation": [0.0, 0.0, 0.0, 1.0], "translation": [0.0, 0.0, 0.0]});
-    section["candidates"] = json!([]);
-    section["error_estimate"] = Value::Null;
-    section["verdict"]["reason"] = json!("hand-built orthogonal section (test)");
-    let mut section: Section = serde_json::from_value(section).unwrap();
-    let mesh = section.mesh.tensor();
-    let mut w = vec![0.0; mesh.nodes() * mesh.per_node() * 6];
-    for n in 0..mesh.nodes() {
-        w[mesh.dof(n, &[0, 0]) * 6 + 5] = mesh.node_position(n)[0];
-        w[mesh.dof(n, &[1, 0]) * 6 + 5] = 1.0;
-    }
-    section.coefficients = w;
-    FlatOutputMap::new(&bundle, &problem, urdf, section).evaluator().unwrap()
 }
 
 fn floats(v: &Value) -> Vec<f64> {
