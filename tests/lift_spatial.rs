@@ -16,11 +16,12 @@ use geoflat::map::Evaluator;
 use geoflat::problem::Problem;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use serde_json::Value;
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 #[path = "common/spatial_map.rs"]
 mod spatial_map;
 use spatial_map::{YAML, evaluator};
+use std::io::Write;
 
 /// The robot (tests/common/spatial_map.rs) with its URDF written to a temporary file for the truth.
 fn robot() -> (String, String, Problem) {
@@ -189,4 +190,79 @@ fn the_rotation_jet_solves_the_angular_velocity_equation() {
         let got = Vector3::new(omega[(2, 1)].c[k], omega[(0, 2)].c[k], omega[(1, 0)].c[k]);
         assert!((got - want).amax() < 1e-12, "ω coefficient {k}: {got:?} vs {want:?}");
     }
+}
+
+/// The 3-D JSON line of a motion sample: position, orientation and the world derivatives (ω and its
+/// derivatives from the rotation's jet: ω̂ = Ṙ Rᵀ).
+fn line(s: &MotionSample) -> Value {
+    let d = |x: &Jet4| x.derivatives();
+    let p: Vec<[f64; 5]> = s.y.t.iter().map(d).collect();
+    let w = s.y.r.map(|x| x.shift()) * s.y.r.transpose();
+    let omega = [w[(2, 1)], w[(0, 2)], w[(1, 0)]].map(|x| x.derivatives());
+    let q = UnitQuaternion::from_matrix(&s.y.r.map(|x| x.c[0]));
+    let v = |k: usize| serde_json::json!([p[0][k], p[1][k], p[2][k]]);
+    let a = |k: usize| serde_json::json!([omega[0][k], omega[1][k], omega[2][k]]);
+    serde_json::json!({"t": s.t, "pose": {"position": v(0), "orientation": [q.i, q.j, q.k, q.w]},
+        "velocity": v(1), "acceleration": v(2), "jerk": v(3), "snap": v(4),
+        "angular_velocity": a(0), "angular_acceleration": a(1), "angular_jerk": a(2), "angular_snap": a(3)})
+}
+
+/// `geoflat lift` with 3-D JSON lines (one sample per line, and a `{"samples": [...]}` plan) gives
+/// the simulated shape and inputs, as the library does.
+#[test]
+fn the_command_line_lifts_three_dimensional_lines() {
+    let (urdf, path, problem) = robot();
+    let Some(truth) = fly(&path, "0.5", "20", "5") else { return };
+    let map = spatial_map::map(&urdf, &problem);
+    let map_path = std::env::temp_dir().join(format!("geoflat_lift_spatial_map_{}.json", std::process::id()));
+    std::fs::write(&map_path, map.to_json()).unwrap();
+    let ev = map.evaluator().unwrap();
+    let pan_index = ev.bundle.model.coord_of_joint("pan_joint").unwrap() - 1;
+    let samples = truth["samples"].as_array().unwrap();
+    let lines: Vec<Value> = samples.iter().map(|s| line(&flat_sample(s, pan_index, Vector3::zeros()))).collect();
+    let mut input: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    input += &format!("{}\n", serde_json::json!({ "samples": lines }));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_geoflat"))
+        .args(["lift", map_path.to_str().unwrap(), "-q"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(input.as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let answers: Vec<Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(answers.len(), samples.len() + 1);
+    let plan = answers[samples.len()]["samples"].as_array().unwrap().clone();
+    let (mut es, mut eu) = (0.0f64, 0.0f64);
+    for (a, s) in answers[..samples.len()].iter().zip(samples).chain(plan.iter().zip(samples)) {
+        assert_eq!(a["ok"], Value::Bool(true), "{a}");
+        let sq = floats(&s["s"]);
+        for (r, name) in ["pan_joint", "tilt_joint"].iter().enumerate() {
+            es = es.max((a["joints"][name].as_f64().unwrap() - sq[r]).abs());
+        }
+        let u = floats(&s["u"]);
+        let got: Vec<f64> = ["thrust", "body_torque", "pan", "tilt"].iter().flat_map(|k| floats(&a["inputs"][k])).collect();
+        let un = u.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+        for (x, y) in got.iter().zip(&u) {
+            eu = eu.max((x - y).abs() / un);
+        }
+        assert_eq!(floats(&a["base"]["orientation"]).len(), 4);
+        assert_eq!(floats(&a["base_velocity"]).len(), 6);
+    }
+    println!("geoflat lift, 3-D lines and plan: shape within {es:.1e} rad, inputs within {eu:.1e} (relative)");
+    assert!(es <= 1e-8 && eu <= 1e-5, "shape {es:e}, inputs {eu:e}");
+    // A line without the angular snap names the missing field.
+    let mut partial = lines[0].clone();
+    partial.as_object_mut().unwrap().remove("angular_snap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_geoflat"))
+        .args(["lift", map_path.to_str().unwrap(), "-q"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(format!("{partial}\n").as_bytes()).unwrap();
+    let out = String::from_utf8(child.wait_with_output().unwrap().stdout).unwrap();
+    assert!(out.contains("angular_snap") && out.contains("\"ok\":false"), "{out}");
 }

@@ -10,7 +10,7 @@
 //! and answered as one.
 
 use crate::error::{ShellError, ShellResult};
-use crate::io::plan::{Sequencer, full_sample, lift_plan_each, lifted_json, parse_plan_text, parse_sample};
+use crate::io::plan::{Sequencer, full_sample, lift_plan_each, lifted_json, parse_plan_text, parse_sample, parse_spatial_sample};
 use crate::lift::{LiftStream, Lifter};
 use crate::map::{ConfigurationInput, Evaluator};
 use crate::model::Model;
@@ -261,6 +261,9 @@ impl<'l, 'a> LiftSession<'l, 'a> {
         let bundle = lifter.bundle();
         let group = bundle.group;
         let is_plan = text.trim_start().strip_prefix('{').is_some_and(|r| r.trim_start().starts_with("\"samples\""));
+        if !group.is_planar() {
+            return self.spatial_request(text, is_plan, out);
+        }
         if is_plan {
             let (plan, times) = match parse_plan_text(text, &group) {
                 Ok(p) => p,
@@ -294,6 +297,38 @@ impl<'l, 'a> LiftSession<'l, 'a> {
         self.counts.add(&r);
         let t = v.get("t").and_then(Value::as_f64).filter(|t| t.is_finite()).unwrap_or(f64::NAN);
         writeln!(out, "{}", sample_json(bundle, t, &r))
+    }
+
+    /// A request for a spatial group: a 3-D sample ([`parse_spatial_sample`]) or a plan of them
+    /// (`{"samples": [...]}`, lifted on its own from the seed), answered like planar ones.
+    fn spatial_request(&mut self, text: &str, is_plan: bool, out: &mut impl Write) -> std::io::Result<()> {
+        let bundle = self.lifter.bundle();
+        let v: Value = match serde_json::from_str(text) {
+            Ok(v) => v,
+            Err(e) => return self.error(out, &format!("not JSON: {e}")),
+        };
+        let time = |v: &Value| v.get("t").and_then(Value::as_f64).filter(|t| t.is_finite()).unwrap_or(f64::NAN);
+        if is_plan {
+            let Some(samples) = v.get("samples").and_then(Value::as_array).filter(|_| v.as_object().is_some_and(|o| o.len() == 1)) else {
+                return self.error(out, "a plan request has the one key `samples`, an array");
+            };
+            let mut stream = self.lifter.stream(self.seed.clone());
+            let answers: Vec<Value> = samples
+                .iter()
+                .map(|x| {
+                    let r = parse_spatial_sample(x).map(|s| stream.push_motion(&s));
+                    self.counts.add(&r);
+                    sample_json(bundle, time(x), &r)
+                })
+                .collect();
+            return writeln!(out, "{}", json!({ "samples": answers }));
+        }
+        if v.as_object().is_some_and(|o| o.contains_key("samples")) {
+            return self.error(out, "a plan request has the one key `samples`");
+        }
+        let r = parse_spatial_sample(&v).map(|s| self.stream.push_motion(&s));
+        self.counts.add(&r);
+        writeln!(out, "{}", sample_json(bundle, time(&v), &r))
     }
 
     /// Serves every request of `input` on `out`, flushing after each answer.

@@ -8,10 +8,16 @@
 //! group — 2 numbers. Orientation is required for SE(2) and must be a rotation about +y; it is
 //! ignored for translation groups. Missing derivatives come from a C⁴ quintic spline through the
 //! timed poses (x, z and the unwrapped angle).
+//!
+//! Spatial groups (SE(3), R³) take the 3-D form [`parse_spatial_sample`]: `{"t", "pose":
+//! {"position", "orientation"}, "velocity", "acceleration", "jerk", "snap": [x, y, z] world
+//! derivatives of the position, "angular_velocity", "angular_acceleration", "angular_jerk",
+//! "angular_snap": [x, y, z] the world angular velocity and its first three derivatives}`, every
+//! field required (no spline in 3-D).
 
 use crate::bundle::Bundle;
 use crate::lie::Group;
-use crate::lift::{FlatSample, LiftedSample, Lifter};
+use crate::lift::{FlatSample, LiftedSample, Lifter, MotionSample};
 use crate::pose::{WorldPose, planar_angle};
 use crate::spline::QuinticSpline;
 use serde_json::{Map, Value, json};
@@ -89,6 +95,40 @@ pub fn parse_sample(v: &Value, group: &Group) -> Result<PlanSample, String> {
         }
     }
     Ok(PlanSample { t, pose: [p[0], p[2], angle], derivatives })
+}
+
+/// The fields of a 3-D sample (besides `t` and `pose`).
+const SPATIAL_FIELDS: [&str; 8] = ["velocity", "acceleration", "jerk", "snap", "angular_velocity", "angular_acceleration", "angular_jerk", "angular_snap"];
+
+/// Parse one 3-D sample (spatial groups): position and its derivatives to snap, orientation and
+/// the world angular velocity with its first three derivatives, all required.
+pub fn parse_spatial_sample(v: &Value) -> Result<MotionSample, String> {
+    let o = v.as_object().ok_or("a sample must be a JSON object")?;
+    for k in o.keys() {
+        if !["t", "pose"].contains(&k.as_str()) && !SPATIAL_FIELDS.contains(&k.as_str()) {
+            return Err(format!("unknown field `{k}` (known: t, pose, {})", SPATIAL_FIELDS.join(", ")));
+        }
+    }
+    let t = o.get("t").and_then(Value::as_f64).ok_or("`t` (a number, seconds) is required")?;
+    if !(t.is_finite() && t.abs() <= MAX_TIME) {
+        return Err(format!("t = {t:e} is out of range (finite, at most {MAX_TIME:e} s in magnitude)"));
+    }
+    let pose = o.get("pose").and_then(Value::as_object).ok_or("`pose` {position, orientation} is required")?;
+    let p = numbers(pose.get("position").ok_or("`pose.position` [x, y, z] is required")?, "pose.position", 3)?;
+    let q = numbers(pose.get("orientation").ok_or("`pose.orientation` [qx, qy, qz, qw] is required")?, "pose.orientation", 4)?;
+    let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+        return Err(format!("`pose.orientation` {q:?} has norm {norm:.4}: a unit quaternion is required (within {QUATERNION_NORM_TOLERANCE:e})"));
+    }
+    let mut d = [nalgebra::Vector3::zeros(); 8];
+    for (k, name) in SPATIAL_FIELDS.iter().enumerate() {
+        let x = numbers(o.get(*name).ok_or_else(|| format!("`{name}` [x, y, z] is required for a 3-D flat output"))?, name, 3)?;
+        d[k] = nalgebra::Vector3::new(x[0], x[1], x[2]);
+    }
+    let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2])).to_rotation_matrix().into_inner();
+    let position = [nalgebra::Vector3::new(p[0], p[1], p[2]), d[0], d[1], d[2], d[3]];
+    let angular = [d[4], d[5], d[6], d[7]];
+    Ok(MotionSample::from_world_derivatives(t, &position, &r, &angular))
 }
 
 /// Parse a request `{"samples": [...]}` into per-sample results (see [`sequence`]).
@@ -287,15 +327,23 @@ pub fn lifted_json(bundle: &Bundle, t: f64, r: &Result<LiftedSample, String>) ->
         let m = &bundle.model;
         let joints = m.joint_coords();
         let named = |v: &[f64]| -> Map<String, Value> { joints.iter().map(|&c| (m.coord_name(c).to_string(), json!(v[c]))).collect() };
-        if let Some(idx) = m.free_flyer_coords() {
+        let named_rates = |v: &[f64]| -> Map<String, Value> { joints.iter().map(|&c| (m.coord_name(c).to_string(), json!(v[m.velocity_index(c)]))).collect() };
+        if let Some(j) = m.joints.iter().find(|j| j.kind == crate::model::JointKind::Floating) {
+            // A spatial free-flyer: world position, quaternion (x, y, z, w); body twist (linear,
+            // angular, in the body frame) and its time derivative.
+            let (iq, iv) = (j.idx_q, j.idx_v);
+            o.insert("base".into(), json!({"position": &st.q[iq..iq + 3], "orientation": &st.q[iq + 3..iq + 7]}));
+            o.insert("base_velocity".into(), json!(&st.qd[iv..iv + 6]));
+            o.insert("base_acceleration".into(), json!(&st.qdd[iv..iv + 6]));
+        } else if let Some(idx) = m.free_flyer_coords() {
             let base = WorldPose::planar(idx.map(|i| st.q[i]));
             o.insert("base".into(), json!({"position": base.position, "orientation": base.orientation}));
             o.insert("base_velocity".into(), json!(idx.map(|i| st.qd[i])));
             o.insert("base_acceleration".into(), json!(idx.map(|i| st.qdd[i])));
         }
         o.insert("joints".into(), Value::Object(named(&st.q)));
-        o.insert("joint_velocities".into(), Value::Object(named(&st.qd)));
-        o.insert("joint_accelerations".into(), Value::Object(named(&st.qdd)));
+        o.insert("joint_velocities".into(), Value::Object(named_rates(&st.qd)));
+        o.insert("joint_accelerations".into(), Value::Object(named_rates(&st.qdd)));
         let mut inputs = Map::new();
         let mut k = 0;
         for (name, count) in bundle.input_layout() {

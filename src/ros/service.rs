@@ -122,6 +122,13 @@ impl Served {
 
     fn lift(&self, req: &LiftTrajectoryRequest, resp: &mut LiftTrajectoryResponse) -> Result<(), String> {
         let ev = self.evaluator.as_ref().map_err(Clone::clone)?;
+        if !ev.bundle.group.is_planar() {
+            // The library lifts SE(3) (lift::MotionSample); this message's 3-D form is not written yet.
+            return Err(format!(
+                "the lift_trajectory service lifts planar robots in this version (this map's group is {}): use `geoflat lift` with 3-D JSON lines",
+                ev.bundle.group.name()
+            ));
+        }
         let lifter = Lifter::new(ev, LiftOptions::default()).map_err(|e| e.to_string())?;
         let pts = &req.trajectory.points;
         for (what, v) in [("jerks", req.jerks.len()), ("snaps", req.snaps.len())] {

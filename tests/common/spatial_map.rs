@@ -32,6 +32,11 @@ pub fn robot() -> (String, Problem) {
 
 /// The map's evaluator (the section's other fields from a planar map file as a template).
 pub fn evaluator(urdf: &str, problem: &Problem) -> Evaluator {
+    map(urdf, problem).evaluator().unwrap()
+}
+
+/// The map (see [`evaluator`]).
+pub fn map(urdf: &str, problem: &Problem) -> FlatOutputMap {
     let mut problem = problem.clone();
     problem.solver.reference_link = "arm_link".into();
     let bundle = build_bundle(urdf, &problem).unwrap();
@@ -53,5 +58,5 @@ pub fn evaluator(urdf: &str, problem: &Problem) -> Evaluator {
         w[mesh.dof(n, &[1, 0]) * 6 + 5] = 1.0;
     }
     section.coefficients = w;
-    FlatOutputMap::new(&bundle, &problem, urdf, section).evaluator().unwrap()
+    FlatOutputMap::new(&bundle, &problem, urdf, section)
 }
