@@ -1,0 +1,268 @@
+//! The lift of a spatial flat output (issue 10) against an independent simulation
+//! (tests/spatial_truth.py `fly`: Pinocchio ABA + RK4 on the same URDF and YAML).
+//!
+//! The robot and the flat output: tests/common/spatial_map.rs (the tilt-limited aerial manipulator
+//! with the pan revolute on [−2, 2], the hand-built orthogonal map y(q) = (R_arm R_z(−pan), COM)).
+//!
+//! Round trip: the flight's COM (position to snap) and the arm link's orientation and world angular
+//! velocity with 3 derivatives, with the pan's derivatives, give y's jets; the lift returns the
+//! shape, its rates, the base's motion and the inputs, compared with the simulated ones. A control
+//! with the flat output's origin off the COM (0.05 m along its z) must fail.
+//! Needs a Python with `pin` (GEOFLAT_PYTHON); GEOFLAT_SKIP_PINOCCHIO=1 skips.
+use geoflat::jet::Jet;
+use geoflat::lie::Motion;
+use geoflat::lift::{Jet4, LiftOptions, LiftedSample, Lifter, MotionSample};
+use geoflat::map::Evaluator;
+use geoflat::problem::Problem;
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use serde_json::Value;
+use std::process::{Command, Stdio};
+
+#[path = "common/spatial_map.rs"]
+mod spatial_map;
+use spatial_map::{YAML, evaluator};
+use std::io::Write;
+
+/// The robot (tests/common/spatial_map.rs) with its URDF written to a temporary file for the truth.
+fn robot() -> (String, String, Problem) {
+    let (urdf, problem) = spatial_map::robot();
+    let path = std::env::temp_dir().join(format!("geoflat_lift_spatial_{}.urdf", std::process::id()));
+    std::fs::write(&path, &urdf).unwrap();
+    (urdf, path.to_string_lossy().into_owned(), problem)
+}
+
+/// `spatial_truth.py fly` on the rewritten URDF, or None when skipping is asked for.
+fn fly(urdf_path: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> {
+    let Ok(py) = std::env::var("GEOFLAT_PYTHON") else {
+        if std::env::var("GEOFLAT_SKIP_PINOCCHIO").as_deref() == Ok("1") {
+            eprintln!("skipped: GEOFLAT_SKIP_PINOCCHIO=1 (no Python with `pin`)");
+            return None;
+        }
+        panic!("GEOFLAT_PYTHON (a Python with `pin`) is not set: run `bash .ci/setup` and the README's test command");
+    };
+    let args = ["tests/spatial_truth.py", "fly", urdf_path, YAML, "--seconds", seconds, "--rate", rate, "--seed", seed];
+    let out = Command::new(py).args(args).output().expect("python");
+    assert!(out.status.success(), "spatial_truth.py {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    Some(serde_json::from_slice(&out.stdout).expect("JSON"))
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array().unwrap_or_else(|| panic!("not an array: {v}")).iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+fn vec3(v: &Value) -> Vector3<f64> {
+    let f = floats(v);
+    Vector3::new(f[0], f[1], f[2])
+}
+
+fn rotation(v: &Value) -> Matrix3<f64> {
+    let o = floats(v);
+    UnitQuaternion::new_normalize(Quaternion::new(o[3], o[0], o[1], o[2])).to_rotation_matrix().into_inner()
+}
+
+/// R_z(a) for a jet.
+fn rot_z(a: Jet4) -> Matrix3<Jet4> {
+    let (s, c) = a.sin_cos();
+    let (o, z) = (Jet::constant(1.0), Jet::constant(0.0));
+    Matrix3::new(c, -s, z, s, c, z, z, z, o)
+}
+
+/// The flat output's sample at one simulated state: y = (R_arm R_z(−pan), COM + R_y · offset),
+/// from the world-frame derivatives of the arm link and the COM and the pan's derivatives.
+fn flat_sample(s: &Value, pan_index: usize, offset: Vector3<f64>) -> MotionSample {
+    let com = &s["com"];
+    let position: [Vector3<f64>; 5] = ["position", "velocity", "acceleration", "jerk", "snap"].map(|k| vec3(&com[k]));
+    let arm = &s["links"]["arm_link"];
+    let angular: [Vector3<f64>; 4] = ["angular_velocity", "angular_acceleration", "angular_jerk", "angular_snap"].map(|k| vec3(&arm[k]));
+    let t = s["t"].as_f64().unwrap();
+    let arm = MotionSample::from_world_derivatives(t, &position, &rotation(&arm["orientation"]), &angular);
+    let d: Vec<f64> = ["q", "v", "a", "jerk", "snap"].iter().map(|k| floats(&s[*k])[if *k == "q" { pan_index + 1 } else { pan_index }]).collect();
+    let pan = Jet4::from_derivatives(&d);
+    let r = arm.y.r * rot_z(-pan);
+    let t_jet = arm.y.t + r * offset.map(Jet::constant);
+    MotionSample { t, y: Motion { r, t: t_jet } }
+}
+
+/// Errors of a lifted flight against the simulation: (shape, shape rate, shape acceleration (rad,
+/// rad/s, rad/s²), the base's body twist (m/s, rad/s), inputs (relative to the largest)), over the
+/// samples lifted (None when a sample has no motion).
+fn errors(lifted: &[LiftedSample], samples: &[Value], ev: &Evaluator) -> Option<[f64; 5]> {
+    let m = &ev.bundle.model;
+    let shape_v: Vec<usize> = ["pan_joint", "tilt_joint"].iter().map(|n| m.coord_of_joint(n).unwrap() - 1).collect();
+    let mut e = [0.0f64; 5];
+    for (l, s) in lifted.iter().zip(samples) {
+        let st = l.state.as_ref()?;
+        let (v, a, u) = (floats(&s["v"]), floats(&s["a"]), floats(&s["u"]));
+        let sq = floats(&s["s"]);
+        for r in 0..2 {
+            e[0] = e[0].max((st.shape[r][0] - sq[r]).abs());
+            e[1] = e[1].max((st.shape[r][1] - v[shape_v[r]]).abs());
+            e[2] = e[2].max((st.shape[r][2] - a[shape_v[r]]).abs());
+        }
+        for (x, y) in st.qd.iter().zip(&v).take(6) {
+            e[3] = e[3].max((x - y).abs());
+        }
+        let un = u.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+        for (x, y) in st.inputs.iter().zip(&u) {
+            e[4] = e[4].max((x - y).abs() / un);
+        }
+    }
+    Some(e)
+}
+
+#[test]
+fn the_spatial_lift_recovers_a_simulated_flight() {
+    let (urdf, path, problem) = robot();
+    let Some(truth) = fly(&path, "2", "50", "3") else { return };
+    let ev = evaluator(&urdf, &problem);
+    let m = &ev.bundle.model;
+    let names: Vec<String> = floats_names(&truth["coordinates"]);
+    assert_eq!(names, (0..m.nq()).map(|c| m.coord_name(c).to_string()).collect::<Vec<_>>(), "coordinate order");
+    let samples = truth["samples"].as_array().unwrap();
+    let pan_index = m.coord_of_joint("pan_joint").unwrap() - 1;
+
+    // The map is the one described: y(q) = (R_arm R_z(−pan), COM) at a simulated state.
+    let s0 = &samples[samples.len() / 2];
+    let q0 = floats(&s0["q"]);
+    let y = ev.flat_output(&q0);
+    let r_want = rotation(&s0["links"]["arm_link"]["orientation"]) * rot_z(Jet4::constant(-q0[pan_index + 1])).map(|x| x.c[0]);
+    assert!((y.r - r_want).amax() < 1e-12 && (y.t - vec3(&s0["com"]["position"])).amax() < 1e-12, "y(q) = {y:?}");
+
+    let flat: Vec<MotionSample> = samples.iter().map(|s| flat_sample(s, pan_index, Vector3::zeros())).collect();
+    let lifter = Lifter::new(&ev, LiftOptions::default()).unwrap();
+    let t0 = std::time::Instant::now();
+    let lifted = lifter.lift_motions(&flat, None);
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    for l in &lifted {
+        assert!(l.ok(), "t = {}: {}", l.t, l.status);
+    }
+    let e = errors(&lifted, samples, &ev).unwrap();
+    let min_reg = lifted.iter().filter_map(|l| l.regularity).fold(f64::INFINITY, f64::min);
+    println!(
+        "{} samples in {ms:.1} ms; shape {:.1e} rad, rate {:.1e} rad/s, acceleration {:.1e} rad/s², base twist {:.1e} (m/s, rad/s), inputs {:.1e} (relative); min regularity {min_reg:.3}",
+        lifted.len(),
+        e[0],
+        e[1],
+        e[2],
+        e[3],
+        e[4]
+    );
+    assert!(e[0] <= 1e-8, "shape error {:e} rad", e[0]);
+    assert!(e[1] <= 1e-6 && e[2] <= 1e-4, "shape rate error {:e} rad/s, acceleration {:e} rad/s²", e[1], e[2]);
+    assert!(e[3] <= 1e-6, "base twist error {:e}", e[3]);
+    assert!(e[4] <= 1e-5, "input error {:e} (relative)", e[4]);
+
+    // The control: the flat output's origin 0.05 m off the COM (along its z) is not flat.
+    let off: Vec<MotionSample> = samples.iter().map(|s| flat_sample(s, pan_index, Vector3::new(0.0, 0.0, 0.05))).collect();
+    let control = lifter.lift_motions(&off, None);
+    let failed = control.iter().filter(|l| !l.ok()).count();
+    let ec = errors(&control, samples, &ev);
+    println!("control (origin off the COM): {failed} of {} samples flagged, errors {ec:?}", control.len());
+    assert!(failed > 0 || ec.is_none_or(|e| e[0] > 1e-3 && e[4] > 1e-2), "the control lifted like a flat output: {ec:?}");
+}
+
+fn floats_names(v: &Value) -> Vec<String> {
+    v.as_array().unwrap().iter().map(|x| x.as_str().unwrap().to_string()).collect()
+}
+
+/// The rotation's jet from Ṙ = ω̂ R: for a constant ω it is exp(ω̂ t) R0, and the world angular
+/// velocity of the jet (Ṙ Rᵀ) is ω with the given derivatives.
+#[test]
+fn the_rotation_jet_solves_the_angular_velocity_equation() {
+    let r0 = UnitQuaternion::from_euler_angles(0.3, -0.7, 1.1).to_rotation_matrix().into_inner();
+    let w = Vector3::new(0.4, -1.3, 0.8);
+    let zero = Vector3::zeros();
+    let s = MotionSample::from_world_derivatives(0.0, &[zero; 5], &r0, &[w, zero, zero, zero]);
+    for h in [0.05, 0.1] {
+        let want = UnitQuaternion::from_scaled_axis(w * h).to_rotation_matrix().into_inner() * r0;
+        let got = s.y.r.map(|x| (0..5).rev().fold(0.0, |acc, k| acc * h + x.c[k]));
+        // Truncation after the h⁴ term: the error is of order |ω h|⁵ / 5!.
+        let bound = 2.0 * (w.norm() * h).powi(5) / 120.0;
+        assert!((got - want).amax() < bound, "h = {h}: {:e} > {bound:e}", (got - want).amax());
+    }
+    // A varying ω: ω(t) = ω0 + ω1 t + ω2 t²/2 + ω3 t³/6; the jet of Ṙ Rᵀ has those coefficients.
+    let d = [Vector3::new(0.4, -1.3, 0.8), Vector3::new(2.0, 0.5, -1.0), Vector3::new(-3.0, 1.0, 4.0), Vector3::new(10.0, -7.0, 2.0)];
+    let s = MotionSample::from_world_derivatives(0.0, &[zero; 5], &r0, &d);
+    let rd = s.y.r.map(|x| x.shift());
+    let omega = rd * s.y.r.transpose();
+    for (k, dk) in d.iter().enumerate() {
+        let want = dk / (1..=k).product::<usize>() as f64;
+        let got = Vector3::new(omega[(2, 1)].c[k], omega[(0, 2)].c[k], omega[(1, 0)].c[k]);
+        assert!((got - want).amax() < 1e-12, "ω coefficient {k}: {got:?} vs {want:?}");
+    }
+}
+
+/// The 3-D JSON line of a motion sample: position, orientation and the world derivatives (ω and its
+/// derivatives from the rotation's jet: ω̂ = Ṙ Rᵀ).
+fn line(s: &MotionSample) -> Value {
+    let d = |x: &Jet4| x.derivatives();
+    let p: Vec<[f64; 5]> = s.y.t.iter().map(d).collect();
+    let w = s.y.r.map(|x| x.shift()) * s.y.r.transpose();
+    let omega = [w[(2, 1)], w[(0, 2)], w[(1, 0)]].map(|x| x.derivatives());
+    let q = UnitQuaternion::from_matrix(&s.y.r.map(|x| x.c[0]));
+    let v = |k: usize| serde_json::json!([p[0][k], p[1][k], p[2][k]]);
+    let a = |k: usize| serde_json::json!([omega[0][k], omega[1][k], omega[2][k]]);
+    serde_json::json!({"t": s.t, "pose": {"position": v(0), "orientation": [q.i, q.j, q.k, q.w]},
+        "velocity": v(1), "acceleration": v(2), "jerk": v(3), "snap": v(4),
+        "angular_velocity": a(0), "angular_acceleration": a(1), "angular_jerk": a(2), "angular_snap": a(3)})
+}
+
+/// `geoflat lift` with 3-D JSON lines (one sample per line, and a `{"samples": [...]}` plan) gives
+/// the simulated shape and inputs, as the library does.
+#[test]
+fn the_command_line_lifts_three_dimensional_lines() {
+    let (urdf, path, problem) = robot();
+    let Some(truth) = fly(&path, "0.5", "20", "5") else { return };
+    let map = spatial_map::map(&urdf, &problem);
+    let map_path = std::env::temp_dir().join(format!("geoflat_lift_spatial_map_{}.json", std::process::id()));
+    std::fs::write(&map_path, map.to_json()).unwrap();
+    let ev = map.evaluator().unwrap();
+    let pan_index = ev.bundle.model.coord_of_joint("pan_joint").unwrap() - 1;
+    let samples = truth["samples"].as_array().unwrap();
+    let lines: Vec<Value> = samples.iter().map(|s| line(&flat_sample(s, pan_index, Vector3::zeros()))).collect();
+    let mut input: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    input += &format!("{}\n", serde_json::json!({ "samples": lines }));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_geoflat"))
+        .args(["lift", map_path.to_str().unwrap(), "-q"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(input.as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let answers: Vec<Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(answers.len(), samples.len() + 1);
+    let plan = answers[samples.len()]["samples"].as_array().unwrap().clone();
+    let (mut es, mut eu) = (0.0f64, 0.0f64);
+    for (a, s) in answers[..samples.len()].iter().zip(samples).chain(plan.iter().zip(samples)) {
+        assert_eq!(a["ok"], Value::Bool(true), "{a}");
+        let sq = floats(&s["s"]);
+        for (r, name) in ["pan_joint", "tilt_joint"].iter().enumerate() {
+            es = es.max((a["joints"][name].as_f64().unwrap() - sq[r]).abs());
+        }
+        let u = floats(&s["u"]);
+        let got: Vec<f64> = ["thrust", "body_torque", "pan", "tilt"].iter().flat_map(|k| floats(&a["inputs"][k])).collect();
+        let un = u.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+        for (x, y) in got.iter().zip(&u) {
+            eu = eu.max((x - y).abs() / un);
+        }
+        assert_eq!(floats(&a["base"]["orientation"]).len(), 4);
+        assert_eq!(floats(&a["base_velocity"]).len(), 6);
+    }
+    println!("geoflat lift, 3-D lines and plan: shape within {es:.1e} rad, inputs within {eu:.1e} (relative)");
+    assert!(es <= 1e-8 && eu <= 1e-5, "shape {es:e}, inputs {eu:e}");
+    // A line without the angular snap names the missing field.
+    let mut partial = lines[0].clone();
+    partial.as_object_mut().unwrap().remove("angular_snap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_geoflat"))
+        .args(["lift", map_path.to_str().unwrap(), "-q"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(format!("{partial}\n").as_bytes()).unwrap();
+    let out = String::from_utf8(child.wait_with_output().unwrap().stdout).unwrap();
+    assert!(out.contains("angular_snap") && out.contains("\"ok\":false"), "{out}");
+}
