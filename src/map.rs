@@ -393,7 +393,7 @@ impl Evaluator {
             return Ok(FlatOutputPose { position, orientation, velocity: None, acceleration: None });
         }
         if !self.bundle.group.is_planar() {
-            return Err(Error::Unsupported("derivatives of the flat output along a motion are computed for planar robots only in this version".into()));
+            return Err(Error::Unsupported("derivatives of the flat output along a motion are computed for planar robots only".into()));
         }
         let qd = self.rates(c.joint_velocities.as_ref().unwrap_or(&BTreeMap::new()))?;
         let qdd = self.rates(c.joint_accelerations.as_ref().unwrap_or(&BTreeMap::new()))?;
