@@ -172,3 +172,24 @@ fn exp_is_differentiable_at_the_identity() {
     let (_, w) = body_twist(&So3, &So3.exp(&line[..3]));
     assert!((w - Vector3::new(1.0, 2.0, 3.0)).amax() < 1e-15);
 }
+
+/// Map files: a planar motion is written as `{angle, t}` (the form maps of planar robots have
+/// always had), any other as `{rotation, translation}`; both read back to the same motion.
+#[test]
+fn motions_are_written_in_their_planar_or_spatial_form() {
+    use geoflat::lie::{Motion, Planar};
+    for angle in [0.0, 1.3, -2.9, 3.1] {
+        let m = Motion::of_planar(&Planar { angle, t: [0.4, -1.2] });
+        let v = serde_json::to_value(m).unwrap();
+        assert!(v.get("angle").is_some() && v.get("rotation").is_none(), "{v}");
+        let back: Motion<f64> = serde_json::from_value(v).unwrap();
+        assert!((back.r - m.r).amax() <= 1e-15 && (back.t - m.t).amax() <= 1e-15);
+    }
+    let q = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.7, 1.1);
+    let m = Motion { r: q.to_rotation_matrix().into_inner(), t: nalgebra::Vector3::new(0.1, 0.2, 0.3) };
+    let v = serde_json::to_value(m).unwrap();
+    assert!(v.get("rotation").is_some(), "{v}");
+    let back: Motion<f64> = serde_json::from_value(v).unwrap();
+    assert!((back.r - m.r).amax() <= 1e-15 && (back.t - m.t).amax() <= 1e-15);
+    assert!(serde_json::from_str::<Motion<f64>>(r#"{"rotation": [0, 0, 0, 0], "translation": [0, 0, 0]}"#).is_err());
+}

@@ -154,8 +154,10 @@ impl serde::Serialize for Motion<f64> {
     fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
         let r = &self.r;
         let planar = r[(1, 1)] == 1.0 && r[(0, 1)] == 0.0 && r[(1, 0)] == 0.0 && r[(1, 2)] == 0.0 && r[(2, 1)] == 0.0 && self.t.y == 0.0;
+        // Zeros in row and column y, r_yy = 1 and t_y = 0: a motion of the x–z plane (its x–z block
+        // is then a plane rotation, given by its angle).
         let p = self.planar();
-        if planar && Motion::of_planar(&p) == *self {
+        if planar {
             MotionFile::Planar { angle: p.angle, t: p.t }.serialize(s)
         } else {
             MotionFile::Spatial { rotation: self.quaternion(), translation: [self.t.x, self.t.y, self.t.z] }.serialize(s)
