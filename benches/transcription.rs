@@ -93,7 +93,7 @@ fn time(
 fn run(b: &Bundle, case: &str, m: usize, reps: usize) {
     let reference = b.model.link_index("base_link").unwrap();
     let dim = b.group.dim();
-    let o0 = omega0(&b.group, WINDING);
+    let o0 = omega0(&b.group, WINDING, &geoflat::section::PLANAR_AXIS);
     match case {
         "nd1" => {
             let mesh = Mesh::new(b.space.factors()[0], m);

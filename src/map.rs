@@ -143,8 +143,13 @@ impl FlatOutputMap {
         if s.winding.max_abs() > 64 {
             return Err(Error::Map(format!("section.winding = {} must be in -64..=64", s.winding)));
         }
-        if s.winding.0.len() != s.mesh.dim() {
-            return Err(Error::Map(format!("section.winding = {} has {} entries for a {}-dimensional mesh", s.winding, s.winding.0.len(), s.mesh.dim())));
+        if s.winding.turns.len() != s.mesh.dim() {
+            return Err(Error::Map(format!("section.winding = {} has {} entries for a {}-dimensional mesh", s.winding, s.winding.turns.len(), s.mesh.dim())));
+        }
+        let a = s.winding.axis;
+        let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        if !norm.is_finite() || (norm - 1.0).abs() > 1e-9 {
+            return Err(Error::Map(format!("section.winding's axis ({}, {}, {}) is not a unit vector", a[0], a[1], a[2])));
         }
         if let Some(x) = s.coefficients.iter().find(|x| !(x.is_finite() && x.abs() <= 1e9)) {
             return Err(Error::Map(format!("section.coefficients contain {x}: they must be finite and at most 1e9 in magnitude")));

@@ -3,8 +3,8 @@
 //! (Gauss–Newton on the spline coefficients), candidates (reference links and, for rotation groups,
 //! initial maps winding 0, +1, −1 times around each circle factor), the gauge, and the verdict.
 //!
-//! Parametrization: φ(s) = φ0(s) · exp(ζ(s)) in the reference trivialization, φ0(s) = exp(Σ_i k_i s_i e_ω)
-//! (winding k_i around circle factor i), ζ a C² Lie-algebra spline. The flat output is
+//! Parametrization: φ(s) = φ0(s) · exp(ζ(s)) in the reference trivialization, φ0(s) = exp(Σ_i k_i s_i â)
+//! (winding k_i around circle factor i about the axis â, [`Winding`]), ζ a C² Lie-algebra spline. The flat output is
 //! y = g · φ(s)⁻¹ · h (pitfall 1), with h the gauge (a constant group element applied on the right).
 
 use crate::bundle::{Bundle, ShapeDomain};
@@ -66,56 +66,108 @@ impl std::fmt::Display for ShapePoint {
     }
 }
 
-/// The winding of an initial map: how many turns about +y per turn around each shape factor
-/// (0 on interval factors). Written as a number when d = 1; read from either.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Hash)]
-pub struct Winding(pub Vec<i32>);
+/// The winding of an initial map φ0(s) = exp(θ(s) â), θ(s) = Σ_i k_i s_i: k_i turns about the
+/// unit axis â per turn around shape factor i (0 on interval factors). â is in the reference
+/// frame's body coordinates; +y in the plane. One axis for all factors: φ0 is then a homomorphism
+/// of the torus (constant body velocity k_i â along factor i), and in SO(3) the classes of maps
+/// T² → SO(3) are the parities of the k_i, each reached with a common axis.
+///
+/// Written as a number when d = 1 and as a list of turns otherwise while the axis is +y (as
+/// maps always were); as `{turns, axis}` for any other axis. Read from any of these.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Winding {
+    /// Turns per shape factor.
+    pub turns: Vec<i32>,
+    /// Unit rotation axis in the reference frame.
+    pub axis: [f64; 3],
+}
+
+/// The plane's winding axis (rotations about +y).
+pub const PLANAR_AXIS: [f64; 3] = [0.0, 1.0, 0.0];
 
 impl Winding {
     /// No winding on any of `d` factors.
     pub fn zero(d: usize) -> Winding {
-        Winding(vec![0; d])
+        Winding { turns: vec![0; d], axis: PLANAR_AXIS }
+    }
+
+    /// `turns` about +y.
+    pub fn planar(turns: Vec<i32>) -> Winding {
+        Winding { turns, axis: PLANAR_AXIS }
     }
 
     /// Whether no factor winds.
     pub fn is_zero(&self) -> bool {
-        self.0.iter().all(|k| *k == 0)
+        self.turns.iter().all(|k| *k == 0)
     }
 
     /// The largest |k|.
     pub fn max_abs(&self) -> u32 {
-        self.0.iter().map(|k| k.unsigned_abs()).max().unwrap_or(0)
+        self.turns.iter().map(|k| k.unsigned_abs()).max().unwrap_or(0)
     }
 
-    /// The initial map's body velocity along each shape direction (a rotation rate about +y).
+    /// The initial map's body velocity along each shape direction (k_i â).
     pub fn omega0(&self, group: &Group) -> Vec<Vec<f64>> {
-        self.0.iter().map(|k| omega0(group, *k)).collect()
+        self.turns.iter().map(|k| omega0(group, *k, &self.axis)).collect()
     }
+
+    /// θ(s) = Σ_i k_i s_i, the initial map's angle about the axis.
+    fn angle<T: Real>(&self, s: &[T]) -> T {
+        let mut angle = T::zero();
+        for (k, x) in self.turns.iter().zip(s) {
+            angle += *x * T::c(*k as f64);
+        }
+        angle
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WindingAbout {
+    turns: Vec<i32>,
+    axis: [f64; 3],
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum WindingForm {
+    Planar(OneOrMany<i32>),
+    About(WindingAbout),
 }
 
 impl Serialize for Winding {
     fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        match self.0.as_slice() {
-            [k] => s.serialize_i32(*k),
-            v => v.serialize(s),
+        match (self.turns.as_slice(), self.axis == PLANAR_AXIS) {
+            ([k], true) => s.serialize_i32(*k),
+            (v, true) => v.serialize(s),
+            (v, false) => WindingAbout { turns: v.to_vec(), axis: self.axis }.serialize(s),
         }
     }
 }
 
 impl<'de> Deserialize<'de> for Winding {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        Ok(Winding(OneOrMany::<i32>::deserialize(d)?.into_vec()))
+        Ok(match WindingForm::deserialize(d)? {
+            WindingForm::Planar(k) => Winding::planar(k.into_vec()),
+            WindingForm::About(w) => Winding { turns: w.turns, axis: w.axis },
+        })
     }
 }
 
-/// `{:+}` signs every entry; one factor prints as a plain number.
+/// `{:+}` signs every entry; one factor prints as a plain number; an axis other than +y follows
+/// as "about (x, y, z)".
 impl std::fmt::Display for Winding {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let one = |k: i32| if f.sign_plus() { format!("{k:+}") } else { format!("{k}") };
-        match self.0.as_slice() {
-            [k] => write!(f, "{}", one(*k)),
-            v => write!(f, "({})", v.iter().map(|k| one(*k)).collect::<Vec<_>>().join(", ")),
+        match self.turns.as_slice() {
+            [k] => write!(f, "{}", one(*k))?,
+            v => write!(f, "({})", v.iter().map(|k| one(*k)).collect::<Vec<_>>().join(", "))?,
         }
+        if self.axis != PLANAR_AXIS && !self.is_zero() {
+            let [x, y, z] = self.axis;
+            write!(f, " about ({x:.3}, {y:.3}, {z:.3})")?;
+        }
+        Ok(())
     }
 }
 
@@ -203,11 +255,14 @@ pub enum VerdictKind {
 pub const FLAT_C: f64 = 1e-6;
 /// Threshold on C/∫√G below which a regular section is an approximate flat output.
 pub const APPROX_C: f64 = 1e-2;
-/// Minimum regularity for a valid lift.
+/// Minimum regularity for a valid lift over a one-dimensional shape space.
 pub const MIN_REGULARITY: f64 = 1e-3;
 /// Regularity below which a grid point of S belongs to the singular set of a `flat_except`
 /// section (the regularity is scale-free: ~1 where the lift is well conditioned).
 pub const SINGULAR_REGULARITY: f64 = 1e-2;
+/// The largest fraction of S a singular set may cover for `reference_link: auto` to accept its
+/// section in cost order (on a torus every lift has one: see [`VerdictKind::FlatExcept`]).
+pub const THIN_SINGULAR: f64 = 0.05;
 /// Most singular points a verdict lists.
 pub const MAX_SINGULAR_POINTS: usize = 256;
 
@@ -424,6 +479,9 @@ pub struct CandidateSummary {
     pub min_regularity: Option<f64>,
     /// Null where it depends on a regularity that was not checked.
     pub verdict: Option<VerdictKind>,
+    /// The singular set's fraction of S (d > 1, where the regularity was checked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub singular_fraction: Option<f64>,
 }
 
 /// Progress events for long solves.
@@ -462,7 +520,7 @@ pub enum Progress {
         /// The cost J.
         cost: f64,
     },
-    /// A candidate in the same homotopy class as one already tried (the same section).
+    /// A candidate equivalent to one already tried (the same section).
     Skipped {
         /// The reference link.
         reference: String,
@@ -472,6 +530,8 @@ pub enum Progress {
         same_as: String,
         /// Its winding.
         same_as_winding: Winding,
+        /// In what sense.
+        why: Equivalence,
     },
     /// A candidate's regularity was checked.
     Regularity {
@@ -500,7 +560,21 @@ pub enum Progress {
     },
 }
 
-/// Transition map φ(s) = φ0(s) exp(ζ(s)) at s (d coordinates), φ0(s) = exp(Σ_i k_i s_i e_ω).
+/// Grid points of S (shape coordinates) with the lift's regularity there (None: undefined).
+pub type RegularitySamples = Vec<(Vec<f64>, Option<f64>)>;
+
+/// Why two candidates are the same search.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Equivalence {
+    /// SE(2): the same homotopy class of the flat output relative to the first link (the class's
+    /// orthogonal section is unique up to the gauge).
+    HomotopyClass,
+    /// SE(3): the same initial flat output up to a constant rotation.
+    InitialMap,
+}
+
+/// Transition map φ(s) = φ0(s) exp(ζ(s)) at s (d coordinates), φ0 the [`Winding`]'s initial map.
 pub fn transition<T: Real>(group: &Group, mesh: &impl Basis, w: &[f64], winding: &Winding, s: &[T]) -> Motion<T> {
     let (z, _) = mesh.eval_at(w, group.dim(), s);
     wound(group, &z, winding, s)
@@ -522,17 +596,22 @@ fn transition_at<T: Real>(group: &Group, mesh: &TensorMesh, w: &[f64], winding: 
     }
 }
 
-/// φ0(s) exp(ζ) with φ0(s) = exp(Σ_i k_i s_i e_ω).
+/// φ0(s) exp(ζ) with φ0(s) = exp(θ(s) â) ([`Winding`]).
 fn wound<T: Real>(group: &Group, z: &[T], winding: &Winding, s: &[T]) -> Motion<T> {
     let e = group.exp(z);
     if winding.is_zero() {
         return e;
     }
-    let mut angle = T::zero();
-    for (k, x) in winding.0.iter().zip(s) {
-        angle += *x * T::c(*k as f64);
-    }
-    Motion::of_planar(&Planar { angle, t: [T::zero(), T::zero()] }).compose(&e)
+    let angle = winding.angle(s);
+    let phi0 = match group {
+        Group::Se2 => Motion::of_planar(&Planar { angle, t: [T::zero(), T::zero()] }),
+        Group::Se3 => {
+            let a = winding.axis;
+            group.exp(&[T::zero(), T::zero(), T::zero(), angle * T::c(a[0]), angle * T::c(a[1]), angle * T::c(a[2])])
+        }
+        _ => return e,
+    };
+    phi0.compose(&e)
 }
 
 /// How far [`Solver::solve_candidate`] re-linearizes.
@@ -571,13 +650,21 @@ impl CandidateResult {
     }
 }
 
+/// The regularity a lift needs everywhere on S to be regular: [`MIN_REGULARITY`] where the planar
+/// 1-D scan finds the minimum itself, [`SINGULAR_REGULARITY`] where a grid `sampled` S (d > 1, or
+/// a spatial group) and a point below it belongs to the singular set — a section with a singular
+/// set is never called regular everywhere.
+pub fn regular_threshold(sampled: bool) -> f64 {
+    if sampled { SINGULAR_REGULARITY } else { MIN_REGULARITY }
+}
+
 /// The verdict word from the scale-free residual and, where it matters, the regularity.
 /// `singular`: the singular set's fraction of S, where measured (d > 1).
 fn verdict_kind(cr: f64, regularity: Option<f64>, singular: Option<f64>) -> Option<VerdictKind> {
     if cr > APPROX_C || !cr.is_finite() || cr < 0.0 {
         return Some(VerdictKind::None);
     }
-    let regular = regularity? >= MIN_REGULARITY;
+    let regular = regularity? >= regular_threshold(singular.is_some());
     if !regular && cr <= FLAT_C && singular.is_some_and(|f| f < 1.0) {
         return Some(VerdictKind::FlatExcept);
     }
@@ -697,27 +784,108 @@ impl<'a> Solver<'a> {
 
     /// Whether factor r's initial maps can wind: a rotation in G over a circle.
     fn winds(&self, r: usize) -> bool {
-        self.bundle.group == Group::Se2 && self.bundle.space.factors()[r] == ShapeDomain::Circle
+        !self.bundle.group.is_abelian() && self.bundle.space.factors()[r] == ShapeDomain::Circle
     }
 
-    /// The initial maps' windings: 0, +1, −1 around each factor that can wind (factor 0 fastest).
-    fn windings(&self) -> Vec<Winding> {
+    /// The initial maps' windings for the reference `link`.
+    ///
+    /// SE(2): 0, +1, −1 turns about +y around each factor that can wind (factor 0 fastest): the
+    /// homotopy classes are the integers. SE(3): the classes of maps into SO(3) are the parities of
+    /// the turns, so one turn around each set of winding factors (none, each, both, …), about the
+    /// joint axis of the set's first factor in `link`'s frame at the home shape
+    /// ([`Self::winding_axis`]): φ0 turns the flat output back by that joint's angle.
+    fn windings(&self, link: usize) -> Vec<Winding> {
         let d = self.bundle.shape_dim();
+        let winding: Vec<usize> = (0..d).filter(|&r| self.winds(r)).collect();
+        if self.bundle.group == Group::Se3 {
+            return (0..1usize << winding.len())
+                .map(|set| {
+                    let factors: Vec<usize> = winding.iter().enumerate().filter(|(i, _)| set >> i & 1 == 1).map(|(_, r)| *r).collect();
+                    let mut w = Winding::zero(d);
+                    if let Some(&first) = factors.first() {
+                        factors.iter().for_each(|&r| w.turns[r] = 1);
+                        w.axis = self.winding_axis(link, first);
+                    }
+                    w
+                })
+                .collect();
+        }
         let mut out = vec![Winding::zero(d)];
-        for r in 0..d {
-            if !self.winds(r) {
-                continue;
-            }
+        for r in winding {
             out = [0, 1, -1]
                 .iter()
                 .flat_map(|k| {
                     out.iter().map(move |w| {
                         let mut w = w.clone();
-                        w.0[r] = *k;
+                        w.turns[r] = *k;
                         w
                     })
                 })
                 .collect();
+        }
+        out
+    }
+
+    /// The home shape: every coordinate at 0, clamped into its factor.
+    fn home_shape(&self) -> Vec<f64> {
+        self.bundle
+            .space
+            .factors()
+            .iter()
+            .map(|f| match f {
+                ShapeDomain::Circle => 0.0,
+                ShapeDomain::Interval { lower, upper } => 0.0f64.clamp(*lower, *upper),
+            })
+            .collect()
+    }
+
+    /// The axis of shape factor r's joint in `link`'s frame at the home shape (+y if the factor's
+    /// coordinate belongs to no one-axis joint, which the bundle does not build).
+    fn winding_axis(&self, link: usize, r: usize) -> [f64; 3] {
+        let b = self.bundle;
+        let Some(joint) = b.model.joints.iter().find(|j| j.nq == 1 && j.idx_q == b.shape_coords[r]) else {
+            return PLANAR_AXIS;
+        };
+        let q = b.configuration_at(&self.home_shape(), &Motion::identity(), link);
+        let kin = b.model.kinematics(&q);
+        let a = kin.rot[link].transpose() * kin.rot[joint.child] * joint.axis;
+        let a = a / a.norm();
+        [a.x, a.y, a.z]
+    }
+
+    /// The rotation of candidate (`link`, `k`)'s initial flat output, R_link(s) exp(θ(s) â)ᵀ, on a
+    /// grid of S (7 points per factor, off the factors' ends), with the shape's base pose fixed.
+    fn initial_rotations(&self, link: usize, k: &Winding) -> Vec<nalgebra::Matrix3<f64>> {
+        let b = self.bundle;
+        let n = 7;
+        let axes: Vec<Vec<f64>> = b
+            .space
+            .factors()
+            .iter()
+            .map(|f| {
+                let (lo, hi) = match f {
+                    ShapeDomain::Circle => (0.0, std::f64::consts::TAU),
+                    ShapeDomain::Interval { lower, upper } => (*lower, *upper),
+                };
+                (0..n).map(|i| lo + (hi - lo) * (i as f64 + 0.37) / n as f64).collect()
+            })
+            .collect();
+        let mut out = Vec::new();
+        let count = axes.iter().map(|a| a.len()).product::<usize>();
+        for flat in 0..count {
+            let mut rest = flat;
+            let s: Vec<f64> = axes
+                .iter()
+                .map(|a| {
+                    let x = a[rest % a.len()];
+                    rest /= a.len();
+                    x
+                })
+                .collect();
+            let q = b.configuration_at(&s, &Motion::identity(), 0);
+            let kin = b.model.kinematics(&q);
+            let phi0 = wound(&b.group, &vec![0.0; b.group.dim()], k, &s);
+            out.push(kin.rot[link] * phi0.r.transpose());
         }
         out
     }
@@ -918,26 +1086,46 @@ impl<'a> Solver<'a> {
             return Err(Error::Model("no reference link to try".into()));
         };
         let name = |l: usize| self.bundle.model.links[l].name.clone();
-        // One candidate per homotopy class, in link order. In SE(3) the section's exponential chart
-        // is local (rotations below π), so links whose relative rotation does not wind still start
-        // from different initial maps: each link is its own candidate.
-        let prune = self.bundle.group.is_planar();
+        // SE(2): one candidate per homotopy class, in link order (the class's section is unique).
+        // SE(3): the section's exponential chart is local (rotations below π), so one class holds
+        // several local answers; a candidate is skipped only when its initial flat output is one
+        // already tried, up to a constant rotation (then the transcriptions agree).
+        let planar = self.bundle.group.is_planar();
         let mut plan: Vec<(usize, Vec<Winding>)> = Vec::new();
         let mut classes: Vec<(Vec<i32>, usize, Winding)> = Vec::new();
+        let mut initial: Vec<(Vec<nalgebra::Matrix3<f64>>, usize, Winding)> = Vec::new();
         for link in links {
-            let rel = self.relative_winding(link, base);
+            let rel = if planar { self.relative_winding(link, base) } else { Vec::new() };
             let mut todo = Vec::new();
             let windings = match &only {
                 Some((_, k)) => vec![k.clone()],
-                None => self.windings(),
+                None => self.windings(link),
             };
             for k in windings {
-                let class: Vec<i32> = rel.iter().zip(&k.0).map(|(r, k)| r - k).collect();
-                if let Some((_, l0, k0)) = classes.iter().find(|c| prune && c.0 == class) {
-                    progress(Progress::Skipped { reference: name(link), winding: k, same_as: name(*l0), same_as_winding: k0.clone() });
+                let same = if only.is_some() {
+                    None
+                } else if planar {
+                    let class: Vec<i32> = rel.iter().zip(&k.turns).map(|(r, k)| r - k).collect();
+                    let same = classes.iter().find(|c| c.0 == class).map(|c| (c.1, c.2.clone(), Equivalence::HomotopyClass));
+                    if same.is_none() {
+                        classes.push((class, link, k.clone()));
+                    }
+                    same
                 } else {
-                    classes.push((class, link, k.clone()));
-                    todo.push(k);
+                    let rot = self.initial_rotations(link, &k);
+                    let constant = |a: &[nalgebra::Matrix3<f64>]| {
+                        let first = a[0].transpose() * rot[0];
+                        a.iter().zip(&rot).all(|(x, y)| (x.transpose() * y - first).abs().max() <= 1e-9)
+                    };
+                    let same = initial.iter().find(|c| constant(&c.0)).map(|c| (c.1, c.2.clone(), Equivalence::InitialMap));
+                    if same.is_none() {
+                        initial.push((rot, link, k.clone()));
+                    }
+                    same
+                };
+                match same {
+                    Some((l0, k0, why)) => progress(Progress::Skipped { reference: name(link), winding: k, same_as: name(l0), same_as_winding: k0, why }),
+                    None => todo.push(k),
                 }
             }
             if !todo.is_empty() {
@@ -1007,7 +1195,9 @@ impl<'a> Solver<'a> {
             results.push(r?);
         }
         // Verification, best first: the orthogonal candidates by cost, then the nearly orthogonal
-        // ones by residual; the first with a regular lift wins. Otherwise the smallest residual.
+        // ones by residual; the first with a regular lift, or (orthogonal, d > 1) one regular but
+        // on a thin singular set, wins. Otherwise the smallest singular set, then the smallest
+        // residual.
         let tv = Instant::now();
         let by = |key: fn(&CandidateResult) -> f64, keep: fn(f64) -> bool, results: &[CandidateResult]| {
             let mut v: Vec<usize> = (0..results.len()).filter(|&i| keep(results[i].residual())).collect();
@@ -1023,7 +1213,8 @@ impl<'a> Solver<'a> {
             results[i].regularity = Some(reg);
             results[i].singular = singular;
             progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding.clone(), min_regularity: min });
-            if min >= MIN_REGULARITY {
+            let thin = results[i].residual() <= FLAT_C && results[i].singular.as_ref().is_some_and(|s| s.fraction <= THIN_SINGULAR);
+            if min >= regular_threshold(results[i].singular.is_some()) || thin {
                 chosen = Some(i);
                 break;
             }
@@ -1053,6 +1244,7 @@ impl<'a> Solver<'a> {
                 cost: r.cost,
                 min_regularity: r.regularity.as_ref().map(|x| x.0),
                 verdict: verdict_kind(r.residual(), r.regularity.as_ref().map(|x| x.0), r.singular.as_ref().map(|x| x.fraction)),
+                singular_fraction: r.singular.as_ref().map(|x| x.fraction),
             })
             .collect();
         let best = results.swap_remove(chosen);
@@ -1633,6 +1825,19 @@ impl<'a> Solver<'a> {
             }
         }
         Some((best.0, 1.0))
+    }
+
+    /// The regularity of a solved `section`'s lift sampled on the grid its verdict used: each grid
+    /// point's shape coordinates and σ_min of the static Jacobian (None where undefined). For
+    /// plots and checks of where the lift is well conditioned.
+    pub fn regularity_samples(&self, section: &Section) -> Result<RegularitySamples> {
+        let reference = self.bundle.model.link_index(&section.reference_link).ok_or_else(|| Error::Model(format!("no link '{}'", section.reference_link)))?;
+        let mesh = section.mesh.tensor();
+        if section.coefficients.len() != mesh.scalar_dofs() * self.bundle.group.dim() {
+            return Err(Error::Map("the section's coefficients do not fit its mesh and group".into()));
+        }
+        let g = self.regularity_grid(&mesh, reference, &section.winding, &section.coefficients);
+        Ok(g.grid.into_iter().zip(g.vals.into_iter().map(|v| v.map(|x| x.0))).collect())
     }
 
     /// [`Self::regularity`] with, for d > 1, the singular set (see [`SingularSet`]).

@@ -101,11 +101,16 @@ pub struct QuadPoint {
     pub basis: BasisAt<f64>,
 }
 
-/// Initial map's body velocity (a winding rotation about +y).
-pub fn omega0(group: &Group, winding: i32) -> Vec<f64> {
+/// The initial map's body velocity along one shape direction: `turns` about the unit `axis` (in
+/// the reference frame; SE(2) turns about +y whatever the axis). Zero in translation groups.
+pub fn omega0(group: &Group, turns: i32, axis: &[f64; 3]) -> Vec<f64> {
     let mut o = vec![0.0; group.dim()];
-    if winding != 0 && *group == Group::Se2 {
-        o[2] = winding as f64;
+    if turns != 0 {
+        match group {
+            Group::Se2 => o[2] = turns as f64,
+            Group::Se3 => (0..3).for_each(|i| o[3 + i] = turns as f64 * axis[i]),
+            _ => {}
+        }
     }
     o
 }

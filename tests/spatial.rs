@@ -80,14 +80,29 @@ fn delta_is_the_translations_and_the_locked_inertia_is_block_diagonal_at_the_com
 }
 
 fn solve(name: &str, elements: usize) -> (geoflat::map::FlatOutputMap, geoflat::map::Evaluator) {
+    let (map, ev, _) = solve_with(name, elements, None);
+    (map, ev)
+}
+
+/// The solve at `elements` (with `cost` if given), the map read back, and its regularity samples.
+fn solve_with(
+    name: &str,
+    elements: usize,
+    cost: Option<geoflat::problem::Cost>,
+) -> (geoflat::map::FlatOutputMap, geoflat::map::Evaluator, geoflat::section::RegularitySamples) {
     let urdf = std::fs::read_to_string(format!("robots/{name}.urdf")).unwrap();
     let mut problem = Problem::parse(&std::fs::read_to_string(format!("robots/{name}.yaml")).unwrap()).unwrap();
     problem.solver.elements = elements;
+    if let Some(c) = cost {
+        problem.solver.cost = c;
+    }
     let b = build_bundle(&urdf, &problem).unwrap();
-    let section = geoflat::section::Solver::new(&b, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
+    let solver = geoflat::section::Solver::new(&b, &problem.solver).unwrap();
+    let section = solver.solve(&mut |_| {}).unwrap();
+    let samples = solver.regularity_samples(&section).unwrap();
     let map = geoflat::map::FlatOutputMap::new(&b, &problem, &urdf, section);
     let ev = geoflat::map::FlatOutputMap::from_json(&map.to_json()).unwrap().evaluator().unwrap();
-    (map, ev)
+    (map, ev, samples)
 }
 
 /// The flat output's origin is the system COM (Δ = the translations): y(q) against the model's
@@ -111,18 +126,53 @@ fn origin_is_the_com(ev: &geoflat::map::Evaluator) -> f64 {
     worst
 }
 
+/// On T² with the arm-frame cost, `auto` reaches the independent study's section: the arm's frame
+/// with the pan winding (φ0 turning the flat output back by the pan angle about the pan axis, +z in
+/// the arm's frame at the home shape), singular only near tilt ∈ {0, π}.
 #[test]
 fn the_torus_robot_is_flat_except_on_a_thin_singular_set() {
-    let (map, ev) = solve("spatial_aerial_manipulator", 4);
+    let (map, ev, samples) = solve_with("spatial_aerial_manipulator", 4, None);
     let v = &map.section.verdict;
     assert!(v.constraint_residual.abs() <= 1e-12, "C/∫vol = {:e}", v.constraint_residual);
     assert_eq!((v.rank_delta, v.rank_delta_max), (3, 3));
     // No smooth map T² → S² (the rest thrust direction) is regular everywhere: not `flat`.
     assert_eq!(v.verdict, geoflat::section::VerdictKind::FlatExcept, "{}", v.reason);
+    let w = &map.section.winding;
+    assert_eq!((map.section.reference_link.as_str(), w.turns.as_slice()), ("arm_link", &[1, 0][..]), "{w}");
+    assert!((w.axis[2] - 1.0).abs() <= 1e-12, "winding axis {:?}", w.axis);
+    // The map file writes the winding with its axis and refuses an axis that is not a unit vector.
+    let mut json: serde_json::Value = serde_json::from_str(&map.to_json()).unwrap();
+    assert_eq!(json["section"]["winding"]["turns"], serde_json::json!([1, 0]));
+    json["section"]["winding"]["axis"] = serde_json::json!([0.0, 0.0, 2.0]);
+    let err = geoflat::map::FlatOutputMap::from_json(&json.to_string()).err().map(|e| e.to_string());
+    assert!(err.as_deref().is_some_and(|e| e.contains("not a unit vector")), "{err:?}");
     let set = v.singular_set.as_ref().unwrap();
-    assert!(set.fraction <= 0.05 && set.min_regularity_elsewhere >= 0.1, "{set:?}");
+    assert!(set.fraction <= 0.05 && set.min_regularity_elsewhere >= 0.1 && set.median_regularity_elsewhere >= 0.7, "{set:?}");
+    // Regular wherever the arm is away from the pan axis (the study: ≥ 0.1 where |sin tilt| ≥ 0.15).
+    let away: Vec<_> = samples.iter().filter(|(s, _)| s[1].sin().abs() >= 0.15).collect();
+    assert!(away.len() * 10 >= samples.len() * 8, "{} of {} samples", away.len(), samples.len());
+    for (s, r) in away {
+        assert!(r.is_some_and(|r| r >= 0.1), "regularity {r:?} at {s:?}");
+    }
     let e = origin_is_the_com(&ev);
     assert!(e <= 1e-9, "flat-output origin off the COM by {e:e} m");
+}
+
+/// With the paper's momentum cost the section is still orthogonal, but its lift is poorly regular
+/// (the study: at most ≈ 0.17): the verdict says so rather than `flat`.
+#[test]
+fn the_torus_robot_with_the_momentum_cost_is_not_called_flat() {
+    let (map, _, samples) = solve_with("spatial_aerial_manipulator", 4, Some(geoflat::problem::Cost::Momentum));
+    let v = &map.section.verdict;
+    assert!(v.constraint_residual.abs() <= 1e-12, "C/∫vol = {:e}", v.constraint_residual);
+    assert_ne!(v.verdict, geoflat::section::VerdictKind::Flat, "{}", v.reason);
+    let min = samples.iter().map(|(_, r)| r.unwrap_or(0.0)).fold(f64::INFINITY, f64::min);
+    // The reported minimum is the samples' (or a fold's, lower still).
+    assert!(v.min_regularity <= min + 1e-12, "reported {} above the sampled minimum {min}", v.min_regularity);
+    if let Some(set) = &v.singular_set {
+        let below = samples.iter().filter(|(_, r)| r.is_none_or(|r| r < geoflat::section::SINGULAR_REGULARITY)).count();
+        assert!(set.fraction * samples.len() as f64 >= below as f64 - 1e-9, "{set:?}: {below} samples below");
+    }
 }
 
 #[test]

@@ -62,7 +62,7 @@ fn relinearize(coefficients: usize, mut step: impl FnMut(&[f64]) -> Vec<f64>, ap
 fn a_1d_problem_embedded_as_2d_with_a_trivial_second_factor_has_the_same_answer() {
     for (name, b, winding, m2) in [("aerial manipulator", am_bundle(), 0, 2), ("rocket", rocket_bundle(), 1, 3)] {
         let dim = b.group.dim();
-        let o0 = omega0(&b.group, winding);
+        let o0 = omega0(&b.group, winding, &geoflat::section::PLANAR_AXIS);
         // 1-D.
         let mesh = Mesh::new(b.space.factors()[0], 8);
         let q1 = quads_nd(&b, &mesh);
@@ -217,7 +217,7 @@ fn a_planar_problem_embedded_in_se3_has_the_se2_answer() {
     // The aerial manipulator without and with a winding about +y (ω0 = (0, 0, 0, 0, −1, 0) in SE(3)).
     for (name, b, winding) in [("aerial manipulator", am_bundle(), 0), ("wound aerial manipulator", am_bundle(), -1)] {
         assert_eq!(Algebra::from(&b.group), Algebra::Se2);
-        let o2 = omega0(&b.group, winding);
+        let o2 = omega0(&b.group, winding, &geoflat::section::PLANAR_AXIS);
         let o3 = vec![0.0, 0.0, 0.0, 0.0, winding as f64, 0.0];
         let space = ShapeSpace::new(vec![b.space.factors()[0], ShapeDomain::Interval { lower: 0.0, upper: 1.0 }]).unwrap();
         for d in [1, 2] {

@@ -4,7 +4,7 @@ use super::read;
 use geoflat::error::{Error, ShellError};
 use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
-use geoflat::section::{Progress, Solver};
+use geoflat::section::{Equivalence, Progress, Solver};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -83,8 +83,12 @@ fn solve(
                 let what = if orthogonal { "orthogonal" } else { "not orthogonal" };
                 eprintln!("  -> {reference} (winding {winding:+}): {what}, C/∫√G = {constraint_residual:.3e}, J = {cost:.6}")
             }
-            Progress::Skipped { reference, winding, same_as, same_as_winding } => {
-                eprintln!("  {reference} (winding {winding:+}) skipped: the same homotopy class as {same_as} (winding {same_as_winding:+})")
+            Progress::Skipped { reference, winding, same_as, same_as_winding, why } => {
+                let what = match why {
+                    Equivalence::HomotopyClass => "the same homotopy class as",
+                    Equivalence::InitialMap => "the same initial map (up to a constant rotation) as",
+                };
+                eprintln!("  {reference} (winding {winding:+}) skipped: {what} {same_as} (winding {same_as_winding:+})")
             }
             Progress::Regularity { reference, winding, min_regularity } => {
                 eprintln!("  {reference} (winding {winding:+}): min regularity of the lift {min_regularity:.4}")

@@ -59,7 +59,7 @@ impl Served {
             shape_joints: m.shape_joint_names(),
             coordinates: m.coordinates.clone(),
             reference_link: m.section.reference_link.clone(),
-            winding: m.section.winding.0.first().copied().unwrap_or(0),
+            winding: m.section.winding.turns.first().copied().unwrap_or(0),
             elements: m.section.mesh.elements as u32,
             coefficients: m.section.coefficients.clone(),
             map_json: m.to_json(),
