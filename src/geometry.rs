@@ -73,7 +73,12 @@ pub fn ukernel_column(f: &DMatrix<f64>) -> usize {
 /// `count` columns of the Euclidean projector onto ker Fᵀ that span it at F, chosen greedily
 /// (largest norm, then largest part orthogonal to those chosen): smooth nearby.
 pub fn ukernel_columns(f: &DMatrix<f64>, count: usize) -> Vec<usize> {
-    let p = kernel_projector(f);
+    spanning_columns(&kernel_projector(f), count)
+}
+
+/// `count` columns of the projector `p` that span its range, chosen greedily (largest norm, then
+/// largest part orthogonal to those chosen).
+pub fn spanning_columns(p: &DMatrix<f64>, count: usize) -> Vec<usize> {
     let mut chosen: Vec<usize> = Vec::with_capacity(count);
     let mut basis: Vec<DVector<f64>> = Vec::with_capacity(count);
     for _ in 0..count.min(p.ncols()) {

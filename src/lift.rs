@@ -22,12 +22,11 @@
 
 use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
-use crate::geometry::{kernel_projector, kernel_vector};
+use crate::geometry::{kernel_projector, kernel_vector, spanning_columns};
 use crate::jet::Jet;
 use crate::lie::{Group, Motion, Planar};
 use crate::map::Evaluator;
 use crate::model::JointKind;
-use crate::model::kinematics::quaternion_rotation;
 use crate::real::Real;
 use crate::section::VerdictKind;
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -367,31 +366,7 @@ impl<'a> Lifter<'a> {
     /// q′ for one-coordinate and planar joints; for a floating joint the body twist (Rᵀ ṗ, ω with
     /// ω̂ = Rᵀ Ṙ). The highest coefficient is not known (0).
     fn velocity_jets<const N: usize>(&self, q: &[Jet<N>]) -> Vec<Jet<N>> {
-        let m = &self.ev.bundle.model;
-        let mut v = vec![Jet::<N>::constant(0.0); m.nv()];
-        for j in &m.joints {
-            let (iq, iv) = (j.idx_q, j.idx_v);
-            match j.kind {
-                JointKind::Fixed => {}
-                JointKind::Floating => {
-                    let r = quaternion_rotation(&q[iq + 3..iq + 7]);
-                    let rt = r.transpose();
-                    let dp = Vector3::new(q[iq].shift(), q[iq + 1].shift(), q[iq + 2].shift());
-                    let w = rt * r.map(|x| x.shift());
-                    let lin = rt * dp;
-                    let half = Jet::constant(0.5);
-                    let ang = [(w[(2, 1)] - w[(1, 2)]) * half, (w[(0, 2)] - w[(2, 0)]) * half, (w[(1, 0)] - w[(0, 1)]) * half];
-                    v[iv..iv + 3].copy_from_slice(lin.as_slice());
-                    v[iv + 3..iv + 6].copy_from_slice(&ang);
-                }
-                _ => {
-                    for k in 0..j.nq {
-                        v[iv + k] = q[iq + k].shift();
-                    }
-                }
-            }
-        }
-        v
+        self.ev.bundle.model.velocity_along(q, |x| x.shift())
     }
 
     /// The d normalized residuals e (their first M coefficients, the rest zero), and τ and F at
@@ -904,32 +879,6 @@ fn truncate<const N: usize, const M: usize>(y: &Motion<Jet<N>>) -> Motion<Jet<M>
     Motion { r: y.r.map(|x| cut(&x)), t: y.t.map(|x| cut(&x)) }
 }
 
-/// `count` columns of the projector `p` that span its range, chosen greedily (largest norm, then
-/// largest part orthogonal to those chosen), as [`crate::geometry::ukernel_columns`] does from F.
-fn spanning_columns(p: &DMatrix<f64>, count: usize) -> Vec<usize> {
-    let mut chosen: Vec<usize> = Vec::with_capacity(count);
-    let mut basis: Vec<nalgebra::DVector<f64>> = Vec::with_capacity(count);
-    for _ in 0..count.min(p.ncols()) {
-        let mut best = (usize::MAX, -1.0, nalgebra::DVector::zeros(p.nrows()));
-        for c in (0..p.ncols()).filter(|c| !chosen.contains(c)) {
-            let mut v = p.column(c).into_owned();
-            for b in &basis {
-                v -= b * b.dot(&v);
-            }
-            let n = v.norm();
-            if n > best.1 {
-                best = (c, n, v);
-            }
-        }
-        if best.0 == usize::MAX {
-            break;
-        }
-        chosen.push(best.0);
-        basis.push(best.2 / best.1.max(1e-300));
-    }
-    chosen
-}
-
 /// Components `cols` of P τ, P = I − F (FᵀF)⁻¹ Fᵀ the projector onto ker Fᵀ (F: n × k), by
 /// Gaussian elimination on FᵀF (pivots chosen at the value); None where FᵀF is singular.
 fn projected_components<T: Real>(f: &DMatrix<T>, tau: &[T], cols: &[usize]) -> Option<Vec<T>> {
@@ -1082,7 +1031,6 @@ mod tests {
         // N_iᵀ τ = (P τ)_{c_i}: the same residuals as from the basis.
         let tau = [0.3, -1.2, 0.7, 2.0, -0.4];
         let cols = ukernel_columns(&f, 2);
-        assert_eq!(spanning_columns(&kernel_projector(&f), 2), cols);
         let got = projected_components(&f, &tau, &cols).unwrap();
         for (g, n) in got.iter().zip(&n) {
             let want: f64 = n.iter().zip(&tau).map(|(a, b)| a * b).sum();

@@ -9,7 +9,7 @@
 use super::kinematics::quaternion_rotation;
 use super::{JointKind, Model};
 use crate::lie::{LieGroup, Motion, Se3};
-use crate::real::wrap_angle;
+use crate::real::{Real, wrap_angle};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use num_dual::Dual64;
 
@@ -84,22 +84,29 @@ impl Model {
     /// dq/dε for one-coordinate and planar joints; for a floating joint the body twist
     /// (Rᵀ ṗ, (Rᵀ Ṙ)^∨) of its pose, as its velocity coordinates are.
     pub fn tangent(&self, q: &[Dual64]) -> Vec<f64> {
-        let mut v = vec![0.0; self.nv()];
+        self.velocity_along(q, |x| Dual64::from(x.eps)).iter().map(|x| x.re).collect()
+    }
+
+    /// [`Self::tangent`] in any scalar that carries a curve's derivative: `d` maps a quantity to
+    /// its derivative along the curve (dual numbers: the ε part; Taylor jets: the shift), so that
+    /// the result is the velocity (length `nv()`) in the same scalar.
+    pub fn velocity_along<T: Real>(&self, q: &[T], d: impl Fn(&T) -> T) -> Vec<T> {
+        let mut v = vec![T::zero(); self.nv()];
         for j in &self.joints {
             let (iq, iv) = (j.idx_q, j.idx_v);
             match j.kind {
                 JointKind::Fixed => {}
                 JointKind::Floating => {
                     let r = quaternion_rotation(&q[iq + 3..iq + 7]);
-                    let pose = Motion { r: r.map(|x| x.re), t: Vector3::new(q[iq].re, q[iq + 1].re, q[iq + 2].re) };
-                    let dot = Motion { r: r.map(|x| x.eps), t: Vector3::new(q[iq].eps, q[iq + 1].eps, q[iq + 2].eps) };
+                    let pose = Motion { r, t: Vector3::new(q[iq], q[iq + 1], q[iq + 2]) };
+                    let dot = Motion { r: r.map(|x| d(&x)), t: pose.t.map(|x| d(&x)) };
                     let (lin, ang) = pose.body_velocity(&dot);
                     v[iv..iv + 3].copy_from_slice(lin.as_slice());
                     v[iv + 3..iv + 6].copy_from_slice(ang.as_slice());
                 }
                 _ => {
                     for k in 0..j.nq {
-                        v[iv + k] = q[iq + k].eps;
+                        v[iv + k] = d(&q[iq + k]);
                     }
                 }
             }
