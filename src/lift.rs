@@ -664,8 +664,11 @@ impl<'a> Lifter<'a> {
         {
             return LiftedSample::failed(t, LiftStatus::OutOfRange);
         }
-        // A bounded SVD (nalgebra's unbounded one may iterate forever on extreme entries).
-        let solved = f.clone().try_svd(true, true, f64::EPSILON, 1000).and_then(|svd| svd.solve(&tau, 1e-12).ok());
+        // F u = τ: the normal equations by Cholesky where F has full column rank (F τ's residual
+        // is checked below), else the least-norm answer of a bounded SVD (nalgebra's unbounded
+        // one may iterate forever on extreme entries).
+        let normal = f.tr_mul(&f).cholesky().map(|c| c.solve(&f.tr_mul(&tau))).filter(|u| u.iter().all(|x| x.is_finite()));
+        let solved = normal.or_else(|| f.clone().try_svd(true, true, f64::EPSILON, 1000).and_then(|svd| svd.solve(&tau, 1e-12).ok()));
         let (inputs, input_residual) = match solved {
             Some(u) if finite(u.as_slice()) => {
                 let r = (&f * &u - &tau).norm() / tau.norm().max(self.force_floor);

@@ -576,14 +576,14 @@ pub enum Equivalence {
 
 /// Transition map φ(s) = φ0(s) exp(ζ(s)) at s (d coordinates), φ0 the [`Winding`]'s initial map.
 pub fn transition<T: Real>(group: &Group, mesh: &impl Basis, w: &[f64], winding: &Winding, s: &[T]) -> Motion<T> {
-    let (z, _) = mesh.eval_at(w, group.dim(), s);
+    let z = mesh.value_at(w, group.dim(), s);
     wound(group, &z, winding, s)
 }
 
 /// [`transition`] on a one-dimensional mesh (the 1-D basis without the tensor product's
 /// allocations: the evaluator's path for d = 1).
 pub fn transition_on_line<T: Real>(group: &Group, mesh: &Mesh, w: &[f64], winding: &Winding, s: T) -> Motion<T> {
-    let (z, _) = mesh.eval(w, group.dim(), s);
+    let z = mesh.value(w, group.dim(), s);
     wound(group, &z, winding, &[s])
 }
 

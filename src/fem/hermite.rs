@@ -16,14 +16,7 @@ pub fn hermite<T: Real>(t: T) -> ([T; LOCAL], [T; LOCAL]) {
     let t3 = t2 * t;
     let t4 = t3 * t;
     let t5 = t4 * t;
-    let v = [
-        T::one() - t3 * c(10.0) + t4 * c(15.0) - t5 * c(6.0),
-        t - t3 * c(6.0) + t4 * c(8.0) - t5 * c(3.0),
-        (t2 - t3 * c(3.0) + t4 * c(3.0) - t5) * c(0.5),
-        t3 * c(10.0) - t4 * c(15.0) + t5 * c(6.0),
-        -t3 * c(4.0) + t4 * c(7.0) - t5 * c(3.0),
-        (t3 - t4 * c(2.0) + t5) * c(0.5),
-    ];
+    let v = values_of_powers(t, t2, t3, t4, t5);
     let d = [
         -t2 * c(30.0) + t3 * c(60.0) - t4 * c(30.0),
         T::one() - t2 * c(18.0) + t3 * c(32.0) - t4 * c(15.0),
@@ -33,6 +26,26 @@ pub fn hermite<T: Real>(t: T) -> ([T; LOCAL], [T; LOCAL]) {
         (t2 * c(3.0) - t3 * c(8.0) + t4 * c(5.0)) * c(0.5),
     ];
     (v, d)
+}
+
+/// The shape functions' values at t (what [`hermite`] returns first, without the derivatives).
+pub fn hermite_values<T: Real>(t: T) -> [T; LOCAL] {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    let t4 = t3 * t;
+    values_of_powers(t, t2, t3, t4, t4 * t)
+}
+
+fn values_of_powers<T: Real>(t: T, t2: T, t3: T, t4: T, t5: T) -> [T; LOCAL] {
+    let c = T::c;
+    [
+        T::one() - t3 * c(10.0) + t4 * c(15.0) - t5 * c(6.0),
+        t - t3 * c(6.0) + t4 * c(8.0) - t5 * c(3.0),
+        (t2 - t3 * c(3.0) + t4 * c(3.0) - t5) * c(0.5),
+        t3 * c(10.0) - t4 * c(15.0) + t5 * c(6.0),
+        -t3 * c(4.0) + t4 * c(7.0) - t5 * c(3.0),
+        (t3 - t4 * c(2.0) + t5) * c(0.5),
+    ]
 }
 
 /// Second derivatives of the shape functions in t.

@@ -2,7 +2,7 @@
 //! interval (clamped). Node i carries the scalar degrees of freedom 3i, 3i + 1, 3i + 2 (value, first
 //! and second derivative in s); element e has the nodes e and e + 1 (mod the node count on S¹).
 
-use super::hermite::{LOCAL, PER_NODE, hermite, hermite_second};
+use super::hermite::{LOCAL, PER_NODE, hermite, hermite_second, hermite_values};
 use super::quadrature::gauss_legendre;
 use crate::bundle::ShapeDomain;
 use crate::real::Real;
@@ -135,6 +135,30 @@ impl Mesh {
             out[k] *= T::c(scale[k] / h.powi(order as i32));
         }
         (self.element_dofs(e), out)
+    }
+
+    /// The local functions' values at s (no derivatives) and their dofs.
+    pub fn values<T: Real>(&self, s: T) -> ([usize; LOCAL], [T; LOCAL]) {
+        let h = self.h();
+        let (e, t) = self.locate(s);
+        let mut v = hermite_values(t);
+        let scale = [1.0, h, h * h, 1.0, h, h * h];
+        for k in 0..LOCAL {
+            v[k] = v[k].mulc(scale[k]);
+        }
+        (self.element_dofs(e), v)
+    }
+
+    /// Value of a Lie-algebra spline with `dim` components at s.
+    pub fn value<T: Real>(&self, w: &[f64], dim: usize, s: T) -> Vec<T> {
+        let (dofs, f) = self.values(s);
+        let mut val = vec![T::zero(); dim];
+        for (dof, fi) in dofs.iter().zip(&f) {
+            for (k, v) in val.iter_mut().enumerate() {
+                *v += fi.mulc(w[dof * dim + k]);
+            }
+        }
+        val
     }
 
     /// Value and s-derivative of a Lie-algebra spline with `dim` components at s.

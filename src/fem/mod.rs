@@ -104,6 +104,11 @@ pub trait Basis {
         (val, der)
     }
 
+    /// Value (dim) of a spline with `dim` components at `s` (no derivatives).
+    fn value_at<T: Real>(&self, w: &[f64], dim: usize, s: &[T]) -> Vec<T> {
+        self.eval_partial(w, dim, s, &vec![0; self.shape_dim()])
+    }
+
     /// ∂^order of a spline with `dim` components at `s`.
     fn eval_partial<T: Real>(&self, w: &[f64], dim: usize, s: &[T], order: &[usize]) -> Vec<T> {
         let (dofs, f) = self.partial_at(s, order);
@@ -148,6 +153,10 @@ impl Basis for Mesh {
     fn partial_at<T: Real>(&self, s: &[T], order: &[usize]) -> (Vec<usize>, Vec<T>) {
         let (dofs, f) = self.basis_derivative(s[0], order[0]);
         (dofs.to_vec(), f.to_vec())
+    }
+
+    fn value_at<T: Real>(&self, w: &[f64], dim: usize, s: &[T]) -> Vec<T> {
+        self.value(w, dim, s[0])
     }
 
     fn quadrature(&self, p: usize) -> Vec<QuadraturePoint> {

@@ -253,6 +253,29 @@ impl Basis for TensorMesh {
         (dofs, value)
     }
 
+    /// The local functions' values only: the factors' six values each, their products formed
+    /// one local function at a time (no derivative products, no per-call buffers but the dofs).
+    fn value_at<T: Real>(&self, w: &[f64], dim: usize, s: &[T]) -> Vec<T> {
+        let d = self.factors.len();
+        let fb: Vec<([usize; LOCAL], [T; LOCAL])> = self.factors.iter().zip(s).map(|(f, x)| f.values(*x)).collect();
+        let fd: Vec<[usize; LOCAL]> = fb.iter().map(|b| b.0).collect();
+        let mut dofs = Vec::with_capacity(self.local_dofs());
+        self.combine(&fd, &mut dofs);
+        let mut val = vec![T::zero(); dim];
+        for (l, dof) in dofs.iter().enumerate() {
+            let mut rest = l;
+            let mut x = fb[0].1[rest % LOCAL];
+            for b in &fb[1..d] {
+                rest /= LOCAL;
+                x *= b.1[rest % LOCAL];
+            }
+            for (k, v) in val.iter_mut().enumerate() {
+                *v += x.mulc(w[dof * dim + k]);
+            }
+        }
+        val
+    }
+
     fn quadrature(&self, p: usize) -> Vec<QuadraturePoint> {
         let d = self.factors.len();
         // Per factor: p points per element, in element order.

@@ -72,6 +72,19 @@ pub struct Motion<T: Real> {
     pub t: Vector3<T>,
 }
 
+/// a b for 3 × 3 matrices, written out: nalgebra's generic product goes through its
+/// uninitialized-buffer axpy path, several times slower on dual and jet scalars (measured in the lift).
+#[inline]
+pub fn mul3<T: Real>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
+}
+
+/// a v for a 3 × 3 matrix, written out (see [`mul3`]).
+#[inline]
+pub fn mul3v<T: Real>(a: &Matrix3<T>, v: &Vector3<T>) -> Vector3<T> {
+    Vector3::from_fn(|i, _| a[(i, 0)] * v[0] + a[(i, 1)] * v[1] + a[(i, 2)] * v[2])
+}
+
 impl<T: Real> Motion<T> {
     /// No motion.
     pub fn identity() -> Self {
@@ -79,16 +92,16 @@ impl<T: Real> Motion<T> {
     }
     /// self · o (o first, then self).
     pub fn compose(&self, o: &Motion<T>) -> Motion<T> {
-        Motion { r: self.r * o.r, t: self.r * o.t + self.t }
+        Motion { r: mul3(&self.r, &o.r), t: mul3v(&self.r, &o.t) + self.t }
     }
     /// self⁻¹.
     pub fn inverse(&self) -> Motion<T> {
         let rt = self.r.transpose();
-        Motion { r: rt, t: -(rt * self.t) }
+        Motion { r: rt, t: -mul3v(&rt, &self.t) }
     }
     /// Apply to a world point.
     pub fn apply(&self, p: &Vector3<T>) -> Vector3<T> {
-        self.r * p + self.t
+        mul3v(&self.r, p) + self.t
     }
     /// The value part (derivative parts of dual or jet scalars dropped).
     pub fn re(&self) -> Motion<f64> {
