@@ -10,6 +10,8 @@
 //! [vx, vz, wy] has vy = wx = wz = 0.
 
 use crate::lie::{Group, LieGroup, Motion, Planar};
+use crate::lift::MotionSample;
+use crate::model::{JointKind, Model};
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 /// Why a world pose is not one the robot's group can take.
@@ -24,7 +26,15 @@ pub enum PoseError {
     /// The pose is off the symmetry group (position, orientation, distance).
     #[error("pose (position {0:?}, orientation {1:?}) is not an element of the symmetry group (off it by {2:.2e})")]
     NotInGroup([f64; 3], [f64; 4], f64),
+    /// A NaN or infinite position or orientation component.
+    #[error("pose (position {0:?}, orientation {1:?}) is not finite")]
+    NotFinite([f64; 3], [f64; 4]),
+    /// A spatial orientation must be a unit quaternion (within [`QUATERNION_NORM_TOLERANCE`]).
+    #[error("orientation {0:?} has norm {1:.4}: a unit quaternion is required (within {QUATERNION_NORM_TOLERANCE:e})")]
+    NotUnit([f64; 4], f64),
 }
+
+pub use crate::io::plan::QUATERNION_NORM_TOLERANCE;
 
 /// How far a pose may be from the group and still be read as an element of it (normalized
 /// quaternion components, metres).
@@ -130,7 +140,93 @@ impl WorldPose {
     }
 }
 
+impl WorldPose {
+    /// This pose with a finite position and a unit quaternion (norm within
+    /// [`QUATERNION_NORM_TOLERANCE`]), normalized: how spatial poses are read from messages.
+    pub fn unit(&self) -> Result<WorldPose, PoseError> {
+        let (p, o) = (self.position, self.orientation);
+        if p.iter().chain(o.iter()).any(|x| !x.is_finite()) {
+            return Err(PoseError::NotFinite(p, o));
+        }
+        let n = o.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if (n - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+            return Err(PoseError::NotUnit(o, n));
+        }
+        Ok(WorldPose { position: p, orientation: o.map(|x| x / n) })
+    }
+
+    /// The rotation matrix (world from body) of the orientation, normalized.
+    pub fn rotation(&self) -> Matrix3<f64> {
+        let o = self.orientation;
+        UnitQuaternion::from_quaternion(Quaternion::new(o[3], o[0], o[1], o[2])).to_rotation_matrix().into_inner()
+    }
+
+    /// Writes this pose as the free-flyer base's coordinates into `q`: a spatial free-flyer
+    /// (floating joint) takes the position and the unit quaternion ([`WorldPose::unit`]), a planar
+    /// one (x, z, pitch) with the orientation a rotation about +y of any non-zero norm
+    /// ([`planar_angle`]). Nothing is written for a robot without a free-flyer.
+    pub fn write_base(&self, model: &Model, q: &mut [f64]) -> Result<(), PoseError> {
+        if let Some(j) = model.joints.iter().find(|j| j.kind == JointKind::Floating) {
+            let p = self.unit()?;
+            q[j.idx_q..j.idx_q + 3].copy_from_slice(&p.position);
+            q[j.idx_q + 3..j.idx_q + 7].copy_from_slice(&p.orientation);
+        } else if let Some(ff) = model.free_flyer_coords() {
+            let a = planar_angle(&self.orientation)?;
+            for (c, v) in ff.into_iter().zip([self.position[0], self.position[2], a]) {
+                q[c] = v;
+            }
+        }
+        Ok(())
+    }
+
+    /// A spatial flat-output sample at time `t` from this world pose (a unit quaternion, see
+    /// [`WorldPose::unit`]) and its world-frame derivatives: `derivatives[k]` the (k+1)-th time
+    /// derivative, linear of the origin, angular the k-th derivative of the world angular
+    /// velocity ω (the convention of [`MotionSample::from_world_derivatives`]).
+    pub fn motion_sample(&self, t: f64, derivatives: &[WorldTwist; 4]) -> Result<MotionSample, PoseError> {
+        let p = self.unit()?;
+        let position = [
+            Vector3::from(p.position),
+            Vector3::from(derivatives[0].linear),
+            Vector3::from(derivatives[1].linear),
+            Vector3::from(derivatives[2].linear),
+            Vector3::from(derivatives[3].linear),
+        ];
+        let angular = derivatives.map(|d| Vector3::from(d.angular));
+        Ok(MotionSample::from_world_derivatives(t, &position, &p.rotation(), &angular))
+    }
+
+    /// The spatial free-flyer's base pose in `q` (None without a floating joint).
+    pub fn of_floating_base(model: &Model, q: &[f64]) -> Option<WorldPose> {
+        let j = model.joints.iter().find(|j| j.kind == JointKind::Floating)?;
+        let (a, b) = (j.idx_q, j.idx_q + 3);
+        Some(WorldPose { position: [q[a], q[a + 1], q[a + 2]], orientation: [q[b], q[b + 1], q[b + 2], q[b + 3]] })
+    }
+}
+
 impl WorldTwist {
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.linear.iter().chain(self.angular.iter()).all(|x| x.is_finite())
+    }
+
+    /// The world-frame twist of a body at `pose` moving with body twist `body` = (linear, angular)
+    /// in its own frame (a floating joint's velocity coordinates): ṗ = R v, ω = R ω_b.
+    pub fn of_body(pose: &WorldPose, body: &[f64]) -> WorldTwist {
+        let r = pose.rotation();
+        let (v, w) = (Vector3::new(body[0], body[1], body[2]), Vector3::new(body[3], body[4], body[5]));
+        WorldTwist { linear: (r * v).into(), angular: (r * w).into() }
+    }
+
+    /// The world-frame acceleration of that body given the body twist's time derivative `dbody`:
+    /// p̈ = R (v̇ + ω_b × v), ω̇ = R ω̇_b.
+    pub fn of_body_acceleration(pose: &WorldPose, body: &[f64], dbody: &[f64]) -> WorldTwist {
+        let r = pose.rotation();
+        let (v, w) = (Vector3::new(body[0], body[1], body[2]), Vector3::new(body[3], body[4], body[5]));
+        let (dv, dw) = (Vector3::new(dbody[0], dbody[1], dbody[2]), Vector3::new(dbody[3], dbody[4], dbody[5]));
+        WorldTwist { linear: (r * (dv + w.cross(&v))).into(), angular: (r * dw).into() }
+    }
+
     /// The twist of planar rates (x', z', angle').
     pub fn planar([vx, vz, w]: [f64; 3]) -> WorldTwist {
         WorldTwist { linear: [vx, 0.0, vz], angular: [0.0, w, 0.0] }

@@ -12,7 +12,7 @@
 //! often carry joints of other parts).
 
 use crate::map::Evaluator;
-use crate::pose::{WorldPose, planar_angle};
+use crate::pose::WorldPose;
 use std::collections::VecDeque;
 
 /// Default pairing tolerance between joint states and base poses (s).
@@ -50,7 +50,8 @@ pub struct JointSample {
     pub tag: u64,
 }
 
-/// A base pose: stamp (ns), world position and orientation [qx, qy, qz, qw].
+/// A base pose: stamp (ns), world position and orientation [qx, qy, qz, qw] (planar robots: a
+/// rotation about +y, any norm; spatial robots: a unit quaternion, see [`WorldPose::write_base`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BaseSample {
     pub stamp: i64,
@@ -256,11 +257,9 @@ impl FlatOutputStream {
                 q[c] = *p;
             }
         }
-        if let (Some(b), Some(ff)) = (base, m.free_flyer_coords()) {
-            let a = planar_angle(&b.orientation).map_err(|e| format!("base pose at t = {}: {e}", secs(b.stamp)))?;
-            for (c, v) in ff.into_iter().zip([b.position[0], b.position[2], a]) {
-                q[c] = v;
-            }
+        if let Some(b) = base {
+            let pose = WorldPose { position: b.position, orientation: b.orientation };
+            pose.write_base(m, &mut q).map_err(|e| format!("base pose at t = {}: {e}", secs(b.stamp)))?;
         }
         let missing: Vec<&str> = (0..m.nq()).filter(|&c| q[c].is_nan()).map(|c| m.coord_name(c)).collect();
         if !missing.is_empty() {

@@ -280,3 +280,306 @@ mod payload_fuzz {
         }
     }
 }
+
+mod spatial {
+    //! The services, the map message and the live stream on a spatial robot (issue 10): the shipped
+    //! tilt-limited aerial manipulator (G = SE(3), S = S¹ × [0.2, π − 0.2]) solved at 4 elements,
+    //! against the library (`Evaluator::evaluate`, which `geoflat eval` prints, and
+    //! `Lifter::lift_motions`, which `geoflat lift` runs) and, for the base's world-frame motion and
+    //! the round trip, against nalgebra directly.
+    use super::*;
+    use geoflat::lift::MotionSample;
+    use geoflat::map::ConfigurationInput;
+    use geoflat::stream::{BaseSample, FlatOutputStream, JointSample, StreamEvent};
+    use nalgebra::{Matrix3, UnitQuaternion, Vector3 as V3};
+    use std::sync::OnceLock;
+
+    pub fn served() -> &'static Served {
+        static S: OnceLock<Served> = OnceLock::new();
+        S.get_or_init(|| {
+            let (u, p) = shipped("spatial_aerial_manipulator_tilt_limited");
+            let (map, _) = solve(&u, &p.replace("elements: 8", "elements: 4"));
+            Served::new(2, map, "world")
+        })
+    }
+
+    fn quat(q: &UnitQuaternion<f64>) -> Quaternion {
+        Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }
+    }
+
+    fn pose(p: [f64; 3], q: &UnitQuaternion<f64>) -> Pose {
+        Pose { position: Point::from_array(p), orientation: quat(q) }
+    }
+
+    /// A random attitude (any axis, up to 1.2 rad), position and shape inside S.
+    fn random_configuration(rng: &mut Lcg) -> (Pose, [f64; 2]) {
+        let q = UnitQuaternion::from_scaled_axis(V3::new(rng.next(), rng.next(), rng.next()) * 0.7);
+        (pose([2.0 * rng.next(), 2.0 * rng.next(), 1.0 + rng.next()], &q), [3.0 * rng.next(), std::f64::consts::FRAC_PI_2 + 1.2 * rng.next()])
+    }
+
+    #[test]
+    fn the_map_message_carries_the_shape_space_winding_and_singular_set() {
+        let s = served();
+        let m = s.map_msg();
+        assert_eq!((m.group.as_str(), m.verdict.as_str(), m.shape_dimension), ("SE3", "flat", 2));
+        assert_eq!(m.shape_joints, ["pan_joint", "tilt_joint"]);
+        assert_eq!(m.coordinates[..7], ["free_flyer_x", "free_flyer_y", "free_flyer_z", "free_flyer_qx", "free_flyer_qy", "free_flyer_qz", "free_flyer_qw"]);
+        assert_eq!((&m.winding_turns, m.winding_axis), (&s.map.section.winding.turns, s.map.section.winding.axis));
+        assert_eq!(m.winding_turns.len(), 2);
+        assert!((m.winding_axis.iter().map(|a| a * a).sum::<f64>() - 1.0).abs() < 1e-12, "{:?}", m.winding_axis);
+        assert!(m.singular_fraction == 0.0 && m.singular_points.is_empty() && m.singular_min_regularity_elsewhere.is_nan());
+        assert!(m.min_regularity >= 0.1, "{}", m.min_regularity);
+        // flat_except: the T² robot's singular set, flattened (2 values per point)
+        let (u, p) = shipped("spatial_aerial_manipulator");
+        let (map, _) = solve(&u, &p.replace("elements: 8", "elements: 4"));
+        let set = map.section.verdict.singular_set.clone().expect("the T² robot has a singular set");
+        let winding = map.section.winding.clone();
+        let m = Served::new(1, map, "world").map_msg();
+        assert_eq!(m.verdict, "flat_except");
+        assert_eq!((m.winding_turns, m.winding_axis), (winding.turns, winding.axis));
+        assert_eq!(m.singular_fraction, set.fraction);
+        assert!(m.singular_fraction > 0.0 && m.singular_fraction <= 0.05, "{}", m.singular_fraction);
+        assert_eq!(m.singular_points.len(), 2 * set.points.len());
+        assert_eq!(m.singular_points[2..4], set.points[1].0[..]);
+        assert_eq!(
+            (m.singular_min_regularity_elsewhere, m.singular_median_regularity_elsewhere),
+            (set.min_regularity_elsewhere, set.median_regularity_elsewhere)
+        );
+        // the message round-trips through CDR with the fixed float64[3]
+        use rustdds::RepresentationIdentifier as Rep;
+        let mut b = Vec::new();
+        rustdds::serialization::to_writer_with_rep_id(&mut b, &m, Rep::CDR_LE).unwrap();
+        let (back, _) = rustdds::serialization::deserialize_from_cdr_with_rep_id::<FlatOutputMapMsg>(&b, Rep::CDR_LE).unwrap();
+        assert_eq!((back.winding_axis, back.singular_points.len(), back.shape_dimension), (m.winding_axis, m.singular_points.len(), 2));
+    }
+
+    #[test]
+    fn to_flat_output_gives_full_poses_equal_to_eval_and_refuses_bad_quaternions() {
+        let s = served();
+        let ev = s.map.evaluator().unwrap();
+        let mut rng = Lcg(11);
+        let mut req = ToFlatOutputRequest::default();
+        for _ in 0..50 {
+            let (b, sh) = random_configuration(&mut rng);
+            req.configurations.push(config(&["tilt_joint", "pan_joint"], &[sh[1], sh[0]]));
+            req.base_poses.push(b);
+        }
+        let r = s.to_flat_output(&req);
+        assert!(r.success, "{}", r.message);
+        let mut worst: f64 = 0.0;
+        for (i, p) in r.flat_outputs.iter().enumerate() {
+            let c = &req.configurations[i];
+            let input = ConfigurationInput {
+                base: Some(req.base_poses[i].into()),
+                joints: c.name.iter().cloned().zip(c.position.iter().copied()).collect(),
+                ..Default::default()
+            };
+            let e = ev.evaluate(&input).unwrap();
+            let (a, b) = (UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z)), {
+                let o = e.orientation;
+                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o[3], o[0], o[1], o[2]))
+            });
+            worst = worst.max((V3::from(p.position.to_array()) - V3::from(e.position)).amax()).max(a.angle_to(&b));
+        }
+        assert!(worst <= 1e-12, "{worst:e}");
+        // a spatial flat output leaves the x–z plane
+        assert!(r.flat_outputs.iter().any(|p| p.position.y.abs() > 0.1));
+        let refuse = |b: Pose, needle: &str| {
+            let r = s.to_flat_output(&ToFlatOutputRequest { configurations: vec![config(&["pan_joint", "tilt_joint"], &[0.1, 1.0])], base_poses: vec![b] });
+            assert!(!r.success && r.message.contains(needle) && r.message.contains("configuration 0"), "expected '{needle}': {}", r.message);
+        };
+        let mut b = req.base_poses[0];
+        b.orientation.w *= 1.01;
+        refuse(b, "a unit quaternion is required");
+        b.orientation = Quaternion { x: f64::NAN, y: 0.0, z: 0.0, w: 1.0 };
+        refuse(b, "not finite");
+        // a tilted (non-planar) orientation is fine here; a unit quaternion within 1e-3 is normalized
+        let mut b = req.base_poses[0];
+        b.orientation = Quaternion { x: b.orientation.x * 1.0005, y: b.orientation.y * 1.0005, z: b.orientation.z * 1.0005, w: b.orientation.w * 1.0005 };
+        let one = ToFlatOutputRequest { configurations: vec![req.configurations[0].clone()], base_poses: vec![b] };
+        let r = s.to_flat_output(&one);
+        assert!(r.success && (r.flat_outputs[0].position.x - s.to_flat_output(&req).flat_outputs[0].position.x).abs() < 1e-12, "{}", r.message);
+    }
+
+    /// Hover with yaw: the flat output of a level configuration at rest, translated along a smooth
+    /// 3-D curve and turned about world z: (position and 4 derivatives, orientation, ω and 3
+    /// derivatives) at t.
+    pub fn hover_yaw(y0: &geoflat::lie::Motion<f64>, t: f64) -> ([V3<f64>; 5], Matrix3<f64>, [V3<f64>; 4]) {
+        let w = [1.1, 0.9, 1.3];
+        let a = [0.05, 0.04, 0.03];
+        let ph = [0.0, 0.3, 0.6];
+        let pos: [V3<f64>; 5] = std::array::from_fn(|k| {
+            V3::from_fn(|i, _| {
+                let (s, c) = (w[i] * t + ph[i]).sin_cos();
+                let d = [s, c, -s, -c][k % 4];
+                if k == 0 { y0.t[i] + a[i] * (s - ph[i].sin()) } else { a[i] * w[i].powi(k as i32) * d }
+            })
+        });
+        // θ = 0.2 sin(0.7 t): ω = θ' e_z
+        let (aw, ww) = (0.2, 0.7);
+        let th: [f64; 5] = std::array::from_fn(|k| {
+            let (s, c) = (ww * t).sin_cos();
+            aw * ww.powi(k as i32) * [s, c, -s, -c][k % 4]
+        });
+        let r = *nalgebra::Rotation3::from_axis_angle(&V3::z_axis(), th[0]).matrix() * y0.r;
+        (pos, r, std::array::from_fn(|k| V3::new(0.0, 0.0, th[k + 1])))
+    }
+
+    fn twist(l: V3<f64>, a: V3<f64>) -> Twist {
+        Twist { linear: Point::from_array(l.into()), angular: Point::from_array(a.into()) }
+    }
+
+    /// The request of `hover_yaw` at `n` points, 20 ms apart, and the library's samples.
+    pub fn hover_request(y0: &geoflat::lie::Motion<f64>, n: usize) -> (LiftTrajectoryRequest, Vec<MotionSample>) {
+        let mut req = LiftTrajectoryRequest::default();
+        let mut samples = Vec::new();
+        for k in 0..n {
+            let t = 0.02 * k as f64;
+            let (p, r, w) = hover_yaw(y0, t);
+            samples.push(MotionSample::from_world_derivatives(t, &p, &r, &w));
+            let q = UnitQuaternion::from_matrix(&r);
+            req.trajectory.points.push(MultiDofJointTrajectoryPoint {
+                transforms: vec![Transform { translation: Point::from_array(p[0].into()), rotation: quat(&q) }],
+                velocities: vec![twist(p[1], w[0])],
+                accelerations: vec![twist(p[2], w[1])],
+                time_from_start: Time::from_nanos(20_000_000 * k as i64),
+            });
+            req.jerks.push(twist(p[3], w[2]));
+            req.snaps.push(twist(p[4], w[3]));
+        }
+        (req, samples)
+    }
+
+    #[test]
+    fn lift_trajectory_returns_the_full_motion_equal_to_the_library_and_flags_bad_points() {
+        let s = served();
+        let ev = s.map.evaluator().unwrap();
+        let m = &ev.bundle.model;
+        // the flat output of a level hover at pan 0.4, tilt 1.2
+        let mut q0 = vec![0.0; m.nq()];
+        (q0[2], q0[6], q0[7], q0[8]) = (1.0, 1.0, 0.4, 1.2);
+        let y0 = ev.flat_output(&q0);
+        let (mut req, samples) = hover_request(&y0, 50);
+        req.seed = config(&["pan_joint", "tilt_joint"], &[0.4, 1.2]);
+        let r = s.lift_trajectory(&req);
+        assert!(r.success, "{}", r.message);
+        assert_eq!(r.input_names, ["thrust[0]", "body_torque[0]", "body_torque[1]", "body_torque[2]", "pan[0]", "tilt[0]"]);
+        assert_eq!(r.joint_trajectory.joint_names, ["pan_joint", "tilt_joint"]);
+        assert_eq!(r.base_trajectory.joint_names, ["base_link"]);
+        let lib = Lifter::new(&ev, LiftOptions::default()).unwrap().lift_motions(&samples, Some(vec![0.4, 1.2]));
+        let (mut worst_lib, mut worst_trip, mut worst_twist) = (0.0f64, 0.0f64, 0.0f64);
+        for (k, l) in lib.iter().enumerate() {
+            let st = l.state.as_ref().unwrap();
+            assert!(r.points[k].ok && l.ok(), "{k}: {}", r.points[k].message);
+            let jp = &r.joint_trajectory.points[k];
+            for (i, c) in [7usize, 8].into_iter().enumerate() {
+                worst_lib = worst_lib
+                    .max((jp.positions[i] - st.q[c]).abs())
+                    .max((jp.velocities[i] - st.qd[c - 1]).abs())
+                    .max((jp.accelerations[i] - st.qdd[c - 1]).abs());
+            }
+            for (a, b) in r.points[k].inputs.iter().zip(&st.inputs) {
+                worst_lib = worst_lib.max((a - b).abs() / (1.0 + b.abs()));
+            }
+            // the base in the world frame: R v_body, R ω_body, R (v̇ + ω × v), by nalgebra
+            let bp = &r.base_trajectory.points[k];
+            let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(st.q[6], st.q[3], st.q[4], st.q[5]));
+            let tr = bp.transforms[0];
+            worst_lib = worst_lib.max((V3::from(tr.translation.to_array()) - V3::new(st.q[0], st.q[1], st.q[2])).amax());
+            let (v, w) = (V3::new(st.qd[0], st.qd[1], st.qd[2]), V3::new(st.qd[3], st.qd[4], st.qd[5]));
+            let (dv, dw) = (V3::new(st.qdd[0], st.qdd[1], st.qdd[2]), V3::new(st.qdd[3], st.qdd[4], st.qdd[5]));
+            let (bv, ba) = (bp.velocities[0], bp.accelerations[0]);
+            worst_twist = worst_twist
+                .max((V3::from(bv.linear.to_array()) - rot * v).amax())
+                .max((V3::from(bv.angular.to_array()) - rot * w).amax())
+                .max((V3::from(ba.linear.to_array()) - rot * (dv + w.cross(&v))).amax())
+                .max((V3::from(ba.angular.to_array()) - rot * dw).amax());
+            // round trip: the lifted configuration's flat output is the requested pose
+            let mut q = vec![tr.translation.x, tr.translation.y, tr.translation.z, tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w];
+            q.extend_from_slice(&jp.positions);
+            let y = ev.flat_output(&q);
+            let (p, rr, _) = hover_yaw(&y0, 0.02 * k as f64);
+            worst_trip = worst_trip.max((y.t - p[0]).amax()).max((y.r - rr).amax());
+        }
+        println!("spatial lift service: vs library {worst_lib:.1e}, base world twist {worst_twist:.1e}, round trip {worst_trip:.1e}");
+        assert!(worst_lib <= 1e-9, "{worst_lib:e}");
+        assert!(worst_twist <= 1e-12, "{worst_twist:e}");
+        assert!(worst_trip <= 1e-9, "{worst_trip:e}");
+        // the base's world velocity is the derivative of its position (central differences, 20 ms)
+        let bx = |k: usize| V3::from(r.base_trajectory.points[k].transforms[0].translation.to_array());
+        let fd = (bx(21) - bx(19)) / 0.04;
+        let v = V3::from(r.base_trajectory.points[20].velocities[0].linear.to_array());
+        assert!((fd - v).amax() < 1e-3 * (1.0 + v.amax()), "{fd} vs {v}");
+        // the shape moved, and the yaw turned the base
+        let pans: Vec<f64> = r.joint_trajectory.points.iter().map(|p| p.positions[0]).collect();
+        assert!(pans.iter().any(|p| (p - pans[0]).abs() > 1e-3));
+        // point-level problems flag the point only
+        let mut bad = req.clone();
+        bad.trajectory.points[5].transforms[0].rotation.w *= 1.1;
+        bad.trajectory.points[9].transforms[0].translation.y = f64::NAN;
+        bad.trajectory.points[12].accelerations[0].angular.x = f64::NAN;
+        bad.trajectory.points[15].velocities.clear();
+        bad.trajectory.points[20].time_from_start = Time::from_secs(0.1);
+        let r = s.lift_trajectory(&bad);
+        assert!(r.success, "{}", r.message);
+        for (k, p) in r.points.iter().enumerate() {
+            match k {
+                5 => assert!(!p.ok && p.message.contains("point 5") && p.message.contains("a unit quaternion is required"), "{}", p.message),
+                9 => assert!(!p.ok && p.message.contains("point 9") && p.message.contains("not finite"), "{}", p.message),
+                12 => assert!(!p.ok && p.message.contains("point 12: acceleration is not finite"), "{}", p.message),
+                15 => assert!(!p.ok && p.message.contains("velocity is missing") && p.message.contains("no spline in 3-D"), "{}", p.message),
+                20 => assert!(!p.ok && p.message.contains("increasing time"), "{}", p.message),
+                _ => assert!(p.ok, "{k}: {}", p.message),
+            }
+            assert_eq!(r.joint_trajectory.points[k].positions.is_empty(), [5, 9, 12, 15, 20].contains(&k), "{k}");
+        }
+    }
+
+    #[test]
+    fn the_live_stream_pairs_joint_states_with_3d_base_poses_and_equals_eval() {
+        let s = served();
+        let ev = s.map.evaluator().unwrap();
+        let mut stream = FlatOutputStream::new(&ev, 0.005);
+        assert!(stream.needs_base());
+        let mut rng = Lcg(5);
+        let mut expected = Vec::new();
+        let mut events = Vec::new();
+        for k in 0..30i64 {
+            let (b, sh) = random_configuration(&mut rng);
+            let stamp = 1_000_000_000 + 10_000_000 * k;
+            let bs = BaseSample { stamp: stamp + 1_000_000, position: b.position.to_array(), orientation: b.orientation.to_array() };
+            events.extend(stream.push_base(&ev, bs));
+            events.extend(stream.push_joints(
+                &ev,
+                JointSample { stamp, names: vec!["camera".into(), "tilt_joint".into(), "pan_joint".into()], positions: vec![9.0, sh[1], sh[0]], tag: k as u64 },
+            ));
+            let input = ConfigurationInput {
+                base: Some(b.into()),
+                joints: [("pan_joint".to_string(), sh[0]), ("tilt_joint".to_string(), sh[1])].into(),
+                ..Default::default()
+            };
+            expected.push(ev.evaluate(&input).unwrap());
+        }
+        // a non-unit base quaternion drops that joint state with the reason
+        let bad = BaseSample { stamp: 2_000_000_000, position: [0.0; 3], orientation: [0.0, 0.0, 0.5, 0.5] };
+        events.extend(stream.push_base(&ev, bad));
+        events.extend(
+            stream.push_joints(
+                &ev,
+                JointSample { stamp: 2_000_000_000, names: vec!["pan_joint".into(), "tilt_joint".into()], positions: vec![0.0, 1.0], tag: 99 },
+            ),
+        );
+        events.extend(stream.flush(&ev));
+        let outputs: Vec<_> = events.iter().filter_map(|e| if let StreamEvent::Output(y) = e { Some(*y) } else { None }).collect();
+        let dropped: Vec<_> = events.iter().filter_map(|e| if let StreamEvent::Dropped(d) = e { Some(d.reason.clone()) } else { None }).collect();
+        assert_eq!(outputs.len(), 30);
+        assert!(dropped.len() == 1 && dropped[0].contains("a unit quaternion is required"), "{dropped:?}");
+        for (y, e) in outputs.iter().zip(&expected) {
+            assert_eq!((y.position, y.orientation), (e.position, e.orientation));
+        }
+        // /tf carries the same full pose
+        let (p, tf) = flat_output_messages(&outputs[3], "world", "flat_output");
+        assert_eq!(tf.transforms[0].transform.rotation, p.pose.orientation);
+        assert_eq!(p.pose.position.to_array(), expected[3].position);
+    }
+}

@@ -1,8 +1,9 @@
 # The flat-output map the geoflat node serves, latched on ~/flat_output_map (reliable,
 # transient_local, depth 1). A robot without a geometric flat output is published too, with
 # verdict "none" and the reason; the services then refuse with that reason.
-# Conventions: planar robots in the world x-z plane, angles about +y, gravity -z; the flat output is
-# y = g * phi(s)^-1 * h (see the geoflat README).
+# Conventions: planar robots in the world x-z plane, angles about +y, gravity -z; spatial robots
+# (SE(3), R3) in the whole world frame, z up. The flat output is y = g * phi(s)^-1 * h (see the
+# geoflat README).
 
 std_msgs/Header header      # stamp: when the map was solved; frame_id: the world frame
 string robot                # robot name from the URDF
@@ -12,13 +13,21 @@ string reason               # why (for "approximate" and "none")
 float64 constraint_residual # C / integral of sqrt(G) over S (0 for an exact flat output)
 float64 cost                # J, the momentum perturbation of the section
 float64 min_regularity      # smallest regularity of the lift over S
+# The singular set of a "flat_except" map (where the lift is singular); fraction 0, no points and
+# NaN regularities when there is none.
+float64 singular_fraction   # its estimated fraction of S
+float64[] singular_points   # its sampled points, flattened: shape_dimension values each, in shape_joints order
+float64 singular_min_regularity_elsewhere     # smallest regularity on the rest of S
+float64 singular_median_regularity_elsewhere  # median regularity on the rest of S
 float64 error_estimate_position # estimated error of the flat output's position (m); NaN: none
 float64 error_estimate_angle    # estimated error of its orientation (rad); NaN: none
-string group                # symmetry group: "R1", "R2" or "SE2"
-string[] shape_joints       # the shape coordinates (joint names)
-string[] coordinates        # all generalized coordinates in model order (free-flyer: free_flyer_x/z/pitch)
+string group                # symmetry group: "R1", "R2", "SE2", "R3" or "SE3"
+uint32 shape_dimension      # d = dim S, the number of shape coordinates
+string[] shape_joints       # the shape coordinates (joint names), d of them
+string[] coordinates        # all generalized coordinates in model order (free-flyer: free_flyer_x/z/pitch; spatial: free_flyer_x/y/z/qx/qy/qz/qw)
 string reference_link       # link whose group component trivializes the bundle
-int32 winding               # winding of the initial transition map (SE(2) on S^1)
+int32[] winding_turns       # winding of the initial transition map: turns per shape coordinate (0 on intervals)
+float64[3] winding_axis     # the unit rotation axis of those turns, in the reference link's frame (+y for planar robots)
 uint32 elements             # finite elements over S
 float64[] coefficients      # spline coefficients of the section (C2 quintic Hermite, dim G per dof)
 string map_json             # the whole map as `geoflat solve --out` writes it (for tools)

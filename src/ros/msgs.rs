@@ -17,6 +17,13 @@ pub fn flat_output_messages(y: &crate::stream::FlatOutputSample, world_frame: &s
     (PoseStamped { header, pose }, tf)
 }
 
+/// The FlatOutputMap message's winding of a section's initial map: turns per shape coordinate
+/// and the one unit rotation axis they turn about, in the reference link's frame (+y for planar
+/// robots).
+pub fn winding_fields(w: &crate::section::Winding) -> (Vec<i32>, [f64; 3]) {
+    (w.turns.clone(), w.axis)
+}
+
 macro_rules! messages {
     ($($t:ident),* $(,)?) => { $(impl Message for $t {})* };
 }
@@ -328,14 +335,24 @@ pub struct FlatOutputMapMsg {
     pub constraint_residual: f64,
     pub cost: f64,
     pub min_regularity: f64,
+    /// The singular set of a `flat_except` map: fraction of S (0 without one).
+    pub singular_fraction: f64,
+    /// Its points, `shape_dimension` values each (empty without one).
+    pub singular_points: Vec<f64>,
+    /// Min and median regularity on the rest of S (NaN without a singular set).
+    pub singular_min_regularity_elsewhere: f64,
+    pub singular_median_regularity_elsewhere: f64,
     /// m and rad; NaN without an estimate.
     pub error_estimate_position: f64,
     pub error_estimate_angle: f64,
     pub group: String,
+    pub shape_dimension: u32,
     pub shape_joints: Vec<String>,
     pub coordinates: Vec<String>,
     pub reference_link: String,
-    pub winding: i32,
+    /// Turns of the initial map per shape coordinate, about `winding_axis` (reference frame).
+    pub winding_turns: Vec<i32>,
+    pub winding_axis: [f64; 3],
     pub elements: u32,
     pub coefficients: Vec<f64>,
     pub map_json: String,

@@ -4,8 +4,9 @@
 
 use super::msgs::*;
 use crate::io::plan::{PlanSample, lift_plan, sequence};
-use crate::lift::{LiftOptions, Lifter};
+use crate::lift::{LiftOptions, LiftedSample, Lifter};
 use crate::map::{ConfigurationInput, Evaluator, FlatOutputMap};
+use crate::model::{JointKind, Model};
 use crate::pose::{WorldPose, WorldTwist};
 use crate::section::VerdictKind;
 use std::collections::BTreeMap;
@@ -38,6 +39,7 @@ impl Served {
     pub fn map_msg(&self) -> FlatOutputMapMsg {
         let m = &self.map;
         let v = &m.section.verdict;
+        let (winding_turns, winding_axis) = winding_fields(&m.section.winding);
         FlatOutputMapMsg {
             header: Header { stamp: self.stamp, frame_id: self.frame_id.clone() },
             robot: m.robot.clone(),
@@ -53,13 +55,19 @@ impl Served {
             constraint_residual: v.constraint_residual,
             cost: v.cost,
             min_regularity: v.min_regularity,
+            singular_fraction: v.singular_set.as_ref().map_or(0.0, |x| x.fraction),
+            singular_points: v.singular_set.as_ref().map_or_else(Vec::new, |x| x.points.iter().flat_map(|p| p.0.iter().copied()).collect()),
+            singular_min_regularity_elsewhere: v.singular_set.as_ref().map_or(f64::NAN, |x| x.min_regularity_elsewhere),
+            singular_median_regularity_elsewhere: v.singular_set.as_ref().map_or(f64::NAN, |x| x.median_regularity_elsewhere),
             error_estimate_position: m.section.error_estimate.as_ref().map_or(f64::NAN, |e| e.position),
             error_estimate_angle: m.section.error_estimate.as_ref().map_or(f64::NAN, |e| e.angle),
             group: m.group.name().into(),
+            shape_dimension: m.shape_joint_names().len() as u32,
             shape_joints: m.shape_joint_names(),
             coordinates: m.coordinates.clone(),
             reference_link: m.section.reference_link.clone(),
-            winding: m.section.winding.turns.first().copied().unwrap_or(0),
+            winding_turns,
+            winding_axis,
             elements: m.section.mesh.elements as u32,
             coefficients: m.section.coefficients.clone(),
             map_json: m.to_json(),
@@ -96,8 +104,8 @@ impl Served {
             let joints = named(&js.name, &js.position).map_err(|e| format!("configuration {i}: {e}"))?;
             let base = if ff {
                 let p = WorldPose::from(req.base_poses[i]);
-                p.to_planar().map_err(|e| format!("configuration {i}: base pose: {e}"))?;
-                Some(p)
+                let p = if floating(&ev.bundle.model) { p.unit() } else { p.to_planar().map(|_| p) };
+                Some(p.map_err(|e| format!("configuration {i}: base pose: {e}"))?)
             } else {
                 None
             };
@@ -122,13 +130,6 @@ impl Served {
 
     fn lift(&self, req: &LiftTrajectoryRequest, resp: &mut LiftTrajectoryResponse) -> Result<(), String> {
         let ev = self.evaluator.as_ref().map_err(Clone::clone)?;
-        if !ev.bundle.group.is_planar() {
-            // The library lifts SE(3) (lift::MotionSample); this message's 3-D form is not written yet.
-            return Err(format!(
-                "the lift_trajectory service lifts planar robots in this version (this map's group is {}): use `geoflat lift` with 3-D JSON lines",
-                ev.bundle.group.name()
-            ));
-        }
         let lifter = Lifter::new(ev, LiftOptions::default()).map_err(|e| e.to_string())?;
         let pts = &req.trajectory.points;
         for (what, v) in [("jerks", req.jerks.len()), ("snaps", req.snaps.len())] {
@@ -142,40 +143,21 @@ impl Served {
             Some(ev.shape_seed(&named(&req.seed.name, &req.seed.position).map_err(|e| format!("seed: {e}"))?).map_err(|e| format!("seed: {e}"))?)
         };
         let group = &ev.bundle.group;
-        let samples: Vec<Result<PlanSample, String>> = pts
-            .iter()
-            .enumerate()
-            .map(|(k, p)| {
-                let tr = p.transforms.first().ok_or_else(|| format!("point {k} has no transform"))?;
-                let pose = WorldPose::from(*tr);
-                if !pose.position.iter().all(|x| x.is_finite()) {
-                    return Err(format!("point {k}: translation is not finite"));
-                }
-                let pose = pose.to_flat_output(group).map_err(|e| format!("point {k}: {e}"))?;
-                let mut derivatives = [None; 4];
-                let given = [p.velocities.first(), p.accelerations.first(), req.jerks.get(k), req.snaps.get(k)];
-                for (i, d) in given.iter().enumerate() {
-                    if let Some(tw) = d {
-                        if !tw.is_finite() {
-                            return Err(format!("point {k}: {} is not finite", ["velocity", "acceleration", "jerk", "snap"][i]));
-                        }
-                        derivatives[i] = Some(WorldTwist::from(**tw).to_flat_output(group));
-                    }
-                }
-                Ok(PlanSample { t: p.time_from_start.secs(), pose, derivatives })
-            })
-            .collect();
-        let lifted = lift_plan(&lifter, sequence(samples), seed);
+        let lifted = if group.is_planar() { planar_lift(&lifter, req, seed) } else { spatial_lift(&lifter, req, seed) };
         let b = &ev.bundle;
         let m = &b.model;
         let joints = m.joint_coords();
         resp.input_names = b.input_layout().iter().flat_map(|(name, n)| (0..*n).map(move |i| format!("{name}[{i}]"))).collect();
         resp.joint_trajectory.header = Header { stamp: req.trajectory.header.stamp, frame_id: self.frame_id.clone() };
         resp.joint_trajectory.joint_names = joints.iter().map(|&c| m.coord_name(c).to_string()).collect();
-        let ff = m.free_flyer_coords();
-        if let Some(ff) = ff {
+        let base_link = match (m.joints.iter().find(|j| j.kind == JointKind::Floating), m.free_flyer_coords()) {
+            (Some(j), _) => Some(j.child),
+            (None, Some(ff)) => Some(m.joints[m.coords[ff[2]]].child),
+            (None, None) => None,
+        };
+        if let Some(l) = base_link {
             resp.base_trajectory.header = resp.joint_trajectory.header.clone();
-            resp.base_trajectory.joint_names = vec![m.links[m.joints[m.coords[ff[2]]].child].name.clone()];
+            resp.base_trajectory.joint_names = vec![m.links[l].name.clone()];
         }
         let mut ok = 0;
         for (p, (_, r)) in pts.iter().zip(&lifted) {
@@ -187,12 +169,12 @@ impl Served {
                     let (inputs, input_residual) = match &s.state {
                         Some(st) => {
                             jp.positions = joints.iter().map(|&c| st.q[c]).collect();
-                            jp.velocities = joints.iter().map(|&c| st.qd[c]).collect();
-                            jp.accelerations = joints.iter().map(|&c| st.qdd[c]).collect();
-                            if let Some(ff) = ff {
-                                bp.transforms = vec![Transform::from(WorldPose::planar(ff.map(|c| st.q[c])))];
-                                bp.velocities = vec![Twist::from(WorldTwist::planar(ff.map(|c| st.qd[c])))];
-                                bp.accelerations = vec![Twist::from(WorldTwist::planar(ff.map(|c| st.qdd[c])))];
+                            jp.velocities = joints.iter().map(|&c| st.qd[m.velocity_index(c)]).collect();
+                            jp.accelerations = joints.iter().map(|&c| st.qdd[m.velocity_index(c)]).collect();
+                            if let Some((pose, v, a)) = base_motion(m, st) {
+                                bp.transforms = vec![Transform::from(pose)];
+                                bp.velocities = vec![Twist::from(v)];
+                                bp.accelerations = vec![Twist::from(a)];
                             }
                             (st.inputs.clone(), st.input_residual)
                         }
@@ -212,7 +194,7 @@ impl Served {
                 }
             };
             resp.joint_trajectory.points.push(jp);
-            if ff.is_some() {
+            if base_link.is_some() {
                 resp.base_trajectory.points.push(bp);
             }
             resp.points.push(lp);
@@ -220,6 +202,88 @@ impl Served {
         resp.message = format!("lifted {} point(s) of '{}': {ok} ok, {} flagged", pts.len(), self.map.robot, pts.len() - ok);
         Ok(())
     }
+}
+
+/// Whether the robot's base is a spatial free-flyer (a floating joint).
+fn floating(m: &Model) -> bool {
+    m.joints.iter().any(|j| j.kind == JointKind::Floating)
+}
+
+/// The free-flyer base's world pose, world-frame velocity and acceleration in a lifted state
+/// (None for a joint base): planar coordinates as they are, a floating joint's body twist turned
+/// into the world frame.
+fn base_motion(m: &Model, st: &crate::lift::LiftedState) -> Option<(WorldPose, WorldTwist, WorldTwist)> {
+    if let Some(pose) = WorldPose::of_floating_base(m, &st.q) {
+        let j = m.joints.iter().find(|j| j.kind == JointKind::Floating)?;
+        let (v, a) = (&st.qd[j.idx_v..j.idx_v + 6], &st.qdd[j.idx_v..j.idx_v + 6]);
+        return Some((pose, WorldTwist::of_body(&pose, v), WorldTwist::of_body_acceleration(&pose, v, a)));
+    }
+    let ff = m.free_flyer_coords()?;
+    Some((WorldPose::planar(ff.map(|c| st.q[c])), WorldTwist::planar(ff.map(|c| st.qd[c])), WorldTwist::planar(ff.map(|c| st.qdd[c]))))
+}
+
+/// The given derivatives of point `k` (velocity, acceleration, jerk, snap), each checked finite.
+fn point_derivatives(req: &LiftTrajectoryRequest, k: usize) -> Result<[Option<&Twist>; 4], String> {
+    let p = &req.trajectory.points[k];
+    let given = [p.velocities.first(), p.accelerations.first(), req.jerks.get(k), req.snaps.get(k)];
+    for (i, d) in given.iter().enumerate() {
+        if d.is_some_and(|tw| !tw.is_finite()) {
+            return Err(format!("point {k}: {} is not finite", DERIVATIVE_NAMES[i]));
+        }
+    }
+    Ok(given)
+}
+
+const DERIVATIVE_NAMES: [&str; 4] = ["velocity", "acceleration", "jerk", "snap"];
+
+/// The planar lift: poses as (x, z, angle about +y), missing derivatives from a spline.
+fn planar_lift(lifter: &Lifter, req: &LiftTrajectoryRequest, seed: Option<Vec<f64>>) -> Vec<(f64, Result<LiftedSample, String>)> {
+    let group = &lifter.bundle().group;
+    let samples: Vec<Result<PlanSample, String>> = (0..req.trajectory.points.len())
+        .map(|k| {
+            let p = &req.trajectory.points[k];
+            let tr = p.transforms.first().ok_or_else(|| format!("point {k} has no transform"))?;
+            let pose = WorldPose::from(*tr);
+            if !pose.position.iter().all(|x| x.is_finite()) {
+                return Err(format!("point {k}: translation is not finite"));
+            }
+            let pose = pose.to_flat_output(group).map_err(|e| format!("point {k}: {e}"))?;
+            let given = point_derivatives(req, k)?;
+            let derivatives = given.map(|d| d.map(|tw| WorldTwist::from(*tw).to_flat_output(group)));
+            Ok(PlanSample { t: p.time_from_start.secs(), pose, derivatives })
+        })
+        .collect();
+    lift_plan(lifter, sequence(samples), seed)
+}
+
+/// The spatial lift: full poses (unit quaternions; the identity orientation for translation
+/// groups) with every world-frame derivative given per point (no spline in 3-D).
+fn spatial_lift(lifter: &Lifter, req: &LiftTrajectoryRequest, seed: Option<Vec<f64>>) -> Vec<(f64, Result<LiftedSample, String>)> {
+    let rotates = lifter.bundle().group.has_rotation();
+    let mut stream = lifter.stream(seed);
+    (0..req.trajectory.points.len())
+        .map(|k| {
+            let p = &req.trajectory.points[k];
+            let t = p.time_from_start.secs();
+            let sample = (|| {
+                let tr = p.transforms.first().ok_or_else(|| format!("point {k} has no transform"))?;
+                let mut pose = WorldPose::from(*tr);
+                if !rotates {
+                    pose.orientation = [0.0, 0.0, 0.0, 1.0];
+                }
+                let given = point_derivatives(req, k)?;
+                let mut d = [WorldTwist { linear: [0.0; 3], angular: [0.0; 3] }; 4];
+                for (i, g) in given.iter().enumerate() {
+                    let tw = g.ok_or_else(|| {
+                        format!("point {k}: the {} is missing: a 3-D flat output needs velocities, accelerations, jerks and snaps at every point (no spline in 3-D)", DERIVATIVE_NAMES[i])
+                    })?;
+                    d[i] = WorldTwist::from(*tw);
+                }
+                pose.motion_sample(t, &d).map_err(|e| format!("point {k}: {e}"))
+            })();
+            (t, sample.map(|s| stream.push_motion(&s)))
+        })
+        .collect()
 }
 
 /// Joint positions by name from parallel arrays; lengths must agree, names must be unique.

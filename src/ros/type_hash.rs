@@ -477,7 +477,7 @@ mod tests {
     /// there; these literals keep the check where it is not.
     const ANNOUNCED: &[(&str, &str)] = &[
         ("std_msgs::msg::dds_::String_", "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"),
-        ("geoflat_msgs::msg::dds_::FlatOutputMap_", "RIHS01_7ee5e3a8bd1edc29160977f8bef4dd0ebc23a3858e9cc9d64ed209d00168cf2d"),
+        ("geoflat_msgs::msg::dds_::FlatOutputMap_", "RIHS01_4f7f3dd174cbb9574862965c60e2f73fa9326b067b4be2978baf8d45a50cf734"),
         ("sensor_msgs::msg::dds_::JointState_", "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"),
         ("nav_msgs::msg::dds_::Odometry_", "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0"),
         ("geometry_msgs::msg::dds_::PoseStamped_", "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8"),

@@ -569,6 +569,32 @@ def map_group_name(mapd):
     return {"Se2": "SE2", "Translation2": "R2", "Translation1": "R1"}.get(mapd["group"]["kind"], mapd["group"]["kind"])
 
 
+def check_map_shape_fields(h, m, mapd):
+    """The map message's shape, winding and singular-set fields against map_json."""
+    sec = mapd["section"]
+    joints = mapd.get("shape_joints") or [mapd["shape_joint"]]
+    h.check(m.shape_dimension == len(joints) and list(m.shape_joints) == joints, "shape_dimension and shape_joints match map_json",
+            f"{m.shape_dimension} {list(m.shape_joints)} vs {joints}")
+    w = sec.get("winding")
+    # a number (d = 1) or a list of turns about +y, or {turns, axis} for another axis
+    turns, axis = (w["turns"], w["axis"]) if isinstance(w, dict) else ([w] if isinstance(w, int) else list(w), [0.0, 1.0, 0.0])
+    h.check(m.reference_link == sec.get("reference_link") and list(m.winding_turns) == turns and len(turns) == len(joints),
+            "reference_link and winding_turns match map_json", f"{m.reference_link!r}/{list(m.winding_turns)} vs {sec.get('reference_link')!r}/{w}")
+    h.check(list(m.winding_axis) == list(axis), "winding_axis matches map_json (+y when it writes no axis)", f"{list(m.winding_axis)} vs {w}")
+    ss = sec["verdict"].get("singular_set")
+    if ss is None:
+        h.check(m.singular_fraction == 0.0 and len(m.singular_points) == 0 and math.isnan(m.singular_min_regularity_elsewhere)
+                and math.isnan(m.singular_median_regularity_elsewhere), "no singular set: fraction 0, no points, NaN regularities",
+                f"{m.singular_fraction}, {len(m.singular_points)} values, {m.singular_min_regularity_elsewhere}, {m.singular_median_regularity_elsewhere}")
+    else:
+        pts = [x for p in ss["points"] for x in (p if isinstance(p, list) else [p])]
+        h.check(m.singular_fraction == ss["fraction"] and list(m.singular_points) == pts and len(pts) % len(joints) == 0
+                and m.singular_min_regularity_elsewhere == ss["min_regularity_elsewhere"]
+                and m.singular_median_regularity_elsewhere == ss["median_regularity_elsewhere"],
+                "the singular set matches map_json (points flattened, shape_dimension values each)",
+                f"{m.singular_fraction} vs {ss['fraction']}; {len(m.singular_points)} vs {len(pts)} values")
+
+
 # --------------------------------------------------------------------------------------------------
 # Scenarios
 
@@ -615,8 +641,7 @@ def scenario_a(h):
     h.check(m.group == map_group_name(mapd) == "SE2", "group", f"{m.group!r} (map_json {mapd['group']})")
     h.check(list(m.shape_joints) == [mapd["shape_joint"]], "shape_joints", f"{list(m.shape_joints)} vs {mapd['shape_joint']!r}")
     h.check(list(m.coordinates) == mapd["coordinates"], "coordinates in model order", f"{list(m.coordinates)} vs {mapd['coordinates']}")
-    h.check(m.reference_link == sec.get("reference_link") and m.winding == sec.get("winding"), "reference_link and winding match map_json",
-            f"{m.reference_link!r}/{m.winding} vs {sec.get('reference_link')!r}/{sec.get('winding')}")
+    check_map_shape_fields(h, m, mapd)
     h.check(m.elements == sec.get("mesh", {}).get("elements"), "elements match map_json", f"{m.elements} vs {sec.get('mesh')}")
     h.check(list(m.coefficients) == sec.get("coefficients"), "coefficients match map_json", f"{len(m.coefficients)} vs {len(sec.get('coefficients', []))}")
     # The map the node serves must be the one `geoflat solve` finds for the same inputs.
