@@ -123,3 +123,36 @@ fn planar_aerial_manipulator_joint_states_lagging_their_odometry() {
     // The same flight, joint states logged 12 ms later: one flat output per joint state expected.
     lagging_case("planar_aerial_manipulator", 7, -300_000_000, 12_000_000, "mcap", &[]);
 }
+
+/// A spatial robot (issue 10): a Pinocchio flight (tests/spatial_truth.py `fly`, 2 s at 50 Hz) of
+/// the tilt-limited aerial manipulator (SE(3), solved at 4 elements) as a bag with /joint_states
+/// and a 3-D /odom (full pose and body twist), played live: /geoflat/flat_output and /tf equal
+/// `geoflat replay` (which tests/replay.rs `spatial_aerial_manipulator_flight` holds equal to
+/// `geoflat eval`).
+#[test]
+fn spatial_aerial_manipulator_with_3d_odometry_mcap() {
+    let Some(py) = python() else { return };
+    let work = scratch("spatial");
+    let urdf_path = "robots/spatial_aerial_manipulator_tilt_limited.urdf";
+    let urdf = std::fs::read_to_string(urdf_path).unwrap();
+    let problem = std::fs::read_to_string("robots/spatial_aerial_manipulator_tilt_limited.yaml").unwrap().replace("elements: 8", "elements: 4");
+    let problem_path = work.join("problem.yaml");
+    std::fs::write(&problem_path, &problem).unwrap();
+    let (flight, _) = common::flight::spatial_fly(urdf_path, problem_path.to_str().unwrap(), 2.0, 50.0, 5).expect("GEOFLAT_PYTHON");
+    let (_, ev) = solve(&urdf, &problem);
+    let s = spec(&ev, &urdf, &flight, Some(T0 - 300_000_000));
+    let spec_path = work.join("spec.json");
+    std::fs::write(&spec_path, s.to_string()).unwrap();
+    let bag = work.join("spatial-mcap");
+    let out = Command::new(&py).args(["tests/bags/write_bag.py", spec_path.to_str().unwrap(), bag.to_str().unwrap(), "--storage", "mcap"]).output().unwrap();
+    assert!(out.status.success(), "write_bag.py: {}", String::from_utf8_lossy(&out.stderr));
+    // the solve takes ~2 s (more under load): the buffered joint states come out once it is done
+    let out = bag_live(&py, &bag, problem_path.to_str().unwrap(), &["--quiet", "8"]);
+    for topic in ["/geoflat/flat_output", "/tf"] {
+        let want = format!(" {topic}: every message equal to `geoflat replay`'s");
+        assert!(out.lines().any(|l| l.starts_with("ok   [bag_live]") && l.contains(&want)), "no passing comparison for {topic}:\n{out}");
+    }
+    let n = flight.len();
+    assert!(out.contains(&format!("geoflat replay: {n} PoseStamped, {n} TFMessage")), "expected {n} flat outputs:\n{out}");
+    let _ = std::fs::remove_dir_all(&work);
+}

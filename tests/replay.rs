@@ -201,3 +201,99 @@ fn description_after_the_joint_states_and_damaged_or_unsuitable_bags() {
     assert_eq!(code, 2, "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// The tilt-limited spatial aerial manipulator (G = SE(3)) solved at 4 elements: its problem file
+/// with `elements: 4`, written to `work`.
+pub fn spatial_problem(work: &Path) -> (String, PathBuf) {
+    let text = std::fs::read_to_string("robots/spatial_aerial_manipulator_tilt_limited.yaml").unwrap().replace("elements: 8", "elements: 4");
+    assert!(text.contains("elements: 4"));
+    let path = work.join("spatial_tilt_limited_m4.yaml");
+    std::fs::write(&path, &text).unwrap();
+    (text, path)
+}
+
+/// A 3-D flight simulated by Pinocchio (tests/spatial_truth.py `fly`: ABA + RK4, 2 s at 50 Hz,
+/// the attitude wobbling, the pan winding, the tilt swinging) recorded as a bag (joint states +
+/// nav_msgs/Odometry with the full 3-D pose and body twist), replayed: the flat outputs equal
+/// `geoflat eval` of the same map (`geoflat solve --out` of the same URDF and problem) on the
+/// recorded configurations, and their origin is the system COM that Pinocchio computed.
+#[test]
+fn spatial_aerial_manipulator_flight() {
+    let Some(py) = python() else { return };
+    let urdf_path = "robots/spatial_aerial_manipulator_tilt_limited.urdf";
+    let urdf = std::fs::read_to_string(urdf_path).unwrap();
+    let work = scratch("spatial");
+    let (problem, problem_path) = spatial_problem(&work);
+    let (flight, truth) = common::flight::spatial_fly(urdf_path, problem_path.to_str().unwrap(), 2.0, 50.0, 3).expect("GEOFLAT_PYTHON");
+    let (_, ev) = solve(&urdf, &problem);
+    let tilts: Vec<f64> = flight.iter().map(|r| r.q[8]).collect();
+    assert!(tilts.iter().all(|t| *t > 0.2 && *t < std::f64::consts::PI - 0.2), "the flight leaves S");
+    // the map `geoflat eval` uses, and its answers on the recorded configurations
+    let map = work.join("map.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_geoflat"))
+        .args(["solve", urdf_path, problem_path.to_str().unwrap(), "-q", "--out", map.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: String = flight
+        .iter()
+        .map(|r| {
+            serde_json::json!({"base": {"position": &r.q[0..3], "orientation": &r.q[3..7]}, "joints": {"pan_joint": r.q[7], "tilt_joint": r.q[8]}}).to_string()
+                + "\n"
+        })
+        .collect();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_geoflat"))
+        .args(["eval", map.to_str().unwrap()])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child.stdin.take().unwrap().write_all(lines.as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let eval: Vec<Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(eval.len(), flight.len());
+    let floats = |v: &Value| -> Vec<f64> { v.as_array().unwrap_or_else(|| panic!("{v}")).iter().map(|x| x.as_f64().unwrap()).collect() };
+    for storage in ["mcap", "sqlite3"] {
+        let bag = write_bag(&py, &work, &spec(&ev, &urdf, &flight, Some(common::flight::T0 - 1_000_000_000)), storage);
+        let out = work.join(format!("out-{storage}"));
+        let (code, err) = replay(&[bag.to_str().unwrap(), "--problem", problem_path.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+        assert_eq!(code, 0, "{err}");
+        assert!(err.contains(&format!("{} flat outputs", flight.len())), "{err}");
+        let back = read_bag(&py, &out);
+        let msgs = back["messages"].as_array().unwrap();
+        let poses: Vec<&Value> = msgs.iter().filter(|m| m["topic"] == "/geoflat/flat_output").collect();
+        let tfs: Vec<&Value> = msgs.iter().filter(|m| m["topic"] == "/tf").collect();
+        assert_eq!((poses.len(), tfs.len()), (flight.len(), flight.len()));
+        let (mut worst_eval, mut worst_com, mut off_plane) = (0.0f64, 0.0f64, 0.0f64);
+        for (k, ((r, p), tf)) in flight.iter().zip(&poses).zip(&tfs).enumerate() {
+            let msg = &p["msg"];
+            let ns = msg["header"]["stamp"]["sec"].as_i64().unwrap() * 1_000_000_000 + msg["header"]["stamp"]["nanosec"].as_i64().unwrap();
+            assert_eq!(ns, r.stamp, "stamp");
+            let tr = &tf["msg"]["transforms"][0];
+            assert_eq!((tr["child_frame_id"].as_str(), tr["header"]["stamp"].clone()), (Some("flat_output"), msg["header"]["stamp"].clone()));
+            let pos = [
+                msg["pose"]["position"]["x"].as_f64().unwrap(),
+                msg["pose"]["position"]["y"].as_f64().unwrap(),
+                msg["pose"]["position"]["z"].as_f64().unwrap(),
+            ];
+            let o = &msg["pose"]["orientation"];
+            let quat = [o["x"].as_f64().unwrap(), o["y"].as_f64().unwrap(), o["z"].as_f64().unwrap(), o["w"].as_f64().unwrap()];
+            let tq = &tr["transform"]["rotation"];
+            assert_eq!((tr["transform"]["translation"]["y"].as_f64(), tq["w"].as_f64(), tq["x"].as_f64()), (Some(pos[1]), Some(quat[3]), Some(quat[0])));
+            let (ep, eq) = (floats(&eval[k]["position"]), floats(&eval[k]["orientation"]));
+            let dq = (0..4).map(|i| (quat[i] - eq[i]).abs()).fold(0.0, f64::max).min((0..4).map(|i| (quat[i] + eq[i]).abs()).fold(0.0, f64::max));
+            worst_eval = worst_eval.max((0..3).map(|i| (pos[i] - ep[i]).abs()).fold(dq, f64::max));
+            let com = floats(&truth[k]["com"]["position"]);
+            worst_com = worst_com.max((0..3).map(|i| (pos[i] - com[i]).abs()).fold(0.0, f64::max));
+            off_plane = off_plane.max(pos[1].abs()).max(quat[0].abs());
+        }
+        println!(
+            "spatial_aerial_manipulator_tilt_limited ({storage}): {} flat outputs; vs geoflat eval {worst_eval:.1e}; origin vs Pinocchio's COM {worst_com:.1e}",
+            flight.len()
+        );
+        assert!(worst_eval <= 1e-12, "{worst_eval:e}");
+        assert!(worst_com <= 1e-9, "{worst_com:e}");
+        assert!(off_plane > 1e-3, "the flight stayed planar ({off_plane:e}): not a 3-D test");
+    }
+}

@@ -9,10 +9,12 @@ use serde_json::{Value, json};
 /// Epoch of the flights (ns): 2026-12-12.
 pub const T0: i64 = 1_781_222_400_000_000_000;
 
-/// One recorded configuration: stamp (ns) and q.
+/// One recorded configuration: stamp (ns), q and the velocity (velocity coordinates: a floating
+/// base's body twist, linear then angular, in the body frame).
 pub struct Recorded {
     pub stamp: i64,
     pub q: Vec<f64>,
+    pub v: Vec<f64>,
 }
 
 fn stamp(ns: i64) -> Value {
@@ -47,7 +49,7 @@ pub fn fly(ev: &Evaluator, seed: u64, seconds: f64, rate: f64) -> Vec<Recorded> 
     let every = (1.0 / (rate * dt)).round() as usize;
     let steps = (seconds / dt).round() as usize;
     let traj = sim.simulate(&State { t: 0.0, q: q0, qd: qd0 }, dt, steps, &u).expect("simulation");
-    traj.iter().step_by(every).map(|x| Recorded { stamp: T0 + (x.t * 1e9).round() as i64, q: x.q.clone() }).collect()
+    traj.iter().step_by(every).map(|x| Recorded { stamp: T0 + (x.t * 1e9).round() as i64, q: x.q.clone(), v: x.qd.clone() }).collect()
 }
 
 /// The bag spec: robot_description (latched, at `description_at` ns), joint states (log time
@@ -76,7 +78,18 @@ pub fn spec(ev: &Evaluator, urdf: &str, flight: &[Recorded], description_at: Opt
             json!({"topic": "/joint_states", "time": r.stamp + 500_000,
             "msg": {"header": {"stamp": stamp(r.stamp), "frame_id": ""}, "name": names, "position": pos}}),
         ));
-        if free_flyer {
+        if let Some(j) = m.joints.iter().find(|j| j.kind == geoflat::model::JointKind::Floating) {
+            // a spatial free-flyer: the full pose, and the body twist in the child (body) frame
+            let (q, v) = (&r.q[j.idx_q..j.idx_q + 7], &r.v[j.idx_v..j.idx_v + 6]);
+            messages.push((
+                r.stamp + 300_000,
+                json!({"topic": "/odom", "time": r.stamp + 300_000,
+                "msg": {"header": {"stamp": stamp(r.stamp), "frame_id": "world"}, "child_frame_id": "base_link",
+                        "pose": {"pose": {"position": {"x": q[0], "y": q[1], "z": q[2]},
+                                          "orientation": {"x": q[3], "y": q[4], "z": q[5], "w": q[6]}}},
+                        "twist": {"twist": {"linear": {"x": v[0], "y": v[1], "z": v[2]}, "angular": {"x": v[3], "y": v[4], "z": v[5]}}}}}),
+            ));
+        } else if free_flyer {
             let a = r.q[2];
             messages.push((
                 r.stamp + 300_000,
@@ -89,4 +102,20 @@ pub fn spec(ev: &Evaluator, urdf: &str, flight: &[Recorded], description_at: Opt
     }
     messages.sort_by_key(|(t, _)| *t);
     json!({"topics": topics, "messages": messages.into_iter().map(|(_, m)| m).collect::<Vec<_>>()})
+}
+
+/// A simulated flight of a spatial robot by an independent simulator (tests/spatial_truth.py
+/// `fly`: Pinocchio ABA + RK4; q and v in geoflat's order), stamped from [`T0`], with the samples
+/// as the script wrote them (COM, link poses, ...). None when GEOFLAT_PYTHON is not set.
+pub fn spatial_fly(urdf: &str, yaml: &str, seconds: f64, rate: f64, seed: u64) -> Option<(Vec<Recorded>, Vec<Value>)> {
+    let py = std::env::var("GEOFLAT_PYTHON").ok().filter(|p| !p.is_empty())?;
+    let args = ["tests/spatial_truth.py", "fly", urdf, yaml, "--seconds", &seconds.to_string(), "--rate", &rate.to_string(), "--seed", &seed.to_string()];
+    let out = std::process::Command::new(py).args(args).output().expect("python");
+    assert!(out.status.success(), "spatial_truth.py {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let samples = v["samples"].as_array().expect("samples").clone();
+    let floats = |x: &Value| -> Vec<f64> { x.as_array().expect("array").iter().map(|y| y.as_f64().expect("number")).collect() };
+    let rec =
+        samples.iter().map(|s| Recorded { stamp: T0 + (s["t"].as_f64().unwrap() * 1e9).round() as i64, q: floats(&s["q"]), v: floats(&s["v"]) }).collect();
+    Some((rec, samples))
 }
