@@ -109,6 +109,19 @@ fn n_a_reply_waits_for_the_clients_reply_reader() {
     harness("n");
 }
 
+/// A spatial robot (issue 10): the tilt-limited aerial manipulator (SE(3), S = S¹ × [0.2, π − 0.2])
+/// served at 4 elements from its robot_description: the map's shape dimension, joints, winding and
+/// (empty) singular set against map_json; 40 ToFlatOutput configurations of any attitude against
+/// `geoflat eval` (1e-12); a 3-D LiftTrajectory (hover with yaw and a 3-D wobble, every world
+/// derivative given) against `geoflat lift`'s 3-D samples (1e-9; the base's world twist from the
+/// CLI's body twist by the harness's own rotation), its round trip through `geoflat eval`, and
+/// bad points (non-unit quaternion, missing velocity, NaN) flagged by reason. The live stream and
+/// /tf from /joint_states + 3-D /odom: tests/bag_live.rs `spatial_aerial_manipulator_with_3d_odometry_mcap`.
+#[test]
+fn s_spatial_robot_map_and_both_services() {
+    harness("s");
+}
+
 #[test]
 #[ignore = "benchmark: cargo test --release --test ros_node -- --ignored --nocapture bench"]
 fn bench_to_flat_output_round_trip() {
@@ -166,7 +179,7 @@ fn rclpy_fast_dds_scenarios_and_mixed_clients() {
     println!("{summary}");
     // .ci/test prints it after the run (cargo test hides a passing test's output)
     let _ = std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/target/rclpy_suite_summary.txt"), format!("{summary}\n"));
-    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "m", "n", "mixed", "discovery", "params", "type_hashes"], "{out}");
+    assert_eq!(scenarios, ["a", "b", "c", "d", "e", "f", "g", "i", "j", "k", "l", "m", "n", "s", "mixed", "discovery", "params", "type_hashes"], "{out}");
     assert!(out.lines().any(|l| l.starts_with("ok   [l] typed reply of 10 MB")), "large replies to rclpy not checked:\n{out}");
     assert!(checks >= 300, "only {checks} checks ran:\n{out}");
 }

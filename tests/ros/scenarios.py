@@ -479,6 +479,7 @@ def compare_lift(h, what, resp, req, cli_out, mapd, tol=1e-9):
     n = len(req.trajectory.points)
     samples = cli_out["samples"]
     free_flyer = mapd["problem"]["base"] == {"free_flyer": "planar"} or "free_flyer" in mapd["problem"]["base"]
+    spatial = mapd["problem"]["base"] == {"free_flyer": "spatial"}
     h.require(resp.success, f"{what}: success", f"message {resp.message!r}")
     h.check(resp.robot == mapd["robot"], f"{what}: robot names the map", f"{resp.robot!r} vs {mapd['robot']!r}")
     h.check(resp.generation >= 1, f"{what}: generation >= 1", f"{resp.generation}")
@@ -553,16 +554,108 @@ def compare_lift(h, what, resp, req, cli_out, mapd, tol=1e-9):
             q = [tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w]
             if not quat_close(q, s["base"]["orientation"], tol):
                 bad.append(f"#{i} base.orientation node {q} vs cli {s['base']['orientation']}")
-            for lab, tw, ref in (("base_velocity", bp.velocities[0], s["base_velocity"]), ("base_acceleration", bp.accelerations[0], s["base_acceleration"])):
-                cmp(f"#{i} {lab}.x", tw.linear.x, ref[0])
-                cmp(f"#{i} {lab}.z", tw.linear.z, ref[1])
-                cmp(f"#{i} {lab}.pitch", tw.angular.y, ref[2])
+            if spatial:
+                # the CLI gives the body twist (v, w) and its rate; the service the world frame:
+                # R v, R w, R (dv + w x v), R dw
+                R = quat_matrix(s["base"]["orientation"])
+                v, w = s["base_velocity"][:3], s["base_velocity"][3:]
+                dv, dw = s["base_acceleration"][:3], s["base_acceleration"][3:]
+                world = {"base_velocity": (mat_vec(R, v), mat_vec(R, w)),
+                         "base_acceleration": (mat_vec(R, [a + b for a, b in zip(dv, cross(w, v))]), mat_vec(R, dw))}
+                for lab, tw in (("base_velocity", bp.velocities[0]), ("base_acceleration", bp.accelerations[0])):
+                    lin, ang = world[lab]
+                    for c, (a, b) in enumerate(zip((tw.linear.x, tw.linear.y, tw.linear.z), lin)):
+                        cmp(f"#{i} {lab}.linear[{c}] (world)", a, b)
+                    for c, (a, b) in enumerate(zip((tw.angular.x, tw.angular.y, tw.angular.z), ang)):
+                        cmp(f"#{i} {lab}.angular[{c}] (world)", a, b)
+            else:
+                for lab, tw, ref in (("base_velocity", bp.velocities[0], s["base_velocity"]), ("base_acceleration", bp.accelerations[0], s["base_acceleration"])):
+                    cmp(f"#{i} {lab}.x", tw.linear.x, ref[0])
+                    cmp(f"#{i} {lab}.z", tw.linear.z, ref[1])
+                    cmp(f"#{i} {lab}.pitch", tw.angular.y, ref[2])
             if (bp.time_from_start.sec, bp.time_from_start.nanosec) != (rq.sec, rq.nanosec):
                 bad.append(f"#{i} base time_from_start {bp.time_from_start} vs request {rq}")
     h.check(not bad, f"{what}: agrees with `geoflat lift` to {tol:g} (positions, velocities, accelerations, inputs, ok, diagnostics"
             + (", base trajectory)" if free_flyer else ")"),
             f"worst |diff| {worst:.3g}; {len(bad)} mismatches: " + "; ".join(bad[:4]))
     return worst
+
+
+# ---- 3-D helpers (quaternions x, y, z, w)
+
+def quat_matrix(q):
+    x, y, z, w = q
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+
+
+def mat_vec(R, v):
+    return [sum(R[i][j] * v[j] for j in range(3)) for i in range(3)]
+
+
+def cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def quat_mul(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return [aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz]
+
+
+def hover_yaw_plan(p0, q0, n, dt_ns=20_000_000):
+    """A feasible 3-D flat-output plan: the flat output of a level hover (p0, q0) moved along a
+    smooth 3-D curve (0.03-0.05 m sines) and turned about world z by 0.2 sin(0.7 t), every world
+    derivative exact: (LiftTrajectory points, jerks, snaps, `geoflat lift` 3-D samples)."""
+    w, amp, ph = (1.1, 0.9, 1.3), (0.05, 0.04, 0.03), (0.0, 0.3, 0.6)
+    pts, jerks, snaps, samples = [], [], [], []
+    for k in range(n):
+        ns = dt_ns * k
+        t = ns * 1e-9
+        pos = []
+        for d in range(5):
+            v = []
+            for i in range(3):
+                sn, cs = math.sin(w[i] * t + ph[i]), math.cos(w[i] * t + ph[i])
+                v.append(p0[i] + amp[i] * (sn - math.sin(ph[i])) if d == 0 else amp[i] * w[i] ** d * (sn, cs, -sn, -cs)[d % 4])
+            pos.append(v)
+        sn, cs = math.sin(0.7 * t), math.cos(0.7 * t)
+        th = [0.2 * 0.7 ** d * (sn, cs, -sn, -cs)[d % 4] for d in range(5)]
+        q = quat_mul([0.0, 0.0, math.sin(th[0] / 2), math.cos(th[0] / 2)], q0)
+        ang = [[0.0, 0.0, th[d + 1]] for d in range(4)]
+
+        def tw(d):
+            return M.Twist(linear=M.Vector3(x=pos[d][0], y=pos[d][1], z=pos[d][2]), angular=M.Vector3(x=ang[d - 1][0], y=ang[d - 1][1], z=ang[d - 1][2]))
+
+        pts.append(M.MultiDOFJointTrajectoryPoint(
+            transforms=[M.Transform(translation=M.Vector3(x=pos[0][0], y=pos[0][1], z=pos[0][2]), rotation=M.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))],
+            velocities=[tw(1)], accelerations=[tw(2)], time_from_start=M.Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+        jerks.append(tw(3))
+        snaps.append(tw(4))
+        samples.append({"t": t, "pose": {"position": pos[0], "orientation": q}, "velocity": pos[1], "acceleration": pos[2], "jerk": pos[3],
+                        "snap": pos[4], "angular_velocity": ang[0], "angular_acceleration": ang[1], "angular_jerk": ang[2], "angular_snap": ang[3]})
+    return pts, jerks, snaps, samples
+
+
+def random_spatial_configs(rng, n):
+    """(ROS JointStates, base Poses, eval JSON lines) of the spatial aerial manipulator: any
+    attitude, the tilt inside [0.2, pi - 0.2]."""
+    confs, poses, lines = [], [], []
+    for _ in range(n):
+        axis = [rng.uniform(-1, 1) for _ in range(3)]
+        norm = math.sqrt(sum(a * a for a in axis)) or 1.0
+        ang = rng.uniform(0, 2.5)
+        q = [a / norm * math.sin(ang / 2) for a in axis] + [math.cos(ang / 2)]
+        p = [rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0, 3)]
+        pan, tilt = rng.uniform(-math.pi, math.pi), rng.uniform(0.3, math.pi - 0.3)
+        confs.append(M.JointState(name=["tilt_joint", "pan_joint"], position=[tilt, pan]))
+        poses.append(M.Pose(position=M.Point(x=p[0], y=p[1], z=p[2]), orientation=M.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])))
+        lines.append({"base": {"position": p, "orientation": q}, "joints": {"pan_joint": pan, "tilt_joint": tilt}})
+    return confs, poses, lines
 
 
 def map_group_name(mapd):
@@ -750,6 +843,82 @@ def scenario_c(h):
             h.check(a is not None and b is not None and abs(a - b) > 1.0, "R2: the seed picks the other branch (the rocket upside down)",
                     f"{shape} at the first point: seed 0 -> {a}, seed 3 -> {b}")
         h.teardown()
+
+
+SPATIAL = "robots/spatial_aerial_manipulator_tilt_limited"
+
+
+def scenario_s(h):
+    """A spatial robot (SE(3), S = S^1 x interval) at 4 elements: map fields, ToFlatOutput vs `geoflat eval`, LiftTrajectory vs `geoflat lift`."""
+    h.open()
+    node, desc, status, maps, m = h.serving_node(h.read(SPATIAL + ".urdf"), h.path(SPATIAL + ".yaml"), "gf_s", extra_params=["elements:=4"])
+    mapd = json.loads(m.map_json)
+    h.check(m.verdict == "flat" and m.group == "SE3" and m.elements == 4, "the tilt-limited robot: flat, SE3, 4 elements",
+            f"{m.verdict!r} {m.group!r} {m.elements}")
+    h.check(m.min_regularity >= 0.1 and m.min_regularity == mapd["section"]["verdict"]["min_regularity"], "min_regularity >= 0.1 and = map_json's",
+            f"{m.min_regularity}")
+    check_map_shape_fields(h, m, mapd)
+    h.check(list(m.coordinates) == mapd["coordinates"] and list(m.coordinates[:7]) == [f"free_flyer_{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw")],
+            "coordinates: the floating base's 7, then the joints", f"{list(m.coordinates)}")
+    tfo, lift = h.clients(node)
+
+    # ToFlatOutput: any attitude, the full 3-D pose back
+    rng = random.Random(20261215)
+    confs, poses, lines = random_spatial_configs(rng, 40)
+    ref = h.cli_eval(m.map_json, lines)
+    r, dt = h.call(tfo, M.ToFlatOutput_Request(configurations=confs, base_poses=poses), "spatial batch")
+    h.require(r.success, "spatial batch: success", repr(r.message))
+    compare_poses(h, f"spatial batch ({dt * 1000:.1f} ms)", r.flat_outputs, ref, 1e-12)
+    h.check(max(abs(p.position.y) for p in r.flat_outputs) > 0.1 and max(abs(p.orientation.x) for p in r.flat_outputs) > 0.1,
+            "spatial batch: the flat outputs leave the x-z plane (y and qx not 0)")
+    q = poses[0].orientation
+    bad_q = M.Pose(position=poses[0].position, orientation=M.Quaternion(x=q.x, y=q.y, z=q.z, w=q.w * 1.01 + 0.01))
+    expect_refusal(h, tfo, M.ToFlatOutput_Request(configurations=[confs[0], confs[1]], base_poses=[poses[1], bad_q]),
+                   "spatial batch with a non-unit quaternion", must_contain=("configuration 1", "a unit quaternion is required"))
+    expect_refusal(h, tfo, M.ToFlatOutput_Request(configurations=[confs[0]], base_poses=[M.Pose(position=M.Point(x=float("nan"), y=0.0, z=0.0))]),
+                   "spatial batch with a NaN position", must_contain=("configuration 0", "not finite"))
+
+    # LiftTrajectory: a hover with yaw and a 3-D wobble, every derivative given
+    seed = {"pan_joint": 0.4, "tilt_joint": 1.2}
+    y0 = h.cli_eval(m.map_json, [{"base": {"position": [0.0, 0.0, 1.0], "orientation": [0.0, 0.0, 0.0, 1.0]}, "joints": seed}])[0]
+    pts, jerks, snaps, samples = hover_yaw_plan(y0["position"], y0["orientation"], 50)
+    req = lift_request(pts, jerks, snaps, seed)
+    code, out, err = h.cli_lift(m.map_json, {"samples": samples}, seed)
+    h.require(code == 0 and out is not None, "`geoflat lift` lifts the 3-D plan", err)
+    r, dt = h.call(lift, req, "spatial lift")
+    n_ok = sum(1 for p in r.points if p.ok)
+    compare_lift(h, f"spatial lift ({dt * 1000:.1f} ms, {n_ok}/{len(r.points)} ok)", r, req, out, mapd)
+    h.check(n_ok == len(pts) == sum(1 for x in out["samples"] if x.get("ok")), "spatial lift: every point lifted", f"{n_ok} of {len(pts)}")
+    h.check(list(r.joint_trajectory.joint_names) == ["pan_joint", "tilt_joint"] and list(r.base_trajectory.joint_names) == ["base_link"]
+            and list(r.input_names) == ["thrust[0]", "body_torque[0]", "body_torque[1]", "body_torque[2]", "pan[0]", "tilt[0]"],
+            "spatial lift: joint, base and input names", f"{list(r.joint_trajectory.joint_names)} {list(r.base_trajectory.joint_names)} {list(r.input_names)}")
+    # round trip: the lifted configurations' flat outputs (geoflat eval) are the plan's poses
+    back = []
+    for bp, jp in zip(r.base_trajectory.points, r.joint_trajectory.points):
+        tr = bp.transforms[0]
+        back.append({"base": {"position": [tr.translation.x, tr.translation.y, tr.translation.z],
+                              "orientation": [tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w]},
+                     "joints": dict(zip(r.joint_trajectory.joint_names, jp.positions))})
+    ev = h.cli_eval(m.map_json, back)
+    plan = [M.Pose(position=M.Point(x=p.transforms[0].translation.x, y=p.transforms[0].translation.y, z=p.transforms[0].translation.z),
+                   orientation=p.transforms[0].rotation) for p in pts]
+    rt = [{"position": [p.position.x, p.position.y, p.position.z], "orientation": [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]} for p in plan]
+    compare_poses(h, "spatial lift round trip (lifted configurations through `geoflat eval` = the plan)", [M.Pose(position=M.Point(x=e["position"][0], y=e["position"][1], z=e["position"][2]),
+                  orientation=M.Quaternion(x=e["orientation"][0], y=e["orientation"][1], z=e["orientation"][2], w=e["orientation"][3])) for e in ev], rt, 1e-9)
+    # point-level problems flag their point with the reason; the others are lifted
+    pts2, jerks2, snaps2, _ = hover_yaw_plan(y0["position"], y0["orientation"], 20)
+    rq = pts2[4].transforms[0].rotation
+    pts2[4].transforms[0].rotation = M.Quaternion(x=rq.x, y=rq.y, z=rq.z, w=rq.w * 1.2)
+    pts2[8].velocities = []
+    a8 = pts2[11].accelerations[0]
+    pts2[11].accelerations = [M.Twist(linear=a8.linear, angular=M.Vector3(x=float("nan"), y=0.0, z=0.0))]
+    r, _ = h.call(lift, lift_request(pts2, jerks2, snaps2, seed), "spatial lift with bad points")
+    want = {4: "a unit quaternion is required", 8: "velocity is missing", 11: "acceleration is not finite"}
+    got = {i: p.message for i, p in enumerate(r.points) if not p.ok}
+    h.check(r.success and set(got) == set(want) and all(f"point {i}" in got[i] and want[i] in got[i] for i in want),
+            "spatial lift: a non-unit quaternion, a missing velocity and a NaN angular acceleration flag their points only, with the reason",
+            f"success={r.success} flagged {got}")
+    h.check(node.alive(), "node still running")
 
 
 def scenario_d(h):
@@ -2217,7 +2386,8 @@ def scenario_n(h, trials=5, delay_s=0.25):
 
 
 SCENARIOS = {"a": scenario_a, "b": scenario_b, "c": scenario_c, "d": scenario_d, "e": scenario_e, "f": scenario_f, "g": scenario_g,
-             "i": scenario_i, "j": scenario_j, "k": scenario_k, "l": scenario_l, "m": scenario_m, "n": scenario_n}
+             "i": scenario_i, "j": scenario_j, "k": scenario_k, "l": scenario_l, "m": scenario_m, "n": scenario_n,
+             "s": scenario_s}
 EXTRA = {"bench": scenario_bench, "bench_large": scenario_bench_large, "soak_victim": scenario_soak_victim}
 # Scenarios that take the rest of the command line as their own arguments (fn.parse(argv)).
 WITH_ARGS = {"bag_live": scenario_bag_live, "h": scenario_bag_live}
