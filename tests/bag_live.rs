@@ -146,8 +146,9 @@ fn spatial_aerial_manipulator_with_3d_odometry_mcap() {
     let bag = work.join("spatial-mcap");
     let out = Command::new(&py).args(["tests/bags/write_bag.py", spec_path.to_str().unwrap(), bag.to_str().unwrap(), "--storage", "mcap"]).output().unwrap();
     assert!(out.status.success(), "write_bag.py: {}", String::from_utf8_lossy(&out.stderr));
-    // the solve takes ~2 s (more under load): the buffered joint states come out once it is done
-    let out = bag_live(&py, &bag, problem_path.to_str().unwrap(), &["--quiet", "8"]);
+    // the solve takes ~6 s (more under load), past the end of playback: the buffered joint states
+    // come out once it is done
+    let out = bag_live(&py, &bag, problem_path.to_str().unwrap(), &["--quiet", "15"]);
     for topic in ["/geoflat/flat_output", "/tf"] {
         let want = format!(" {topic}: every message equal to `geoflat replay`'s");
         assert!(out.lines().any(|l| l.starts_with("ok   [bag_live]") && l.contains(&want)), "no passing comparison for {topic}:\n{out}");

@@ -336,7 +336,7 @@ mod spatial {
         let winding = map.section.winding.clone();
         let m = Served::new(1, map, "world").map_msg();
         assert_eq!(m.verdict, "flat_except");
-        assert_eq!((m.winding_turns, m.winding_axis), (winding.turns, winding.axis));
+        assert_eq!((&m.winding_turns, m.winding_axis), (&winding.turns, winding.axis));
         assert_eq!(m.singular_fraction, set.fraction);
         assert!(m.singular_fraction > 0.0 && m.singular_fraction <= 0.05, "{}", m.singular_fraction);
         assert_eq!(m.singular_points.len(), 2 * set.points.len());

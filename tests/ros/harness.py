@@ -16,6 +16,8 @@ Scenarios (one line per check, `ok` / `FAIL`; exit 1 if any check failed):
   e  bad requests, no map yet, joint-base refusals, cart-pole (verdict none, the node's own --urdf)
   f  SIGTERM / SIGINT: exit code 0 within 3 s (serving, waiting, just started; `geoflat --ros-args`)
   g  parameters: `problem` text from a --params-file, world_frame; a missing problem_file
+  s  a spatial robot (SE(3), tilt-limited aerial manipulator at 4 elements): map fields, 3-D
+     ToFlatOutput vs `geoflat eval`, 3-D LiftTrajectory vs `geoflat lift`, bad points flagged
   bench     1000 ToFlatOutput calls with a 100-configuration batch: median / p99 round trip
   selftest  the client against an in-process Python server stand-in (no node; debugging only)
   bag_live (h) [--problem P] [--mode raw|decoded] BAG...   (takes the rest of the command line)
