@@ -158,6 +158,44 @@ fn the_torus_robot_is_flat_except_on_a_thin_singular_set() {
     assert!(e <= 1e-9, "flat-output origin off the COM by {e:e} m");
 }
 
+/// Another base style and arm: a URDF whose floating root joint (`floating_base`, from a massless
+/// `world`) is the base, with `base` left out of the problem, and an arm 2.4× heavier with its COM
+/// 1.5× farther out. The same kind of answer: the arm's frame with the pan winding, thin singular
+/// set, regular away from the pan axis, origin at the system COM.
+#[test]
+fn a_heavier_arm_on_a_floating_root_joint_gives_the_same_kind_of_section() {
+    let urdf = std::fs::read_to_string("robots/spatial_aerial_manipulator.urdf")
+        .unwrap()
+        .replacen(
+            "<link name=\"base_link\">",
+            "<link name=\"world\"/>\n  <joint name=\"floating_base\" type=\"floating\"><parent link=\"world\"/><child link=\"base_link\"/></joint>\n  <link name=\"base_link\">",
+            1,
+        )
+        .replace("<origin xyz=\"0 0 -0.2\" rpy=\"0 0 0\"/>\n      <mass value=\"0.25\"/>", "<origin xyz=\"0 0 -0.3\" rpy=\"0 0 0\"/>\n      <mass value=\"0.6\"/>");
+    assert!(urdf.contains("floating_base") && urdf.contains("<mass value=\"0.6\"/>"));
+    let text = std::fs::read_to_string("robots/spatial_aerial_manipulator.yaml").unwrap().replace("base: {free_flyer: spatial}\n", "");
+    let mut problem = Problem::parse(&text).unwrap();
+    problem.solver.elements = 4;
+    let b = build_bundle(&urdf, &problem).unwrap();
+    assert_eq!(b.group, Group::Se3);
+    let solver = geoflat::section::Solver::new(&b, &problem.solver).unwrap();
+    let section = solver.solve(&mut |_| {}).unwrap();
+    let samples = solver.regularity_samples(&section).unwrap();
+    let v = &section.verdict;
+    assert_eq!(v.verdict, geoflat::section::VerdictKind::FlatExcept, "{}", v.reason);
+    assert!(v.constraint_residual.abs() <= 1e-12, "C/∫vol = {:e}", v.constraint_residual);
+    assert_eq!((section.reference_link.as_str(), section.winding.turns.as_slice()), ("arm_link", &[1, 0][..]), "{}", section.winding);
+    let set = v.singular_set.as_ref().unwrap();
+    assert!(set.fraction <= 0.05, "{set:?}");
+    for (s, r) in samples.iter().filter(|(s, _)| s[1].sin().abs() >= 0.15) {
+        assert!(r.is_some_and(|r| r >= 0.1), "regularity {r:?} at {s:?}");
+    }
+    let map = geoflat::map::FlatOutputMap::new(&b, &problem, &urdf, section);
+    let ev = geoflat::map::FlatOutputMap::from_json(&map.to_json()).unwrap().evaluator().unwrap();
+    let e = origin_is_the_com(&ev);
+    assert!(e <= 1e-9, "flat-output origin off the COM by {e:e} m");
+}
+
 /// With the paper's momentum cost the section is still orthogonal, but its lift is poorly regular
 /// (the study: at most ≈ 0.17): the verdict says so rather than `flat`.
 #[test]

@@ -95,9 +95,13 @@ fn floating_root_joint_is_the_free_flyer() {
         let (ya, yb) = (ea.evaluate(&c).unwrap(), eb.evaluate(&c).unwrap());
         assert_eq!(serde_json::to_value(ya).unwrap(), serde_json::to_value(yb).unwrap());
     }
-    // Without a base in the problem, a floating joint is a spatial free-flyer: refused, named.
-    let msg = urdf_error(&floating, BaseRequest::FromUrdf);
-    expect_all(&msg, &["joint 'floating_base' (line", "floating", "spatial free-flyer", "free_flyer: planar"]);
+    // Without a base in the problem, a floating joint is the spatial free-flyer (nq = nv + 1: the
+    // unit quaternion), the same model as `base: {free_flyer: spatial}` gives.
+    let spatial = read(&floating, BaseRequest::FromUrdf).unwrap().model;
+    let declared = read(&floating, BaseRequest::FreeFlyer(FreeFlyer::Spatial)).unwrap().model;
+    assert_eq!((spatial.nq(), spatial.nv()), (declared.nq(), declared.nv()));
+    assert_eq!(spatial.nq(), spatial.nv() + 1);
+    assert!(spatial.joints.iter().any(|j| j.kind == geoflat::model::JointKind::Floating));
     // A problem that lists base joints contradicts a floating root.
     let msg = urdf_error(&floating, BaseRequest::Joints);
     expect_all(&msg, &["joint 'floating_base'", "free_flyer: planar"]);

@@ -122,6 +122,7 @@ fn solve(
             "rank_changes": v.rank_changes,
             "min_regularity": v.min_regularity,
             "min_regularity_at": v.min_regularity_at,
+            "singular_set": v.singular_set,
             "reference_link": s.reference_link,
             "winding": s.winding,
             "iterations": v.iterations,
@@ -160,6 +161,16 @@ fn solve(
             println!("rank Δ changes   near s = {}", v.rank_changes.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", "));
         }
         println!("regularity       min {:.4} at s = {:.4}", v.min_regularity, v.min_regularity_at);
+        if let Some(set) = &v.singular_set {
+            println!(
+                "singular set     {:.2} % of S ({} of {} samples listed), regularity elsewhere min {:.4}, median {:.4}",
+                100.0 * set.fraction,
+                set.points.len(),
+                set.samples,
+                set.min_regularity_elsewhere,
+                set.median_regularity_elsewhere
+            );
+        }
         println!("reference link   {} (initial map winding {:+}), {} candidates tried", s.reference_link, s.winding, s.candidates.len());
         println!(
             "mesh             {} elements x {} Gauss points, {} iterations{}",

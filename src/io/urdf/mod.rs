@@ -250,12 +250,8 @@ fn build(mut raw: RawRobot, request: BaseRequest) -> Result<Urdf> {
             let j = &raw.joints[ji];
             match j.kind {
                 RawJointKind::Planar => (Some(FreeFlyer::Planar), by_name[j.child.as_str()], Some(ji)),
-                _ => {
-                    return Err(Error::Unsupported(format!(
-                        "{} is floating: a spatial free-flyer (G = SE(3)), which this version does not solve; declare `base: {{free_flyer: planar}}` in the problem file to solve it as a planar free-flyer in the x–z plane",
-                        where_joint(j)
-                    )));
-                }
+                // A floating root joint: the spatial free-flyer (as `base: {free_flyer: spatial}`).
+                _ => (Some(FreeFlyer::Spatial), by_name[j.child.as_str()], Some(ji)),
             }
         }
         (BaseRequest::FreeFlyer(ff), Some(ji)) => (Some(ff), by_name[raw.joints[ji].child.as_str()], Some(ji)),
