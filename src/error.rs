@@ -57,6 +57,9 @@ pub enum Error {
     /// The numerics failed (a singular factorization, no convergence).
     #[error("numerical failure: {0}")]
     Numerical(String),
+    /// A configuration inside the singular set of a `flat_except` map: refused.
+    #[error("{0}")]
+    Singular(Box<crate::map::SingularPoint>),
 }
 
 impl Error {
@@ -73,6 +76,7 @@ impl Error {
             Error::Map(_) => "map",
             Error::Input(_) => "input",
             Error::Numerical(_) => "numerical",
+            Error::Singular(_) => "singular",
         }
     }
 }

@@ -25,7 +25,7 @@ use crate::error::{Error, Result};
 use crate::geometry::{kernel_projector, kernel_vector, spanning_columns};
 use crate::jet::Jet;
 use crate::lie::{Group, Motion, Planar};
-use crate::map::Evaluator;
+use crate::map::{Evaluator, SingularPoint};
 use crate::model::JointKind;
 use crate::real::Real;
 use crate::section::VerdictKind;
@@ -190,6 +190,10 @@ pub enum LiftStatus {
         /// The shape joints' names.
         shape: String,
     },
+    /// The lifted shape is inside the singular set of a `flat_except` map (its shape, the map's
+    /// regularity there and why): refused, whatever the Newton found.
+    #[error("{0}")]
+    InSingularSet(Box<SingularPoint>),
     /// The Newton did not converge.
     #[error("the lift did not converge (residual {residual:.2e}, tolerance {tolerance:.0e})")]
     Unconverged {
@@ -231,7 +235,8 @@ pub enum LiftStatus {
 }
 
 /// One sample of a lifted trajectory: the motion where one was found (also for flagged samples
-/// that are near-singular, unconverged or off-branch), and the status.
+/// that are near-singular, inside the map's singular set, unconverged or off-branch), and the
+/// status.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LiftedSample {
     /// Time (s).
@@ -678,7 +683,10 @@ impl<'a> Lifter<'a> {
         };
         let regular = sol.regularity >= self.options.min_regularity;
         let within = sol.residual <= self.options.tolerance;
-        let status = if !regular {
+        let shape: Vec<f64> = sol.shape.iter().map(|x| x[0]).collect();
+        let status = if let Some(p) = self.ev.singular_at(&shape) {
+            LiftStatus::InSingularSet(Box::new(p))
+        } else if !regular {
             LiftStatus::NearSingular { regularity: sol.regularity, min_regularity: self.options.min_regularity, shape: b.shape_name().to_string() }
         } else if !sol.converged || !within {
             LiftStatus::Unconverged { residual: sol.residual, tolerance: self.options.tolerance }

@@ -15,7 +15,7 @@ use crate::model::FREE_FLYER_JOINTS;
 use crate::pose::WorldPose;
 use crate::problem::{FreeFlyerKind, Problem};
 use crate::real::Real;
-use crate::section::{Section, transition, transition_on_line};
+use crate::section::{SampledRegularity, Section, transition, transition_on_line};
 use num_dual::Dual2_64;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -196,7 +196,8 @@ impl FlatOutputMap {
             return Err(Error::Map(format!("{} coefficients, expected {expect}", self.section.coefficients.len())));
         }
         let line = (mesh.shape_dim() == 1).then(|| mesh.factors()[0].clone());
-        Ok(Evaluator { bundle, reference, section: self.section.clone(), mesh, line })
+        let singular = SingularQuery::new(&self.section.mesh.space, &self.section.verdict)?;
+        Ok(Evaluator { bundle, reference, section: self.section.clone(), mesh, line, singular })
     }
 }
 
@@ -246,6 +247,8 @@ pub struct Evaluator {
     pub mesh: TensorMesh,
     /// Its one factor when d = 1 (evaluated without the tensor product).
     line: Option<Mesh>,
+    /// The singular set's query (`flat_except` maps).
+    singular: Option<SingularQuery>,
 }
 
 impl Evaluator {
@@ -270,6 +273,28 @@ impl Evaluator {
         };
         let g = y.compose(&self.section.gauge.cast::<T>().inverse()).compose(&phi);
         b.configuration_at(s, &g, self.reference)
+    }
+
+    /// Whether shape s (the shape joints' values) is inside the map's singular set (None: outside,
+    /// or the map has none, as every map but a `flat_except` one).
+    pub fn singular_at(&self, s: &[f64]) -> Option<SingularPoint> {
+        let names: Vec<String> = self.bundle.shape_names().iter().map(|n| n.to_string()).collect();
+        singular_point(self.singular.as_ref()?, &names, s)
+    }
+
+    /// The configuration q refused where its shape is inside the singular set
+    /// ([`Error::Singular`]); what `eval`, the lift and the services check before serving q.
+    pub fn check_regular(&self, q: &[f64]) -> Result<()> {
+        match self.singular.as_ref().and_then(|_| self.singular_at(&self.bundle.shape_of(q))) {
+            Some(p) => Err(Error::Singular(Box::new(p))),
+            None => Ok(()),
+        }
+    }
+
+    /// y(q), refused inside the singular set (see [`Self::check_regular`]).
+    pub fn served_flat_output(&self, q: &[f64]) -> Result<Motion<f64>> {
+        self.check_regular(q)?;
+        Ok(self.flat_output(q))
     }
 
     /// World pose of the flat output.
@@ -389,9 +414,11 @@ impl Evaluator {
             .collect()
     }
 
-    /// Evaluate one user configuration.
+    /// Evaluate one user configuration; one inside the singular set of a `flat_except` map is
+    /// refused ([`Error::Singular`]).
     pub fn evaluate(&self, c: &ConfigurationInput) -> Result<FlatOutputPose> {
         let q = self.coordinates(c)?;
+        self.check_regular(&q)?;
         if c.joint_velocities.is_none() && c.joint_accelerations.is_none() {
             let y = self.flat_output(&q);
             let WorldPose { position, orientation } = self.pose(&y);
@@ -406,4 +433,365 @@ impl Evaluator {
         let WorldPose { position, orientation } = WorldPose::planar(y);
         Ok(FlatOutputPose { position, orientation, velocity: Some(yd), acceleration: Some(ydd) })
     }
+}
+
+/// How a shape was found inside a map's singular set.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SingularEvidence {
+    /// In the cell of a sample-grid point (its shape) whose regularity is below the threshold or
+    /// undefined.
+    Cell(Vec<f64>),
+    /// In the strip of a fold between two sample-grid points (the fold's shape).
+    Fold(Vec<f64>),
+    /// Within half a grid spacing of a listed singular point (maps written before the regularity
+    /// grid was stored list only the points).
+    Listed(Vec<f64>),
+}
+
+/// A shape inside the singular set of a `flat_except` map: there the lift is singular, so the
+/// flat output does not determine the configuration; the services, `eval` and the lift refuse it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SingularPoint {
+    /// The shape joints' names.
+    pub joints: Vec<String>,
+    /// The shape (the joints' values as given).
+    pub shape: Vec<f64>,
+    /// The map's regularity there (see [`RegularityField::value_at`]; None for a map that stores
+    /// only the singular points).
+    pub regularity: Option<f64>,
+    /// The regularity below which a shape is singular.
+    pub threshold: f64,
+    /// Why.
+    pub evidence: SingularEvidence,
+}
+
+/// Joint names with values, `pan = 0.1000, tilt = 3.1416`.
+fn named_values(names: &[String], v: &[f64]) -> String {
+    names.iter().zip(v).map(|(n, x)| format!("{n} = {x:.4}")).collect::<Vec<_>>().join(", ")
+}
+
+impl std::fmt::Display for SingularPoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "the shape {} is inside the map's singular set", named_values(&self.joints, &self.shape))?;
+        match self.regularity {
+            Some(r) => write!(f, " (regularity {r:.2e} < {:.0e}", self.threshold)?,
+            None => write!(f, " (regularity below {:.0e}", self.threshold)?,
+        }
+        match &self.evidence {
+            SingularEvidence::Cell(at) => write!(f, ", sampled at {})", named_values(&self.joints, at))?,
+            SingularEvidence::Fold(at) => write!(f, ", a fold of the lift at {})", named_values(&self.joints, at))?,
+            SingularEvidence::Listed(at) => write!(f, ", near the listed singular point {})", named_values(&self.joints, at))?,
+        }
+        write!(f, ": the lift is singular there, so the flat output does not determine the configuration; refused")
+    }
+}
+
+/// One shape coordinate of the sample grid: the factor's lower end, length, and whether it wraps.
+#[derive(Clone, Copy, Debug)]
+struct GridAxis {
+    lower: f64,
+    length: f64,
+    circle: bool,
+}
+
+/// The regularity of a map over S from its stored samples ([`SampledRegularity`]), with an
+/// index of the folds by grid point: a grid point's value holds on its cell, and where a fold
+/// strip lies between two grid points the regularity is the strip's (linear from the threshold at
+/// its ends to its value at the fold), when smaller. A shape is in the singular set where this
+/// value is below the threshold: exactly the cells and strips whose share of S the verdict reports.
+#[derive(Clone, Debug)]
+pub struct RegularityField {
+    axes: Vec<GridAxis>,
+    grid: SampledRegularity,
+    /// Per grid point, the folds that have it at one end.
+    by_point: BTreeMap<usize, Vec<usize>>,
+}
+
+impl RegularityField {
+    /// The field of `grid` over `space`, or why the two do not fit.
+    pub fn new(space: &crate::fem::ShapeSpace, grid: &SampledRegularity) -> Result<RegularityField> {
+        let axes: Vec<GridAxis> = space
+            .factors()
+            .iter()
+            .map(|f| {
+                let m = Mesh::new(*f, 1);
+                GridAxis { lower: m.lower(), length: m.length(), circle: *f == crate::bundle::ShapeDomain::Circle }
+            })
+            .collect();
+        let n = grid.per_coordinate;
+        let len = u32::try_from(axes.len()).ok().and_then(|d| n.checked_pow(d));
+        if n == 0 || len != Some(grid.values.len()) {
+            return Err(Error::Map(format!(
+                "the regularity grid has {} values, expected {n}^{} = {:?}",
+                grid.values.len(),
+                axes.len(),
+                len.unwrap_or(usize::MAX)
+            )));
+        }
+        if !(grid.offset.is_finite() && (0.0..=1.0).contains(&grid.offset) && grid.singular_below.is_finite()) {
+            return Err(Error::Map("the regularity grid's offset must be in [0, 1] and its threshold finite".into()));
+        }
+        let mut by_point: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (i, f) in grid.folds.iter().enumerate() {
+            let ok = f.between.iter().all(|&k| k < grid.values.len())
+                && [f.at, f.lower, f.upper, f.regularity].iter().all(|x| x.is_finite())
+                && 0.0 <= f.lower
+                && f.lower <= f.at
+                && f.at <= f.upper
+                && f.upper <= 1.0;
+            if !ok {
+                return Err(Error::Map(format!("regularity grid: fold {i} is out of range")));
+            }
+            for &k in &f.between {
+                by_point.entry(k).or_default().push(i);
+            }
+        }
+        Ok(RegularityField { axes, grid: grid.clone(), by_point })
+    }
+
+    /// The threshold below which a shape is singular.
+    pub fn threshold(&self) -> f64 {
+        self.grid.singular_below
+    }
+
+    /// The stored samples.
+    pub fn samples(&self) -> &SampledRegularity {
+        &self.grid
+    }
+
+    /// Grid point k's shape.
+    pub fn point(&self, k: usize) -> Vec<f64> {
+        let n = self.grid.per_coordinate;
+        let mut k = k;
+        self.axes
+            .iter()
+            .map(|a| {
+                let i = k % n;
+                k /= n;
+                a.lower + a.length * (i as f64 + self.grid.offset) / n as f64
+            })
+            .collect()
+    }
+
+    /// The continuous grid coordinate of s on each axis (grid point i at i; circles wrapped to
+    /// [−offset, n − offset)).
+    fn coordinates(&self, s: &[f64]) -> Vec<f64> {
+        let n = self.grid.per_coordinate as f64;
+        self.axes
+            .iter()
+            .zip(s)
+            .map(|(a, &x)| {
+                let mut u = (x - a.lower) / a.length;
+                if a.circle {
+                    u = u.rem_euclid(1.0);
+                }
+                u * n - self.grid.offset
+            })
+            .collect()
+    }
+
+    /// Per axis, the index of the grid point whose cell holds the coordinate u.
+    fn nearest(&self, u: &[f64]) -> Vec<usize> {
+        let n = self.grid.per_coordinate;
+        u.iter()
+            .zip(&self.axes)
+            .map(|(&x, a)| {
+                let i = x.round();
+                if a.circle { (i.rem_euclid(n as f64) as usize) % n } else { i.clamp(0.0, (n - 1) as f64) as usize }
+            })
+            .collect()
+    }
+
+    /// The grid point's number from per-axis indices.
+    fn index(&self, idx: &[usize]) -> usize {
+        idx.iter().rev().fold(0, |k, &i| k * self.grid.per_coordinate + i)
+    }
+
+    /// Per-axis indices of grid point k.
+    fn indices(&self, k: usize) -> Vec<usize> {
+        let n = self.grid.per_coordinate;
+        let mut k = k;
+        self.axes
+            .iter()
+            .map(|_| {
+                let i = k % n;
+                k /= n;
+                i
+            })
+            .collect()
+    }
+
+    /// The regularity of fold f's strip at grid coordinates u, when u is on its segment's row
+    /// within the strip.
+    fn strip_value(&self, f: &crate::section::FoldStrip, u: &[f64], cell: &[usize]) -> Option<f64> {
+        let (a, b) = (self.indices(f.between[0]), self.indices(f.between[1]));
+        let r = (0..a.len()).find(|&r| a[r] != b[r])?;
+        if (0..a.len()).any(|j| j != r && cell[j] != a[j]) {
+            return None;
+        }
+        let n = self.grid.per_coordinate as f64;
+        let mut t = u[r] - a[r] as f64;
+        if self.axes[r].circle {
+            // across the wrap when b is behind a
+            t = (t + 0.5 * n).rem_euclid(n) - 0.5 * n;
+        }
+        if !(f.lower <= t && t <= f.upper) {
+            return None;
+        }
+        let thr = self.grid.singular_below;
+        let v = if t < f.at {
+            thr + (f.regularity - thr) * (t - f.lower) / (f.at - f.lower)
+        } else if t > f.at {
+            thr + (f.regularity - thr) * (f.upper - t) / (f.upper - f.at)
+        } else {
+            f.regularity
+        };
+        Some(v.min(thr))
+    }
+
+    /// The regularity at shape s (0 where the sampled value is undefined), with where it comes
+    /// from: the grid point's cell, or a fold strip (its fold's shape).
+    fn evaluate(&self, s: &[f64]) -> (f64, SingularEvidence) {
+        let u = self.coordinates(s);
+        let cell = self.nearest(&u);
+        let k = self.index(&cell);
+        let mut best = (self.grid.values[k].unwrap_or(0.0), SingularEvidence::Cell(self.point(k)));
+        for &i in self.by_point.get(&k).map(Vec::as_slice).unwrap_or(&[]) {
+            let f = &self.grid.folds[i];
+            if let Some(v) = self.strip_value(f, &u, &cell)
+                && v < best.0
+            {
+                best = (v, SingularEvidence::Fold(self.fold_point(f)));
+            }
+        }
+        best
+    }
+
+    /// The shape of fold f.
+    fn fold_point(&self, f: &crate::section::FoldStrip) -> Vec<f64> {
+        let (a, b) = (self.point(f.between[0]), self.point(f.between[1]));
+        a.iter()
+            .zip(&b)
+            .zip(&self.axes)
+            .map(|((x, y), ax)| {
+                let mut y = *y;
+                if ax.circle && y < x - 0.5 * ax.length {
+                    y += ax.length;
+                }
+                x + f.at * (y - x)
+            })
+            .collect()
+    }
+
+    /// The regularity at shape s (0 where the sampled value is undefined).
+    pub fn value_at(&self, s: &[f64]) -> f64 {
+        self.evaluate(s).0
+    }
+
+    /// (regularity, evidence) where s is in the singular set (the regularity below the threshold).
+    pub fn singular_at(&self, s: &[f64]) -> Option<(f64, SingularEvidence)> {
+        let (v, e) = self.evaluate(s);
+        (v < self.grid.singular_below).then_some((v, e))
+    }
+
+    /// The part of S inside the singular set, as boxes in shape coordinates ([lower corner, upper
+    /// corner]; a box may reach past a circle's end, to be read wrapped): the singular cells,
+    /// then the fold strips.
+    pub fn singular_boxes(&self) -> Vec<[Vec<f64>; 2]> {
+        let n = self.grid.per_coordinate as f64;
+        let h: Vec<f64> = self.axes.iter().map(|a| a.length / n).collect();
+        let thr = self.grid.singular_below;
+        let cell_box = |k: usize| -> [Vec<f64>; 2] {
+            let p = self.point(k);
+            [p.iter().zip(&h).map(|(x, h)| x - 0.5 * h).collect(), p.iter().zip(&h).map(|(x, h)| x + 0.5 * h).collect()]
+        };
+        let singular = |k: usize| self.grid.values[k].is_none_or(|v| v < thr);
+        let mut out: Vec<[Vec<f64>; 2]> = (0..self.grid.values.len()).filter(|&k| singular(k)).map(cell_box).collect();
+        for f in &self.grid.folds {
+            let (a, b) = (self.indices(f.between[0]), self.indices(f.between[1]));
+            let Some(r) = (0..a.len()).find(|&r| a[r] != b[r]) else { continue };
+            let [mut lo, mut hi] = cell_box(f.between[0]);
+            let start = self.point(f.between[0])[r];
+            lo[r] = start + f.lower * h[r];
+            hi[r] = start + f.upper * h[r];
+            out.push([lo, hi]);
+        }
+        out
+    }
+}
+
+/// The singular set's query of a map: its regularity field where stored, else its listed points
+/// with half a grid spacing around each.
+#[derive(Clone, Debug)]
+enum SingularQuery {
+    Field(RegularityField),
+    Listed { axes: Vec<GridAxis>, spacing: Vec<f64>, points: Vec<Vec<f64>>, threshold: f64 },
+}
+
+impl SingularQuery {
+    /// The query of a verdict over `space`; None where nothing is refused (no singular set).
+    fn new(space: &crate::fem::ShapeSpace, verdict: &crate::section::Verdict) -> Result<Option<SingularQuery>> {
+        let Some(set) = &verdict.singular_set else { return Ok(None) };
+        if let Some(grid) = &verdict.regularity_grid {
+            return Ok(Some(SingularQuery::Field(RegularityField::new(space, grid)?)));
+        }
+        let axes: Vec<GridAxis> = space
+            .factors()
+            .iter()
+            .map(|f| {
+                let m = Mesh::new(*f, 1);
+                GridAxis { lower: m.lower(), length: m.length(), circle: *f == crate::bundle::ShapeDomain::Circle }
+            })
+            .collect();
+        let n = (set.samples.max(1) as f64).powf(1.0 / axes.len().max(1) as f64).round().max(1.0);
+        let spacing = axes.iter().map(|a| a.length / n).collect();
+        let points = set.points.iter().map(|p| p.0.clone()).filter(|p| p.len() == axes.len()).collect();
+        Ok(Some(SingularQuery::Listed { axes, spacing, points, threshold: crate::section::SINGULAR_REGULARITY }))
+    }
+
+    fn at(&self, s: &[f64]) -> Option<(Option<f64>, f64, SingularEvidence)> {
+        match self {
+            SingularQuery::Field(f) => f.singular_at(s).map(|(v, e)| (Some(v), f.threshold(), e)),
+            SingularQuery::Listed { axes, spacing, points, threshold } => {
+                let near = |p: &Vec<f64>| {
+                    p.iter().zip(s).zip(axes.iter().zip(spacing)).all(|((x, y), (a, h))| {
+                        let mut d = y - x;
+                        if a.circle {
+                            d -= a.length * (d / a.length).round();
+                        }
+                        d.abs() <= 0.5 * h
+                    })
+                };
+                points.iter().find(|p| near(p)).map(|p| (None, *threshold, SingularEvidence::Listed(p.clone())))
+            }
+        }
+    }
+}
+
+impl FlatOutputMap {
+    /// The map's regularity over S as sampled by the solver (absent for d = 1 planar maps and
+    /// maps written before it was stored).
+    pub fn regularity_field(&self) -> Result<Option<RegularityField>> {
+        self.section.verdict.regularity_grid.as_ref().map(|g| RegularityField::new(&self.section.mesh.space, g)).transpose()
+    }
+
+    /// The map's regularity at shape s (the shape joints' values), where stored (see
+    /// [`RegularityField::value_at`]; for many shapes, build the field once).
+    pub fn regularity_at(&self, s: &[f64]) -> Option<f64> {
+        self.regularity_field().ok().flatten().filter(|_| s.len() == self.section.mesh.dim()).map(|f| f.value_at(s))
+    }
+
+    /// Whether shape s is inside the singular set of a `flat_except` map (None: outside, or the
+    /// map has none). Builds the query each call: for many shapes, [`Evaluator::singular_at`].
+    pub fn singular_at(&self, s: &[f64]) -> Option<SingularPoint> {
+        let q = SingularQuery::new(&self.section.mesh.space, &self.section.verdict).ok().flatten()?;
+        singular_point(&q, &self.shape_joint_names(), s)
+    }
+}
+
+fn singular_point(q: &SingularQuery, joints: &[String], s: &[f64]) -> Option<SingularPoint> {
+    if s.len() != joints.len() {
+        return None;
+    }
+    q.at(s).map(|(regularity, threshold, evidence)| SingularPoint { joints: joints.to_vec(), shape: s.to_vec(), regularity, threshold, evidence })
 }

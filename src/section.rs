@@ -283,20 +283,68 @@ pub struct SingularSet {
     pub median_regularity_elsewhere: f64,
 }
 
+/// The regularity as sampled by the solver and stored in the map: the values on the sample grid
+/// and the folds between grid points, enough to decide at any shape whether it is in the singular
+/// set (see `FlatOutputMap::singular_at`).
+///
+/// Grid: `per_coordinate` points on every shape coordinate, point i of a factor [a, a + L) at
+/// a + L (i + `offset`) / `per_coordinate`; points numbered with the first coordinate fastest. A
+/// grid point stands for its cell (the box of half a spacing around it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SampledRegularity {
+    /// Grid points per shape coordinate.
+    pub per_coordinate: usize,
+    /// Where a grid point sits in its cell, as a fraction of the spacing (0.5: at the centre).
+    pub offset: f64,
+    /// The threshold: a shape whose regularity is below it is in the singular set.
+    pub singular_below: f64,
+    /// The regularity (σ_min of the normalized static Jacobian) per grid point; None where it
+    /// is undefined (counted as singular).
+    pub values: Vec<Option<f64>>,
+    /// The folds found between neighbouring grid points.
+    pub folds: Vec<FoldStrip>,
+}
+
+/// A fold of the lift between two neighbouring grid points (one coordinate apart): along the
+/// segment from grid point `between[0]` to `between[1]` (parameter t ∈ [0, 1], across the wrap of
+/// a circle where `between[1]` is behind), the regularity is `regularity` at t = `at` and below
+/// [`SampledRegularity::singular_below`] for t from `lower` to `upper` (linear from the threshold at
+/// the strip's ends to its value at the fold). The strip spans the grid points' cells across the
+/// segment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FoldStrip {
+    /// The two grid points.
+    pub between: [usize; 2],
+    /// Where the fold is along the segment.
+    pub at: f64,
+    /// The regularity at the fold.
+    pub regularity: f64,
+    /// Start of the part of the segment below the threshold.
+    pub lower: f64,
+    /// End of the part of the segment below the threshold.
+    pub upper: f64,
+}
+
 /// The regularity sampled over S: per grid point (σ_min, det) of the static Jacobian (None where
 /// undefined), and the folds found between neighbours (the pair, the regularity at the fold, where,
-/// and the share of the segment between the pair where the regularity is below
-/// [`SINGULAR_REGULARITY`]).
+/// the share of the segment between the pair where the regularity is below
+/// [`SINGULAR_REGULARITY`], and that part of the segment as (start, fold, end) in t ∈ [0, 1]).
 struct RegularityGrid {
     grid: Vec<Vec<f64>>,
     vals: Vec<Option<(f64, f64)>>,
-    folds: Vec<(usize, usize, f64, Vec<f64>, f64)>,
+    folds: Vec<Fold>,
 }
+
+/// A fold of [`RegularityGrid`]: (a, b, regularity, where, share, (start, fold, end)).
+type Fold = (usize, usize, f64, Vec<f64>, f64, [f64; 3]);
+
+/// The singular set and the samples it was found from.
+type SingularSamples = (SingularSet, SampledRegularity);
 
 impl RegularityGrid {
     /// The minimum regularity and where (a fold's, when there is one).
     fn minimum(&self, d: usize) -> (f64, Vec<f64>) {
-        if let Some((_, _, v, at, _)) = self.folds.iter().min_by(|a, b| a.2.total_cmp(&b.2)) {
+        if let Some((_, _, v, at, _, _)) = self.folds.iter().min_by(|a, b| a.2.total_cmp(&b.2)) {
             return (*v, at.clone());
         }
         let mut min = (f64::INFINITY, vec![0.0; d]);
@@ -332,6 +380,17 @@ impl RegularityGrid {
             median_regularity_elsewhere: rest.get(rest.len() / 2).copied().unwrap_or(0.0),
         }
     }
+
+    /// The grid as the map stores it (the sample grid of [`Solver::sample_grid`]: offset 0.5).
+    fn sampled(&self, d: usize) -> SampledRegularity {
+        SampledRegularity {
+            per_coordinate: (self.grid.len() as f64).powf(1.0 / d.max(1) as f64).round() as usize,
+            offset: 0.5,
+            singular_below: SINGULAR_REGULARITY,
+            values: self.vals.iter().map(|v| v.map(|x| x.0)).collect(),
+            folds: self.folds.iter().map(|f| FoldStrip { between: [f.0, f.1], at: f.5[1], regularity: f.2, lower: f.5[0], upper: f.5[2] }).collect(),
+        }
+    }
 }
 
 /// What the solve found, for one candidate or the chosen one.
@@ -362,6 +421,10 @@ pub struct Verdict {
     /// `flat_except`: where the lift is singular (absent otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub singular_set: Option<SingularSet>,
+    /// The regularity on its sample grid, where sampled over a grid (d > 1, or SE(3)); absent in
+    /// maps written before it was stored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub regularity_grid: Option<SampledRegularity>,
     /// Re-linearizations run.
     pub iterations: usize,
     /// Whether the re-linearization stopped by its tests (not by the iteration limit).
@@ -641,6 +704,8 @@ struct CandidateResult {
     regularity: Option<(f64, Vec<f64>)>,
     /// Where the lift is singular (d > 1, once the regularity is checked).
     singular: Option<SingularSet>,
+    /// The regularity's samples behind it.
+    sampled: Option<SampledRegularity>,
 }
 
 impl CandidateResult {
@@ -1211,7 +1276,7 @@ impl<'a> Solver<'a> {
             let (reg, singular) = self.regularity_and_singular_set(&mesh, results[i].reference, &results[i].winding, &results[i].w);
             let min = reg.0;
             results[i].regularity = Some(reg);
-            results[i].singular = singular;
+            (results[i].singular, results[i].sampled) = singular.unzip();
             progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding.clone(), min_regularity: min });
             let thin = results[i].residual() <= FLAT_C && results[i].singular.as_ref().is_some_and(|s| s.fraction <= THIN_SINGULAR);
             if min >= regular_threshold(results[i].singular.is_some()) || thin {
@@ -1233,7 +1298,7 @@ impl<'a> Solver<'a> {
             let r = &results[chosen];
             let (reg, singular) = self.regularity_and_singular_set(&mesh, r.reference, &r.winding, &r.w);
             results[chosen].regularity = Some(reg);
-            results[chosen].singular = singular;
+            (results[chosen].singular, results[chosen].sampled) = singular.unzip();
         }
         let candidates = results
             .iter()
@@ -1487,6 +1552,7 @@ impl<'a> Solver<'a> {
             converged,
             regularity: None,
             singular: None,
+            sampled: None,
         })
     }
 
@@ -1535,6 +1601,7 @@ impl<'a> Solver<'a> {
             min_regularity: reg,
             min_regularity_at: reg_at,
             singular_set: if kind == VerdictKind::FlatExcept { r.singular.clone() } else { None },
+            regularity_grid: r.sampled.clone(),
             iterations: r.iterations,
             converged: r.converged,
         }
@@ -1840,13 +1907,15 @@ impl<'a> Solver<'a> {
         Ok(g.grid.into_iter().zip(g.vals.into_iter().map(|v| v.map(|x| x.0))).collect())
     }
 
-    /// [`Self::regularity`] with, for d > 1, the singular set (see [`SingularSet`]).
-    fn regularity_and_singular_set(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> ((f64, Vec<f64>), Option<SingularSet>) {
+    /// [`Self::regularity`] with, for d > 1 (or SE(3)), the singular set (see [`SingularSet`]) and
+    /// the samples behind it.
+    fn regularity_and_singular_set(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> ((f64, Vec<f64>), Option<SingularSamples>) {
         if self.bundle.shape_dim() == 1 && self.bundle.group.is_planar() {
             return (self.regularity(mesh, reference, winding, w), None);
         }
         let g = self.regularity_grid(mesh, reference, winding, w);
-        (g.minimum(self.bundle.shape_dim()), Some(g.singular_set()))
+        let d = self.bundle.shape_dim();
+        (g.minimum(d), Some((g.singular_set(), g.sampled(d))))
     }
 
     /// The regularity's samples on the grid of [`Self::sample_grid`] (see [`RegularityGrid`]).
@@ -1876,7 +1945,7 @@ impl<'a> Solver<'a> {
                 continue;
             }
             if !spatial {
-                folds.push((a, b, 0.0, grid[a].clone(), 1.0));
+                folds.push((a, b, 0.0, grid[a].clone(), 1.0, [0.0, 0.0, 1.0]));
                 continue;
             }
             // The segment from a to b (across the wrap of a circle when b is behind).
@@ -1904,8 +1973,9 @@ impl<'a> Solver<'a> {
                 // V between the fold and the two grid points.
                 let (va, vb) = (vals[a].map_or(0.0, |x| x.0), vals[b].map_or(0.0, |x| x.0));
                 let side = |value_end: f64, span: f64| if value_end > v { (SINGULAR_REGULARITY - v) * span / (value_end - v) } else { span };
-                let width = (side(va, t) + side(vb, 1.0 - t)).clamp(0.0, 1.0);
-                folds.push((a, b, v, point(t), width));
+                let (below, above) = (side(va, t), side(vb, 1.0 - t));
+                let width = (below + above).clamp(0.0, 1.0);
+                folds.push((a, b, v, point(t), width, [(t - below).max(0.0), t, (t + above).min(1.0)]));
             }
         }
         RegularityGrid { grid, vals, folds }

@@ -126,16 +126,41 @@ impl Depth {
     }
 }
 
-/// The `eval` answer to one line: the flat-output pose, or `{"error"}`.
+/// The `eval` answer to one line: the flat-output pose, or `{"error"}` (for a configuration inside
+/// the singular set of a `flat_except` map, with `"singular"`: see [`singular_json`]).
 pub fn eval_line(ev: &Evaluator, line: &str) -> Value {
     let answer = match serde_json::from_str::<ConfigurationInput>(line) {
         Err(e) => json!({"error": format!("bad configuration: {e}")}),
         Ok(c) => match ev.evaluate(&c) {
             Ok(p) => serde_json::to_value(p).unwrap_or_else(|e| json!({"error": e.to_string()})),
+            Err(crate::error::Error::Singular(p)) => json!({"error": p.to_string(), "singular": singular_json(&p)}),
             Err(e) => json!({"error": e.to_string()}),
         },
     };
     finite_or_error(answer)
+}
+
+/// Where a refused shape is in the singular set, as the line protocols write it:
+/// `{"shape": {joint: value}, "regularity": r, "threshold": t, "evidence": "cell" | "fold" |
+/// "listed", "at": {joint: value}}` (`regularity` absent for maps that store only the singular
+/// points; `at`: the grid point, fold or listed point that puts it there).
+pub fn singular_json(p: &crate::map::SingularPoint) -> Value {
+    use crate::map::SingularEvidence;
+    let named = |v: &[f64]| -> serde_json::Map<String, Value> { p.joints.iter().zip(v).map(|(n, x)| (n.clone(), json!(x))).collect() };
+    let (evidence, at) = match &p.evidence {
+        SingularEvidence::Cell(at) => ("cell", at),
+        SingularEvidence::Fold(at) => ("fold", at),
+        SingularEvidence::Listed(at) => ("listed", at),
+    };
+    let mut o = serde_json::Map::new();
+    o.insert("shape".into(), Value::Object(named(&p.shape)));
+    if let Some(r) = p.regularity.filter(|r| r.is_finite()) {
+        o.insert("regularity".into(), json!(r));
+    }
+    o.insert("threshold".into(), json!(p.threshold));
+    o.insert("evidence".into(), json!(evidence));
+    o.insert("at".into(), Value::Object(named(at)));
+    Value::Object(o)
 }
 
 /// Largest |value| of a `mass-matrix` coordinate, rate or acceleration.

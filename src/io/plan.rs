@@ -359,5 +359,8 @@ pub fn lifted_json(bundle: &Bundle, t: f64, r: &Result<LiftedSample, String>) ->
     if let Some(msg) = s.message() {
         o.insert("message".into(), json!(msg));
     }
+    if let crate::lift::LiftStatus::InSingularSet(p) = &s.status {
+        o.insert("singular".into(), crate::io::lines::singular_json(p));
+    }
     Value::Object(o)
 }
