@@ -282,6 +282,21 @@ impl Evaluator {
         singular_point(self.singular.as_ref()?, &names, s)
     }
 
+    /// The singular set as boxes in shape coordinates ([lower corner, upper corner]; a box may
+    /// reach past a circle's end, to be read wrapped): the field's cells and fold strips
+    /// ([`RegularityField::singular_boxes`]), or for a map that lists only points, half a grid
+    /// spacing around each. Empty where nothing is refused.
+    pub fn singular_boxes(&self) -> Vec<[Vec<f64>; 2]> {
+        match &self.singular {
+            None => Vec::new(),
+            Some(SingularQuery::Field(f)) => f.singular_boxes(),
+            Some(SingularQuery::Listed { spacing, points, .. }) => points
+                .iter()
+                .map(|p| [p.iter().zip(spacing).map(|(x, h)| x - 0.5 * h).collect(), p.iter().zip(spacing).map(|(x, h)| x + 0.5 * h).collect()])
+                .collect(),
+        }
+    }
+
     /// The configuration q refused where its shape is inside the singular set
     /// ([`Error::Singular`]); what `eval`, the lift and the services check before serving q.
     pub fn check_regular(&self, q: &[f64]) -> Result<()> {
