@@ -278,8 +278,13 @@ impl Evaluator {
     /// Whether shape s (the shape joints' values) is inside the map's singular set (None: outside,
     /// or the map has none, as every map but a `flat_except` one).
     pub fn singular_at(&self, s: &[f64]) -> Option<SingularPoint> {
-        let names: Vec<String> = self.bundle.shape_names().iter().map(|n| n.to_string()).collect();
-        singular_point(self.singular.as_ref()?, &names, s)
+        let names = || -> Vec<String> { self.bundle.shape_names().iter().map(|n| n.to_string()).collect() };
+        let query = self.singular.as_ref()?;
+        if s.len() != self.bundle.shape_dim() {
+            return None;
+        }
+        // The names only for a refusal (the check runs on every evaluation).
+        query.at(s).map(|(regularity, threshold, evidence)| SingularPoint { joints: names(), shape: s.to_vec(), regularity, threshold, evidence })
     }
 
     /// The singular set as boxes in shape coordinates ([lower corner, upper corner]; a box may
