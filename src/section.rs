@@ -726,7 +726,8 @@ pub fn regular_threshold(sampled: bool) -> f64 {
 /// The verdict word from the scale-free residual and, where it matters, the regularity.
 /// `singular`: the singular set's fraction of S, where measured (d > 1).
 fn verdict_kind(cr: f64, regularity: Option<f64>, singular: Option<f64>) -> Option<VerdictKind> {
-    if cr > APPROX_C || !cr.is_finite() || cr < 0.0 {
+    // C is a sum of squares: a negative residual is round-off (−7e-19 seen on T²) unless beyond FLAT_C.
+    if cr > APPROX_C || !cr.is_finite() || cr < -FLAT_C {
         return Some(VerdictKind::None);
     }
     let regular = regularity? >= regular_threshold(singular.is_some());

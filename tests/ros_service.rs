@@ -334,7 +334,16 @@ mod spatial {
         let (map, _) = solve(&u, &p.replace("elements: 8", "elements: 4"));
         let set = map.section.verdict.singular_set.clone().expect("the T² robot has a singular set");
         let winding = map.section.winding.clone();
-        let m = Served::new(1, map, "world").map_msg();
+        let served = Served::new(1, map, "world");
+        // to_flat_output refuses a configuration inside the singular set, naming it; serves one
+        // well inside the regular region (pan 1, tilt 1.5).
+        let identity = pose([0.0, 0.0, 1.0], &UnitQuaternion::identity());
+        let at = |sh: &[f64]| ToFlatOutputRequest { configurations: vec![config(&["pan_joint", "tilt_joint"], sh)], base_poses: vec![identity.clone()] };
+        let r = served.to_flat_output(&at(&set.points[0].0));
+        assert!(!r.success && r.message.contains("configuration 0") && r.message.contains("singular"), "{}", r.message);
+        let r = served.to_flat_output(&at(&[1.0, 1.5]));
+        assert!(r.success && r.flat_outputs.len() == 1, "{}", r.message);
+        let m = served.map_msg();
         assert_eq!(m.verdict, "flat_except");
         assert_eq!((&m.winding_turns, m.winding_axis), (&winding.turns, winding.axis));
         assert_eq!(m.singular_fraction, set.fraction);

@@ -111,7 +111,7 @@ impl Served {
             };
             let c = ConfigurationInput { base, joints, joint_velocities: None, joint_accelerations: None };
             let q = ev.coordinates(&c).map_err(|e| format!("configuration {i}: {e}"))?;
-            let y = ev.flat_output(&q);
+            let y = ev.served_flat_output(&q).map_err(|e| format!("configuration {i}: {e}"))?;
             out.push(Pose::from(ev.pose(&y)));
         }
         Ok(out)
