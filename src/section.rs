@@ -658,6 +658,61 @@ pub fn regular_threshold(sampled: bool) -> f64 {
     if sampled { SINGULAR_REGULARITY } else { MIN_REGULARITY }
 }
 
+/// Longest multiple of the Gauss–Newton step tried.
+const MAX_STEP_LENGTH: f64 = 8.0;
+
+/// The fold search's final bracket as a share of the segment between two grid points ((2/3)¹²,
+/// the former ternary search's).
+const FOLD_BRACKET: f64 = 7.7e-3;
+
+/// Whether the true (C, J) `a` is lexicographically below `b`: C lower beyond its round-off
+/// (`tol` plus 1e-9 relative), else C within it and J lower.
+fn lower(a: (f64, f64), b: (f64, f64), tol: f64) -> bool {
+    let band = tol + 1e-9 * b.0.abs();
+    a.0 < b.0 - band || (a.0 <= b.0 + band && a.1 < b.1)
+}
+
+/// Step-length control of the Gauss–Newton re-linearization: the length α ≥ 1 along the step
+/// `delta` from `w` (where C, J are `at0`; `at1` at α = 1) with the lexicographically lowest true
+/// (C, J) among α = 1, 2 and the minimizer of the parabola through α = 0, 1, 2 of the functional
+/// that decides (C where it changes beyond round-off, else J), at most [`MAX_STEP_LENGTH`].
+/// Returns α and (C, J) there.
+///
+/// Why: the models' Hessians are Gauss–Newton ones (Σ ∂Ωᵀ M ∂Ω, the second derivatives of Ω
+/// left out). That is exact where the residual vanishes (C of an orthogonal section), but J
+/// keeps a residual (Ω + 𝔸 ≠ 0 at its minimum), and where Ω is far from linear in ζ (large
+/// rotations, as for the body frame of the T² robot) the left-out term is of the same size: the
+/// model curves about twice as much as J along the slowest direction, the full step goes half
+/// way, and the iteration contracts only by ~0.5 per step (measured on the T² robot from
+/// base_link at m = 8: the best α along the step 3.3, 3.0, 2.5, 2.2, 2.1 in the first five
+/// iterations; 24 iterations without the search).
+fn step_length(tr: &ShapeTranscription, w: &[f64], delta: &[f64], o0: &[Vec<f64>], at0: (f64, f64), at1: (f64, f64), shape_length: f64) -> (f64, f64, f64) {
+    let tol = 1e-14 * shape_length;
+    let eval = |alpha: f64| {
+        let mut x = w.to_vec();
+        let scaled: Vec<f64> = delta.iter().map(|d| alpha * d).collect();
+        tr.apply(&mut x, &scaled);
+        if x.iter().all(|v| v.is_finite()) { tr.functionals(&x, o0) } else { (f64::INFINITY, f64::INFINITY) }
+    };
+    let at2 = eval(2.0);
+    if !lower(at2, at1, tol) {
+        return (1.0, at1.0, at1.1);
+    }
+    let mut best = (2.0, at2);
+    let band = tol + 1e-9 * at1.0.abs();
+    let pick = |x: (f64, f64)| if (at2.0 - at1.0).abs() > band { x.0 } else { x.1 };
+    let (f0, f1, f2) = (pick(at0), pick(at1), pick(at2));
+    let curvature = f2 - 2.0 * f1 + f0;
+    let alpha = if curvature > 0.0 { (0.5 - (f1 - f0) / curvature).clamp(2.0, MAX_STEP_LENGTH) } else { 4.0 };
+    if alpha > 2.0 {
+        let at = eval(alpha);
+        if lower(at, best.1, tol) {
+            best = (alpha, at);
+        }
+    }
+    (best.0, best.1.0, best.1.1)
+}
+
 /// The verdict word from the scale-free residual and, where it matters, the regularity.
 /// `singular`: the singular set's fraction of S, where measured (d > 1).
 fn verdict_kind(cr: f64, regularity: Option<f64>, singular: Option<f64>) -> Option<VerdictKind> {
@@ -1444,13 +1499,27 @@ impl<'a> Solver<'a> {
             let tq = Instant::now();
             let step = tr.step(&models)?;
             timings.qp += tq.elapsed().as_secs_f64() * 1e3;
-            let smax = tr.apply(&mut w, &step.delta);
+            let (c_prev, j_prev) = (c, j);
+            let mut trial = w.clone();
+            let mut smax = tr.apply(&mut trial, &step.delta);
             iterations = it + 1;
-            if !w.iter().all(|x| x.is_finite()) {
+            if !trial.iter().all(|x| x.is_finite()) {
                 return Err(Error::Numerical("re-linearization diverged".into()));
             }
-            let (c_prev, j_prev) = (c, j);
-            (c, j) = tr.functionals(&w, &o0);
+            (c, j) = tr.functionals(&trial, &o0);
+            // Step length: the true C and J along the Gauss–Newton direction decide how far to go
+            // (see `step_length`). Abelian groups' models are exact; the planar ones converge in
+            // 5–10 full steps (and the planar maps stay those of the 1-D solver to round-off).
+            if !group.is_abelian() && !group.is_planar() {
+                let (alpha, fc, fj) = step_length(tr, &w, &step.delta, &o0, (c_prev, j_prev), (c, j), shape_length);
+                if alpha != 1.0 {
+                    let scaled: Vec<f64> = step.delta.iter().map(|x| alpha * x).collect();
+                    trial.clone_from(&w);
+                    smax = tr.apply(&mut trial, &scaled);
+                    (c, j) = (fc, fj);
+                }
+            }
+            w = trial;
             progress(Progress::Iteration {
                 reference: rname.clone(),
                 winding: winding.clone(),
@@ -1463,11 +1532,13 @@ impl<'a> Solver<'a> {
             let small = smax <= 1e-6 * wmax && smax <= 0.1 * last_step;
             // C and J at round-off level of their quadrature sums: nothing left to improve.
             let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
-            // For an estimate: a step below 1 % of the distance from the start that shrank tenfold
-            // leaves about a tenth of itself, ≤ 0.1 % of the difference the estimate measures.
-            let enough = accuracy == Accuracy::Estimate && smax <= 0.1 * last_step && {
+            // For an estimate: a step that shrank by ρ < 0.9 leaves about ρ/(1 − ρ) of itself (a
+            // geometric tail), wanted ≤ 0.1 % of the distance from the start (of the difference the
+            // estimate measures).
+            let enough = accuracy == Accuracy::Estimate && last_step.is_finite() && smax <= 0.9 * last_step && {
                 let travelled = w.iter().zip(&w0).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
-                smax <= 1e-2 * travelled
+                let rho = smax / last_step;
+                smax * rho / (1.0 - rho) <= 1e-3 * travelled
             };
             last_step = smax;
             if small || stalled || enough {
@@ -1869,16 +1940,17 @@ impl<'a> Solver<'a> {
         // so a sign change is a fold only where σ_min along the segment between them (a ternary
         // search, σ_min being V-shaped at a fold) falls below SINGULAR_REGULARITY.
         let lengths: Vec<f64> = self.bundle.space.factors().iter().map(|f| Mesh::new(*f, 1).length()).collect();
-        let mut folds = Vec::new();
-        for (a, b) in Self::grid_neighbours(&self.bundle.space, grid.len()) {
-            let (Some((_, da)), Some((_, db))) = (vals[a], vals[b]) else { continue };
-            if !(da * db < 0.0) {
-                continue;
-            }
-            if !spatial {
-                folds.push((a, b, 0.0, grid[a].clone(), 1.0));
-                continue;
-            }
+        let changes: Vec<(usize, usize)> = Self::grid_neighbours(&self.bundle.space, grid.len())
+            .into_iter()
+            .filter(|&(a, b)| matches!((vals[a], vals[b]), (Some((_, da)), Some((_, db))) if da * db < 0.0))
+            .collect();
+        if !spatial {
+            let folds = changes.into_iter().map(|(a, b)| (a, b, 0.0, grid[a].clone(), 1.0)).collect();
+            return RegularityGrid { grid, vals, folds };
+        }
+        // The fold searches (one golden-section search per sign change, about 14 evaluations of the
+        // static Jacobian each) spread over the threads.
+        let search = |&(a, b): &(usize, usize), _: &mut dyn FnMut(Progress)| {
             // The segment from a to b (across the wrap of a circle when b is behind).
             let (sa, mut sb) = (grid[a].clone(), grid[b].clone());
             for r in 0..sa.len() {
@@ -1888,26 +1960,34 @@ impl<'a> Solver<'a> {
             }
             let point = |t: f64| -> Vec<f64> { sa.iter().zip(&sb).map(|(x, y)| x + t * (y - x)).collect() };
             let value = |t: f64| at(&point(t)).map_or(0.0, |v| v.0);
+            // Golden-section search of the V's bottom, to a bracket below (2/3)¹² of the segment.
+            let ratio = 0.5 * (5f64.sqrt() - 1.0);
             let (mut lo, mut hi) = (0.0, 1.0);
-            for _ in 0..12 {
-                let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
-                if value(m1) <= value(m2) {
-                    hi = m2;
+            let (mut m1, mut m2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+            let (mut v1, mut v2) = (value(m1), value(m2));
+            while hi - lo > FOLD_BRACKET {
+                if v1 <= v2 {
+                    (hi, m2, v2) = (m2, m1, v1);
+                    m1 = hi - ratio * (hi - lo);
+                    v1 = value(m1);
                 } else {
-                    lo = m1;
+                    (lo, m1, v1) = (m1, m2, v2);
+                    m2 = lo + ratio * (hi - lo);
+                    v2 = value(m2);
                 }
             }
             let t = 0.5 * (lo + hi);
             let v = value(t);
-            if v < SINGULAR_REGULARITY {
+            (v < SINGULAR_REGULARITY).then(|| {
                 // The part of the segment where σ_min < SINGULAR_REGULARITY, from the slopes of the
                 // V between the fold and the two grid points.
                 let (va, vb) = (vals[a].map_or(0.0, |x| x.0), vals[b].map_or(0.0, |x| x.0));
                 let side = |value_end: f64, span: f64| if value_end > v { (SINGULAR_REGULARITY - v) * span / (value_end - v) } else { span };
                 let width = (side(va, t) + side(vb, 1.0 - t)).clamp(0.0, 1.0);
-                folds.push((a, b, v, point(t), width));
-            }
-        }
+                (a, b, v, point(t), width)
+            })
+        };
+        let folds = parallel_map(&changes, threads, &mut |_| {}, search).into_iter().flatten().collect();
         RegularityGrid { grid, vals, folds }
     }
 

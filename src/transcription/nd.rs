@@ -22,6 +22,11 @@ use nalgebra::DMatrix;
 /// Largest Lie algebra handled by the planar element kernels (SE(3) has its own).
 const MAX_DIM: usize = 3;
 
+/// Points of one element that SE(3)'s kernel takes at a time (one element of the usual rule has
+/// 6² = 36; measured at m = 2 with the 8 × 8 mesh's 576 points per element: 260 ms per assembly
+/// in one pass, its 36 MB Z out of cache, against 50 ms for the same points on the fine mesh).
+const SE3_POINT_CHUNK: usize = 36;
+
 /// Largest shape-space dimension of SE(3)'s kernel (its element matrices grow like (6^d · 6)²).
 const SE3_MAX_SHAPE_DIM: usize = 2;
 
@@ -619,7 +624,7 @@ impl<'q> ShapeTranscription<'q> {
         let p = self.solver.pattern();
         let mut out = Models { d: vec![0.0; p.nnz()], e: vec![0.0; p.n()], a: vec![0.0; p.nnz()], b: vec![0.0; p.n()] };
         let o: Vec<[f64; 6]> = (0..D).map(|r| std::array::from_fn(|k| o0.get(r).and_then(|x| x.get(k)).copied().unwrap_or(0.0))).collect();
-        let most = self.element_start.windows(2).map(|x| x[1] - x[0]).max().unwrap_or(0);
+        let most = self.element_start.windows(2).map(|x| x[1] - x[0]).max().unwrap_or(0).min(SE3_POINT_CHUNK);
         let ncol = L * 2 * GG;
         // Φ (column-major, (1 + D)·Q × L), Z (row-major, (1 + D)·Q × ncol), H (row-major, L × ncol).
         let mut phi = vec![0.0; (1 + D) * most * L];
@@ -629,121 +634,130 @@ impl<'q> ShapeTranscription<'q> {
         let stride = (1 + D) * L;
         for e in 0..self.element_start.len() - 1 {
             self.gather::<G>(e, w, &mut wl);
-            let (q0, q1) = (self.element_start[e], self.element_start[e + 1]);
-            let nq = q1 - q0;
-            let np = (1 + D) * nq;
+            let (e0, e1) = (self.element_start[e], self.element_start[e + 1]);
             g.fill(0.0);
-            for qi in q0..q1 {
-                let (pt, f) = (&self.points6[qi], &self.basis[qi * stride..(qi + 1) * stride]);
-                let (zeta, dz) = Self::spline_at::<D, G, L, 6>(f, &wl);
-                let at = Se3At::new(zeta);
-                let jd = &at.dexp;
-                let (mut om, mut jz) = ([[0.0; 6]; 3], [[[0.0; 6]; 6]; 3]);
-                for r in 0..D {
-                    (om[r], jz[r]) = at.omega_jacobian(&dz[r], &o[r]);
-                }
-                // Per functional f (C: M = K_gg, ρ_r = Σ_s 2W_rs (K_{g s_s} + K_gg Ω_s); J: M = 𝕀,
-                // ρ_r = Σ_s 2W_rs 𝕀 (Ω_s + 𝔸_s)): S_r = Σ_s 2W_rs ∂Ω_s/∂ζ, and the blocks
-                // N_00 = Σ_r Jz_rᵀ M S_r, N_{0,1+s} = S_sᵀ M Jd = N_{1+s,0}ᵀ, N_{1+r,1+s} = 2W_rs Jdᵀ M Jd.
-                let mut s = [[[0.0; 6]; 6]; 3];
-                for (r, sr) in s.iter_mut().enumerate().take(D) {
-                    for (t, jzt) in jz.iter().enumerate().take(D) {
-                        let c = pt.w2[r][t];
-                        for a in 0..G {
-                            for b in 0..G {
-                                sr[a][b] += c * jzt[a][b];
-                            }
-                        }
-                    }
-                }
-                // n[f][α][β]: the 6 × 6 block, rows k, columns m.
-                let mut n = [[[[0.0; GG]; 3]; 3]; 2];
-                for (fi, nf) in n.iter_mut().enumerate() {
-                    let m = if fi == 0 { &pt.kgg } else { &pt.li };
-                    let mjd = mat6(m, jd);
-                    let ms: Vec<[[f64; 6]; 6]> = (0..D).map(|r| mat6(m, &s[r])).collect();
+            // The element's points in chunks of at most SE3_POINT_CHUNK (Z and Φ stay in cache
+            // where an element holds many points: the error estimate's coarse meshes re-use the
+            // fine points), H accumulated over them.
+            let mut q0 = e0;
+            while q0 < e1 {
+                let q1 = (q0 + SE3_POINT_CHUNK).min(e1);
+                let nq = q1 - q0;
+                let np = (1 + D) * nq;
+                let accum = if q0 == e0 { Accum::Replace } else { Accum::Add };
+                for qi in q0..q1 {
+                    let (pt, f) = (&self.points6[qi], &self.basis[qi * stride..(qi + 1) * stride]);
+                    let (zeta, dz) = Self::spline_at::<D, G, L, 6>(f, &wl);
+                    let at = Se3At::new(zeta);
+                    let jd = &at.dexp;
+                    let (mut om, mut jz) = ([[0.0; 6]; 3], [[[0.0; 6]; 6]; 3]);
                     for r in 0..D {
-                        add_tmat6(&mut nf[0][0], &jz[r], &ms[r], 1.0);
-                        let x = tmat6(&s[r], &mjd);
-                        for k in 0..G {
-                            for mm in 0..G {
-                                nf[0][1 + r][k * G + mm] = x[k][mm];
-                                nf[1 + r][0][mm * G + k] = x[k][mm];
-                            }
-                        }
+                        (om[r], jz[r]) = at.omega_jacobian(&dz[r], &o[r]);
                     }
-                    let jmj = tmat6(jd, &mjd);
-                    for r in 0..D {
-                        for t in 0..D {
+                    // Per functional f (C: M = K_gg, ρ_r = Σ_s 2W_rs (K_{g s_s} + K_gg Ω_s); J: M = 𝕀,
+                    // ρ_r = Σ_s 2W_rs 𝕀 (Ω_s + 𝔸_s)): S_r = Σ_s 2W_rs ∂Ω_s/∂ζ, and the blocks
+                    // N_00 = Σ_r Jz_rᵀ M S_r, N_{0,1+s} = S_sᵀ M Jd = N_{1+s,0}ᵀ, N_{1+r,1+s} = 2W_rs Jdᵀ M Jd.
+                    let mut s = [[[0.0; 6]; 6]; 3];
+                    for (r, sr) in s.iter_mut().enumerate().take(D) {
+                        for (t, jzt) in jz.iter().enumerate().take(D) {
                             let c = pt.w2[r][t];
+                            for a in 0..G {
+                                for b in 0..G {
+                                    sr[a][b] += c * jzt[a][b];
+                                }
+                            }
+                        }
+                    }
+                    // n[f][α][β]: the 6 × 6 block, rows k, columns m.
+                    let mut n = [[[[0.0; GG]; 3]; 3]; 2];
+                    for (fi, nf) in n.iter_mut().enumerate() {
+                        let m = if fi == 0 { &pt.kgg } else { &pt.li };
+                        let mjd = mat6(m, jd);
+                        let ms: Vec<[[f64; 6]; 6]> = (0..D).map(|r| mat6(m, &s[r])).collect();
+                        for r in 0..D {
+                            add_tmat6(&mut nf[0][0], &jz[r], &ms[r], 1.0);
+                            let x = tmat6(&s[r], &mjd);
                             for k in 0..G {
                                 for mm in 0..G {
-                                    nf[1 + r][1 + t][k * G + mm] = c * jmj[k][mm];
+                                    nf[0][1 + r][k * G + mm] = x[k][mm];
+                                    nf[1 + r][0][mm * G + k] = x[k][mm];
                                 }
                             }
                         }
-                    }
-                    // Gradient: γ_0 = Σ_r Jz_rᵀ ρ_r, γ_{1+r} = Jdᵀ ρ_r; g[(i, k)] += Σ_α φ_α[i] γ_α[k].
-                    let mut rho = [[0.0; 6]; 3];
-                    for (r, rr) in rho.iter_mut().enumerate().take(D) {
-                        for t in 0..D {
-                            let c = pt.w2[r][t];
-                            for a in 0..G {
-                                let mut x = if fi == 0 { pt.kgs[t][a] } else { 0.0 };
-                                for b in 0..G {
-                                    x += m[a][b] * (om[t][b] + if fi == 0 { 0.0 } else { pt.conn[t][b] });
+                        let jmj = tmat6(jd, &mjd);
+                        for r in 0..D {
+                            for t in 0..D {
+                                let c = pt.w2[r][t];
+                                for k in 0..G {
+                                    for mm in 0..G {
+                                        nf[1 + r][1 + t][k * G + mm] = c * jmj[k][mm];
+                                    }
                                 }
-                                rr[a] += c * x;
                             }
                         }
-                    }
-                    let mut gamma = [[0.0; 6]; 4];
-                    for r in 0..D {
-                        for k in 0..G {
-                            for a in 0..G {
-                                gamma[0][k] += jz[r][a][k] * rho[r][a];
-                                gamma[1 + r][k] += jd[a][k] * rho[r][a];
+                        // Gradient: γ_0 = Σ_r Jz_rᵀ ρ_r, γ_{1+r} = Jdᵀ ρ_r; g[(i, k)] += Σ_α φ_α[i] γ_α[k].
+                        let mut rho = [[0.0; 6]; 3];
+                        for (r, rr) in rho.iter_mut().enumerate().take(D) {
+                            for t in 0..D {
+                                let c = pt.w2[r][t];
+                                for a in 0..G {
+                                    let mut x = if fi == 0 { pt.kgs[t][a] } else { 0.0 };
+                                    for b in 0..G {
+                                        x += m[a][b] * (om[t][b] + if fi == 0 { 0.0 } else { pt.conn[t][b] });
+                                    }
+                                    rr[a] += c * x;
+                                }
                             }
                         }
-                    }
-                    let gf = &mut g[fi * l..(fi + 1) * l];
-                    for i in 0..L {
-                        for (alpha, ga) in gamma.iter().enumerate().take(1 + D) {
-                            let v = f[alpha * L + i];
+                        let mut gamma = [[0.0; 6]; 4];
+                        for r in 0..D {
                             for k in 0..G {
-                                gf[i * G + k] += v * ga[k];
+                                for a in 0..G {
+                                    gamma[0][k] += jz[r][a][k] * rho[r][a];
+                                    gamma[1 + r][k] += jd[a][k] * rho[r][a];
+                                }
+                            }
+                        }
+                        let gf = &mut g[fi * l..(fi + 1) * l];
+                        for i in 0..L {
+                            for (alpha, ga) in gamma.iter().enumerate().take(1 + D) {
+                                let v = f[alpha * L + i];
+                                for k in 0..G {
+                                    gf[i * G + k] += v * ga[k];
+                                }
                             }
                         }
                     }
-                }
-                // Rows (α, q) of Z and of Φ.
-                let ql = qi - q0;
-                for alpha in 0..=D {
-                    let row = alpha * nq + ql;
-                    let zr = &mut z[row * ncol..(row + 1) * ncol];
-                    for (j, dst) in zr.chunks_exact_mut(2 * GG).enumerate() {
-                        let fj: [f64; 3] = std::array::from_fn(|beta| if beta <= D { f[beta * L + j] } else { 0.0 });
-                        for (nf, d) in n.iter().zip(dst.chunks_exact_mut(GG)) {
-                            combine::<D>(d.try_into().expect("a 6 × 6 block"), &nf[alpha], &fj);
+                    // Rows (α, q) of Z and of Φ.
+                    let ql = qi - q0;
+                    for alpha in 0..=D {
+                        let row = alpha * nq + ql;
+                        let zr = &mut z[row * ncol..(row + 1) * ncol];
+                        for (j, dst) in zr.chunks_exact_mut(2 * GG).enumerate() {
+                            let fj: [f64; 3] = std::array::from_fn(|beta| if beta <= D { f[beta * L + j] } else { 0.0 });
+                            for (nf, d) in n.iter().zip(dst.chunks_exact_mut(GG)) {
+                                combine::<D>(d.try_into().expect("a 6 × 6 block"), &nf[alpha], &fj);
+                            }
+                        }
+                        for i in 0..L {
+                            phi[i * np + row] = f[alpha * L + i];
                         }
                     }
-                    for i in 0..L {
-                        phi[i * np + row] = f[alpha * L + i];
-                    }
                 }
-            }
-            // H's upper block triangle by row blocks of i.
-            let chunk = L.div_ceil(6).max(1);
-            let mut i0 = 0;
-            while i0 < L {
-                let i1 = (i0 + chunk).min(L);
-                let n0 = i0 * 2 * GG;
-                let rows = ncol - n0;
-                let dst = MatMut::from_column_major_slice_with_stride_mut(&mut h[i0 * ncol + n0..], rows, i1 - i0, ncol);
-                let lhs = MatRef::from_column_major_slice_with_stride(&z[n0..], rows, np, ncol);
-                let rhs = MatRef::from_column_major_slice_with_stride(&phi[i0 * np..], np, i1 - i0, np);
-                matmul(dst, Accum::Replace, lhs, rhs, 1.0, Par::Seq);
-                i0 = i1;
+                // H's upper block triangle by row blocks of i.
+                let chunk = L.div_ceil(6).max(1);
+                let mut i0 = 0;
+                while i0 < L {
+                    let i1 = (i0 + chunk).min(L);
+                    let n0 = i0 * 2 * GG;
+                    let rows = ncol - n0;
+                    let dst = MatMut::from_column_major_slice_with_stride_mut(&mut h[i0 * ncol + n0..], rows, i1 - i0, ncol);
+                    let lhs = MatRef::from_column_major_slice_with_stride(&z[n0..], rows, np, ncol);
+                    let rhs = MatRef::from_column_major_slice_with_stride(&phi[i0 * np..], np, i1 - i0, np);
+                    matmul(dst, accum, lhs, rhs, 1.0, Par::Seq);
+                    i0 = i1;
+                }
+                q0 = q1;
             }
             for &(loc, gi) in &self.gradient_scatter[self.gradient_start[e]..self.gradient_start[e + 1]] {
                 out.e[gi] += g[loc];
