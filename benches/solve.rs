@@ -1,5 +1,7 @@
 //! Bench binary (`cargo bench`): solve for the aerial manipulator at m = 8 to 128 (median and fastest
-//! run; GEOFLAT_BENCH_THREADS sets solver.threads), and eval rate.
+//! run; GEOFLAT_BENCH_THREADS sets solver.threads), and eval rate; then the spatial aerial
+//! manipulator (SE(3), S = T²) at 8 × 8 and 16 × 16 elements with the process's peak memory
+//! (GEOFLAT_BENCH_SPATIAL=0 skips it).
 use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
 use geoflat::section::Solver;
@@ -57,5 +59,45 @@ fn main() {
             let dt = t.elapsed().as_secs_f64();
             println!("eval y(q): {:.2} M evaluations/s ({:.0} ns each; checksum {acc:.3})", n as f64 / dt / 1e6, dt / n as f64 * 1e9);
         }
+    }
+    if std::env::var("GEOFLAT_BENCH_SPATIAL").is_ok_and(|v| v == "0") {
+        return;
+    }
+    let urdf = std::fs::read_to_string("robots/spatial_aerial_manipulator.urdf").unwrap();
+    let base = std::fs::read_to_string("robots/spatial_aerial_manipulator.yaml").unwrap();
+    for (m, runs) in [(8, 3), (16, 1)] {
+        let mut pr = Problem::parse(&base).unwrap();
+        pr.solver.elements = m;
+        if let Ok(t) = std::env::var("GEOFLAT_BENCH_THREADS") {
+            pr.solver.threads = t.parse().ok();
+        }
+        let bundle = build_bundle(&urdf, &pr).unwrap();
+        let solver = Solver::new(&bundle, &pr.solver).unwrap();
+        let mut times = Vec::new();
+        let mut last = None;
+        for _ in 0..runs {
+            let t = Instant::now();
+            last = Some(solver.solve(&mut |_| {}).unwrap());
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let s = last.unwrap();
+        println!(
+            "solve spatial aerial manipulator m = {m:>2}x{m:<2}: median {:8.1} ms, fastest {:8.1} ms  (geometry {:.1}, assembly {:.1}, qp {:.1}, verification {:.1}, error estimate {:.1} ms; {} iterations, {} candidates, J = {:.6}, {:?})",
+            median(times.clone()),
+            times.iter().cloned().fold(f64::INFINITY, f64::min),
+            s.timings_ms.geometry,
+            s.timings_ms.assembly,
+            s.timings_ms.qp,
+            s.timings_ms.verification,
+            s.timings_ms.error_estimate,
+            s.verdict.iterations,
+            s.candidates.len(),
+            s.verdict.cost,
+            s.verdict.verdict,
+        );
+    }
+    // Peak resident memory of the process (Linux), the largest solve included.
+    if let Some(line) = std::fs::read_to_string("/proc/self/status").ok().and_then(|t| t.lines().find(|l| l.starts_with("VmHWM")).map(str::to_owned)) {
+        println!("peak memory: {}", line.trim_start_matches("VmHWM:").trim());
     }
 }

@@ -290,8 +290,20 @@ pub struct SingularSet {
 struct RegularityGrid {
     grid: Vec<Vec<f64>>,
     vals: Vec<Option<(f64, f64)>>,
-    folds: Vec<(usize, usize, f64, Vec<f64>, f64)>,
+    folds: Vec<Fold>,
+    /// SE(3): the fixed projector columns of the grid (see [`Solver::static_jacobian`]).
+    fixed: Option<Vec<usize>>,
+    /// The sign changes (in neighbour order) with their fold search's outcome: None while not
+    /// searched (see [`Solver::regularity_grid`]'s `deciding`), then the fold if there is one.
+    changes: Vec<SignChange>,
 }
+
+/// A sign change of det between grid points (a, b) and its fold search's outcome, if searched.
+type SignChange = ((usize, usize), Option<Option<Fold>>);
+
+/// A fold between grid points a and b: (a, b, the regularity at the fold, where, the share of the
+/// segment where the regularity is below [`SINGULAR_REGULARITY`]).
+type Fold = (usize, usize, f64, Vec<f64>, f64);
 
 impl RegularityGrid {
     /// The minimum regularity and where (a fold's, when there is one).
@@ -641,6 +653,8 @@ struct CandidateResult {
     regularity: Option<(f64, Vec<f64>)>,
     /// Where the lift is singular (d > 1, once the regularity is checked).
     singular: Option<SingularSet>,
+    /// The regularity grid as far as it was searched (d > 1, once checked).
+    grid: Option<RegularityGrid>,
 }
 
 impl CandidateResult {
@@ -1263,10 +1277,11 @@ impl<'a> Solver<'a> {
         order.extend(by(|r| r.residual(), |cr| cr > FLAT_C && cr <= APPROX_C, &results));
         let mut chosen = None;
         for i in order {
-            let (reg, singular) = self.regularity_and_singular_set(&mesh, results[i].reference, &results[i].winding, &results[i].w);
+            let (reg, singular, grid) = self.regularity_and_singular_set(&mesh, results[i].reference, &results[i].winding, &results[i].w, true);
             let min = reg.0;
             results[i].regularity = Some(reg);
             results[i].singular = singular;
+            results[i].grid = grid;
             progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding.clone(), min_regularity: min });
             let thin = results[i].residual() <= FLAT_C && results[i].singular.as_ref().is_some_and(|s| s.fraction <= THIN_SINGULAR);
             if min >= regular_threshold(results[i].singular.is_some()) || thin {
@@ -1284,11 +1299,16 @@ impl<'a> Solver<'a> {
             Some(i) => i,
             None => (0..results.len()).min_by(|&a, &b| results[a].residual().total_cmp(&results[b].residual())).unwrap_or(0),
         };
-        if results[chosen].regularity.is_none() {
-            let r = &results[chosen];
-            let (reg, singular) = self.regularity_and_singular_set(&mesh, r.reference, &r.winding, &r.w);
-            results[chosen].regularity = Some(reg);
-            results[chosen].singular = singular;
+        // The chosen candidate's regularity in full (the others' as far as it decided).
+        let r = &mut results[chosen];
+        if let Some(mut g) = r.grid.take() {
+            self.complete_folds(&mesh, r.reference, &r.winding, &r.w, &mut g);
+            r.regularity = Some(g.minimum(self.bundle.shape_dim()));
+            r.singular = Some(g.singular_set());
+        } else if r.regularity.is_none() {
+            let (reg, singular, _) = self.regularity_and_singular_set(&mesh, r.reference, &r.winding, &r.w, false);
+            r.regularity = Some(reg);
+            r.singular = singular;
         }
         let candidates = results
             .iter()
@@ -1558,6 +1578,7 @@ impl<'a> Solver<'a> {
             converged,
             regularity: None,
             singular: None,
+            grid: None,
         })
     }
 
@@ -1907,88 +1928,134 @@ impl<'a> Solver<'a> {
         if section.coefficients.len() != mesh.scalar_dofs() * self.bundle.group.dim() {
             return Err(Error::Map("the section's coefficients do not fit its mesh and group".into()));
         }
-        let g = self.regularity_grid(&mesh, reference, &section.winding, &section.coefficients);
+        // The grid values only: the fold searches are not needed.
+        let g = self.regularity_grid(&mesh, reference, &section.winding, &section.coefficients, true);
         Ok(g.grid.into_iter().zip(g.vals.into_iter().map(|v| v.map(|x| x.0))).collect())
     }
 
     /// [`Self::regularity`] with, for d > 1, the singular set (see [`SingularSet`]).
-    fn regularity_and_singular_set(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> ((f64, Vec<f64>), Option<SingularSet>) {
+    ///
+    /// `deciding`: only what decides the verdict word and the singular set's fraction (see
+    /// [`Self::regularity_grid`]); the grid is returned to be completed with
+    /// [`Self::complete_folds`] where the full report is wanted.
+    #[allow(clippy::type_complexity)]
+    fn regularity_and_singular_set(
+        &self,
+        mesh: &TensorMesh,
+        reference: usize,
+        winding: &Winding,
+        w: &[f64],
+        deciding: bool,
+    ) -> ((f64, Vec<f64>), Option<SingularSet>, Option<RegularityGrid>) {
         if self.bundle.shape_dim() == 1 && self.bundle.group.is_planar() {
-            return (self.regularity(mesh, reference, winding, w), None);
+            return (self.regularity(mesh, reference, winding, w), None, None);
         }
-        let g = self.regularity_grid(mesh, reference, winding, w);
-        (g.minimum(self.bundle.shape_dim()), Some(g.singular_set()))
+        let g = self.regularity_grid(mesh, reference, winding, w, deciding);
+        (g.minimum(self.bundle.shape_dim()), Some(g.singular_set()), Some(g))
+    }
+
+    /// The fold searches `grid` left out, done; its folds then are those of a full search.
+    fn complete_folds(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], g: &mut RegularityGrid) {
+        let pending: Vec<(usize, usize)> = g.changes.iter().filter(|c| c.1.is_none()).map(|c| c.0).collect();
+        if pending.is_empty() {
+            return;
+        }
+        let threads = self.options.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+        let found = parallel_map(&pending, threads, &mut |_| {}, |&(a, b), _| self.fold_search(mesh, reference, winding, w, g, a, b));
+        let mut found = found.into_iter();
+        for c in g.changes.iter_mut().filter(|c| c.1.is_none()) {
+            c.1 = found.next();
+        }
+        g.folds = g.changes.iter().filter_map(|c| c.1.clone().flatten()).collect();
+    }
+
+    /// σ_min and det of the static Jacobian at `s` with the grid's fixed columns (else per point).
+    #[allow(clippy::too_many_arguments)]
+    fn grid_value(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], fixed: Option<&[usize]>, s: &[f64]) -> Option<(f64, f64)> {
+        fixed.and_then(|f| self.static_jacobian(mesh, reference, winding, w, s, Some(f))).or_else(|| self.static_jacobian(mesh, reference, winding, w, s, None))
+    }
+
+    /// The fold on the segment between grid points a and b where det changes sign (SE(3)): σ_min
+    /// is V-shaped at a fold, its bottom found by a golden-section search to a bracket below
+    /// (2/3)¹² of the segment (about 14 evaluations); a fold where it is below
+    /// SINGULAR_REGULARITY (else an orientation flip of the fixed columns).
+    #[allow(clippy::too_many_arguments)]
+    fn fold_search(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], g: &RegularityGrid, a: usize, b: usize) -> Option<Fold> {
+        let lengths: Vec<f64> = self.bundle.space.factors().iter().map(|f| Mesh::new(*f, 1).length()).collect();
+        // The segment from a to b (across the wrap of a circle when b is behind).
+        let (sa, mut sb) = (g.grid[a].clone(), g.grid[b].clone());
+        for r in 0..sa.len() {
+            if sb[r] < sa[r] - 0.5 * lengths[r] {
+                sb[r] += lengths[r];
+            }
+        }
+        let point = |t: f64| -> Vec<f64> { sa.iter().zip(&sb).map(|(x, y)| x + t * (y - x)).collect() };
+        let value = |t: f64| self.grid_value(mesh, reference, winding, w, g.fixed.as_deref(), &point(t)).map_or(0.0, |v| v.0);
+        let ratio = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut lo, mut hi) = (0.0, 1.0);
+        let (mut m1, mut m2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+        let (mut v1, mut v2) = (value(m1), value(m2));
+        while hi - lo > FOLD_BRACKET {
+            if v1 <= v2 {
+                (hi, m2, v2) = (m2, m1, v1);
+                m1 = hi - ratio * (hi - lo);
+                v1 = value(m1);
+            } else {
+                (lo, m1, v1) = (m1, m2, v2);
+                m2 = lo + ratio * (hi - lo);
+                v2 = value(m2);
+            }
+        }
+        let t = 0.5 * (lo + hi);
+        let v = value(t);
+        (v < SINGULAR_REGULARITY).then(|| {
+            // The part of the segment where σ_min < SINGULAR_REGULARITY, from the slopes of the
+            // V between the fold and the two grid points.
+            let (va, vb) = (g.vals[a].map_or(0.0, |x| x.0), g.vals[b].map_or(0.0, |x| x.0));
+            let side = |value_end: f64, span: f64| if value_end > v { (SINGULAR_REGULARITY - v) * span / (value_end - v) } else { span };
+            let width = (side(va, t) + side(vb, 1.0 - t)).clamp(0.0, 1.0);
+            (a, b, v, point(t), width)
+        })
     }
 
     /// The regularity's samples on the grid of [`Self::sample_grid`] (see [`RegularityGrid`]).
-    fn regularity_grid(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> RegularityGrid {
+    ///
+    /// `deciding`: where the grid already has a point below [`regular_threshold`] (or undefined),
+    /// the lift is not regular whatever the folds, and a fold beside a singular grid point adds nothing
+    /// to the singular set's fraction (its cell is counted): those searches are left for
+    /// [`Self::complete_folds`] (they only refine the reported minimum and the listed points). The
+    /// verdict word and the fraction are those of the full search.
+    fn regularity_grid(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], deciding: bool) -> RegularityGrid {
         let grid = self.sample_grid(mesh.factors()[0].elements);
         let threads = self.options.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
         // One choice of the unactuated fields' projector columns for the whole grid (SE(3): see
         // [`Self::static_jacobian`]), where it spans them everywhere; else per point.
         let spatial = self.bundle.group == Group::Se3;
         let fixed = spatial.then(|| grid.first().map(|s0| self.unactuated_momenta(mesh, reference, winding, w, s0, None).1)).flatten();
-        let at = |s: &[f64]| {
-            fixed
-                .as_deref()
-                .and_then(|f| self.static_jacobian(mesh, reference, winding, w, s, Some(f)))
-                .or_else(|| self.static_jacobian(mesh, reference, winding, w, s, None))
-        };
-        let vals = parallel_map(&grid, threads, &mut |_| {}, |s, _| at(s));
+        let vals = parallel_map(&grid, threads, &mut |_| {}, |s, _| self.grid_value(mesh, reference, winding, w, fixed.as_deref(), s));
         // Folds: det ∂e/∂s changes sign between neighbours. Planar: every sign change. SE(3): the
         // fixed columns' orientation can also flip between neighbours (σ_min stays large across),
-        // so a sign change is a fold only where σ_min along the segment between them (a ternary
-        // search, σ_min being V-shaped at a fold) falls below SINGULAR_REGULARITY.
-        let lengths: Vec<f64> = self.bundle.space.factors().iter().map(|f| Mesh::new(*f, 1).length()).collect();
-        let changes: Vec<(usize, usize)> = Self::grid_neighbours(&self.bundle.space, grid.len())
+        // so a sign change is a fold only where σ_min along the segment between them falls below
+        // SINGULAR_REGULARITY (see [`Self::fold_search`]).
+        let pairs: Vec<(usize, usize)> = Self::grid_neighbours(&self.bundle.space, grid.len())
             .into_iter()
             .filter(|&(a, b)| matches!((vals[a], vals[b]), (Some((_, da)), Some((_, db))) if da * db < 0.0))
             .collect();
         if !spatial {
-            let folds = changes.into_iter().map(|(a, b)| (a, b, 0.0, grid[a].clone(), 1.0)).collect();
-            return RegularityGrid { grid, vals, folds };
+            let folds = pairs.iter().map(|&(a, b)| (a, b, 0.0, grid[a].clone(), 1.0)).collect();
+            let changes = pairs.into_iter().map(|(a, b)| ((a, b), Some(Some((a, b, 0.0, grid[a].clone(), 1.0))))).collect();
+            return RegularityGrid { grid, vals, folds, fixed, changes };
         }
-        // The fold searches (one golden-section search per sign change, about 14 evaluations of the
-        // static Jacobian each) spread over the threads.
-        let search = |&(a, b): &(usize, usize), _: &mut dyn FnMut(Progress)| {
-            // The segment from a to b (across the wrap of a circle when b is behind).
-            let (sa, mut sb) = (grid[a].clone(), grid[b].clone());
-            for r in 0..sa.len() {
-                if sb[r] < sa[r] - 0.5 * lengths[r] {
-                    sb[r] += lengths[r];
-                }
-            }
-            let point = |t: f64| -> Vec<f64> { sa.iter().zip(&sb).map(|(x, y)| x + t * (y - x)).collect() };
-            let value = |t: f64| at(&point(t)).map_or(0.0, |v| v.0);
-            // Golden-section search of the V's bottom, to a bracket below (2/3)¹² of the segment.
-            let ratio = 0.5 * (5f64.sqrt() - 1.0);
-            let (mut lo, mut hi) = (0.0, 1.0);
-            let (mut m1, mut m2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-            let (mut v1, mut v2) = (value(m1), value(m2));
-            while hi - lo > FOLD_BRACKET {
-                if v1 <= v2 {
-                    (hi, m2, v2) = (m2, m1, v1);
-                    m1 = hi - ratio * (hi - lo);
-                    v1 = value(m1);
-                } else {
-                    (lo, m1, v1) = (m1, m2, v2);
-                    m2 = lo + ratio * (hi - lo);
-                    v2 = value(m2);
-                }
-            }
-            let t = 0.5 * (lo + hi);
-            let v = value(t);
-            (v < SINGULAR_REGULARITY).then(|| {
-                // The part of the segment where σ_min < SINGULAR_REGULARITY, from the slopes of the
-                // V between the fold and the two grid points.
-                let (va, vb) = (vals[a].map_or(0.0, |x| x.0), vals[b].map_or(0.0, |x| x.0));
-                let side = |value_end: f64, span: f64| if value_end > v { (SINGULAR_REGULARITY - v) * span / (value_end - v) } else { span };
-                let width = (side(va, t) + side(vb, 1.0 - t)).clamp(0.0, 1.0);
-                (a, b, v, point(t), width)
-            })
-        };
-        let folds = parallel_map(&changes, threads, &mut |_| {}, search).into_iter().flatten().collect();
-        RegularityGrid { grid, vals, folds }
+        let not_regular = vals.iter().any(|v| v.is_none_or(|x| x.0 < regular_threshold(true)));
+        let singular: Vec<bool> = vals.iter().map(|v| v.is_none_or(|x| x.0 < SINGULAR_REGULARITY)).collect();
+        let deferred = |&(a, b): &(usize, usize)| deciding && not_regular && (singular[a] || singular[b]);
+        let mut g = RegularityGrid { grid, vals, folds: Vec::new(), fixed, changes: Vec::new() };
+        let now: Vec<(usize, usize)> = pairs.iter().filter(|p| !deferred(p)).copied().collect();
+        let found = parallel_map(&now, threads, &mut |_| {}, |&(a, b), _| self.fold_search(mesh, reference, winding, w, &g, a, b));
+        let mut found = found.into_iter();
+        g.changes = pairs.iter().map(|p| (*p, if deferred(p) { None } else { found.next() })).collect();
+        g.folds = g.changes.iter().filter_map(|c| c.1.clone().flatten()).collect();
+        g
     }
 
     /// Grid neighbours (k, next along r) of a grid with `n` points per coordinate, wrapping on circles.
@@ -2013,7 +2080,7 @@ impl<'a> Solver<'a> {
 
     /// [`Self::regularity`] for d > 1, on the grid of [`Self::sample_grid`].
     fn regularity_nd(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (f64, Vec<f64>) {
-        self.regularity_grid(mesh, reference, winding, w).minimum(self.bundle.shape_dim())
+        self.regularity_grid(mesh, reference, winding, w, false).minimum(self.bundle.shape_dim())
     }
 
     /// The gauge h (y = g φ⁻¹ h): pinned by the user, or the default of pitfall 9 made intrinsic:
