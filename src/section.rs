@@ -333,7 +333,15 @@ struct RegularityGrid {
     grid: Vec<Vec<f64>>,
     vals: Vec<Option<(f64, f64)>>,
     folds: Vec<Fold>,
+    /// SE(3): the fixed projector columns of the grid (see [`Solver::static_jacobian`]).
+    fixed: Option<Vec<usize>>,
+    /// The sign changes (in neighbour order) with their fold search's outcome: None while not
+    /// searched (see [`Solver::regularity_grid`]'s `deciding`), then the fold if there is one.
+    changes: Vec<SignChange>,
 }
+
+/// A sign change of det between grid points (a, b) and its fold search's outcome, if searched.
+type SignChange = ((usize, usize), Option<Option<Fold>>);
 
 /// A fold of [`RegularityGrid`]: (a, b, regularity, where, share, (start, fold, end)).
 type Fold = (usize, usize, f64, Vec<f64>, f64, [f64; 3]);
@@ -706,6 +714,8 @@ struct CandidateResult {
     singular: Option<SingularSet>,
     /// The regularity's samples behind it.
     sampled: Option<SampledRegularity>,
+    /// The regularity grid as far as it was searched (d > 1, once checked).
+    grid: Option<RegularityGrid>,
 }
 
 impl CandidateResult {
@@ -721,6 +731,61 @@ impl CandidateResult {
 /// set is never called regular everywhere.
 pub fn regular_threshold(sampled: bool) -> f64 {
     if sampled { SINGULAR_REGULARITY } else { MIN_REGULARITY }
+}
+
+/// Longest multiple of the Gauss–Newton step tried.
+const MAX_STEP_LENGTH: f64 = 8.0;
+
+/// The fold search's final bracket as a share of the segment between two grid points ((2/3)¹²,
+/// the former ternary search's).
+const FOLD_BRACKET: f64 = 7.7e-3;
+
+/// Whether the true (C, J) `a` is lexicographically below `b`: C lower beyond its round-off
+/// (`tol` plus 1e-9 relative), else C within it and J lower.
+fn lower(a: (f64, f64), b: (f64, f64), tol: f64) -> bool {
+    let band = tol + 1e-9 * b.0.abs();
+    a.0 < b.0 - band || (a.0 <= b.0 + band && a.1 < b.1)
+}
+
+/// Step-length control of the Gauss–Newton re-linearization: the length α ≥ 1 along the step
+/// `delta` from `w` (where C, J are `at0`; `at1` at α = 1) with the lexicographically lowest true
+/// (C, J) among α = 1, 2 and the minimizer of the parabola through α = 0, 1, 2 of the functional
+/// that decides (C where it changes beyond round-off, else J), at most [`MAX_STEP_LENGTH`].
+/// Returns α and (C, J) there.
+///
+/// Why: the models' Hessians are Gauss–Newton ones (Σ ∂Ωᵀ M ∂Ω, the second derivatives of Ω
+/// left out). That is exact where the residual vanishes (C of an orthogonal section), but J
+/// keeps a residual (Ω + 𝔸 ≠ 0 at its minimum), and where Ω is far from linear in ζ (large
+/// rotations, as for the body frame of the T² robot) the left-out term is of the same size: the
+/// model curves about twice as much as J along the slowest direction, the full step goes half
+/// way, and the iteration contracts only by ~0.5 per step (measured on the T² robot from
+/// base_link at m = 8: the best α along the step 3.3, 3.0, 2.5, 2.2, 2.1 in the first five
+/// iterations; 24 iterations without the search).
+fn step_length(tr: &ShapeTranscription, w: &[f64], delta: &[f64], o0: &[Vec<f64>], at0: (f64, f64), at1: (f64, f64), shape_length: f64) -> (f64, f64, f64) {
+    let tol = 1e-14 * shape_length;
+    let eval = |alpha: f64| {
+        let mut x = w.to_vec();
+        let scaled: Vec<f64> = delta.iter().map(|d| alpha * d).collect();
+        tr.apply(&mut x, &scaled);
+        if x.iter().all(|v| v.is_finite()) { tr.functionals(&x, o0) } else { (f64::INFINITY, f64::INFINITY) }
+    };
+    let at2 = eval(2.0);
+    if !lower(at2, at1, tol) {
+        return (1.0, at1.0, at1.1);
+    }
+    let mut best = (2.0, at2);
+    let band = tol + 1e-9 * at1.0.abs();
+    let pick = |x: (f64, f64)| if (at2.0 - at1.0).abs() > band { x.0 } else { x.1 };
+    let (f0, f1, f2) = (pick(at0), pick(at1), pick(at2));
+    let curvature = f2 - 2.0 * f1 + f0;
+    let alpha = if curvature > 0.0 { (0.5 - (f1 - f0) / curvature).clamp(2.0, MAX_STEP_LENGTH) } else { 4.0 };
+    if alpha > 2.0 {
+        let at = eval(alpha);
+        if lower(at, best.1, tol) {
+            best = (alpha, at);
+        }
+    }
+    (best.0, best.1.0, best.1.1)
 }
 
 /// The verdict word from the scale-free residual and, where it matters, the regularity.
@@ -1274,10 +1339,11 @@ impl<'a> Solver<'a> {
         order.extend(by(|r| r.residual(), |cr| cr > FLAT_C && cr <= APPROX_C, &results));
         let mut chosen = None;
         for i in order {
-            let (reg, singular) = self.regularity_and_singular_set(&mesh, results[i].reference, &results[i].winding, &results[i].w);
+            let (reg, singular, grid) = self.regularity_and_singular_set(&mesh, results[i].reference, &results[i].winding, &results[i].w, true);
             let min = reg.0;
             results[i].regularity = Some(reg);
             (results[i].singular, results[i].sampled) = singular.unzip();
+            results[i].grid = grid;
             progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding.clone(), min_regularity: min });
             let thin = results[i].residual() <= FLAT_C && results[i].singular.as_ref().is_some_and(|s| s.fraction <= THIN_SINGULAR);
             if min >= regular_threshold(results[i].singular.is_some()) || thin {
@@ -1295,11 +1361,18 @@ impl<'a> Solver<'a> {
             Some(i) => i,
             None => (0..results.len()).min_by(|&a, &b| results[a].residual().total_cmp(&results[b].residual())).unwrap_or(0),
         };
-        if results[chosen].regularity.is_none() {
-            let r = &results[chosen];
-            let (reg, singular) = self.regularity_and_singular_set(&mesh, r.reference, &r.winding, &r.w);
-            results[chosen].regularity = Some(reg);
-            (results[chosen].singular, results[chosen].sampled) = singular.unzip();
+        // The chosen candidate's regularity in full (the others' as far as it decided).
+        let d = self.bundle.shape_dim();
+        let r = &mut results[chosen];
+        if let Some(mut g) = r.grid.take() {
+            self.complete_folds(&mesh, r.reference, &r.winding, &r.w, &mut g);
+            r.regularity = Some(g.minimum(d));
+            r.singular = Some(g.singular_set());
+            r.sampled = Some(g.sampled(d));
+        } else if r.regularity.is_none() {
+            let (reg, singular, _) = self.regularity_and_singular_set(&mesh, r.reference, &r.winding, &r.w, false);
+            r.regularity = Some(reg);
+            (r.singular, r.sampled) = singular.unzip();
         }
         let candidates = results
             .iter()
@@ -1510,13 +1583,27 @@ impl<'a> Solver<'a> {
             let tq = Instant::now();
             let step = tr.step(&models)?;
             timings.qp += tq.elapsed().as_secs_f64() * 1e3;
-            let smax = tr.apply(&mut w, &step.delta);
+            let (c_prev, j_prev) = (c, j);
+            let mut trial = w.clone();
+            let mut smax = tr.apply(&mut trial, &step.delta);
             iterations = it + 1;
-            if !w.iter().all(|x| x.is_finite()) {
+            if !trial.iter().all(|x| x.is_finite()) {
                 return Err(Error::Numerical("re-linearization diverged".into()));
             }
-            let (c_prev, j_prev) = (c, j);
-            (c, j) = tr.functionals(&w, &o0);
+            (c, j) = tr.functionals(&trial, &o0);
+            // Step length: the true C and J along the Gauss–Newton direction decide how far to go
+            // (see `step_length`). Abelian groups' models are exact; the planar ones converge in
+            // 5–10 full steps (and the planar maps stay those of the 1-D solver to round-off).
+            if !group.is_abelian() && !group.is_planar() {
+                let (alpha, fc, fj) = step_length(tr, &w, &step.delta, &o0, (c_prev, j_prev), (c, j), shape_length);
+                if alpha != 1.0 {
+                    let scaled: Vec<f64> = step.delta.iter().map(|x| alpha * x).collect();
+                    trial.clone_from(&w);
+                    smax = tr.apply(&mut trial, &scaled);
+                    (c, j) = (fc, fj);
+                }
+            }
+            w = trial;
             progress(Progress::Iteration {
                 reference: rname.clone(),
                 winding: winding.clone(),
@@ -1529,11 +1616,13 @@ impl<'a> Solver<'a> {
             let small = smax <= 1e-6 * wmax && smax <= 0.1 * last_step;
             // C and J at round-off level of their quadrature sums: nothing left to improve.
             let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
-            // For an estimate: a step below 1 % of the distance from the start that shrank tenfold
-            // leaves about a tenth of itself, ≤ 0.1 % of the difference the estimate measures.
-            let enough = accuracy == Accuracy::Estimate && smax <= 0.1 * last_step && {
+            // For an estimate: a step that shrank by ρ < 0.9 leaves about ρ/(1 − ρ) of itself (a
+            // geometric tail), wanted ≤ 0.1 % of the distance from the start (of the difference the
+            // estimate measures).
+            let enough = accuracy == Accuracy::Estimate && last_step.is_finite() && smax <= 0.9 * last_step && {
                 let travelled = w.iter().zip(&w0).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
-                smax <= 1e-2 * travelled
+                let rho = smax / last_step;
+                smax * rho / (1.0 - rho) <= 1e-3 * travelled
             };
             last_step = smax;
             if small || stalled || enough {
@@ -1554,6 +1643,7 @@ impl<'a> Solver<'a> {
             regularity: None,
             singular: None,
             sampled: None,
+            grid: None,
         })
     }
 
@@ -1904,82 +1994,136 @@ impl<'a> Solver<'a> {
         if section.coefficients.len() != mesh.scalar_dofs() * self.bundle.group.dim() {
             return Err(Error::Map("the section's coefficients do not fit its mesh and group".into()));
         }
-        let g = self.regularity_grid(&mesh, reference, &section.winding, &section.coefficients);
+        // The grid values only: the fold searches are not needed.
+        let g = self.regularity_grid(&mesh, reference, &section.winding, &section.coefficients, true);
         Ok(g.grid.into_iter().zip(g.vals.into_iter().map(|v| v.map(|x| x.0))).collect())
     }
 
     /// [`Self::regularity`] with, for d > 1 (or SE(3)), the singular set (see [`SingularSet`]) and
     /// the samples behind it.
-    fn regularity_and_singular_set(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> ((f64, Vec<f64>), Option<SingularSamples>) {
+    ///
+    /// `deciding`: only what decides the verdict word and the singular set's fraction (see
+    /// [`Self::regularity_grid`]); the grid is returned to be completed with
+    /// [`Self::complete_folds`] where the full report is wanted.
+    fn regularity_and_singular_set(
+        &self,
+        mesh: &TensorMesh,
+        reference: usize,
+        winding: &Winding,
+        w: &[f64],
+        deciding: bool,
+    ) -> ((f64, Vec<f64>), Option<SingularSamples>, Option<RegularityGrid>) {
         if self.bundle.shape_dim() == 1 && self.bundle.group.is_planar() {
-            return (self.regularity(mesh, reference, winding, w), None);
+            return (self.regularity(mesh, reference, winding, w), None, None);
         }
-        let g = self.regularity_grid(mesh, reference, winding, w);
+        let g = self.regularity_grid(mesh, reference, winding, w, deciding);
         let d = self.bundle.shape_dim();
-        (g.minimum(d), Some((g.singular_set(), g.sampled(d))))
+        (g.minimum(d), Some((g.singular_set(), g.sampled(d))), Some(g))
+    }
+
+    /// The fold searches `grid` left out, done; its folds then are those of a full search.
+    fn complete_folds(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], g: &mut RegularityGrid) {
+        let pending: Vec<(usize, usize)> = g.changes.iter().filter(|c| c.1.is_none()).map(|c| c.0).collect();
+        if pending.is_empty() {
+            return;
+        }
+        let threads = self.options.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+        let found = parallel_map(&pending, threads, &mut |_| {}, |&(a, b), _| self.fold_search(mesh, reference, winding, w, g, a, b));
+        let mut found = found.into_iter();
+        for c in g.changes.iter_mut().filter(|c| c.1.is_none()) {
+            c.1 = found.next();
+        }
+        g.folds = g.changes.iter().filter_map(|c| c.1.clone().flatten()).collect();
+    }
+
+    /// σ_min and det of the static Jacobian at `s` with the grid's fixed columns (else per point).
+    #[allow(clippy::too_many_arguments)]
+    fn grid_value(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], fixed: Option<&[usize]>, s: &[f64]) -> Option<(f64, f64)> {
+        fixed.and_then(|f| self.static_jacobian(mesh, reference, winding, w, s, Some(f))).or_else(|| self.static_jacobian(mesh, reference, winding, w, s, None))
+    }
+
+    /// The fold on the segment between grid points a and b where det changes sign (SE(3)): σ_min
+    /// is V-shaped at a fold, its bottom found by a golden-section search to a bracket below
+    /// (2/3)¹² of the segment (about 14 evaluations); a fold where it is below
+    /// SINGULAR_REGULARITY (else an orientation flip of the fixed columns).
+    #[allow(clippy::too_many_arguments)]
+    fn fold_search(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], g: &RegularityGrid, a: usize, b: usize) -> Option<Fold> {
+        let lengths: Vec<f64> = self.bundle.space.factors().iter().map(|f| Mesh::new(*f, 1).length()).collect();
+        // The segment from a to b (across the wrap of a circle when b is behind).
+        let (sa, mut sb) = (g.grid[a].clone(), g.grid[b].clone());
+        for r in 0..sa.len() {
+            if sb[r] < sa[r] - 0.5 * lengths[r] {
+                sb[r] += lengths[r];
+            }
+        }
+        let point = |t: f64| -> Vec<f64> { sa.iter().zip(&sb).map(|(x, y)| x + t * (y - x)).collect() };
+        let value = |t: f64| self.grid_value(mesh, reference, winding, w, g.fixed.as_deref(), &point(t)).map_or(0.0, |v| v.0);
+        let ratio = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut lo, mut hi) = (0.0, 1.0);
+        let (mut m1, mut m2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+        let (mut v1, mut v2) = (value(m1), value(m2));
+        while hi - lo > FOLD_BRACKET {
+            if v1 <= v2 {
+                (hi, m2, v2) = (m2, m1, v1);
+                m1 = hi - ratio * (hi - lo);
+                v1 = value(m1);
+            } else {
+                (lo, m1, v1) = (m1, m2, v2);
+                m2 = lo + ratio * (hi - lo);
+                v2 = value(m2);
+            }
+        }
+        let t = 0.5 * (lo + hi);
+        let v = value(t);
+        (v < SINGULAR_REGULARITY).then(|| {
+            // The part of the segment where σ_min < SINGULAR_REGULARITY, from the slopes of the
+            // V between the fold and the two grid points.
+            let (va, vb) = (g.vals[a].map_or(0.0, |x| x.0), g.vals[b].map_or(0.0, |x| x.0));
+            let side = |value_end: f64, span: f64| if value_end > v { (SINGULAR_REGULARITY - v) * span / (value_end - v) } else { span };
+            let (below, above) = (side(va, t), side(vb, 1.0 - t));
+            let width = (below + above).clamp(0.0, 1.0);
+            (a, b, v, point(t), width, [(t - below).max(0.0), t, (t + above).min(1.0)])
+        })
     }
 
     /// The regularity's samples on the grid of [`Self::sample_grid`] (see [`RegularityGrid`]).
-    fn regularity_grid(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> RegularityGrid {
+    ///
+    /// `deciding`: where the grid already has a point below [`regular_threshold`] (or undefined),
+    /// the lift is not regular whatever the folds, and a fold beside a singular grid point adds nothing
+    /// to the singular set's fraction (its cell is counted): those searches are left for
+    /// [`Self::complete_folds`] (they only refine the reported minimum and the listed points). The
+    /// verdict word and the fraction are those of the full search.
+    fn regularity_grid(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64], deciding: bool) -> RegularityGrid {
         let grid = self.sample_grid(mesh.factors()[0].elements);
         let threads = self.options.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
         // One choice of the unactuated fields' projector columns for the whole grid (SE(3): see
         // [`Self::static_jacobian`]), where it spans them everywhere; else per point.
         let spatial = self.bundle.group == Group::Se3;
         let fixed = spatial.then(|| grid.first().map(|s0| self.unactuated_momenta(mesh, reference, winding, w, s0, None).1)).flatten();
-        let at = |s: &[f64]| {
-            fixed
-                .as_deref()
-                .and_then(|f| self.static_jacobian(mesh, reference, winding, w, s, Some(f)))
-                .or_else(|| self.static_jacobian(mesh, reference, winding, w, s, None))
-        };
-        let vals = parallel_map(&grid, threads, &mut |_| {}, |s, _| at(s));
+        let vals = parallel_map(&grid, threads, &mut |_| {}, |s, _| self.grid_value(mesh, reference, winding, w, fixed.as_deref(), s));
         // Folds: det ∂e/∂s changes sign between neighbours. Planar: every sign change. SE(3): the
         // fixed columns' orientation can also flip between neighbours (σ_min stays large across),
-        // so a sign change is a fold only where σ_min along the segment between them (a ternary
-        // search, σ_min being V-shaped at a fold) falls below SINGULAR_REGULARITY.
-        let lengths: Vec<f64> = self.bundle.space.factors().iter().map(|f| Mesh::new(*f, 1).length()).collect();
-        let mut folds = Vec::new();
-        for (a, b) in Self::grid_neighbours(&self.bundle.space, grid.len()) {
-            let (Some((_, da)), Some((_, db))) = (vals[a], vals[b]) else { continue };
-            if !(da * db < 0.0) {
-                continue;
-            }
-            if !spatial {
-                folds.push((a, b, 0.0, grid[a].clone(), 1.0, [0.0, 0.0, 1.0]));
-                continue;
-            }
-            // The segment from a to b (across the wrap of a circle when b is behind).
-            let (sa, mut sb) = (grid[a].clone(), grid[b].clone());
-            for r in 0..sa.len() {
-                if sb[r] < sa[r] - 0.5 * lengths[r] {
-                    sb[r] += lengths[r];
-                }
-            }
-            let point = |t: f64| -> Vec<f64> { sa.iter().zip(&sb).map(|(x, y)| x + t * (y - x)).collect() };
-            let value = |t: f64| at(&point(t)).map_or(0.0, |v| v.0);
-            let (mut lo, mut hi) = (0.0, 1.0);
-            for _ in 0..12 {
-                let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
-                if value(m1) <= value(m2) {
-                    hi = m2;
-                } else {
-                    lo = m1;
-                }
-            }
-            let t = 0.5 * (lo + hi);
-            let v = value(t);
-            if v < SINGULAR_REGULARITY {
-                // The part of the segment where σ_min < SINGULAR_REGULARITY, from the slopes of the
-                // V between the fold and the two grid points.
-                let (va, vb) = (vals[a].map_or(0.0, |x| x.0), vals[b].map_or(0.0, |x| x.0));
-                let side = |value_end: f64, span: f64| if value_end > v { (SINGULAR_REGULARITY - v) * span / (value_end - v) } else { span };
-                let (below, above) = (side(va, t), side(vb, 1.0 - t));
-                let width = (below + above).clamp(0.0, 1.0);
-                folds.push((a, b, v, point(t), width, [(t - below).max(0.0), t, (t + above).min(1.0)]));
-            }
+        // so a sign change is a fold only where σ_min along the segment between them falls below
+        // SINGULAR_REGULARITY (see [`Self::fold_search`]).
+        let pairs: Vec<(usize, usize)> = Self::grid_neighbours(&self.bundle.space, grid.len())
+            .into_iter()
+            .filter(|&(a, b)| matches!((vals[a], vals[b]), (Some((_, da)), Some((_, db))) if da * db < 0.0))
+            .collect();
+        if !spatial {
+            let folds = pairs.iter().map(|&(a, b)| (a, b, 0.0, grid[a].clone(), 1.0, [0.0, 0.0, 1.0])).collect();
+            let changes = pairs.into_iter().map(|(a, b)| ((a, b), Some(Some((a, b, 0.0, grid[a].clone(), 1.0, [0.0, 0.0, 1.0]))))).collect();
+            return RegularityGrid { grid, vals, folds, fixed, changes };
         }
-        RegularityGrid { grid, vals, folds }
+        let not_regular = vals.iter().any(|v| v.is_none_or(|x| x.0 < regular_threshold(true)));
+        let singular: Vec<bool> = vals.iter().map(|v| v.is_none_or(|x| x.0 < SINGULAR_REGULARITY)).collect();
+        let deferred = |&(a, b): &(usize, usize)| deciding && not_regular && (singular[a] || singular[b]);
+        let mut g = RegularityGrid { grid, vals, folds: Vec::new(), fixed, changes: Vec::new() };
+        let now: Vec<(usize, usize)> = pairs.iter().filter(|p| !deferred(p)).copied().collect();
+        let found = parallel_map(&now, threads, &mut |_| {}, |&(a, b), _| self.fold_search(mesh, reference, winding, w, &g, a, b));
+        let mut found = found.into_iter();
+        g.changes = pairs.iter().map(|p| (*p, if deferred(p) { None } else { found.next() })).collect();
+        g.folds = g.changes.iter().filter_map(|c| c.1.clone().flatten()).collect();
+        g
     }
 
     /// Grid neighbours (k, next along r) of a grid with `n` points per coordinate, wrapping on circles.
@@ -2004,7 +2148,7 @@ impl<'a> Solver<'a> {
 
     /// [`Self::regularity`] for d > 1, on the grid of [`Self::sample_grid`].
     fn regularity_nd(&self, mesh: &TensorMesh, reference: usize, winding: &Winding, w: &[f64]) -> (f64, Vec<f64>) {
-        self.regularity_grid(mesh, reference, winding, w).minimum(self.bundle.shape_dim())
+        self.regularity_grid(mesh, reference, winding, w, false).minimum(self.bundle.shape_dim())
     }
 
     /// The gauge h (y = g φ⁻¹ h): pinned by the user, or the default of pitfall 9 made intrinsic:

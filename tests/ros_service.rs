@@ -338,7 +338,7 @@ mod spatial {
         // to_flat_output refuses a configuration inside the singular set, naming it; serves one
         // well inside the regular region (pan 1, tilt 1.5).
         let identity = pose([0.0, 0.0, 1.0], &UnitQuaternion::identity());
-        let at = |sh: &[f64]| ToFlatOutputRequest { configurations: vec![config(&["pan_joint", "tilt_joint"], sh)], base_poses: vec![identity.clone()] };
+        let at = |sh: &[f64]| ToFlatOutputRequest { configurations: vec![config(&["pan_joint", "tilt_joint"], sh)], base_poses: vec![identity] };
         let r = served.to_flat_output(&at(&set.points[0].0));
         assert!(!r.success && r.message.contains("configuration 0") && r.message.contains("singular"), "{}", r.message);
         let r = served.to_flat_output(&at(&[1.0, 1.5]));
