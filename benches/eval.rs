@@ -1,11 +1,9 @@
-//! Bench binary (`cargo bench --bench eval`): flat-output evaluations per second, y(q) from a
-//! configuration (what `geoflat eval`, the ToFlatOutput service and the live stream compute per
-//! configuration), in f64 on one core: the planar aerial manipulator (SE(2), S = S¹, the shipped
-//! problem solved at m = 8) and the spatial aerial manipulator's map of tests/common/spatial_map.rs
-//! (SE(3), S = a box, a 2-D tensor mesh), over configurations spread over S with random base poses.
-use geoflat::map::{Evaluator, FlatOutputMap, build_bundle};
-use geoflat::problem::Problem;
-use geoflat::section::Solver;
+//! Bench binary (`cargo bench --bench eval`): spatial flat-output evaluations per second, y(q) from
+//! a configuration (what `geoflat eval`, the ToFlatOutput service and the live stream compute per
+//! configuration), in f64 on one core, for the spatial aerial manipulator's map of
+//! tests/common/spatial_map.rs (SE(3), S = a box, a 2-D tensor mesh), over configurations spread
+//! over S with random base poses. (The planar rate is printed by `cargo bench --bench solve`.)
+use geoflat::map::Evaluator;
 use std::time::Instant;
 
 #[path = "../tests/common/spatial_map.rs"]
@@ -35,26 +33,6 @@ fn rate(ev: &Evaluator, qs: &[Vec<f64>], reps: usize) -> (f64, f64) {
 fn main() {
     let reps: usize = std::env::var("GEOFLAT_BENCH_REPS").ok().and_then(|s| s.parse().ok()).unwrap_or(30).max(1);
     let n = 10_000;
-    // Planar.
-    let name = "planar_aerial_manipulator";
-    let urdf = std::fs::read_to_string(format!("robots/{name}.urdf")).expect("run from the repository root");
-    let pr = Problem::parse(&std::fs::read_to_string(format!("robots/{name}.yaml")).unwrap()).unwrap();
-    let bundle = build_bundle(&urdf, &pr).unwrap();
-    let section = Solver::new(&bundle, &pr.solver).unwrap().solve(&mut |_| {}).unwrap();
-    let ev = FlatOutputMap::new(&bundle, &pr, &urdf, section).evaluator().unwrap();
-    let qs: Vec<Vec<f64>> = (0..n)
-        .map(|k| {
-            let x = k as f64;
-            let mut q = ev.bundle.model.neutral();
-            q[0] = 0.3 * x.sin();
-            q[1] = 0.2 * x.cos();
-            q[2] = 0.7 * (0.3 * x).sin();
-            q[ev.bundle.shape_coords[0]] = -3.0 + 6.0 * (x / n as f64);
-            q
-        })
-        .collect();
-    let (r, check) = rate(&ev, &qs, reps);
-    println!("eval {name} (SE(2), S = S¹, m = 8): {:.2} M evaluations/s ({check:.3e})", r * 1e-6);
     // Spatial.
     let (urdf, problem) = spatial_map::robot();
     let ev = spatial_map::evaluator(&urdf, &problem);

@@ -4,7 +4,7 @@
 //! (GEOFLAT_BENCH_SPATIAL=0 skips it).
 use geoflat::map::{FlatOutputMap, build_bundle};
 use geoflat::problem::Problem;
-use geoflat::section::Solver;
+use geoflat::section::{Section, Solver};
 use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -12,27 +12,37 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// `text`'s problem at `m` elements (solver.threads from GEOFLAT_BENCH_THREADS).
+fn problem(text: &str, m: usize) -> Problem {
+    let mut pr = Problem::parse(text).unwrap();
+    pr.solver.elements = m;
+    if let Ok(t) = std::env::var("GEOFLAT_BENCH_THREADS") {
+        pr.solver.threads = t.parse().ok();
+    }
+    pr
+}
+
+/// `runs` solves: their times (ms) and the last answer.
+fn timed(solver: &Solver, runs: usize) -> (Vec<f64>, Section) {
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..runs.max(1) {
+        let t = Instant::now();
+        last = Some(solver.solve(&mut |_| {}).unwrap());
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    (times, last.unwrap())
+}
+
 fn main() {
     let urdf = std::fs::read_to_string("robots/planar_aerial_manipulator.urdf").expect("run from the repository root");
     let base = std::fs::read_to_string("robots/planar_aerial_manipulator.yaml").unwrap();
     for (m, reference) in [(8, "arm_link"), (8, "auto"), (32, "auto"), (64, "auto"), (128, "auto")] {
-        let mut pr = Problem::parse(&base).unwrap();
-        pr.solver.elements = m;
+        let mut pr = problem(&base, m);
         pr.solver.reference_link = reference.into();
-        if let Ok(t) = std::env::var("GEOFLAT_BENCH_THREADS") {
-            pr.solver.threads = t.parse().ok();
-        }
         let bundle = build_bundle(&urdf, &pr).unwrap();
         let solver = Solver::new(&bundle, &pr.solver).unwrap();
-        let runs = if m > 16 { 20 } else { 60 };
-        let mut times = Vec::new();
-        let mut last = None;
-        for _ in 0..runs {
-            let t = Instant::now();
-            last = Some(solver.solve(&mut |_| {}).unwrap());
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        let s = last.unwrap();
+        let (times, s) = timed(&solver, if m > 16 { 20 } else { 60 });
         println!(
             "solve aerial manipulator m = {m:>3}, reference {reference:<8}: median {:8.2} ms, fastest {:8.2} ms  (geometry {:.2}, assembly {:.2}, qp {:.2}, verification {:.2}, error estimate {:.2} ms; {} iterations, {} candidates)",
             median(times.clone()),
@@ -66,21 +76,10 @@ fn main() {
     let urdf = std::fs::read_to_string("robots/spatial_aerial_manipulator.urdf").unwrap();
     let base = std::fs::read_to_string("robots/spatial_aerial_manipulator.yaml").unwrap();
     for (m, runs) in [(8, 3), (16, 1)] {
-        let mut pr = Problem::parse(&base).unwrap();
-        pr.solver.elements = m;
-        if let Ok(t) = std::env::var("GEOFLAT_BENCH_THREADS") {
-            pr.solver.threads = t.parse().ok();
-        }
+        let pr = problem(&base, m);
         let bundle = build_bundle(&urdf, &pr).unwrap();
         let solver = Solver::new(&bundle, &pr.solver).unwrap();
-        let mut times = Vec::new();
-        let mut last = None;
-        for _ in 0..runs {
-            let t = Instant::now();
-            last = Some(solver.solve(&mut |_| {}).unwrap());
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        let s = last.unwrap();
+        let (times, s) = timed(&solver, runs);
         println!(
             "solve spatial aerial manipulator m = {m:>2}x{m:<2}: median {:8.1} ms, fastest {:8.1} ms  (geometry {:.1}, assembly {:.1}, qp {:.1}, verification {:.1}, error estimate {:.1} ms; {} iterations, {} candidates, J = {:.6}, {:?})",
             median(times.clone()),

@@ -514,6 +514,20 @@ struct GridAxis {
     circle: bool,
 }
 
+impl GridAxis {
+    /// One per factor of `space`.
+    fn of(space: &crate::fem::ShapeSpace) -> Vec<GridAxis> {
+        space
+            .factors()
+            .iter()
+            .map(|f| {
+                let m = Mesh::new(*f, 1);
+                GridAxis { lower: m.lower(), length: m.length(), circle: *f == crate::bundle::ShapeDomain::Circle }
+            })
+            .collect()
+    }
+}
+
 /// The regularity of a map over S from its stored samples ([`SampledRegularity`]), with an
 /// index of the folds by grid point: a grid point's value holds on its cell, and where a fold
 /// strip lies between two grid points the regularity is the strip's (linear from the threshold at
@@ -530,14 +544,7 @@ pub struct RegularityField {
 impl RegularityField {
     /// The field of `grid` over `space`, or why the two do not fit.
     pub fn new(space: &crate::fem::ShapeSpace, grid: &SampledRegularity) -> Result<RegularityField> {
-        let axes: Vec<GridAxis> = space
-            .factors()
-            .iter()
-            .map(|f| {
-                let m = Mesh::new(*f, 1);
-                GridAxis { lower: m.lower(), length: m.length(), circle: *f == crate::bundle::ShapeDomain::Circle }
-            })
-            .collect();
+        let axes = GridAxis::of(space);
         let n = grid.per_coordinate;
         let len = u32::try_from(axes.len()).ok().and_then(|d| n.checked_pow(d));
         if n == 0 || len != Some(grid.values.len()) {
@@ -755,14 +762,7 @@ impl SingularQuery {
         if let Some(grid) = &verdict.regularity_grid {
             return Ok(Some(SingularQuery::Field(RegularityField::new(space, grid)?)));
         }
-        let axes: Vec<GridAxis> = space
-            .factors()
-            .iter()
-            .map(|f| {
-                let m = Mesh::new(*f, 1);
-                GridAxis { lower: m.lower(), length: m.length(), circle: *f == crate::bundle::ShapeDomain::Circle }
-            })
-            .collect();
+        let axes = GridAxis::of(space);
         let n = (set.samples.max(1) as f64).powf(1.0 / axes.len().max(1) as f64).round().max(1.0);
         let spacing = axes.iter().map(|a| a.length / n).collect();
         let points = set.points.iter().map(|p| p.0.clone()).filter(|p| p.len() == axes.len()).collect();
