@@ -669,11 +669,7 @@ impl<'a> Lifter<'a> {
         {
             return LiftedSample::failed(t, LiftStatus::OutOfRange);
         }
-        // F u = τ: the normal equations by Cholesky where F has full column rank (F τ's residual
-        // is checked below), else the least-norm answer of a bounded SVD (nalgebra's unbounded
-        // one may iterate forever on extreme entries).
-        let normal = f.tr_mul(&f).cholesky().map(|c| c.solve(&f.tr_mul(&tau))).filter(|u| u.iter().all(|x| x.is_finite()));
-        let solved = normal.or_else(|| f.clone().try_svd(true, true, f64::EPSILON, 1000).and_then(|svd| svd.solve(&tau, 1e-12).ok()));
+        let solved = solve_inputs(&f, &tau);
         let (inputs, input_residual) = match solved {
             Some(u) if finite(u.as_slice()) => {
                 let r = (&f * &u - &tau).norm() / tau.norm().max(self.force_floor);
@@ -890,6 +886,19 @@ fn truncate<const N: usize, const M: usize>(y: &Motion<Jet<N>>) -> Motion<Jet<M>
     Motion { r: y.r.map(|x| cut(&x)), t: y.t.map(|x| cut(&x)) }
 }
 
+/// The feed-forward inputs: u with F u = τ. The normal equations by Cholesky where F is well
+/// conditioned (the factor's diagonal within 1e4: κ(FᵀF) ≲ 1e8, so u to ~1e-8); else (redundant
+/// or nearly dependent inputs) the least-norm answer of a bounded SVD (nalgebra's unbounded one
+/// may iterate forever on extreme entries).
+fn solve_inputs(f: &DMatrix<f64>, tau: &nalgebra::DVector<f64>) -> Option<nalgebra::DVector<f64>> {
+    let conditioned = |c: &nalgebra::linalg::Cholesky<f64, nalgebra::Dyn>| {
+        let d = c.l_dirty().diagonal();
+        d.min() > 1e-4 * d.max()
+    };
+    let normal = f.tr_mul(f).cholesky().filter(conditioned).map(|c| c.solve(&f.tr_mul(tau))).filter(|u| u.iter().all(|x| x.is_finite()));
+    normal.or_else(|| f.clone().try_svd(true, true, f64::EPSILON, 1000).and_then(|svd| svd.solve(tau, 1e-12).ok()))
+}
+
 /// Components `cols` of P τ, P = I − F (FᵀF)⁻¹ Fᵀ the projector onto ker Fᵀ (F: n × k), by
 /// Gaussian elimination on FᵀF (pivots chosen at the value); None where FᵀF is singular.
 fn projected_components<T: Real>(f: &DMatrix<T>, tau: &[T], cols: &[usize]) -> Option<Vec<T>> {
@@ -1029,6 +1038,22 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The inputs solve F u = τ: by the normal equations for independent inputs (the SVD's answer),
+    /// and for a duplicated input the least-norm split (Cholesky of a singular FᵀF refused).
+    #[test]
+    fn inputs_solve_f_u_equals_tau_also_for_redundant_inputs() {
+        let f = DMatrix::from_row_slice(4, 3, &[1.0, 0.2, 0.0, 0.3, 1.0, 0.1, 0.0, 0.4, 1.0, 0.5, 0.0, 0.2]);
+        let u0 = nalgebra::DVector::from_vec(vec![0.7, -1.1, 2.0]);
+        let tau = &f * &u0;
+        let u = solve_inputs(&f, &tau).unwrap();
+        assert!((&u - &u0).amax() < 1e-12, "{u}");
+        // The first input twice: any split of 0.7 solves it; the least-norm one halves it.
+        let f2 = DMatrix::from_fn(4, 4, |i, j| f[(i, j.saturating_sub(1))]);
+        let u2 = solve_inputs(&f2, &tau).unwrap();
+        assert!((&f2 * &u2 - &tau).amax() < 1e-12, "{u2}");
+        assert!((u2[0] - 0.35).abs() < 1e-9 && (u2[1] - 0.35).abs() < 1e-9 && (u2[2] + 1.1).abs() < 1e-9, "{u2}");
     }
 
     /// The d kernel vectors span ker Fᵀ (Fᵀ N = 0, N of rank d).
