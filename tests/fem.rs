@@ -156,6 +156,30 @@ fn elements_for(d: usize, m: &[usize]) -> Vec<usize> {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
 
+    /// The values-only evaluation (the transition map's and the lift's) equals the value of the
+    /// full one (values and first partials), on duals too, on circles and intervals.
+    #[test]
+    fn value_at_is_the_value_of_eval_at(
+        d in 1usize..4, circle in proptest::collection::vec(any::<bool>(), 3), w in proptest::collection::vec(-1.0f64..1.0, 64 * 27 * 3),
+        m in proptest::collection::vec(1usize..4, 3), t in proptest::collection::vec(-0.5f64..1.5, 3),
+    ) {
+        let mesh = tensor_mesh(d, &circle, &[-1.0; 3], &[2.0; 3], &m[..d]);
+        let dim = 3;
+        let w = &w[..mesh.scalar_dofs() * dim];
+        let s: Vec<f64> = (0..d).map(|r| if circle[r] { TAU * t[r] } else { -1.0 + 2.0 * t[r] }).collect();
+        let (full, _) = mesh.eval_at(w, dim, &s);
+        prop_assert_eq!(mesh.value_at(w, dim, &s), full);
+        let sd: Vec<num_dual::Dual64> = s.iter().map(|x| num_dual::Dual64::new(*x, 0.7)).collect();
+        let (fd, _) = mesh.eval_at(w, dim, &sd);
+        for (a, b) in mesh.value_at(w, dim, &sd).iter().zip(&fd) {
+            prop_assert!((a.re - b.re).abs() <= 1e-14 && (a.eps - b.eps).abs() <= 1e-12, "{a:?} vs {b:?}");
+        }
+        if d == 1 {
+            let line = &mesh.factors()[0];
+            prop_assert_eq!(line.value(w, dim, s[0]), line.eval(w, dim, s[0]).0);
+        }
+    }
+
     #[test]
     fn tensor_basis_reproduces_degree_5_per_coordinate(
         d in 1usize..4, c in proptest::collection::vec(-1.0f64..1.0, 216), lower in proptest::collection::vec(-1.5f64..0.0, 3),
