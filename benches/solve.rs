@@ -22,6 +22,26 @@ fn problem(text: &str, m: usize) -> Problem {
     pr
 }
 
+/// The fastest of `times`.
+fn fastest(times: &[f64]) -> f64 {
+    times.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+/// A solve's time split (ms, `digits` decimals), iterations and candidates.
+fn split(s: &Section, digits: usize) -> String {
+    let t = &s.timings_ms;
+    format!(
+        "geometry {:.digits$}, assembly {:.digits$}, qp {:.digits$}, verification {:.digits$}, error estimate {:.digits$} ms; {} iterations, {} candidates",
+        t.geometry,
+        t.assembly,
+        t.qp,
+        t.verification,
+        t.error_estimate,
+        s.verdict.iterations,
+        s.candidates.len()
+    )
+}
+
 /// `runs` solves: their times (ms) and the last answer.
 fn timed(solver: &Solver, runs: usize) -> (Vec<f64>, Section) {
     let mut times = Vec::new();
@@ -44,16 +64,10 @@ fn main() {
         let solver = Solver::new(&bundle, &pr.solver).unwrap();
         let (times, s) = timed(&solver, if m > 16 { 20 } else { 60 });
         println!(
-            "solve aerial manipulator m = {m:>3}, reference {reference:<8}: median {:8.2} ms, fastest {:8.2} ms  (geometry {:.2}, assembly {:.2}, qp {:.2}, verification {:.2}, error estimate {:.2} ms; {} iterations, {} candidates)",
+            "solve aerial manipulator m = {m:>3}, reference {reference:<8}: median {:8.2} ms, fastest {:8.2} ms  ({})",
             median(times.clone()),
-            times.iter().cloned().fold(f64::INFINITY, f64::min),
-            s.timings_ms.geometry,
-            s.timings_ms.assembly,
-            s.timings_ms.qp,
-            s.timings_ms.verification,
-            s.timings_ms.error_estimate,
-            s.verdict.iterations,
-            s.candidates.len()
+            fastest(&times),
+            split(&s, 2)
         );
         if m == 8 && reference == "arm_link" {
             let map = FlatOutputMap::new(&bundle, &pr, &urdf, s);
@@ -81,16 +95,10 @@ fn main() {
         let solver = Solver::new(&bundle, &pr.solver).unwrap();
         let (times, s) = timed(&solver, runs);
         println!(
-            "solve spatial aerial manipulator m = {m:>2}x{m:<2}: median {:8.1} ms, fastest {:8.1} ms  (geometry {:.1}, assembly {:.1}, qp {:.1}, verification {:.1}, error estimate {:.1} ms; {} iterations, {} candidates, J = {:.6}, {:?})",
+            "solve spatial aerial manipulator m = {m:>2}x{m:<2}: median {:8.1} ms, fastest {:8.1} ms  ({}, J = {:.6}, {:?})",
             median(times.clone()),
-            times.iter().cloned().fold(f64::INFINITY, f64::min),
-            s.timings_ms.geometry,
-            s.timings_ms.assembly,
-            s.timings_ms.qp,
-            s.timings_ms.verification,
-            s.timings_ms.error_estimate,
-            s.verdict.iterations,
-            s.candidates.len(),
+            fastest(&times),
+            split(&s, 1),
             s.verdict.cost,
             s.verdict.verdict,
         );

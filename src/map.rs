@@ -588,16 +588,8 @@ impl RegularityField {
 
     /// Grid point k's shape.
     pub fn point(&self, k: usize) -> Vec<f64> {
-        let n = self.grid.per_coordinate;
-        let mut k = k;
-        self.axes
-            .iter()
-            .map(|a| {
-                let i = k % n;
-                k /= n;
-                a.lower + a.length * (i as f64 + self.grid.offset) / n as f64
-            })
-            .collect()
+        let n = self.grid.per_coordinate as f64;
+        self.indices(k).iter().zip(&self.axes).map(|(&i, a)| a.lower + a.length * (i as f64 + self.grid.offset) / n).collect()
     }
 
     /// The continuous grid coordinate of s on each axis (grid point i at i; circles wrapped to
