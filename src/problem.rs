@@ -140,6 +140,26 @@ pub struct SolverOptions {
     /// Threads for the geometry and the candidates (absent: every core).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threads: Option<usize>,
+    /// How the candidates are searched: `best_first` (default) leaves a candidate unfinished
+    /// once the lower estimate of its final cost is above the chosen one's; `exhaustive` runs
+    /// every candidate to its end first (slower; the same choice unless an estimate was wrong).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub search: Search,
+}
+
+/// See [`SolverOptions::search`].
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Search {
+    /// Best first, on the candidates' cost bounds.
+    #[default]
+    BestFirst,
+    /// Every candidate to the end of its re-linearization.
+    Exhaustive,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 fn default_elements() -> usize {
@@ -171,6 +191,7 @@ impl Default for SolverOptions {
             null_tolerance: default_null_tolerance(),
             tolerance: None,
             threads: None,
+            search: Search::default(),
         }
     }
 }

@@ -553,6 +553,21 @@ pub struct CandidateSummary {
     /// The singular set's fraction of S (d > 1, where the regularity was checked).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub singular_fraction: Option<f64>,
+    /// Re-linearization steps done.
+    #[serde(default)]
+    pub iterations: usize,
+    /// Whether its re-linearization ended on a vanishing step or stalled C and J (false: it ran
+    /// out of steps, or the search left it).
+    #[serde(default = "yes")]
+    pub converged: bool,
+    /// Left unfinished by the candidate search: the lower estimate of the cost it could still
+    /// reach, above the chosen candidate's (its `cost` is where it was left).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_bound: Option<f64>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// Progress events for long solves.
@@ -603,6 +618,22 @@ pub enum Progress {
         same_as_winding: Winding,
         /// In what sense.
         why: Equivalence,
+    },
+    /// A candidate left unfinished by the search: even the lower estimate of the cost it could
+    /// still reach is above the chosen candidate's.
+    Left {
+        /// The reference link.
+        reference: String,
+        /// The winding.
+        winding: Winding,
+        /// Steps done.
+        iterations: usize,
+        /// J there.
+        cost: f64,
+        /// The lower estimate of its final J.
+        cost_bound: f64,
+        /// The chosen candidate's J.
+        chosen_cost: f64,
     },
     /// A candidate's regularity was checked.
     Regularity {
@@ -708,6 +739,9 @@ struct CandidateResult {
     shape_dim: usize,
     iterations: usize,
     converged: bool,
+    /// Left unfinished by the candidate search: the lower estimate of its final cost, which was
+    /// above the chosen candidate's cost.
+    cost_bound: Option<f64>,
     /// (minimum, where), once checked.
     regularity: Option<(f64, Vec<f64>)>,
     /// Where the lift is singular (d > 1, once the regularity is checked).
@@ -724,6 +758,212 @@ impl CandidateResult {
         self.constraint / (self.shape_dim as f64 * self.shape_length)
     }
 }
+
+/// The re-linearization of one candidate, resumable one step at a time (the candidate search
+/// advances several in turn, best first): Gauss–Newton steps on the spline coefficients until
+/// the step vanishes or the true C and J stop improving, or, for [`Accuracy::Estimate`], until
+/// what remains is far below the distance travelled; at most `solver.max_iterations` (2 for an
+/// abelian group, whose models are exact). It ends on the lexicographically lowest (C, J) it met
+/// where the last step clearly left it (a re-linearization from a far initial map can climb again
+/// once the rotations grow: J 6.94 → 17.4 in the last 15 of 30 steps, measured on the T² robot).
+struct Relinearization {
+    reference: usize,
+    /// The reference link's name (for progress).
+    name: String,
+    winding: Winding,
+    /// The initial map's body velocity per shape direction.
+    o0: Vec<Vec<f64>>,
+    accuracy: Accuracy,
+    group: Group,
+    w: Vec<f64>,
+    w0: Vec<f64>,
+    /// True C and J at `w`.
+    c: f64,
+    j: f64,
+    /// J after each step.
+    costs: Vec<f64>,
+    last_step: f64,
+    /// The lowest (C, J) met and its coefficients.
+    best: (f64, f64, Vec<f64>),
+    max_iterations: usize,
+    shape_length: f64,
+    shape_dim: usize,
+    /// Some(converged) once ended.
+    end: Option<bool>,
+}
+
+impl Relinearization {
+    fn new(solver: &Solver, tr: &ShapeTranscription, reference: usize, winding: &Winding, start: Option<Vec<f64>>, accuracy: Accuracy) -> Relinearization {
+        let group = solver.bundle.group;
+        let o0 = winding.omega0(&group);
+        let w = start.filter(|w| w.len() == tr.coefficients()).unwrap_or_else(|| vec![0.0; tr.coefficients()]);
+        let (c, j) = tr.functionals(&w, &o0);
+        Relinearization {
+            reference,
+            name: solver.bundle.model.links[reference].name.clone(),
+            winding: winding.clone(),
+            accuracy,
+            group,
+            w0: w.clone(),
+            best: (c, j, w.clone()),
+            w,
+            o0,
+            c,
+            j,
+            costs: Vec::new(),
+            last_step: f64::INFINITY,
+            max_iterations: if group.is_abelian() { 2 } else { solver.options.max_iterations.max(1) },
+            shape_length: tr.shape_volume(),
+            shape_dim: solver.bundle.shape_dim(),
+            end: None,
+        }
+    }
+
+    /// C / (d ∫√det 𝔾) at the current coefficients.
+    fn residual(&self) -> f64 {
+        self.c / (self.shape_dim as f64 * self.shape_length)
+    }
+
+    /// A lower estimate of the cost this re-linearization ends on: its J once ended; while C is
+    /// not yet below the flat threshold, or before two steps, −∞ (J of a section that is not yet
+    /// orthogonal bounds nothing); else J less [`COST_TAIL`] times the larger of the last two
+    /// decreases of J (the tail of a contraction by ρ ≤ 0.9 per step; the slowest seen, pan_link
+    /// (+1, +1) on the T² robot, contracts by 0.88).
+    fn cost_bound(&self) -> f64 {
+        if self.end.is_some() {
+            return self.j;
+        }
+        let n = self.costs.len();
+        if n < 2 || self.residual() > FLAT_C {
+            return f64::NEG_INFINITY;
+        }
+        let d1 = self.costs[n - 2] - self.costs[n - 1];
+        let d0 = if n >= 3 { self.costs[n - 3] - self.costs[n - 2] } else { 0.0 };
+        self.j - COST_TAIL * d0.max(d1).max(0.0)
+    }
+
+    /// One Gauss–Newton step; sets `end` when the re-linearization is over.
+    fn step(&mut self, tr: &ShapeTranscription, timings: &mut Timings, progress: &mut dyn FnMut(Progress)) -> Result<()> {
+        let ta = Instant::now();
+        let models = tr.models(&self.w, &self.o0);
+        timings.assembly += ta.elapsed().as_secs_f64() * 1e3;
+        let tq = Instant::now();
+        let step = tr.step(&models)?;
+        timings.qp += tq.elapsed().as_secs_f64() * 1e3;
+        let (c_prev, j_prev) = (self.c, self.j);
+        let mut trial = self.w.clone();
+        let mut smax = tr.apply(&mut trial, &step.delta);
+        let it = self.costs.len();
+        if !trial.iter().all(|x| x.is_finite()) {
+            return Err(Error::Numerical("re-linearization diverged".into()));
+        }
+        let (mut c, mut j) = tr.functionals(&trial, &self.o0);
+        // Step length: the true C and J along the Gauss–Newton direction decide how far to go
+        // (see `step_length`). Abelian groups' models are exact; the planar ones converge in
+        // 5–10 full steps (and the planar maps stay those of the 1-D solver to round-off).
+        if !self.group.is_abelian() && !self.group.is_planar() {
+            let (alpha, fc, fj) = step_length(tr, &self.w, &step.delta, &self.o0, (c_prev, j_prev), (c, j), self.shape_length);
+            if alpha != 1.0 {
+                let scaled: Vec<f64> = step.delta.iter().map(|x| alpha * x).collect();
+                trial.clone_from(&self.w);
+                smax = tr.apply(&mut trial, &scaled);
+                (c, j) = (fc, fj);
+            }
+        }
+        self.w = trial;
+        (self.c, self.j) = (c, j);
+        self.costs.push(j);
+        if lower((c, j), (self.best.0, self.best.1), 1e-14 * self.shape_length) {
+            self.best = (c, j, self.w.clone());
+        }
+        progress(Progress::Iteration {
+            reference: self.name.clone(),
+            winding: self.winding.clone(),
+            iteration: it + 1,
+            step: smax,
+            constraint_residual: self.residual(),
+        });
+        let wmax = self.w.iter().fold(0.0f64, |a, b| a.max(b.abs())).max(1.0);
+        // A small step that shrank tenfold: the iteration contracts, what remains is far below it.
+        let small = smax <= 1e-6 * wmax && smax <= 0.1 * self.last_step;
+        // C and J at round-off level of their quadrature sums: nothing left to improve.
+        let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * self.shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
+        // For an estimate: a step that shrank by ρ < 0.9 leaves about ρ/(1 − ρ) of itself (a
+        // geometric tail), wanted ≤ 0.1 % of the distance from the start (of the difference the
+        // estimate measures).
+        let enough = self.accuracy == Accuracy::Estimate && self.last_step.is_finite() && smax <= 0.9 * self.last_step && {
+            let travelled = self.w.iter().zip(&self.w0).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+            let rho = smax / self.last_step;
+            smax * rho / (1.0 - rho) <= 1e-3 * travelled
+        };
+        self.last_step = smax;
+        if small || stalled || enough {
+            self.end = Some(true);
+        } else if self.costs.len() >= self.max_iterations {
+            self.end = Some(false);
+        }
+        if self.end.is_some() {
+            self.settle();
+        }
+        Ok(())
+    }
+
+    /// Back to the lowest (C, J) met where the last steps clearly left it (C beyond its round-off,
+    /// or J by more than 1e-9 relative).
+    fn settle(&mut self) {
+        let band = 1e-14 * self.shape_length + 1e-9 * self.best.0.abs();
+        let worse = self.c > self.best.0 + band || (self.c >= self.best.0 - band && self.j > self.best.1 + 1e-9 * self.best.1.abs());
+        if worse {
+            self.c = self.best.0;
+            self.j = self.best.1;
+            self.w.clone_from(&self.best.2);
+        }
+    }
+
+    /// The candidate's result as it stands, keeping the run.
+    fn snapshot(&self) -> CandidateResult {
+        CandidateResult {
+            reference: self.reference,
+            winding: self.winding.clone(),
+            w: self.w.clone(),
+            constraint: self.c,
+            cost: self.j,
+            shape_length: self.shape_length,
+            shape_dim: self.shape_dim,
+            iterations: self.costs.len(),
+            converged: self.end == Some(true),
+            cost_bound: None,
+            regularity: None,
+            singular: None,
+            sampled: None,
+            grid: None,
+        }
+    }
+
+    /// The candidate's result as it stands (converged or not).
+    fn result(self) -> CandidateResult {
+        CandidateResult {
+            reference: self.reference,
+            winding: self.winding,
+            w: self.w,
+            constraint: self.c,
+            cost: self.j,
+            shape_length: self.shape_length,
+            shape_dim: self.shape_dim,
+            iterations: self.costs.len(),
+            converged: self.end == Some(true),
+            cost_bound: None,
+            regularity: None,
+            singular: None,
+            sampled: None,
+            grid: None,
+        }
+    }
+}
+
+/// How many of its last decreases of J a re-linearization may still lose, at most, in the
+/// candidate search's bound (see [`Relinearization::cost_bound`]).
+const COST_TAIL: f64 = 10.0;
 
 /// The regularity a lift needs everywhere on S to be regular: [`MIN_REGULARITY`] where the planar
 /// 1-D scan finds the minimum itself, [`SINGULAR_REGULARITY`] where a grid `sampled` S (d > 1, or
@@ -1263,10 +1503,13 @@ impl<'a> Solver<'a> {
                 plan.push((link, todo));
             }
         }
-        // Geometry, then the candidates, each spread over the cores. Below 16 elements a thread
-        // costs more than it saves (measured: m = 8 is 10 % slower on 2).
+        // Geometry, then the candidates, each spread over the cores. On a small problem a thread
+        // costs more than it saves (measured: the planar m = 8, 216 unknowns, is 10 % slower on
+        // 2); from 16 elements, or 1000 unknowns (a step of the T² robot at 8×8, 3456 unknowns,
+        // takes ~0.15 s), it pays.
         let available = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-        let threads = self.options.threads.unwrap_or(if elements < 16 { 1 } else { available });
+        let unknowns = mesh.scalar_dofs() * self.bundle.group.dim();
+        let threads = self.options.threads.unwrap_or(if elements < 16 && unknowns < 1000 { 1 } else { available });
         // On one thread by that choice (not by solver.threads) and with a second core, the scan of
         // rank Δ runs beside everything up to the verdict (it is needed only there).
         let beside = (threads == 1 && self.options.threads.is_none() && available > 1).then(|| scope.spawn(move || self.rank_changes(base)));
@@ -1304,53 +1547,9 @@ impl<'a> Solver<'a> {
         let transcriptions =
             points.iter().map(|(_, p)| ShapeTranscription::new(self.bundle.group, &mesh, &p.quads, self.options.null_tolerance)).collect::<Result<Vec<_>>>()?;
         let jobs: Vec<(usize, usize, Winding)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, k.clone()))).collect();
-        let solved = parallel_map(&jobs, threads, progress, |(i, link, winding), report| {
-            let mut t = Timings::default();
-            let r = self.solve_candidate(&transcriptions[*i], *link, winding, None, Accuracy::Converged, &mut t, report);
-            if let Ok(r) = &r {
-                report(Progress::Candidate {
-                    reference: name(*link),
-                    winding: winding.clone(),
-                    orthogonal: r.residual() <= FLAT_C,
-                    constraint_residual: r.residual(),
-                    cost: r.cost,
-                });
-            }
-            (r, t)
-        });
+        let (mut results, chosen) = self.search(&mesh, &transcriptions, &jobs, threads, &mut timings, progress)?;
         drop(transcriptions);
-        let mut results: Vec<CandidateResult> = Vec::with_capacity(jobs.len());
-        for (r, t) in solved {
-            timings.assembly += t.assembly;
-            timings.qp += t.qp;
-            results.push(r?);
-        }
-        // Verification, best first: the orthogonal candidates by cost, then the nearly orthogonal
-        // ones by residual; the first with a regular lift, or (orthogonal, d > 1) one regular but
-        // on a thin singular set, wins. Otherwise the smallest singular set, then the smallest
-        // residual.
         let tv = Instant::now();
-        let by = |key: fn(&CandidateResult) -> f64, keep: fn(f64) -> bool, results: &[CandidateResult]| {
-            let mut v: Vec<usize> = (0..results.len()).filter(|&i| keep(results[i].residual())).collect();
-            v.sort_by(|&a, &b| key(&results[a]).total_cmp(&key(&results[b])));
-            v
-        };
-        let mut order = by(|r| r.cost, |cr| cr <= FLAT_C, &results);
-        order.extend(by(|r| r.residual(), |cr| cr > FLAT_C && cr <= APPROX_C, &results));
-        let mut chosen = None;
-        for i in order {
-            let (reg, singular, grid) = self.regularity_and_singular_set(&mesh, results[i].reference, &results[i].winding, &results[i].w, true);
-            let min = reg.0;
-            results[i].regularity = Some(reg);
-            (results[i].singular, results[i].sampled) = singular.unzip();
-            results[i].grid = grid;
-            progress(Progress::Regularity { reference: name(results[i].reference), winding: results[i].winding.clone(), min_regularity: min });
-            let thin = results[i].residual() <= FLAT_C && results[i].singular.as_ref().is_some_and(|s| s.fraction <= THIN_SINGULAR);
-            if min >= regular_threshold(results[i].singular.is_some()) || thin {
-                chosen = Some(i);
-                break;
-            }
-        }
         // Else the orthogonal candidate with the smallest singular set, else the smallest residual.
         let least_singular = (0..results.len())
             .filter(|&i| results[i].residual() <= FLAT_C)
@@ -1384,6 +1583,9 @@ impl<'a> Solver<'a> {
                 min_regularity: r.regularity.as_ref().map(|x| x.0),
                 verdict: verdict_kind(r.residual(), r.regularity.as_ref().map(|x| x.0), r.singular.as_ref().map(|x| x.fraction)),
                 singular_fraction: r.singular.as_ref().map(|x| x.fraction),
+                iterations: r.iterations,
+                converged: r.converged,
+                cost_bound: r.cost_bound,
             })
             .collect();
         let best = results.swap_remove(chosen);
@@ -1420,6 +1622,154 @@ impl<'a> Solver<'a> {
             candidates,
             timings_ms: timings,
         })
+    }
+
+    /// The candidate search: the candidates' re-linearizations advanced best first, verified in
+    /// order of cost. Returns every candidate as far as it went and the chosen one, if any passed.
+    ///
+    /// The rule it implements: among the orthogonal candidates in order of their final cost J, the
+    /// first with a regular lift, or (d > 1 or SE(3)) a thin singular set (≤ [`THIN_SINGULAR`]),
+    /// wins; without one, the nearly orthogonal ones by residual. Rather than running every
+    /// candidate to its end first, the candidate with the lowest [`Relinearization::cost_bound`]
+    /// is advanced (with the next ones, up to `threads`, beside it), and one whose
+    /// re-linearization has ended is verified once its J is the lowest bound left: no candidate
+    /// still running can then end below it. The first that passes wins, and the others are left
+    /// where they are, their bound above its cost (`cost_bound` in their summary). Measured on
+    /// the T² robot at 8×8: 46 steps instead of 180, the same choice.
+    fn search(
+        &self,
+        mesh: &TensorMesh,
+        transcriptions: &[ShapeTranscription],
+        jobs: &[(usize, usize, Winding)],
+        threads: usize,
+        timings: &mut Timings,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<(Vec<CandidateResult>, Option<usize>)> {
+        let name = |l: usize| self.bundle.model.links[l].name.clone();
+        let mut runs: Vec<Relinearization> =
+            jobs.iter().map(|(i, link, k)| Relinearization::new(self, &transcriptions[*i], *link, k, None, Accuracy::Converged)).collect();
+        // Per candidate: verified (passed or not), or set aside (ended, not orthogonal).
+        let mut decided = vec![false; runs.len()];
+        let mut verified: Vec<Option<CandidateResult>> = (0..runs.len()).map(|_| None).collect();
+        let mut chosen = None;
+        if self.options.search == crate::problem::Search::Exhaustive {
+            let items: Vec<std::sync::Mutex<(usize, &mut Relinearization)>> = runs.iter_mut().enumerate().map(std::sync::Mutex::new).collect();
+            let ended = parallel_map(&items, threads, progress, |item, report| {
+                let mut t = Timings::default();
+                let Ok(mut guard) = item.lock() else {
+                    return (Err(Error::Numerical("a candidate's re-linearization was lost".into())), t);
+                };
+                let (i, run) = &mut *guard;
+                let mut r = Ok(());
+                while r.is_ok() && run.end.is_none() {
+                    r = self.advance(&transcriptions[jobs[*i].0], run, &mut t, report);
+                }
+                (r, t)
+            });
+            for (r, t) in ended {
+                timings.assembly += t.assembly;
+                timings.qp += t.qp;
+                r?;
+            }
+        }
+        while chosen.is_none() {
+            let mut open: Vec<usize> = (0..runs.len()).filter(|&i| !decided[i]).collect();
+            if open.is_empty() {
+                break;
+            }
+            open.sort_by(|&a, &b| runs[a].cost_bound().total_cmp(&runs[b].cost_bound()));
+            let head = open[0];
+            if runs[head].end.is_some() {
+                decided[head] = true;
+                if runs[head].residual() > FLAT_C {
+                    continue;
+                }
+                let tv = Instant::now();
+                let mut r = runs[head].snapshot();
+                let passed = self.verify(mesh, &mut r, progress);
+                verified[head] = Some(r);
+                timings.verification += tv.elapsed().as_secs_f64() * 1e3;
+                if passed {
+                    chosen = Some(head);
+                }
+                continue;
+            }
+            // The head and the next running ones, one step each, side by side.
+            let batch: Vec<usize> = open.iter().copied().take_while(|&i| runs[i].end.is_none()).take(threads.max(1)).collect();
+            let items: Vec<std::sync::Mutex<(usize, &mut Relinearization)>> =
+                runs.iter_mut().enumerate().filter(|(i, _)| batch.contains(i)).map(std::sync::Mutex::new).collect();
+            let stepped = parallel_map(&items, threads, progress, |item, report| {
+                let mut t = Timings::default();
+                let Ok(mut guard) = item.lock() else {
+                    return (Err(Error::Numerical("a candidate's re-linearization was lost".into())), t);
+                };
+                let (i, run) = &mut *guard;
+                let r = self.advance(&transcriptions[jobs[*i].0], run, &mut t, report);
+                (r, t)
+            });
+            for (r, t) in stepped {
+                timings.assembly += t.assembly;
+                timings.qp += t.qp;
+                r?;
+            }
+        }
+        if chosen.is_none() {
+            // Every candidate has ended and no orthogonal one passed: the nearly orthogonal ones
+            // by residual.
+            let mut near: Vec<usize> =
+                (0..runs.len()).filter(|&i| verified[i].is_none() && runs[i].residual() > FLAT_C && runs[i].residual() <= APPROX_C).collect();
+            near.sort_by(|&a, &b| runs[a].residual().total_cmp(&runs[b].residual()));
+            for i in near {
+                let tv = Instant::now();
+                let mut r = runs[i].snapshot();
+                let passed = self.verify(mesh, &mut r, progress);
+                verified[i] = Some(r);
+                timings.verification += tv.elapsed().as_secs_f64() * 1e3;
+                if passed {
+                    chosen = Some(i);
+                    break;
+                }
+            }
+        }
+        let bar = chosen.and_then(|c| verified[c].as_ref()).map(|r| r.cost);
+        let mut results = Vec::with_capacity(runs.len());
+        for (run, checked) in runs.into_iter().zip(verified) {
+            let result = match checked {
+                Some(r) => r,
+                None => {
+                    let left = run.end.is_none();
+                    let bound = run.cost_bound();
+                    let mut r = run.result();
+                    if let (true, Some(chosen_cost)) = (left, bar) {
+                        r.cost_bound = Some(bound);
+                        progress(Progress::Left {
+                            reference: name(r.reference),
+                            winding: r.winding.clone(),
+                            iterations: r.iterations,
+                            cost: r.cost,
+                            cost_bound: bound,
+                            chosen_cost,
+                        });
+                    }
+                    r
+                }
+            };
+            results.push(result);
+        }
+        Ok((results, chosen))
+    }
+
+    /// Checks `r`'s regularity (recording it in `r`): whether it passes the search's rule (a
+    /// regular lift, or an orthogonal section with a thin singular set).
+    fn verify(&self, mesh: &TensorMesh, r: &mut CandidateResult, progress: &mut dyn FnMut(Progress)) -> bool {
+        let (reg, singular, grid) = self.regularity_and_singular_set(mesh, r.reference, &r.winding, &r.w, true);
+        let min = reg.0;
+        r.regularity = Some(reg);
+        (r.singular, r.sampled) = singular.unzip();
+        r.grid = grid;
+        progress(Progress::Regularity { reference: self.bundle.model.links[r.reference].name.clone(), winding: r.winding.clone(), min_regularity: min });
+        let thin = r.residual() <= FLAT_C && r.singular.as_ref().is_some_and(|s| s.fraction <= THIN_SINGULAR);
+        min >= regular_threshold(r.singular.is_some()) || thin
     }
 
     /// The answer on `elements` elements per coordinate for one candidate (no search, no
@@ -1550,9 +1900,8 @@ impl<'a> Solver<'a> {
         }))
     }
 
-    /// Re-linearization from `start` (default: the initial map, ζ = 0): Gauss–Newton steps on the
-    /// spline coefficients until the step vanishes or the true C and J stop improving, or, for
-    /// [`Accuracy::Estimate`], until what remains is far below the distance travelled.
+    /// Re-linearization from `start` (default: the initial map, ζ = 0) to its end (see
+    /// [`Relinearization`]).
     #[allow(clippy::too_many_arguments)]
     fn solve_candidate(
         &self,
@@ -1564,87 +1913,27 @@ impl<'a> Solver<'a> {
         timings: &mut Timings,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<CandidateResult> {
-        let group = self.bundle.group;
-        let o0 = winding.omega0(&group);
-        let shape_length = tr.shape_volume();
-        let shape_dim = self.bundle.shape_dim();
-        let mut w = start.filter(|w| w.len() == tr.coefficients()).unwrap_or_else(|| vec![0.0; tr.coefficients()]);
-        let w0 = w.clone();
-        let (mut c, mut j) = tr.functionals(&w, &o0);
-        let mut iterations = 0;
-        let mut converged = false;
-        let mut last_step = f64::INFINITY;
-        let rname = self.bundle.model.links[reference].name.clone();
-        let max_it = if group.is_abelian() { 2 } else { self.options.max_iterations.max(1) };
-        for it in 0..max_it {
-            let ta = Instant::now();
-            let models = tr.models(&w, &o0);
-            timings.assembly += ta.elapsed().as_secs_f64() * 1e3;
-            let tq = Instant::now();
-            let step = tr.step(&models)?;
-            timings.qp += tq.elapsed().as_secs_f64() * 1e3;
-            let (c_prev, j_prev) = (c, j);
-            let mut trial = w.clone();
-            let mut smax = tr.apply(&mut trial, &step.delta);
-            iterations = it + 1;
-            if !trial.iter().all(|x| x.is_finite()) {
-                return Err(Error::Numerical("re-linearization diverged".into()));
-            }
-            (c, j) = tr.functionals(&trial, &o0);
-            // Step length: the true C and J along the Gauss–Newton direction decide how far to go
-            // (see `step_length`). Abelian groups' models are exact; the planar ones converge in
-            // 5–10 full steps (and the planar maps stay those of the 1-D solver to round-off).
-            if !group.is_abelian() && !group.is_planar() {
-                let (alpha, fc, fj) = step_length(tr, &w, &step.delta, &o0, (c_prev, j_prev), (c, j), shape_length);
-                if alpha != 1.0 {
-                    let scaled: Vec<f64> = step.delta.iter().map(|x| alpha * x).collect();
-                    trial.clone_from(&w);
-                    smax = tr.apply(&mut trial, &scaled);
-                    (c, j) = (fc, fj);
-                }
-            }
-            w = trial;
-            progress(Progress::Iteration {
-                reference: rname.clone(),
-                winding: winding.clone(),
-                iteration: iterations,
-                step: smax,
-                constraint_residual: c / (shape_dim as f64 * shape_length),
-            });
-            let wmax = w.iter().fold(0.0f64, |a, b| a.max(b.abs())).max(1.0);
-            // A small step that shrank tenfold: the iteration contracts, what remains is far below it.
-            let small = smax <= 1e-6 * wmax && smax <= 0.1 * last_step;
-            // C and J at round-off level of their quadrature sums: nothing left to improve.
-            let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
-            // For an estimate: a step that shrank by ρ < 0.9 leaves about ρ/(1 − ρ) of itself (a
-            // geometric tail), wanted ≤ 0.1 % of the distance from the start (of the difference the
-            // estimate measures).
-            let enough = accuracy == Accuracy::Estimate && last_step.is_finite() && smax <= 0.9 * last_step && {
-                let travelled = w.iter().zip(&w0).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
-                let rho = smax / last_step;
-                smax * rho / (1.0 - rho) <= 1e-3 * travelled
-            };
-            last_step = smax;
-            if small || stalled || enough {
-                converged = true;
-                break;
-            }
+        let mut run = Relinearization::new(self, tr, reference, winding, start, accuracy);
+        while run.end.is_none() {
+            run.step(tr, timings, progress)?;
         }
-        Ok(CandidateResult {
-            reference,
-            winding: winding.clone(),
-            w,
-            constraint: c,
-            cost: j,
-            shape_length,
-            shape_dim,
-            iterations,
-            converged,
-            regularity: None,
-            singular: None,
-            sampled: None,
-            grid: None,
-        })
+        Ok(run.result())
+    }
+
+    /// One re-linearization step of `run`, and its `Candidate` event once it ends.
+    fn advance(&self, tr: &ShapeTranscription, run: &mut Relinearization, timings: &mut Timings, progress: &mut dyn FnMut(Progress)) -> Result<()> {
+        run.step(tr, timings, progress)?;
+        if run.end.is_some() {
+            let r = run.residual();
+            progress(Progress::Candidate {
+                reference: self.bundle.model.links[run.reference].name.clone(),
+                winding: run.winding.clone(),
+                orthogonal: r <= FLAT_C,
+                constraint_residual: r,
+                cost: run.j,
+            });
+        }
+        Ok(())
     }
 
     /// The chosen candidate's verdict (regularity already checked).

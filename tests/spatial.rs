@@ -131,7 +131,7 @@ fn origin_is_the_com(ev: &geoflat::map::Evaluator) -> f64 {
 /// the arm's frame at the home shape), singular only near tilt ∈ {0, π}.
 #[test]
 fn the_torus_robot_is_flat_except_on_a_thin_singular_set() {
-    let (map, ev, samples) = solve_with("spatial_aerial_manipulator", 4, None);
+    let (map, ev, samples) = solve_with("spatial_aerial_manipulator", 8, None);
     let v = &map.section.verdict;
     assert!(v.constraint_residual.abs() <= 1e-12, "C/∫vol = {:e}", v.constraint_residual);
     assert_eq!((v.rank_delta, v.rank_delta_max), (3, 3));
@@ -147,15 +147,47 @@ fn the_torus_robot_is_flat_except_on_a_thin_singular_set() {
     let err = geoflat::map::FlatOutputMap::from_json(&json.to_string()).err().map(|e| e.to_string());
     assert!(err.as_deref().is_some_and(|e| e.contains("not a unit vector")), "{err:?}");
     let set = v.singular_set.as_ref().unwrap();
-    assert!(set.fraction <= 0.05 && set.min_regularity_elsewhere >= 0.1 && set.median_regularity_elsewhere >= 0.7, "{set:?}");
+    // At 8×8: 0.47 % of S; elsewhere min 0.092 (a sample beside a fold, where |sin tilt| < 0.15),
+    // median 0.82.
+    assert!(set.fraction <= 0.05 && set.min_regularity_elsewhere >= 0.05 && set.median_regularity_elsewhere >= 0.7, "{set:?}");
     // Regular wherever the arm is away from the pan axis (the study: ≥ 0.1 where |sin tilt| ≥ 0.15).
     let away: Vec<_> = samples.iter().filter(|(s, _)| s[1].sin().abs() >= 0.15).collect();
     assert!(away.len() * 10 >= samples.len() * 8, "{} of {} samples", away.len(), samples.len());
+    let mut least = f64::INFINITY;
     for (s, r) in away {
         assert!(r.is_some_and(|r| r >= 0.1), "regularity {r:?} at {s:?}");
+        least = least.min(r.unwrap_or(0.0));
     }
+    assert!(least >= 0.25, "regularity away from the pan axis down to {least}");
     let e = origin_is_the_com(&ev);
     assert!(e <= 1e-9, "flat-output origin off the COM by {e:e} m");
+}
+
+/// The best-first candidate search makes the choice of the exhaustive one (every candidate run to
+/// its end, then verified in order of cost) on the T² robot, and the candidates it leaves
+/// unfinished end, when run to their end, above the chosen cost and above their bound.
+#[test]
+fn the_best_first_search_chooses_as_the_exhaustive_one() {
+    let urdf = std::fs::read_to_string("robots/spatial_aerial_manipulator.urdf").unwrap();
+    let mut problem = Problem::parse(&std::fs::read_to_string("robots/spatial_aerial_manipulator.yaml").unwrap()).unwrap();
+    problem.solver.elements = 4;
+    let b = build_bundle(&urdf, &problem).unwrap();
+    let best = geoflat::section::Solver::new(&b, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
+    problem.solver.search = geoflat::problem::Search::Exhaustive;
+    let all = geoflat::section::Solver::new(&b, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
+    assert_eq!((best.reference_link.as_str(), &best.winding), (all.reference_link.as_str(), &all.winding));
+    assert_eq!(best.coefficients, all.coefficients);
+    let chosen = best.verdict.cost;
+    let left: Vec<_> = best.candidates.iter().filter(|c| c.cost_bound.is_some()).collect();
+    assert!(!left.is_empty(), "nothing left unfinished: {:?}", best.candidates);
+    let steps = |s: &geoflat::section::Section| s.candidates.iter().map(|c| c.iterations).sum::<usize>();
+    assert!(steps(&best) * 2 <= steps(&all), "best first {} steps, exhaustive {}", steps(&best), steps(&all));
+    for c in left {
+        let bound = c.cost_bound.unwrap();
+        assert!(!c.converged && bound > chosen, "{c:?}");
+        let end = all.candidates.iter().find(|e| e.reference_link == c.reference_link && e.winding == c.winding).unwrap();
+        assert!(end.cost_bound.is_none() && end.cost > chosen && end.cost >= bound, "left {c:?}, at its end {end:?}");
+    }
 }
 
 /// Another base style and arm: a URDF whose floating root joint (`floating_base`, from a massless

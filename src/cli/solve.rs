@@ -90,6 +90,9 @@ fn solve(
                 };
                 eprintln!("  {reference} (winding {winding:+}) skipped: {what} {same_as} (winding {same_as_winding:+})")
             }
+            Progress::Left { reference, winding, iterations, cost, cost_bound, chosen_cost } => eprintln!(
+                "  {reference} (winding {winding:+}) left after {iterations} steps at J = {cost:.6}: by its decrease so far it ends at J >= {cost_bound:.6} (estimate), above the chosen J = {chosen_cost:.6}"
+            ),
             Progress::Regularity { reference, winding, min_regularity } => {
                 eprintln!("  {reference} (winding {winding:+}): min regularity of the lift {min_regularity:.4}")
             }
