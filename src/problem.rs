@@ -140,9 +140,11 @@ pub struct SolverOptions {
     /// Threads for the geometry and the candidates (absent: every core).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threads: Option<usize>,
-    /// How the candidates are searched: `best_first` (default) leaves a candidate unfinished
-    /// once the lower estimate of its final cost is above the chosen one's; `exhaustive` runs
-    /// every candidate to its end first (slower; the same choice unless an estimate was wrong).
+    /// How the candidates are searched: `best_first` leaves a candidate unfinished once the
+    /// lower estimate of its final cost is above the chosen one's; `coarse_to_fine` (default) does
+    /// that on a mesh half as fine where the problem is large, and solves only the chosen
+    /// candidate on the given mesh; `exhaustive` runs every candidate to its end first (slower;
+    /// the same choice as `best_first` unless an estimate was wrong).
     #[serde(default, skip_serializing_if = "is_default")]
     pub search: Search,
 }
@@ -151,8 +153,10 @@ pub struct SolverOptions {
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum Search {
-    /// Best first, on the candidates' cost bounds.
+    /// Best first on a coarser mesh where the problem is large, then the chosen one refined.
     #[default]
+    CoarseToFine,
+    /// Best first, on the candidates' cost bounds.
     BestFirst,
     /// Every candidate to the end of its re-linearization.
     Exhaustive,

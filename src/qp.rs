@@ -343,6 +343,10 @@ pub struct StepSolver {
     pattern: SymmetricPattern,
     factorization: Factorization,
     tolerance: f64,
+    /// The supernodal factor's values and workspace, kept between steps (tens of MB on a 2-D
+    /// mesh: fresh ones cost their page faults every step); a step running beside another on the
+    /// same pattern takes fresh ones.
+    workspace: std::sync::Mutex<Option<(Vec<f64>, MemBuffer)>>,
 }
 
 impl StepSolver {
@@ -362,7 +366,7 @@ impl StepSolver {
         if envelope.flops() <= 2.0 * supernodal_flops(&symbolic) {
             StepSolver::with(pattern, tolerance, Some(envelope))
         } else {
-            Ok(StepSolver { pattern, factorization: Factorization::Supernodal(Box::new(symbolic)), tolerance })
+            Ok(StepSolver { pattern, factorization: Factorization::Supernodal(Box::new(symbolic)), tolerance, workspace: Default::default() })
         }
     }
 
@@ -372,7 +376,7 @@ impl StepSolver {
             Some(envelope) => Factorization::Envelope(envelope),
             None => Factorization::Supernodal(Box::new(supernodal_symbolic(&pattern)?)),
         };
-        Ok(StepSolver { pattern, factorization, tolerance })
+        Ok(StepSolver { pattern, factorization, tolerance, workspace: Default::default() })
     }
 
     /// The pattern the step matrix is assembled in.
@@ -426,16 +430,35 @@ impl StepSolver {
             Factorization::Supernodal(sym) => {
                 let h: Vec<f64> = h.collect();
                 let matrix = SparseColMatRef::new(p.faer(), &h);
-                let scratch = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
-                let mut buffer = MemBuffer::try_new(scratch).map_err(|_| Error::Numerical("out of memory for the sparse Cholesky workspace".into()))?;
-                let mut values = vec![0.0; sym.len_val()];
-                let llt = sym
-                    .factorize_numeric_llt(&mut values, matrix, Side::Upper, Default::default(), Par::Seq, MemStack::new(&mut buffer), Default::default())
-                    .map_err(|e| Error::Numerical(format!("the QP step is not positive definite (sparse Cholesky: {e:?})")))?;
-                self.finish(d, e, epsilon, rhs, |v: &mut [f64]| {
-                    let n = v.len();
-                    llt.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(v, n, 1), Par::Seq, MemStack::new(&mut buffer));
-                })
+                let kept = self.workspace.try_lock().ok().and_then(|mut w| w.take());
+                let (mut values, mut buffer) = match kept {
+                    Some(w) => w,
+                    None => {
+                        let scratch = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
+                        let buffer = MemBuffer::try_new(scratch).map_err(|_| Error::Numerical("out of memory for the sparse Cholesky workspace".into()))?;
+                        (vec![0.0; sym.len_val()], buffer)
+                    }
+                };
+                // (faer zeroes the factor's values itself.)
+                let step = match sym.factorize_numeric_llt(
+                    &mut values,
+                    matrix,
+                    Side::Upper,
+                    Default::default(),
+                    Par::Seq,
+                    MemStack::new(&mut buffer),
+                    Default::default(),
+                ) {
+                    Ok(llt) => self.finish(d, e, epsilon, rhs, |v: &mut [f64]| {
+                        let n = v.len();
+                        llt.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(v, n, 1), Par::Seq, MemStack::new(&mut buffer));
+                    }),
+                    Err(e) => Err(Error::Numerical(format!("the QP step is not positive definite (sparse Cholesky: {e:?})"))),
+                };
+                if let Ok(mut w) = self.workspace.try_lock() {
+                    *w = Some((values, buffer));
+                }
+                step
             }
         }
     }

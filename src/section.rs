@@ -535,6 +535,17 @@ pub struct Timings {
     pub total: f64,
 }
 
+impl Timings {
+    /// Adds `other`'s stages (not its total).
+    fn add(&mut self, other: &Timings) {
+        self.geometry += other.geometry;
+        self.assembly += other.assembly;
+        self.qp += other.qp;
+        self.verification += other.verification;
+        self.error_estimate += other.error_estimate;
+    }
+}
+
 /// One candidate (reference link and winding) and what it gave.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CandidateSummary {
@@ -564,6 +575,10 @@ pub struct CandidateSummary {
     /// reach, above the chosen candidate's (its `cost` is where it was left).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cost_bound: Option<f64>,
+    /// Elements per coordinate of the mesh it was solved on, where coarser than the map's (the
+    /// coarse-to-fine search's candidates; null: the map's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elements: Option<usize>,
 }
 
 fn yes() -> bool {
@@ -634,6 +649,29 @@ pub enum Progress {
         cost_bound: f64,
         /// The chosen candidate's J.
         chosen_cost: f64,
+    },
+    /// The coarse-to-fine search chose a candidate on a coarser mesh; it is solved on the finer.
+    Chosen {
+        /// Elements per coordinate of the search's mesh.
+        elements: usize,
+        /// The reference link.
+        reference: String,
+        /// The winding.
+        winding: Winding,
+        /// Its J there.
+        cost: f64,
+        /// Elements per coordinate it is solved on next.
+        refine_to: usize,
+    },
+    /// The candidate chosen on a coarser mesh does not pass on `elements`: every candidate is
+    /// searched there.
+    NotChosen {
+        /// Elements per coordinate.
+        elements: usize,
+        /// The reference link.
+        reference: String,
+        /// The winding.
+        winding: Winding,
     },
     /// A candidate's regularity was checked.
     Regularity {
@@ -759,6 +797,26 @@ impl CandidateResult {
     }
 }
 
+/// One candidate to solve alone: its reference link, winding and, if any, start coefficients.
+struct Start {
+    reference: usize,
+    winding: Winding,
+    w: Option<Vec<f64>>,
+}
+
+/// Whether a solve's chosen candidate passes the search's rule: regular, or orthogonal with a
+/// thin singular set (`flat` or `flat_except`).
+fn passes(v: &Verdict) -> bool {
+    matches!(v.verdict, VerdictKind::Flat | VerdictKind::FlatExcept)
+}
+
+/// Unknowns from which a solve searches its candidates on a coarser mesh (see
+/// [`Solver::search_mesh`]).
+const SEARCH_UNKNOWNS: usize = 2000;
+
+/// Unknowns the coarser search mesh keeps at least.
+const SEARCH_COARSE_UNKNOWNS: usize = 800;
+
 /// The re-linearization of one candidate, resumable one step at a time (the candidate search
 /// advances several in turn, best first): Gauss–Newton steps on the spline coefficients until
 /// the step vanishes or the true C and J stop improving, or, for [`Accuracy::Estimate`], until
@@ -843,9 +901,10 @@ impl Relinearization {
     }
 
     /// One Gauss–Newton step; sets `end` when the re-linearization is over.
-    fn step(&mut self, tr: &ShapeTranscription, timings: &mut Timings, progress: &mut dyn FnMut(Progress)) -> Result<()> {
+    /// `threads`: cores for this step's assembly.
+    fn step(&mut self, tr: &ShapeTranscription, threads: usize, timings: &mut Timings, progress: &mut dyn FnMut(Progress)) -> Result<()> {
         let ta = Instant::now();
-        let models = tr.models(&self.w, &self.o0);
+        let models = tr.models_on(&self.w, &self.o0, threads);
         timings.assembly += ta.elapsed().as_secs_f64() * 1e3;
         let tq = Instant::now();
         let step = tr.step(&models)?;
@@ -1406,7 +1465,7 @@ impl<'a> Solver<'a> {
     /// is below it, or the mesh reaches the largest allowed size.
     pub fn solve(&self, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
         let t0 = Instant::now();
-        let mut section = self.solve_on(self.options.elements, None, progress)?;
+        let mut section = self.solve_on(self.options.elements, None, true, progress)?;
         if let Some(tolerance) = self.options.tolerance {
             loop {
                 let estimate = section.error_estimate.as_ref().map(|e| e.position.max(e.angle));
@@ -1419,8 +1478,8 @@ impl<'a> Solver<'a> {
                     break;
                 }
                 progress(Progress::Refine { elements, estimate, tolerance, done: true });
-                let (reference, winding) = (self.bundle.model.link_index(&section.reference_link).unwrap_or(0), section.winding.clone());
-                let mut refined = self.solve_on(elements, Some((reference, winding)), progress)?;
+                let start = self.start_from(&section, elements)?;
+                let mut refined = self.solve_on(elements, Some(start), true, progress)?;
                 refined.candidates = section.candidates.clone();
                 section = refined;
             }
@@ -1431,10 +1490,73 @@ impl<'a> Solver<'a> {
         Ok(section)
     }
 
-    /// One solve on `elements` elements per shape coordinate: every candidate (or only `only`),
-    /// verified, with its error estimate.
-    fn solve_on(&self, elements: usize, only: Option<(usize, Winding)>, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
-        std::thread::scope(|scope| self.solve_in(scope, elements, only, progress))
+    /// One solve on `elements` elements per shape coordinate: every candidate (or only `only`,
+    /// from its start), verified, with its error estimate if `estimate`.
+    ///
+    /// With `search: coarse_to_fine` (the default) on a large problem (see [`Self::search_mesh`])
+    /// the candidates are searched on the mesh half as fine (recursively), and only the chosen one
+    /// is solved here, from that answer prolonged (the same spline: few steps remain). Should it
+    /// not pass here (regular, or orthogonal with a thin singular set), every candidate is
+    /// searched here after all.
+    fn solve_on(&self, elements: usize, only: Option<Start>, estimate: bool, progress: &mut dyn FnMut(Progress)) -> Result<Section> {
+        if only.is_none()
+            && let Some(coarse_elements) = self.search_mesh(elements)
+        {
+            let coarse = self.solve_on(coarse_elements, None, false, progress)?;
+            if passes(&coarse.verdict) {
+                progress(Progress::Chosen {
+                    elements: coarse_elements,
+                    reference: coarse.reference_link.clone(),
+                    winding: coarse.winding.clone(),
+                    cost: coarse.verdict.cost,
+                    refine_to: elements,
+                });
+                let start = self.start_from(&coarse, elements)?;
+                let mut fine = self.solve_on(elements, Some(start), estimate, progress)?;
+                if passes(&fine.verdict) {
+                    let refined = fine.candidates.pop();
+                    fine.candidates = coarse.candidates;
+                    for c in fine.candidates.iter_mut().filter(|c| c.elements.is_none()) {
+                        c.elements = Some(coarse_elements);
+                    }
+                    if let Some(refined) = refined
+                        && let Some(c) = fine.candidates.iter_mut().find(|c| c.reference_link == refined.reference_link && c.winding == refined.winding)
+                    {
+                        *c = refined;
+                    }
+                    fine.timings_ms.add(&coarse.timings_ms);
+                    return Ok(fine);
+                }
+                progress(Progress::NotChosen { elements, reference: fine.reference_link.clone(), winding: fine.winding.clone() });
+            }
+        }
+        std::thread::scope(|scope| self.solve_in(scope, elements, only, estimate, progress))
+    }
+
+    /// The mesh the candidates of a solve on `elements` are searched on, if coarser: half as
+    /// fine where `search` is `coarse_to_fine`, `elements` is even, the coarse mesh keeps ≥ 4
+    /// elements per coordinate, and the problem is large: ≥ [`SEARCH_UNKNOWNS`] unknowns here and
+    /// ≥ [`SEARCH_COARSE_UNKNOWNS`] on the coarse mesh (the T² robot: 8×8 = 3456 unknowns is
+    /// searched on 4×4 = 864, 16×16 on 4×4 through 8×8; no planar 1-D mesh up to 128 elements is).
+    fn search_mesh(&self, elements: usize) -> Option<usize> {
+        let unknowns = |m: usize| SectionMesh::new(&self.bundle.space, m).tensor().scalar_dofs() * self.bundle.group.dim();
+        let coarse = elements / 2;
+        (self.options.search == crate::problem::Search::CoarseToFine
+            && elements.is_multiple_of(2)
+            && coarse >= 4
+            && unknowns(elements) >= SEARCH_UNKNOWNS
+            && unknowns(coarse) >= SEARCH_COARSE_UNKNOWNS)
+            .then_some(coarse)
+    }
+
+    /// `section`'s candidate as the start of a solve on `elements`: its answer prolonged.
+    fn start_from(&self, section: &Section, elements: usize) -> Result<Start> {
+        let Some(reference) = self.bundle.model.link_index(&section.reference_link) else {
+            return Err(Error::Numerical(format!("the chosen reference link '{}' is not in the model", section.reference_link)));
+        };
+        let fine = SectionMesh::new(&self.bundle.space, elements).tensor();
+        let w = section.mesh.tensor().prolong(&section.coefficients, self.bundle.group.dim(), &fine)?;
+        Ok(Start { reference, winding: section.winding.clone(), w: Some(w) })
     }
 
     /// [`Self::solve_on`] with `scope` for work beside the main line.
@@ -1442,7 +1564,8 @@ impl<'a> Solver<'a> {
         &'e self,
         scope: &'s std::thread::Scope<'s, 'e>,
         elements: usize,
-        only: Option<(usize, Winding)>,
+        only: Option<Start>,
+        estimate: bool,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Section> {
         let t0 = Instant::now();
@@ -1450,7 +1573,7 @@ impl<'a> Solver<'a> {
         let mesh = section_mesh.tensor();
         let mut timings = Timings::default();
         let links = match &only {
-            Some((link, _)) => vec![*link],
+            Some(start) => vec![start.reference],
             None => self.reference_candidates(),
         };
         let Some(&base) = links.first() else {
@@ -1469,7 +1592,7 @@ impl<'a> Solver<'a> {
             let rel = if planar { self.relative_winding(link, base) } else { Vec::new() };
             let mut todo = Vec::new();
             let windings = match &only {
-                Some((_, k)) => vec![k.clone()],
+                Some(start) => vec![start.winding.clone()],
                 None => self.windings(link),
             };
             for k in windings {
@@ -1505,11 +1628,11 @@ impl<'a> Solver<'a> {
         }
         // Geometry, then the candidates, each spread over the cores. On a small problem a thread
         // costs more than it saves (measured: the planar m = 8, 216 unknowns, is 10 % slower on
-        // 2); from 16 elements, or 1000 unknowns (a step of the T² robot at 8×8, 3456 unknowns,
-        // takes ~0.15 s), it pays.
+        // 2); from 16 elements, or 500 unknowns (a step of the T² robot takes ~0.04 s at 4×4, 864
+        // unknowns, ~0.15 s at 8×8), it pays.
         let available = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
         let unknowns = mesh.scalar_dofs() * self.bundle.group.dim();
-        let threads = self.options.threads.unwrap_or(if elements < 16 && unknowns < 1000 { 1 } else { available });
+        let threads = self.options.threads.unwrap_or(if elements < 16 && unknowns < 500 { 1 } else { available });
         // On one thread by that choice (not by solver.threads) and with a second core, the scan of
         // rank Δ runs beside everything up to the verdict (it is needed only there).
         let beside = (threads == 1 && self.options.threads.is_none() && available > 1).then(|| scope.spawn(move || self.rank_changes(base)));
@@ -1547,7 +1670,8 @@ impl<'a> Solver<'a> {
         let transcriptions =
             points.iter().map(|(_, p)| ShapeTranscription::new(self.bundle.group, &mesh, &p.quads, self.options.null_tolerance)).collect::<Result<Vec<_>>>()?;
         let jobs: Vec<(usize, usize, Winding)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, k.clone()))).collect();
-        let (mut results, chosen) = self.search(&mesh, &transcriptions, &jobs, threads, &mut timings, progress)?;
+        let start = only.and_then(|o| o.w);
+        let (mut results, chosen) = self.search(&mesh, &transcriptions, &jobs, start, threads, &mut timings, progress)?;
         drop(transcriptions);
         let tv = Instant::now();
         // Else the orthogonal candidate with the smallest singular set, else the smallest residual.
@@ -1586,6 +1710,7 @@ impl<'a> Solver<'a> {
                 iterations: r.iterations,
                 converged: r.converged,
                 cost_bound: r.cost_bound,
+                elements: None,
             })
             .collect();
         let best = results.swap_remove(chosen);
@@ -1600,9 +1725,10 @@ impl<'a> Solver<'a> {
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
         let te = Instant::now();
         let answer = Answer { mesh: &mesh, winding: &best.winding, w: &best.w, gauge };
-        let error_estimate = match self.error_estimate(&answer, best.reference, ref_points) {
-            Ok(e) => e,
-            Err(e) => {
+        let error_estimate = match estimate.then(|| self.error_estimate(&answer, best.reference, ref_points)) {
+            None => None,
+            Some(Ok(e)) => e,
+            Some(Err(e)) => {
                 progress(Progress::EstimateFailed { reason: e.to_string() });
                 None
             }
@@ -1636,18 +1762,22 @@ impl<'a> Solver<'a> {
     /// still running can then end below it. The first that passes wins, and the others are left
     /// where they are, their bound above its cost (`cost_bound` in their summary). Measured on
     /// the T² robot at 8×8: 46 steps instead of 180, the same choice.
+    #[allow(clippy::too_many_arguments)]
     fn search(
         &self,
         mesh: &TensorMesh,
         transcriptions: &[ShapeTranscription],
         jobs: &[(usize, usize, Winding)],
+        start: Option<Vec<f64>>,
         threads: usize,
         timings: &mut Timings,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<(Vec<CandidateResult>, Option<usize>)> {
         let name = |l: usize| self.bundle.model.links[l].name.clone();
+        // A start is given for a single candidate (refined from a coarser mesh).
+        let start = start.filter(|_| jobs.len() == 1);
         let mut runs: Vec<Relinearization> =
-            jobs.iter().map(|(i, link, k)| Relinearization::new(self, &transcriptions[*i], *link, k, None, Accuracy::Converged)).collect();
+            jobs.iter().map(|(i, link, k)| Relinearization::new(self, &transcriptions[*i], *link, k, start.clone(), Accuracy::Converged)).collect();
         // Per candidate: verified (passed or not), or set aside (ended, not orthogonal).
         let mut decided = vec![false; runs.len()];
         let mut verified: Vec<Option<CandidateResult>> = (0..runs.len()).map(|_| None).collect();
@@ -1662,7 +1792,7 @@ impl<'a> Solver<'a> {
                 let (i, run) = &mut *guard;
                 let mut r = Ok(());
                 while r.is_ok() && run.end.is_none() {
-                    r = self.advance(&transcriptions[jobs[*i].0], run, &mut t, report);
+                    r = self.advance(&transcriptions[jobs[*i].0], run, 1, &mut t, report);
                 }
                 (r, t)
             });
@@ -1698,13 +1828,15 @@ impl<'a> Solver<'a> {
             let batch: Vec<usize> = open.iter().copied().take_while(|&i| runs[i].end.is_none()).take(threads.max(1)).collect();
             let items: Vec<std::sync::Mutex<(usize, &mut Relinearization)>> =
                 runs.iter_mut().enumerate().filter(|(i, _)| batch.contains(i)).map(std::sync::Mutex::new).collect();
+            // The cores the batch leaves, for each step's assembly (one candidate left: all).
+            let inner = (threads / items.len().max(1)).max(1);
             let stepped = parallel_map(&items, threads, progress, |item, report| {
                 let mut t = Timings::default();
                 let Ok(mut guard) = item.lock() else {
                     return (Err(Error::Numerical("a candidate's re-linearization was lost".into())), t);
                 };
                 let (i, run) = &mut *guard;
-                let r = self.advance(&transcriptions[jobs[*i].0], run, &mut t, report);
+                let r = self.advance(&transcriptions[jobs[*i].0], run, inner, &mut t, report);
                 (r, t)
             });
             for (r, t) in stepped {
@@ -1915,14 +2047,21 @@ impl<'a> Solver<'a> {
     ) -> Result<CandidateResult> {
         let mut run = Relinearization::new(self, tr, reference, winding, start, accuracy);
         while run.end.is_none() {
-            run.step(tr, timings, progress)?;
+            run.step(tr, 1, timings, progress)?;
         }
         Ok(run.result())
     }
 
     /// One re-linearization step of `run`, and its `Candidate` event once it ends.
-    fn advance(&self, tr: &ShapeTranscription, run: &mut Relinearization, timings: &mut Timings, progress: &mut dyn FnMut(Progress)) -> Result<()> {
-        run.step(tr, timings, progress)?;
+    fn advance(
+        &self,
+        tr: &ShapeTranscription,
+        run: &mut Relinearization,
+        threads: usize,
+        timings: &mut Timings,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<()> {
+        run.step(tr, threads, timings, progress)?;
         if run.end.is_some() {
             let r = run.residual();
             progress(Progress::Candidate {

@@ -180,6 +180,30 @@ proptest! {
         }
     }
 
+    /// The prolongation to a subdivided mesh (the coarse-to-fine candidate search's start) is the
+    /// same spline: values and partials agree everywhere on S, on circles and intervals; onto
+    /// the same mesh it is the identity; coefficients of another mesh are refused.
+    #[test]
+    fn prolongation_to_a_subdivision_is_the_same_spline(
+        d in 1usize..3, circle in proptest::collection::vec(any::<bool>(), 3), w in proptest::collection::vec(-1.0f64..1.0, 16 * 9 * 2),
+        m in proptest::collection::vec(1usize..4, 3), k in 2usize..4, t in proptest::collection::vec(0.0f64..1.0, 3),
+    ) {
+        let coarse = tensor_mesh(d, &circle, &[-1.0; 3], &[2.0; 3], &m[..d]);
+        let fm: Vec<usize> = m[..d].iter().map(|x| x * k).collect();
+        let fine = tensor_mesh(d, &circle, &[-1.0; 3], &[2.0; 3], &fm);
+        let dim = 2;
+        let w = &w[..coarse.scalar_dofs() * dim];
+        let wf = coarse.prolong(w, dim, &fine).unwrap();
+        let s: Vec<f64> = (0..d).map(|r| if circle[r] { TAU * t[r] } else { -1.0 + 2.0 * t[r] }).collect();
+        let (vc, dc) = coarse.eval_at(w, dim, &s);
+        let (vf, df) = fine.eval_at(&wf, dim, &s);
+        for (a, b) in vc.iter().chain(&dc).zip(vf.iter().chain(&df)) {
+            prop_assert!((a - b).abs() <= 1e-11 * (1.0 + a.abs()), "{a} vs {b} at {s:?}");
+        }
+        prop_assert!(coarse.prolong(w, dim, &coarse).unwrap().iter().zip(w).all(|(a, b)| (a - b).abs() <= 1e-12));
+        prop_assert!(coarse.prolong(&w[1..], dim, &fine).is_err());
+    }
+
     #[test]
     fn tensor_basis_reproduces_degree_5_per_coordinate(
         d in 1usize..4, c in proptest::collection::vec(-1.0f64..1.0, 216), lower in proptest::collection::vec(-1.5f64..0.0, 3),

@@ -139,6 +139,10 @@ fn the_torus_robot_is_flat_except_on_a_thin_singular_set() {
     assert_eq!(v.verdict, geoflat::section::VerdictKind::FlatExcept, "{}", v.reason);
     let w = &map.section.winding;
     assert_eq!((map.section.reference_link.as_str(), w.turns.as_slice()), ("arm_link", &[1, 0][..]), "{w}");
+    // Searched on 4×4 (coarse to fine), the chosen candidate solved on 8×8.
+    let on = |c: &&geoflat::section::CandidateSummary| c.reference_link == "arm_link" && c.winding == *w;
+    assert!(map.section.candidates.iter().filter(|c| !on(c)).all(|c| c.elements == Some(4)), "{:?}", map.section.candidates);
+    assert!(map.section.candidates.iter().find(on).is_some_and(|c| c.elements.is_none() && c.converged && (c.cost - v.cost).abs() <= 1e-12));
     assert!((w.axis[2] - 1.0).abs() <= 1e-12, "winding axis {:?}", w.axis);
     // The map file writes the winding with its axis and refuses an axis that is not a unit vector.
     let mut json: serde_json::Value = serde_json::from_str(&map.to_json()).unwrap();

@@ -93,6 +93,12 @@ fn solve(
             Progress::Left { reference, winding, iterations, cost, cost_bound, chosen_cost } => eprintln!(
                 "  {reference} (winding {winding:+}) left after {iterations} steps at J = {cost:.6}: by its decrease so far it ends at J >= {cost_bound:.6} (estimate), above the chosen J = {chosen_cost:.6}"
             ),
+            Progress::Chosen { elements, reference, winding, cost, refine_to } => {
+                eprintln!("chosen on {elements} elements per coordinate: {reference} (winding {winding:+}), J = {cost:.6}; solving it on {refine_to}")
+            }
+            Progress::NotChosen { elements, reference, winding } => {
+                eprintln!("{reference} (winding {winding:+}) does not pass on {elements} elements per coordinate: searching every candidate there")
+            }
             Progress::Regularity { reference, winding, min_regularity } => {
                 eprintln!("  {reference} (winding {winding:+}): min regularity of the lift {min_regularity:.4}")
             }

@@ -161,6 +161,33 @@ impl TensorMesh {
         self.per_node() * n + a
     }
 
+    /// The coefficients on `fine` of the spline `w` (`dim` components per scalar dof) on this
+    /// mesh: its ∂^a values at the fine nodes. Exact where `fine` subdivides each factor of this
+    /// mesh (piecewise C² quintics on a mesh are piecewise C² quintics on any subdivision, and
+    /// those are fixed by their nodal ∂^a); an interpolation otherwise.
+    pub fn prolong(&self, w: &[f64], dim: usize, fine: &TensorMesh) -> Result<Vec<f64>> {
+        if fine.space() != self.space() || w.len() != self.scalar_dofs() * dim {
+            return Err(Error::Input("prolongation: another shape space, or coefficients of another mesh".into()));
+        }
+        let d = self.factors.len();
+        let per_node = fine.per_node();
+        let mut out = vec![0.0; fine.scalar_dofs() * dim];
+        for n in 0..fine.nodes() {
+            let s = fine.node_position(n);
+            for a in 0..per_node {
+                let order = digits(a, std::iter::repeat_n(PER_NODE, d));
+                let (dofs, values) = self.partial_at(&s, &order[..d]);
+                let target = &mut out[(per_node * n + a) * dim..(per_node * n + a + 1) * dim];
+                for (dof, v) in dofs.iter().zip(&values) {
+                    for (t, c) in target.iter_mut().zip(&w[dof * dim..(dof + 1) * dim]) {
+                        *t += v * c;
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
     /// Global dofs of the local functions from each factor's 1-D dofs (3 · node + order).
     fn combine(&self, factor_dofs: &[[usize; LOCAL]], out: &mut Vec<usize>) {
         let d = self.factors.len();

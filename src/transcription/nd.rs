@@ -409,10 +409,7 @@ impl<'q> ShapeTranscription<'q> {
     /// map's body velocity along ∂_i.
     pub fn models(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
         if self.algebra == Algebra::Se3 {
-            return match self.shape_dim {
-                1 => self.models_se3::<1, 6>(w, o0),
-                _ => self.models_se3::<2, 36>(w, o0),
-            };
+            return self.models_se3_range(w, o0, 0..self.element_start.len() - 1);
         }
         match (self.shape_dim, self.dim) {
             (1, 1) => self.models_of::<1, 1, 6>(w, o0),
@@ -424,6 +421,48 @@ impl<'q> ShapeTranscription<'q> {
             (_, 1) => self.models_of::<3, 1, 216>(w, o0),
             (_, 2) => self.models_of::<3, 2, 216>(w, o0),
             _ => self.models_of::<3, 3, 216>(w, o0),
+        }
+    }
+
+    /// [`Self::models`] on up to `threads` threads (SE(3): the elements split in contiguous
+    /// ranges, each range's sums formed apart and added; the same models up to the order of the
+    /// additions). Where one candidate runs alone, its steps use the cores the others would.
+    pub fn models_on(&self, w: &[f64], o0: &[Vec<f64>], threads: usize) -> Models {
+        let elements = self.element_start.len() - 1;
+        if threads <= 1 || self.algebra != Algebra::Se3 || elements < 2 * threads {
+            return self.models(w, o0);
+        }
+        let chunk = elements.div_ceil(threads);
+        std::thread::scope(|scope| {
+            let parts: Vec<_> = (0..threads)
+                .map(|t| {
+                    let range = (t * chunk).min(elements)..((t + 1) * chunk).min(elements);
+                    scope.spawn(move || self.models_se3_range(w, o0, range))
+                })
+                .collect();
+            let mut sum: Option<Models> = None;
+            for part in parts {
+                let m = part.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+                match &mut sum {
+                    None => sum = Some(m),
+                    Some(acc) => {
+                        for (x, y) in
+                            acc.d.iter_mut().zip(&m.d).chain(acc.a.iter_mut().zip(&m.a)).chain(acc.e.iter_mut().zip(&m.e)).chain(acc.b.iter_mut().zip(&m.b))
+                        {
+                            *x += y;
+                        }
+                    }
+                }
+            }
+            sum.unwrap_or_else(|| self.models(w, o0))
+        })
+    }
+
+    /// The SE(3) models' sums over the elements in `range`.
+    fn models_se3_range(&self, w: &[f64], o0: &[Vec<f64>], range: std::ops::Range<usize>) -> Models {
+        match self.shape_dim {
+            1 => self.models_se3::<1, 6>(w, o0, range),
+            _ => self.models_se3::<2, 36>(w, o0, range),
         }
     }
 
@@ -598,26 +637,26 @@ impl<'q> ShapeTranscription<'q> {
     /// element's points the sum is one matrix product: H[i, (j, f, k, m)] = Σ_{(α, q)} φ_α^q[i] ·
     /// Z[(α, q), (j, f, k, m)] with Z = Σ_β N^f_αβ[k][m] φ_β^q[j] (f: C or J), taken in row blocks
     /// of i against the columns j ≥ the block's first (the upper block triangle), by faer's matmul.
-    fn models_se3<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
+    fn models_se3<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>], range: std::ops::Range<usize>) -> Models {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2.
-            return unsafe { self.models_se3_avx2::<D, L>(w, o0) };
+            return unsafe { self.models_se3_avx2::<D, L>(w, o0, range) };
         }
-        self.models_se3_body::<D, L>(w, o0)
+        self.models_se3_body::<D, L>(w, o0, range)
     }
 
     /// [`Self::models_se3`] compiled for AVX2 (the per-point loops vectorize 4 wide; Rust does not
     /// contract floating-point operations, so the results are the same bit for bit).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn models_se3_avx2<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
-        self.models_se3_body::<D, L>(w, o0)
+    unsafe fn models_se3_avx2<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>], range: std::ops::Range<usize>) -> Models {
+        self.models_se3_body::<D, L>(w, o0, range)
     }
 
     /// [`Self::models_se3`]'s body, inlined into each instruction-set variant.
     #[inline(always)]
-    fn models_se3_body<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>]) -> Models {
+    fn models_se3_body<const D: usize, const L: usize>(&self, w: &[f64], o0: &[Vec<f64>], range: std::ops::Range<usize>) -> Models {
         const G: usize = 6;
         const GG: usize = G * G;
         let l = L * G;
@@ -632,7 +671,7 @@ impl<'q> ShapeTranscription<'q> {
         let mut h = vec![0.0; L * ncol];
         let (mut g, mut wl) = (vec![0.0; 2 * l], vec![0.0; l]);
         let stride = (1 + D) * L;
-        for e in 0..self.element_start.len() - 1 {
+        for e in range {
             self.gather::<G>(e, w, &mut wl);
             let (e0, e1) = (self.element_start[e], self.element_start[e + 1]);
             g.fill(0.0);
