@@ -400,6 +400,13 @@ impl StepSolver {
 
     /// Solve the step for C = ½δᵀDδ + eᵀδ and J = ½δᵀAδ + bᵀδ (D, A as values over the pattern).
     pub fn solve(&self, d: &[f64], e: &[f64], a: &[f64], b: &[f64]) -> Result<StepSolution> {
+        self.solve_on(d, e, a, b, 1)
+    }
+
+    /// [`Self::solve`] with the supernodal factorization on up to `threads` threads (rayon; the
+    /// envelope one is sequential).
+    pub fn solve_on(&self, d: &[f64], e: &[f64], a: &[f64], b: &[f64], threads: usize) -> Result<StepSolution> {
+        let par = if threads > 1 { Par::rayon(threads) } else { Par::Seq };
         let p = &self.pattern;
         let nnz = p.nnz();
         if d.len() != nnz || a.len() != nnz || e.len() != p.n || b.len() != p.n {
@@ -430,11 +437,12 @@ impl StepSolver {
             Factorization::Supernodal(sym) => {
                 let h: Vec<f64> = h.collect();
                 let matrix = SparseColMatRef::new(p.faer(), &h);
-                let kept = self.workspace.try_lock().ok().and_then(|mut w| w.take());
+                // A workspace is sized for its parallelism: kept only for the sequential one.
+                let kept = if threads > 1 { None } else { self.workspace.try_lock().ok().and_then(|mut w| w.take()) };
                 let (mut values, mut buffer) = match kept {
                     Some(w) => w,
                     None => {
-                        let scratch = sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
+                        let scratch = sym.factorize_numeric_llt_scratch::<f64>(par, Default::default()).or(sym.solve_in_place_scratch::<f64>(1, par));
                         let buffer = MemBuffer::try_new(scratch).map_err(|_| Error::Numerical("out of memory for the sparse Cholesky workspace".into()))?;
                         (vec![0.0; sym.len_val()], buffer)
                     }
@@ -445,7 +453,7 @@ impl StepSolver {
                     matrix,
                     Side::Upper,
                     Default::default(),
-                    Par::Seq,
+                    par,
                     MemStack::new(&mut buffer),
                     Default::default(),
                 ) {
@@ -455,7 +463,9 @@ impl StepSolver {
                     }),
                     Err(e) => Err(Error::Numerical(format!("the QP step is not positive definite (sparse Cholesky: {e:?})"))),
                 };
-                if let Ok(mut w) = self.workspace.try_lock() {
+                if threads <= 1
+                    && let Ok(mut w) = self.workspace.try_lock()
+                {
                     *w = Some((values, buffer));
                 }
                 step

@@ -907,7 +907,7 @@ impl Relinearization {
         let models = tr.models_on(&self.w, &self.o0, threads);
         timings.assembly += ta.elapsed().as_secs_f64() * 1e3;
         let tq = Instant::now();
-        let step = tr.step(&models)?;
+        let step = tr.step_on(&models, threads)?;
         timings.qp += tq.elapsed().as_secs_f64() * 1e3;
         let (c_prev, j_prev) = (self.c, self.j);
         let mut trial = self.w.clone();
@@ -1997,7 +1997,9 @@ impl<'a> Solver<'a> {
         let yf = sampled(fine);
         // The half and quarter meshes solved side by side.
         let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine, points));
-        let (half, quarter) = if self.options.threads == Some(1) || m < 16 {
+        // Side by side where threads pay (see `solve_in`): from 16 elements or 500 unknowns.
+        let unknowns = fine.mesh.scalar_dofs() * group.dim();
+        let (half, quarter) = if self.options.threads == Some(1) || (m < 16 && unknowns < 500) {
             (self.coarse_answer(m / 2, reference, fine, points), quarter())
         } else {
             std::thread::scope(|scope| {

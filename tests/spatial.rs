@@ -180,7 +180,10 @@ fn the_best_first_search_chooses_as_the_exhaustive_one() {
     problem.solver.search = geoflat::problem::Search::Exhaustive;
     let all = geoflat::section::Solver::new(&b, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
     assert_eq!((best.reference_link.as_str(), &best.winding), (all.reference_link.as_str(), &all.winding));
-    assert_eq!(best.coefficients, all.coefficients);
+    // The same candidate's re-linearization; its steps ran beside others or alone (on more cores:
+    // sums in another order), so equal to round-off.
+    let gap = best.coefficients.iter().zip(&all.coefficients).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    assert!(best.coefficients.len() == all.coefficients.len() && gap <= 1e-9, "coefficients differ by {gap:e}");
     let chosen = best.verdict.cost;
     let left: Vec<_> = best.candidates.iter().filter(|c| c.cost_bound.is_some()).collect();
     assert!(!left.is_empty(), "nothing left unfinished: {:?}", best.candidates);

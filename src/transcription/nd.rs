@@ -815,6 +815,11 @@ impl<'q> ShapeTranscription<'q> {
         self.solver.solve(&models.d, &models.e, &models.a, &models.b)
     }
 
+    /// [`Self::step`] with its factorization on up to `threads` threads.
+    pub fn step_on(&self, models: &Models, threads: usize) -> Result<StepSolution> {
+        self.solver.solve_on(&models.d, &models.e, &models.a, &models.b, threads)
+    }
+
     /// Apply a reduced step to the coefficients; returns the largest change.
     pub fn apply(&self, w: &mut [f64], delta: &[f64]) -> f64 {
         let mut smax: f64 = 0.0;
