@@ -1502,8 +1502,9 @@ impl<'a> Solver<'a> {
         if only.is_none()
             && let Some(coarse_elements) = self.search_mesh(elements)
         {
-            let coarse = self.solve_on(coarse_elements, None, false, progress)?;
-            if passes(&coarse.verdict) {
+            // A coarse search that fails (numerically) or finds nothing leaves the search to this mesh.
+            let coarse = self.solve_on(coarse_elements, None, false, progress).ok().filter(|c| passes(&c.verdict));
+            if let Some(coarse) = coarse {
                 progress(Progress::Chosen {
                     elements: coarse_elements,
                     reference: coarse.reference_link.clone(),
@@ -1511,23 +1512,24 @@ impl<'a> Solver<'a> {
                     cost: coarse.verdict.cost,
                     refine_to: elements,
                 });
-                let start = self.start_from(&coarse, elements)?;
-                let mut fine = self.solve_on(elements, Some(start), estimate, progress)?;
-                if passes(&fine.verdict) {
-                    let refined = fine.candidates.pop();
-                    fine.candidates = coarse.candidates;
-                    for c in fine.candidates.iter_mut().filter(|c| c.elements.is_none()) {
-                        c.elements = Some(coarse_elements);
+                let fine = self.start_from(&coarse, elements).and_then(|start| self.solve_on(elements, Some(start), estimate, progress));
+                match fine {
+                    Ok(mut fine) if passes(&fine.verdict) => {
+                        let refined = fine.candidates.pop();
+                        fine.candidates = coarse.candidates;
+                        for c in fine.candidates.iter_mut().filter(|c| c.elements.is_none()) {
+                            c.elements = Some(coarse_elements);
+                        }
+                        if let Some(refined) = refined
+                            && let Some(c) = fine.candidates.iter_mut().find(|c| c.reference_link == refined.reference_link && c.winding == refined.winding)
+                        {
+                            *c = refined;
+                        }
+                        fine.timings_ms.add(&coarse.timings_ms);
+                        return Ok(fine);
                     }
-                    if let Some(refined) = refined
-                        && let Some(c) = fine.candidates.iter_mut().find(|c| c.reference_link == refined.reference_link && c.winding == refined.winding)
-                    {
-                        *c = refined;
-                    }
-                    fine.timings_ms.add(&coarse.timings_ms);
-                    return Ok(fine);
+                    _ => progress(Progress::NotChosen { elements, reference: coarse.reference_link.clone(), winding: coarse.winding.clone() }),
                 }
-                progress(Progress::NotChosen { elements, reference: fine.reference_link.clone(), winding: fine.winding.clone() });
             }
         }
         std::thread::scope(|scope| self.solve_in(scope, elements, only, estimate, progress))
