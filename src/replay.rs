@@ -195,14 +195,15 @@ pub fn write_bag(dir: &Path, r: &Replay, opts: &ReplayOptions) -> ShellResult<()
     w.finish().map_err(io)
 }
 
-/// Write the flat outputs as CSV: stamp (sec, nanosec), position, orientation.
+/// Write the flat outputs as CSV: stamp (sec, nanosec), position, orientation, and `singular` (1
+/// where the shape is inside the map's singular set, else 0).
 pub fn write_csv(path: &Path, r: &Replay) -> ShellResult<()> {
-    let mut s = String::from("stamp_sec,stamp_nanosec,x,y,z,qx,qy,qz,qw\n");
+    let mut s = String::from("stamp_sec,stamp_nanosec,x,y,z,qx,qy,qz,qw,singular\n");
     for (_, y) in &r.outputs {
         let t = Time::from_nanos(y.stamp);
         let p = y.position;
         let q = y.orientation;
-        s.push_str(&format!("{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}\n", t.sec, t.nanosec, p[0], p[1], p[2], q[0], q[1], q[2], q[3]));
+        s.push_str(&format!("{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}\n", t.sec, t.nanosec, p[0], p[1], p[2], q[0], q[1], q[2], q[3], u8::from(y.singular)));
     }
     std::fs::write(path, s).map_err(|e| ShellError::Write { path: path.display().to_string(), source: e })
 }

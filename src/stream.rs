@@ -67,6 +67,9 @@ pub struct FlatOutputSample {
     pub tag: u64,
     pub position: [f64; 3],
     pub orientation: [f64; 4],
+    /// The shape is inside the singular set of a `flat_except` map: y is defined there and
+    /// published, but the lift is singular (the services refuse such configurations).
+    pub singular: bool,
 }
 
 /// Why a joint state gave no flat output.
@@ -84,6 +87,8 @@ pub struct StreamStats {
     pub out_of_order: u64,
     pub unpaired: u64,
     pub incomplete: u64,
+    /// Published flat outputs whose shape is inside the map's singular set.
+    pub singular: u64,
 }
 
 /// The pairing state for one map (mutable data beside the immutable evaluator).
@@ -238,7 +243,9 @@ impl FlatOutputStream {
                 let WorldPose { position, orientation } = ev.pose(&y);
                 self.last_output = j.stamp;
                 self.stats.published += 1;
-                StreamEvent::Output(FlatOutputSample { stamp: j.stamp, tag: j.tag, position, orientation })
+                let singular = ev.check_regular(&q).is_err();
+                self.stats.singular += u64::from(singular);
+                StreamEvent::Output(FlatOutputSample { stamp: j.stamp, tag: j.tag, position, orientation, singular })
             }
         }
     }

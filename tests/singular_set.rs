@@ -217,3 +217,41 @@ fn flat_and_planar_maps_refuse_nothing() {
         assert!(ev.singular_at(&s).is_none() && planar.singular_at(&s).is_none());
     }
 }
+
+/// The live stream (and so `geoflat replay` and the node's /geoflat/flat_output) publishes y
+/// inside the singular set too (y is defined there), flagged per sample and counted, and equal to
+/// the unflagged map's output everywhere.
+#[test]
+fn the_stream_publishes_inside_the_singular_set_and_flags_it() {
+    use geoflat::stream::{BaseSample, FlatOutputStream, JointSample, StreamEvent};
+    let map = torus();
+    let ev = map.evaluator().unwrap();
+    let plain = unrefused(map).evaluator().unwrap();
+    let names: Vec<String> = ev.bundle.shape_names().iter().map(|n| n.to_string()).collect();
+    let mut shapes = singular_points(map);
+    shapes.truncate(3);
+    shapes.push(REGULAR.to_vec());
+    let run = |ev: &Evaluator| {
+        let mut stream = FlatOutputStream::new(ev, 0.005);
+        let mut out = Vec::new();
+        for (k, s) in shapes.iter().enumerate() {
+            let t = (k as i64 + 1) * 10_000_000;
+            let mut events = stream.push_base(ev, BaseSample { stamp: t, position: [0.4, -0.3, 1.5], orientation: [0.0, 0.0, 0.0, 1.0] });
+            events.extend(stream.push_joints(ev, JointSample { stamp: t, names: names.clone(), positions: s.clone(), tag: k as u64 }));
+            out.extend(events.into_iter().filter_map(|e| match e {
+                StreamEvent::Output(y) => Some(y),
+                StreamEvent::Dropped(d) => panic!("dropped: {}", d.reason),
+            }));
+        }
+        out.extend(stream.flush(ev).into_iter().filter_map(|e| if let StreamEvent::Output(y) = e { Some(y) } else { None }));
+        (out, stream.stats)
+    };
+    let (flagged, stats) = run(&ev);
+    let (reference, plain_stats) = run(&plain);
+    assert_eq!(flagged.len(), shapes.len());
+    assert_eq!(flagged.iter().map(|y| y.singular).collect::<Vec<_>>(), (0..shapes.len()).map(|k| k + 1 < shapes.len()).collect::<Vec<_>>());
+    assert_eq!((stats.published, stats.singular, plain_stats.singular), (shapes.len() as u64, shapes.len() as u64 - 1, 0));
+    for (a, b) in flagged.iter().zip(&reference) {
+        assert_eq!((a.position, a.orientation), (b.position, b.orientation));
+    }
+}

@@ -91,6 +91,12 @@ pub fn run(a: Args) -> Result<(), ShellError> {
         opts.tolerance,
         out.as_ref().map(|o| format!("; wrote {o}")).or(csv.as_ref().map(|c| format!("; wrote {c}"))).unwrap_or_default()
     );
+    if st.singular > 0 {
+        eprintln!(
+            "{} of the flat outputs have their shape inside the map's singular set (published; the lift is singular there: `singular` 1 in the CSV)",
+            st.singular
+        );
+    }
     if let Some(d) = r.dropped.first() {
         eprintln!("first dropped: {}", d.reason);
     }

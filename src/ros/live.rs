@@ -92,6 +92,8 @@ pub struct LiveState {
     /// them pending).
     pending_since: Option<std::time::Instant>,
     reported_drops: u64,
+    /// Whether the last published flat output's shape was inside the map's singular set.
+    in_singular: bool,
 }
 
 impl LiveState {
@@ -169,7 +171,18 @@ impl LiveState {
     fn collect(&mut self, events: Vec<StreamEvent>, out: &mut Vec<LiveEvent>) {
         for e in events {
             match e {
-                StreamEvent::Output(y) => out.push(LiveEvent::Output(y)),
+                StreamEvent::Output(y) => {
+                    // Say so where the shape enters and leaves the singular set, not per message.
+                    if y.singular != self.in_singular {
+                        self.in_singular = y.singular;
+                        out.push(LiveEvent::Status(if y.singular {
+                            format!("streaming: the shape entered the map's singular set at stamp {} ns: the flat output is published, but its lift is singular there", y.stamp)
+                        } else {
+                            format!("streaming: the shape left the map's singular set at stamp {} ns", y.stamp)
+                        }));
+                    }
+                    out.push(LiveEvent::Output(y))
+                }
                 StreamEvent::Dropped(d) => {
                     // Report the first drop and then every 100th, not every one.
                     self.reported_drops += 1;
