@@ -238,8 +238,8 @@ fn the_stream_publishes_inside_the_singular_set_and_flags_it() {
             let t = (k as i64 + 1) * 10_000_000;
             let mut events = stream.push_base(ev, BaseSample { stamp: t, position: [0.4, -0.3, 1.5], orientation: [0.0, 0.0, 0.0, 1.0] });
             events.extend(stream.push_joints(ev, JointSample { stamp: t, names: names.clone(), positions: s.clone(), tag: k as u64 }));
-            out.extend(events.into_iter().filter_map(|e| match e {
-                StreamEvent::Output(y) => Some(y),
+            out.extend(events.into_iter().map(|e| match e {
+                StreamEvent::Output(y) => y,
                 StreamEvent::Dropped(d) => panic!("dropped: {}", d.reason),
             }));
         }
