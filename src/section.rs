@@ -979,32 +979,12 @@ impl Relinearization {
         }
     }
 
-    /// The candidate's result as it stands, keeping the run.
+    /// The candidate's result as it stands (converged or not).
     fn snapshot(&self) -> CandidateResult {
         CandidateResult {
             reference: self.reference,
             winding: self.winding.clone(),
             w: self.w.clone(),
-            constraint: self.c,
-            cost: self.j,
-            shape_length: self.shape_length,
-            shape_dim: self.shape_dim,
-            iterations: self.costs.len(),
-            converged: self.end == Some(true),
-            cost_bound: None,
-            regularity: None,
-            singular: None,
-            sampled: None,
-            grid: None,
-        }
-    }
-
-    /// The candidate's result as it stands (converged or not).
-    fn result(self) -> CandidateResult {
-        CandidateResult {
-            reference: self.reference,
-            winding: self.winding,
-            w: self.w,
             constraint: self.c,
             cost: self.j,
             shape_length: self.shape_length,
@@ -1873,7 +1853,7 @@ impl<'a> Solver<'a> {
                 None => {
                     let left = run.end.is_none();
                     let bound = run.cost_bound();
-                    let mut r = run.result();
+                    let mut r = run.snapshot();
                     if let (true, Some(chosen_cost)) = (left, bar) {
                         r.cost_bound = Some(bound);
                         progress(Progress::Left {
@@ -2053,7 +2033,7 @@ impl<'a> Solver<'a> {
         while run.end.is_none() {
             run.step(tr, 1, timings, progress)?;
         }
-        Ok(run.result())
+        Ok(run.snapshot())
     }
 
     /// One re-linearization step of `run`, and its `Candidate` event once it ends.
