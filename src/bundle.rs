@@ -7,7 +7,7 @@ use crate::error::{Error, Result, known_names};
 use crate::fem::ShapeSpace;
 use crate::lie::{Group, Motion};
 use crate::model::FREE_FLYER_JOINTS;
-use crate::model::{Data, JointKind, Model};
+use crate::model::{Data, JointKind, Model, mul_cv};
 use crate::problem::{ActuatorKind, FreeFlyerKind, Problem, ReferencePoint, Symmetry, SymmetryKind};
 use crate::real::Real;
 use nalgebra::{DMatrix, Vector3, Vector6};
@@ -94,6 +94,38 @@ pub struct Bundle {
     pub actuators: Vec<Actuator>,
     /// What was accepted but is worth saying (from the URDF and the problem).
     pub warnings: Vec<String>,
+}
+
+/// A configuration q = h · q0(s) of a floating-base bundle ([`Bundle::floating_configuration_at`]).
+#[derive(Clone, Debug)]
+pub struct FloatingConfiguration<T: Real> {
+    /// q0(s): the shape, every other coordinate neutral (the floating joint at the identity).
+    pub neutral: Vec<T>,
+    /// The kinematics at q0(s).
+    pub kinematics: Data<T>,
+    /// h: the world motion of the floating joint's child from q0(s) to q.
+    pub motion: Motion<T>,
+    /// The floating joint.
+    pub joint: usize,
+}
+
+impl<T: Real> FloatingConfiguration<T> {
+    /// Kinematics for the forces at q, in the scalar `f` maps to (Taylor jets truncated): the
+    /// joint motions at q, which are all the RNEA reads, and the world quantities at q0(s), which
+    /// give the input matrix at q (it is invariant under moving the floating root,
+    /// [`Model::move_floating_motion`]). Not q's link poses.
+    pub fn forces_kinematics<U: Real>(&self, model: &Model, f: impl Fn(&T) -> U) -> Data<U> {
+        let mut d = self.kinematics.map(&f);
+        model.move_floating_motion(&mut d, self.joint, &Motion { r: self.motion.r.map(|x| f(&x)), t: self.motion.t.map(|x| f(&x)) });
+        d
+    }
+
+    /// The floating joint's motion at q (its child's pose in its frame), o⁻¹ h o for its origin
+    /// o ([`Model::moved_joint_motion`] from the identity at q0(s)): its body velocity is the
+    /// joint's velocity coordinates.
+    pub fn joint_motion(&self, model: &Model) -> Motion<T> {
+        model.moved_joint_motion(self.joint, &self.motion, &Motion::identity())
+    }
 }
 
 /// Gravity must leave G a symmetry. Its component along the world translations of G is absorbed
@@ -683,25 +715,55 @@ impl Bundle {
     /// the link's pose projected onto G, with the origin at the system COM when
     /// [`Bundle::reference_point`] says so.
     pub fn link_group_component<T: Real>(&self, q: &[T], link: usize) -> Motion<T> {
-        let (r, t) = match self.reference_point {
-            ReferencePoint::LinkOrigin => self.model.link_pose(q, link),
-            ReferencePoint::Com => {
-                let kin = self.model.kinematics(q);
-                (kin.rot[link], self.model.com(&kin))
+        match self.reference_point {
+            ReferencePoint::LinkOrigin => {
+                let (r, t) = self.model.link_pose(q, link);
+                self.group.project(&Motion { r, t })
             }
+            ReferencePoint::Com => self.group_component_in(&self.model.kinematics(q), link),
+        }
+    }
+
+    /// [`Self::link_group_component`] from kinematics at q.
+    pub fn group_component_in<T: Real>(&self, kin: &Data<T>, link: usize) -> Motion<T> {
+        let t = match self.reference_point {
+            ReferencePoint::LinkOrigin => kin.pos[link],
+            ReferencePoint::Com => self.model.com(kin),
         };
-        self.group.project(&Motion { r, t })
+        self.group.project(&Motion { r: kin.rot[link], t })
+    }
+
+    /// q0(s): shape `s` (d coordinates), every other coordinate neutral.
+    fn neutral_at<T: Real>(&self, s: &[T]) -> Vec<T> {
+        let mut q: Vec<T> = self.model.neutral().into_iter().map(T::c).collect();
+        for (&c, x) in self.shape_coords.iter().zip(s) {
+            q[c] = *x;
+        }
+        q
     }
 
     /// Configuration with shape `s` (d coordinates) whose reference-link group component is `g`:
     /// q = g · q0(s).
     pub fn configuration_at<T: Real>(&self, s: &[T], g: &Motion<T>, reference: usize) -> Vec<T> {
-        let mut q: Vec<T> = self.model.neutral().into_iter().map(T::c).collect();
-        for (&c, x) in self.shape_coords.iter().zip(s) {
-            q[c] = *x;
-        }
+        let q = self.neutral_at(s);
         let g1 = self.link_group_component(&q, reference);
         self.act(&g.compose(&g1.inverse()), &q)
+    }
+
+    /// [`Self::configuration_at`] in parts, from one kinematics pass, for a floating base whose
+    /// joint is a child of a root (None otherwise): q = h · q0(s) with h = g · g1(s)⁻¹, g1 from the
+    /// kinematics at q0(s). The forces at q come from that kinematics
+    /// ([`FloatingConfiguration::forces_kinematics`]), and q itself is [`Self::act`] of h on q0(s).
+    pub fn floating_configuration_at<T: Real>(&self, s: &[T], g: &Motion<T>, reference: usize) -> Option<FloatingConfiguration<T>> {
+        let joint = self.floating?;
+        if self.model.links[self.model.joints[joint].parent].parent_joint.is_some() {
+            return None;
+        }
+        let neutral = self.neutral_at(s);
+        let kinematics = self.model.kinematics(&neutral);
+        let g1 = self.group_component_in(&kinematics, reference);
+        let motion = g.compose(&g1.inverse());
+        Some(FloatingConfiguration { neutral, kinematics, motion, joint })
     }
 
     /// Configuration in the trivialization of the symmetry frame itself.
@@ -719,13 +781,13 @@ impl Bundle {
     fn input_wrench<T: Real>(&self, d: &Data<T>, inp: &Input) -> Option<(usize, Vector6<T>)> {
         match inp {
             Input::Force { link, point, dir } => {
-                let p = d.pos[*link] + d.rot[*link] * point.map(T::c);
-                let f = d.rot[*link] * dir.map(T::c);
+                let p = d.pos[*link] + mul_cv(&d.rot[*link], point);
+                let f = mul_cv(&d.rot[*link], dir);
                 let n = p.cross(&f);
                 Some((*link, Vector6::new(n.x, n.y, n.z, f.x, f.y, f.z)))
             }
             Input::Torque { link, axis } => {
-                let a = d.rot[*link] * axis.map(T::c);
+                let a = mul_cv(&d.rot[*link], axis);
                 Some((*link, Vector6::new(a.x, a.y, a.z, T::zero(), T::zero(), T::zero())))
             }
             Input::Joint { .. } => None,

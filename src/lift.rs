@@ -22,11 +22,13 @@
 
 use crate::bundle::{Bundle, ShapeDomain};
 use crate::error::{Error, Result};
-use crate::geometry::{kernel_projector, kernel_vector, spanning_columns};
+#[cfg(test)]
+use crate::geometry::kernel_projector;
+use crate::geometry::kernel_vector;
 use crate::jet::Jet;
 use crate::lie::{Group, Motion, Planar};
 use crate::map::{Evaluator, SingularPoint};
-use crate::model::JointKind;
+use crate::model::{Data, JointKind};
 use crate::real::Real;
 use crate::section::VerdictKind;
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -276,7 +278,7 @@ struct Solved {
     /// ∂e/∂s along the motion (the Newton Jacobian, d × d column-major), reused by the next sample.
     slope: Slope,
     converged: bool,
-    q: Vec<Jet4>,
+    q: Vec<f64>,
     v: Vec<Jet4>,
     tau: Vec<f64>,
     f: DMatrix<f64>,
@@ -289,7 +291,8 @@ type Slope = Vec<Jet<3>>;
 struct Residual<const N: usize> {
     /// e_i, one per unactuated direction.
     e: Vec<Jet<N>>,
-    q: Vec<Jet<N>>,
+    /// q at t = 0.
+    q: Vec<f64>,
     /// The velocity jets (velocity coordinates).
     v: Vec<Jet<N>>,
     /// τ and the input matrix F at t = 0.
@@ -359,11 +362,45 @@ impl<'a> Lifter<'a> {
                 Jet::new(c)
             })
             .collect();
-        let q = self.ev.configuration(&sj, y);
         // Only coefficients k ≤ N − 3 of e are exact, so the forces run on q, q̇, q̈ truncated to
         // them (Jet<3> for the Newton's Jet<5>, Jet<1> for the static scan's Jet<3>).
-        let v = self.velocity_jets(&q);
-        let (e, tau, f) = if N >= 5 { self.forces::<N, 3>(&q, &v, s.len()) } else { self.forces::<N, 1>(&q, &v, s.len()) };
+        if N >= 5 { self.residual_to::<N, 3>(&sj, y) } else { self.residual_to::<N, 1>(&sj, y) }
+    }
+
+    /// [`Self::residual`] with the forces on jets of M coefficients (M ≤ N − 2). A floating base
+    /// takes the forces' kinematics from the pass that gives g1(s) (see
+    /// [`Bundle::floating_configuration_at`]) and its velocity from the motion g · g1⁻¹; other
+    /// bases q = Q(s, y) and its kinematics.
+    fn residual_to<const N: usize, const M: usize>(&self, sj: &[Jet<N>], y: &Motion<Jet<N>>) -> Residual<N> {
+        let b = &self.ev.bundle;
+        let m = &b.model;
+        let cut = |x: &Jet<N>| Jet::<M>::new(std::array::from_fn(|k| if k < N { x.c[k] } else { 0.0 }));
+        let g = self.ev.reference_element(sj, y);
+        let (q, v, mut data) = match b.floating_configuration_at(sj, &g, self.ev.reference) {
+            Some(c) => {
+                let q0: Vec<f64> = c.neutral.iter().map(|x| x.c[0]).collect();
+                let q = b.act(&c.motion.re(), &q0);
+                // The shape coordinates' rates; the other coordinates are constant in q0(s), and
+                // the floating joint's velocity is the body velocity of its motion.
+                let mut v = vec![Jet::<N>::constant(0.0); m.nv()];
+                for &sc in &b.shape_coords {
+                    v[m.velocity_index(sc)] = c.neutral[sc].shift();
+                }
+                let l = c.joint_motion(m);
+                let (lin, ang) = l.body_velocity(&Motion { r: l.r.map(|x| x.shift()), t: l.t.map(|x| x.shift()) });
+                let iv = m.joints[c.joint].idx_v;
+                v[iv..iv + 3].copy_from_slice(lin.as_slice());
+                v[iv + 3..iv + 6].copy_from_slice(ang.as_slice());
+                (q, v, c.forces_kinematics(m, cut))
+            }
+            None => {
+                let q = b.configuration_at(sj, &g, self.ev.reference);
+                let v = self.velocity_jets(&q);
+                let data = m.kinematics(&q.iter().map(cut).collect::<Vec<_>>());
+                (q.iter().map(|x| x.c[0]).collect(), v, data)
+            }
+        };
+        let (e, tau, f) = self.forces::<N, M>(&mut data, &v, sj.len());
         Residual { e, q, v, tau, f }
     }
 
@@ -375,17 +412,15 @@ impl<'a> Lifter<'a> {
     }
 
     /// The d normalized residuals e (their first M coefficients, the rest zero), and τ and F at
-    /// t = 0, from q(t) and v(t): kinematics, RNEA and input matrix on q, q̇ = v, q̈ = v′ truncated
-    /// to M coefficients (exact for e's first M when M ≤ N − 2).
-    fn forces<const N: usize, const M: usize>(&self, q: &[Jet<N>], v: &[Jet<N>], d: usize) -> (Vec<Jet<N>>, Vec<f64>, DMatrix<f64>) {
+    /// t = 0, from the kinematics at q(t) (`data`, M coefficients) and v(t): RNEA and input matrix
+    /// on q, q̇ = v, q̈ = v′ truncated to M coefficients (exact for e's first M when M ≤ N − 2).
+    fn forces<const N: usize, const M: usize>(&self, data: &mut Data<Jet<M>>, v: &[Jet<N>], d: usize) -> (Vec<Jet<N>>, Vec<f64>, DMatrix<f64>) {
         let b = &self.ev.bundle;
         let cut = |x: &Jet<N>| Jet::<M>::new(std::array::from_fn(|k| if k < N { x.c[k] } else { 0.0 }));
-        let qm: Vec<Jet<M>> = q.iter().map(cut).collect();
         let qd: Vec<Jet<M>> = v.iter().map(cut).collect();
         let qdd: Vec<Jet<M>> = v.iter().map(|x| cut(&x.shift())).collect();
-        let mut data = b.model.kinematics(&qm);
-        let tau = b.model.inverse_dynamics(&mut data, &qd, &qdd, &b.gravity);
-        let f = b.input_matrix_at(&data);
+        let tau = b.model.inverse_dynamics(data, &qd, &qdd, &b.gravity);
+        let f = b.input_matrix_at(data);
         let tau_re: Vec<f64> = tau.iter().map(|x| x.re()).collect();
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         let tau_norm = norm(&tau_re).max(self.force_floor);
@@ -400,14 +435,13 @@ impl<'a> Lifter<'a> {
         }
         // N_i = P e_{c_i} (P = I − F (FᵀF)⁻¹ Fᵀ, columns chosen at the value), so N_iᵀ τ = (P τ)_{c_i}:
         // one solve with FᵀF instead of P itself; |N_i| = |P e_{c_i}| at the value.
-        let p_re = kernel_projector(&f_re);
-        let cols = spanning_columns(&p_re, d);
+        let (cols, norms) = kernel_columns(&f_re, d);
         let ptau = projected_components(&f, tau.as_slice(), &cols);
-        let e = cols
+        let e = norms
             .iter()
             .enumerate()
-            .map(|(i, &c)| {
-                let scale = p_re.column(c).norm().max(1e-300) * tau_norm;
+            .map(|(i, norm)| {
+                let scale = norm.max(1e-300) * tau_norm;
                 pad(ptau.as_ref().map_or(Jet::constant(f64::NAN), |p| p[i] / Jet::constant(scale)))
             })
             .collect();
@@ -653,7 +687,7 @@ impl<'a> Lifter<'a> {
 
     fn finish(&self, t: f64, sol: Solved) -> LiftedSample {
         let b = &self.ev.bundle;
-        let q: Vec<f64> = sol.q.iter().map(|x| x.c[0]).collect();
+        let q = sol.q;
         let qd: Vec<f64> = sol.v.iter().map(|x| x.c[0]).collect();
         let qdd: Vec<f64> = sol.v.iter().map(|x| x.c[1]).collect();
         let f = sol.f;
@@ -899,6 +933,85 @@ fn solve_inputs(f: &DMatrix<f64>, tau: &nalgebra::DVector<f64>) -> Option<nalgeb
     normal.or_else(|| f.clone().try_svd(true, true, f64::EPSILON, 1000).and_then(|svd| svd.solve(tau, 1e-12).ok()))
 }
 
+/// [`crate::geometry::ukernel_columns`] with the chosen columns' norms |P e_c|, P = I − F (FᵀF)⁻¹ Fᵀ
+/// (F: n × k), without forming P's columns as vectors: the greedy choice (largest norm, then largest
+/// part orthogonal to those chosen) is a pivoted Cholesky of the Gram matrix of P's columns, which
+/// is P itself (P = Pᵀ = P²), and |P e_c| = √P_cc. P = I where FᵀF is not positive definite (as
+/// [`crate::geometry::kernel_projector`]).
+fn kernel_columns(f: &DMatrix<f64>, count: usize) -> (Vec<usize>, Vec<f64>) {
+    let (n, k) = f.shape();
+    // L Lᵀ = FᵀF (row-major k × k), then B = L⁻¹ Fᵀ (k × n) and P = I − BᵀB.
+    let mut l = vec![0.0; k * k];
+    let mut definite = true;
+    'chol: for a in 0..k {
+        for b in 0..=a {
+            let mut x: f64 = (0..n).map(|r| f[(r, a)] * f[(r, b)]).sum();
+            for c in 0..b {
+                x -= l[a * k + c] * l[b * k + c];
+            }
+            if a == b {
+                if !(x > 0.0) {
+                    definite = false;
+                    break 'chol;
+                }
+                l[a * k + a] = x.sqrt();
+            } else {
+                l[a * k + b] = x / l[b * k + b];
+            }
+        }
+    }
+    let mut p = vec![0.0; n * n];
+    for i in 0..n {
+        p[i * n + i] = 1.0;
+    }
+    if definite {
+        let mut bt = vec![0.0; n * k];
+        for r in 0..n {
+            for a in 0..k {
+                let mut x = f[(r, a)];
+                for c in 0..a {
+                    x -= l[a * k + c] * bt[r * k + c];
+                }
+                bt[r * k + a] = x / l[a * k + a];
+            }
+        }
+        for i in 0..n {
+            for j in i..n {
+                let x: f64 = (0..k).map(|a| bt[i * k + a] * bt[j * k + a]).sum();
+                p[i * n + j] -= x;
+                if i != j {
+                    p[j * n + i] -= x;
+                }
+            }
+        }
+    }
+    // Pivoted Cholesky of P: residual[c] = |P e_c|² minus its parts along the chosen columns.
+    let mut residual: Vec<f64> = (0..n).map(|c| p[c * n + c]).collect();
+    let mut u: Vec<Vec<f64>> = Vec::with_capacity(count);
+    let mut cols = Vec::with_capacity(count);
+    for _ in 0..count.min(n) {
+        let mut best = (usize::MAX, -1.0);
+        for c in (0..n).filter(|c| !cols.contains(c)) {
+            let r = residual[c].max(0.0).sqrt();
+            if r > best.1 {
+                best = (c, r);
+            }
+        }
+        let (c, r) = best;
+        if c == usize::MAX {
+            break;
+        }
+        let uc: Vec<f64> = (0..n).map(|x| (p[x * n + c] - u.iter().map(|v| v[x] * v[c]).sum::<f64>()) / r.max(1e-300)).collect();
+        for (x, res) in residual.iter_mut().enumerate() {
+            *res -= uc[x] * uc[x];
+        }
+        u.push(uc);
+        cols.push(c);
+    }
+    let norms = cols.iter().map(|&c| p[c * n + c].max(0.0).sqrt()).collect();
+    (cols, norms)
+}
+
 /// Components `cols` of P τ, P = I − F (FᵀF)⁻¹ Fᵀ the projector onto ker Fᵀ (F: n × k), by
 /// Gaussian elimination on FᵀF (pivots chosen at the value); None where FᵀF is singular.
 fn projected_components<T: Real>(f: &DMatrix<T>, tau: &[T], cols: &[usize]) -> Option<Vec<T>> {
@@ -985,10 +1098,11 @@ fn jet_solve(jac: &[Jet<3>], e: &[Jet<3>]) -> Option<Vec<Jet<3>>> {
         return Some(vec![e[0] / den]);
     }
     let dk = |k: usize| DMatrix::from_fn(d, d, |i, j| jac[j * d + i].c[k]);
-    let lu = dk(0).lu();
-    if !regularity_of(jac, d).is_finite() || regularity_of(jac, d) < 1e-12 {
+    let regularity = regularity_of(jac, d);
+    if !regularity.is_finite() || regularity < 1e-12 {
         return None;
     }
+    let lu = dk(0).lu();
     let mut x: Vec<nalgebra::DVector<f64>> = Vec::with_capacity(3);
     for k in 0..3 {
         let mut rhs = nalgebra::DVector::from_fn(d, |i, _| e[i].c[k]);
@@ -1000,10 +1114,24 @@ fn jet_solve(jac: &[Jet<3>], e: &[Jet<3>]) -> Option<Vec<Jet<3>>> {
     Some((0..d).map(|i| Jet::new([x[0][i], x[1][i], x[2][i]])).collect())
 }
 
-/// The smallest singular value of D(0) (|∂e/∂s| for d = 1).
+/// The smallest singular value of D(0) (|∂e/∂s| for d = 1; for d = 2 in closed form, |det| / σ_max
+/// with σ_max² = (|D|²_F + √(|D|⁴_F − 4 det²)) / 2).
 fn regularity_of(jac: &[Jet<3>], d: usize) -> f64 {
     if d == 1 {
         return jac[0].c[0].abs();
+    }
+    if d == 2 {
+        let [a, c, b, e] = [jac[0].c[0], jac[1].c[0], jac[2].c[0], jac[3].c[0]];
+        let frob2 = a * a + b * b + c * c + e * e;
+        let det = a * e - b * c;
+        let max2 = 0.5 * (frob2 + (frob2 * frob2 - 4.0 * det * det).max(0.0).sqrt());
+        return if max2.is_nan() {
+            f64::NAN
+        } else if max2 > 0.0 {
+            det.abs() / max2.sqrt()
+        } else {
+            0.0
+        };
     }
     let m = DMatrix::from_fn(d, d, |i, j| jac[j * d + i].c[0]);
     m.singular_values().iter().fold(f64::INFINITY, |a, b| a.min(*b))
@@ -1040,6 +1168,28 @@ mod tests {
         }
     }
 
+    /// The closed-form smallest singular value of a 2 × 2 D(0) equals the SVD's, also nearly
+    /// singular and for a zero or non-finite matrix.
+    #[test]
+    fn regularity_of_two_by_two_is_the_smallest_singular_value() {
+        let mut k = 0.0;
+        let mut next = || {
+            k += 1.0;
+            (k * 0.618f64).fract() - 0.5
+        };
+        let mut cases: Vec<[f64; 4]> = (0..200).map(|_| [next(), next(), next(), next()]).collect();
+        cases.push([1.0, 2.0, 2.0, 4.0 + 1e-9]);
+        cases.push([3.0, 0.0, 0.0, 3.0]);
+        for m in &cases {
+            let jac: Vec<Jet<3>> = m.iter().map(|x| Jet::new([*x, 0.0, 0.0])).collect();
+            let want = DMatrix::from_fn(2, 2, |i, j| m[j * 2 + i]).singular_values().min();
+            let got = regularity_of(&jac, 2);
+            assert!((got - want).abs() <= 1e-14 * (1.0 + want), "{m:?}: {got} vs {want}");
+        }
+        assert_eq!(regularity_of(&[Jet::constant(0.0); 4], 2), 0.0);
+        assert!(regularity_of(&[Jet::constant(f64::NAN), Jet::constant(1.0), Jet::constant(0.0), Jet::constant(1.0)], 2).is_nan());
+    }
+
     /// The inputs solve F u = τ: by the normal equations for independent inputs (the SVD's answer),
     /// and for a duplicated input the least-norm split (Cholesky of a singular FᵀF refused).
     #[test]
@@ -1054,6 +1204,40 @@ mod tests {
         let u2 = solve_inputs(&f2, &tau).unwrap();
         assert!((&f2 * &u2 - &tau).amax() < 1e-12, "{u2}");
         assert!((u2[0] - 0.35).abs() < 1e-9 && (u2[1] - 0.35).abs() < 1e-9 && (u2[2] + 1.1).abs() < 1e-9, "{u2}");
+    }
+
+    /// The kernel columns and their norms are those of the projector formed explicitly
+    /// (`ukernel_columns`, |P e_c|), for well-conditioned, nearly dependent and rank-deficient F.
+    #[test]
+    fn kernel_columns_are_the_projectors_spanning_columns() {
+        // xorshift64: entries uniform in [−0.5, 0.5).
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for case in 0..60 {
+            let (n, inputs, d) = [(8, 6, 2), (5, 3, 2), (4, 3, 1), (6, 3, 3)][case % 4];
+            let mut f = DMatrix::from_fn(n, inputs, |_, _| next());
+            if case % 5 == 4 {
+                // Two nearly parallel inputs (κ(F) ~ 1e3: P to ~κ² ε ~ 1e-10 by either route).
+                let c0 = f.column(0).into_owned();
+                f.set_column(1, &(c0 + DMatrix::from_fn(n, 1, |_, _| 1e-3 * next())));
+            }
+            let (cols, norms) = kernel_columns(&f, d);
+            assert_eq!(cols, ukernel_columns(&f, d), "case {case}");
+            // |P e_c| from the SVD's left singular vectors: P = I − U Uᵀ.
+            let u = f.clone().svd(true, false).u.unwrap();
+            let p = DMatrix::identity(n, n) - &u * u.transpose();
+            for (c, nc) in cols.iter().zip(&norms) {
+                assert!((p.column(*c).norm() - nc).abs() < 1e-8, "case {case}: {} vs {nc}", p.column(*c).norm());
+            }
+        }
+        // FᵀF singular: P = I, the first columns, unit norms.
+        let f = DMatrix::from_fn(5, 2, |i, _| i as f64);
+        assert_eq!(kernel_columns(&f, 2), (vec![0, 1], vec![1.0, 1.0]));
     }
 
     /// The d kernel vectors span ker Fᵀ (Fᵀ N = 0, N of rank d).

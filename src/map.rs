@@ -266,13 +266,18 @@ impl Evaluator {
     /// The configuration that puts the flat output at `y` with shape `s` (d coordinates):
     /// q = y h⁻¹ φ(s) · q0(s).
     pub fn configuration<T: Real>(&self, s: &[T], y: &Motion<T>) -> Vec<T> {
+        self.bundle.configuration_at(s, &self.reference_element(s, y), self.reference)
+    }
+
+    /// The reference link's group component g = y h⁻¹ φ(s) of the configuration with shape `s`
+    /// whose flat output is `y` (q = g · q0(s), see [`Bundle::configuration_at`]).
+    pub fn reference_element<T: Real>(&self, s: &[T], y: &Motion<T>) -> Motion<T> {
         let b = &self.bundle;
         let phi = match &self.line {
             Some(line) => transition_on_line(&b.group, line, &self.section.coefficients, &self.section.winding, s[0]),
             None => transition(&b.group, &self.mesh, &self.section.coefficients, &self.section.winding, s),
         };
-        let g = y.compose(&self.section.gauge.cast::<T>().inverse()).compose(&phi);
-        b.configuration_at(s, &g, self.reference)
+        y.compose_const(&self.section.gauge.inverse()).compose(&phi)
     }
 
     /// Whether shape s (the shape joints' values) is inside the map's singular set (None: outside,

@@ -141,6 +141,22 @@ proptest! {
     }
 
     #[test]
+    fn the_motion_exp_of_se3_is_the_quaternion_exp(xi in algebra(), scale in prop_oneof![Just(1e-9), Just(1e-4), Just(0.35), Just(0.5), Just(1.0), Just(2.2)]) {
+        // Group::exp (Rodrigues on the rotation matrix, the pipeline's path) against Se3's exp
+        // through the unit quaternion, at tiny angles, around the series threshold θ² = 1/4 and
+        // up to θ ≈ 5.3 (past π); with Taylor jets, so that the derivatives agree too.
+        use geoflat::jet::Jet;
+        let xi: Vec<f64> = xi.iter().map(|x| x * scale).collect();
+        let line: Vec<Jet<4>> = xi.iter().enumerate().map(|(i, x)| Jet::new([*x, 0.3 - 0.1 * i as f64, 0.05 * i as f64, -0.02])).collect();
+        let m = geoflat::lie::Group::Se3.exp(&line);
+        let (r, t) = Se3.pose(&Se3.exp(&line));
+        for k in 0..4 {
+            let d = (m.r.map(|x| x.c[k]) - r.map(|x| x.c[k])).amax().max((m.t.map(|x| x.c[k]) - t.map(|x| x.c[k])).amax());
+            prop_assert!(d <= 1e-13, "coefficient {k}: {d:e} at {xi:?}");
+        }
+    }
+
+    #[test]
     fn se2_is_the_xz_plane_subgroup_of_se3(xi in proptest::array::uniform3(-2.0f64..2.0)) {
         let planar = Se2.exp::<f64>(&xi);
         let spatial = Se3.exp::<f64>(&[xi[0], 0.0, xi[1], 0.0, xi[2], 0.0]);

@@ -351,9 +351,16 @@ fn alternating_series<T: Real>(theta2: T, coefficient: impl Fn(usize) -> f64) ->
     })
 }
 
-fn factorial(n: usize) -> f64 {
-    (1..=n).fold(1.0, |acc, k| acc * k as f64)
-}
+/// 1/n! for n < 24 (the series below need n ≤ 19).
+const INV_FACTORIAL: [f64; 24] = {
+    let mut a = [1.0; 24];
+    let mut n = 1;
+    while n < 24 {
+        a[n] = a[n - 1] / n as f64;
+        n += 1;
+    }
+    a
+};
 
 /// Below this θ² the rotation coefficients come from their series (truncation < 1e-17).
 const SERIES_BELOW: f64 = 0.25;
@@ -362,9 +369,9 @@ const SERIES_BELOW: f64 = 0.25;
 pub(crate) fn rotation_coefficients<T: Real>(theta2: T) -> (T, T, T) {
     if theta2.re() < SERIES_BELOW {
         (
-            alternating_series(theta2, |k| 1.0 / factorial(2 * k + 1)),
-            alternating_series(theta2, |k| 1.0 / factorial(2 * k + 2)),
-            alternating_series(theta2, |k| 1.0 / factorial(2 * k + 3)),
+            alternating_series(theta2, |k| INV_FACTORIAL[2 * k + 1]),
+            alternating_series(theta2, |k| INV_FACTORIAL[2 * k + 2]),
+            alternating_series(theta2, |k| INV_FACTORIAL[2 * k + 3]),
         )
     } else {
         let t = theta2.sqrt();
@@ -377,7 +384,7 @@ pub(crate) fn rotation_coefficients<T: Real>(theta2: T) -> (T, T, T) {
 /// dexp (the Q block), from θ² as above.
 pub(crate) fn se3_coefficients<T: Real>(theta2: T) -> (T, T) {
     if theta2.re() < SERIES_BELOW {
-        (alternating_series(theta2, |k| 1.0 / factorial(2 * k + 4)), alternating_series(theta2, |k| (k + 1) as f64 / factorial(2 * k + 5)))
+        (alternating_series(theta2, |k| INV_FACTORIAL[2 * k + 4]), alternating_series(theta2, |k| (k + 1) as f64 * INV_FACTORIAL[2 * k + 5]))
     } else {
         let t = theta2.sqrt();
         let (s, co) = t.sin_cos();
@@ -451,6 +458,32 @@ impl LieGroup for So3 {
 pub struct Se3;
 
 /// V(ω) = I + (1 − cos θ)/θ² ω̂ + (θ − sin θ)/θ³ ω̂² (the translation part of SE(3)'s exp).
+/// SE(3)'s exp as a rotation matrix and translation, by Rodrigues: R = cos θ I + a ω̂ + b ω ωᵀ and
+/// t = v + b ω × v + c ω × (ω × v), with (a, b, c) = (sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³)
+/// ([`rotation_coefficients`]; cos θ = 1 − b θ²). The same element as [`Se3`]'s exp, without
+/// the quaternion.
+pub(crate) fn se3_exp_matrix<T: Real>(xi: &[T]) -> (Matrix3<T>, Vector3<T>) {
+    let (v, w) = (Vector3::new(xi[0], xi[1], xi[2]), Vector3::new(xi[3], xi[4], xi[5]));
+    let theta2 = w.x * w.x + w.y * w.y + w.z * w.z;
+    let (a, b, c) = rotation_coefficients(theta2);
+    let cos = T::one() - b * theta2;
+    let (aw, bw) = (w * a, w * b);
+    let r = Matrix3::new(
+        cos + bw.x * w.x,
+        bw.x * w.y - aw.z,
+        bw.x * w.z + aw.y,
+        bw.y * w.x + aw.z,
+        cos + bw.y * w.y,
+        bw.y * w.z - aw.x,
+        bw.z * w.x - aw.y,
+        bw.z * w.y + aw.x,
+        cos + bw.z * w.z,
+    );
+    let wv = w.cross(&v);
+    let t = v + wv * b + w.cross(&wv) * c;
+    (r, t)
+}
+
 fn se3_v<T: Real>(w: &Vector3<T>) -> Matrix3<T> {
     let (_, b, c) = rotation_coefficients(w.norm_squared());
     let wh = hat(w);

@@ -94,6 +94,12 @@ impl<T: Real> Motion<T> {
     pub fn compose(&self, o: &Motion<T>) -> Motion<T> {
         Motion { r: mul3(&self.r, &o.r), t: mul3v(&self.r, &o.t) + self.t }
     }
+    /// self · c for a constant c (its products are scalings).
+    pub fn compose_const(&self, c: &Motion<f64>) -> Motion<T> {
+        let r = Matrix3::from_fn(|i, j| self.r[(i, 0)].mulc(c.r[(0, j)]) + self.r[(i, 1)].mulc(c.r[(1, j)]) + self.r[(i, 2)].mulc(c.r[(2, j)]));
+        let t = Vector3::from_fn(|i, _| self.r[(i, 0)].mulc(c.t[0]) + self.r[(i, 1)].mulc(c.t[1]) + self.r[(i, 2)].mulc(c.t[2]));
+        Motion { r, t: t + self.t }
+    }
     /// self⁻¹.
     pub fn inverse(&self) -> Motion<T> {
         let rt = self.r.transpose();
@@ -121,7 +127,7 @@ impl<T: Real> Motion<T> {
     /// The world twist (v, ω) of a curve through this motion whose derivative is `dot`
     /// (the right-trivialized velocity ġ g⁻¹: ω̂ = ṙ rᵀ, v = ṫ − ω × t).
     pub fn spatial_velocity(&self, dot: &Motion<T>) -> (Vector3<T>, Vector3<T>) {
-        let w = dot.r * self.r.transpose();
+        let w = mul3(&dot.r, &self.r.transpose());
         let half = T::c(0.5);
         let omega = Vector3::new((w[(2, 1)] - w[(1, 2)]) * half, (w[(0, 2)] - w[(2, 0)]) * half, (w[(1, 0)] - w[(0, 1)]) * half);
         (dot.t - omega.cross(&self.t), omega)
@@ -130,13 +136,19 @@ impl<T: Real> Motion<T> {
     /// (the left-trivialized velocity g⁻¹ ġ: ω̂ = rᵀ ṙ, v = rᵀ ṫ).
     pub fn body_velocity(&self, dot: &Motion<T>) -> (Vector3<T>, Vector3<T>) {
         let rt = self.r.transpose();
-        let w = rt * dot.r;
+        let w = mul3(&rt, &dot.r);
         let half = T::c(0.5);
-        (rt * dot.t, Vector3::new((w[(2, 1)] - w[(1, 2)]) * half, (w[(0, 2)] - w[(2, 0)]) * half, (w[(1, 0)] - w[(0, 1)]) * half))
+        (mul3v(&rt, &dot.t), Vector3::new((w[(2, 1)] - w[(1, 2)]) * half, (w[(0, 2)] - w[(2, 0)]) * half, (w[(1, 0)] - w[(0, 1)]) * half))
     }
 }
 
 impl Motion<f64> {
+    /// self · o for a motion o in any scalar, self constant (its products are scalings).
+    pub fn const_compose<T: Real>(&self, o: &Motion<T>) -> Motion<T> {
+        let r = Matrix3::from_fn(|i, j| o.r[(0, j)].mulc(self.r[(i, 0)]) + o.r[(1, j)].mulc(self.r[(i, 1)]) + o.r[(2, j)].mulc(self.r[(i, 2)]));
+        let t = Vector3::from_fn(|i, _| o.t[0].mulc(self.r[(i, 0)]) + o.t[1].mulc(self.r[(i, 1)]) + o.t[2].mulc(self.r[(i, 2)]) + T::c(self.t[i]));
+        Motion { r, t }
+    }
     /// The angle (rad, in [0, π]) of the rotation between this motion's and `o`'s orientation.
     pub fn angle_to(&self, o: &Motion<f64>) -> f64 {
         let d = self.r.transpose() * o.r;
@@ -273,8 +285,8 @@ impl Group {
         match self {
             Group::Se2 => Motion::of_planar(&Se2.exp(xi)),
             Group::Se3 => {
-                let g = Se3.exp(xi);
-                Motion { r: g.rotation.to_rotation_matrix().into_inner(), t: g.translation.vector }
+                let (r, t) = groups::se3_exp_matrix(xi);
+                Motion { r, t }
             }
             _ => Motion { r: Matrix3::identity(), t: self.translations().exp(xi) },
         }

@@ -1,5 +1,6 @@
 //! Centre of mass, total linear momentum and the gravity potential and force.
 
+use super::spatial::mul_cv;
 use super::{Data, Model};
 use crate::real::Real;
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -8,10 +9,10 @@ impl Model {
     /// World position of the system centre of mass.
     pub fn com<T: Real>(&self, d: &Data<T>) -> Vector3<T> {
         let mut acc = Vector3::zeros();
-        for (li, l) in self.links.iter().enumerate() {
-            acc += (d.pos[li] + d.rot[li] * l.com.map(T::c)) * T::c(l.mass);
+        for (li, l) in self.links.iter().enumerate().filter(|(_, l)| l.mass != 0.0) {
+            acc += (d.pos[li] + mul_cv(&d.rot[li], &l.com)).map(|x| x.mulc(l.mass));
         }
-        acc / T::c(self.total_mass())
+        acc.map(|x| x.mulc(1.0 / self.total_mass()))
     }
 
     /// Total linear-momentum Jacobian Σ_i m_i J_com,i (3 × nv): momentum = this · v.

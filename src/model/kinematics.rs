@@ -11,6 +11,7 @@
 
 use super::spatial::{Axis, AxisRotation, Inertia, cmul, cmul_m, cscale, join, mul_cm, mul_cv};
 use super::{JointKind, Model};
+use crate::lie::Motion;
 use crate::real::Real;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector6};
 
@@ -53,6 +54,21 @@ impl<T: Real> Data<T> {
             pos: vec![Vector3::zeros(); nl],
             s: vec![Vector6::zeros(); nv],
             motion: vec![(Matrix3::identity(), Vector3::zeros()); model.joints.len()],
+            body: Vec::new(),
+            inertia: Vec::new(),
+            composite: Vec::new(),
+        }
+    }
+
+    /// The kinematics (link poses, motion subspaces, joint motions) in another scalar, every entry
+    /// through `f` (Taylor jets truncated: the kinematics of the truncated configuration). The
+    /// dynamics buffers start empty.
+    pub fn map<U: Real>(&self, f: impl Fn(&T) -> U) -> Data<U> {
+        Data {
+            rot: self.rot.iter().map(|r| r.map(|x| f(&x))).collect(),
+            pos: self.pos.iter().map(|p| p.map(|x| f(&x))).collect(),
+            s: self.s.iter().map(|v| v.map(|x| f(&x))).collect(),
+            motion: self.motion.iter().map(|(r, p)| (r.map(|x| f(&x)), p.map(|x| f(&x)))).collect(),
             body: Vec::new(),
             inertia: Vec::new(),
             composite: Vec::new(),
@@ -208,6 +224,29 @@ impl Model {
             d.rot[li] = r;
             d.pos[li] = p;
         }
+    }
+
+    /// The motion of floating joint `ji` (a child of a root) once its child is moved rigidly by the
+    /// world motion `h`: o⁻¹ h o M, with o the joint's origin and M = `m` its motion before.
+    pub fn moved_joint_motion<T: Real>(&self, ji: usize, h: &Motion<T>, m: &Motion<T>) -> Motion<T> {
+        let j = &self.joints[ji];
+        let o = Motion { r: j.origin_rot, t: j.origin_pos };
+        let hm = h.compose(m);
+        if o.r == Matrix3::identity() && o.t == Vector3::zeros() { hm } else { o.inverse().const_compose(&hm).compose_const(&o) }
+    }
+
+    /// Moves floating joint `ji` (a child of a root) by the world motion `h` in the joint motions
+    /// of `d` only: its motion becomes [`Self::moved_joint_motion`]. The body-frame algorithms read
+    /// the joint motions alone (the RNEA), so they see the configuration so moved. The world
+    /// quantities (rot, pos, s) stay those before the move: they give whatever moving the floating
+    /// root leaves unchanged, as the input matrix (each entry pairs a world wrench with a world
+    /// motion subspace, and both move by Ad_h), without a pass over the tree.
+    pub fn move_floating_motion<T: Real>(&self, d: &mut Data<T>, ji: usize, h: &Motion<T>) {
+        let j = &self.joints[ji];
+        debug_assert!(j.kind == JointKind::Floating && self.links[j.parent].parent_joint.is_none(), "not a floating root joint");
+        let (r, t) = d.motion[ji];
+        let m = self.moved_joint_motion(ji, h, &Motion { r, t });
+        d.motion[ji] = (m.r, m.t);
     }
 
     /// World pose of one link, walking up the tree only (no allocation).

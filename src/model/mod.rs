@@ -28,6 +28,7 @@ pub mod rnea;
 mod spatial;
 
 pub use kinematics::{Data, axis_angle};
+pub(crate) use spatial::mul_cv;
 
 /// Names of the planar free-flyer's virtual joints (x, z along the world axes, pitch about +y).
 pub const FREE_FLYER_JOINTS: [&str; 3] = ["free_flyer_x", "free_flyer_z", "free_flyer_pitch"];
