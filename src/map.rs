@@ -4,7 +4,10 @@
 //!
 //! Evaluation: y(q) = g_ref(q) · φ(s)⁻¹ · h, with g_ref the reference link's group component. As a
 //! world pose: position (x, 0, z), orientation the rotation about +y by the output angle (identity
-//! for a translation group), quaternion order [qx, qy, qz, qw].
+//! for a translation group), quaternion order [qx, qy, qz, qw]. Along a motion
+//! ([`Evaluator::evaluate`] with rates): planar maps d/dt, d²/dt² of (x, z, angle); spatial maps
+//! the world velocity and world angular velocity and their time derivatives ([`FlatOutputRate`]),
+//! from world-frame rates of the base ([`Evaluator::rate_names`]).
 
 use crate::bundle::Bundle;
 use crate::error::{Error, Result};
@@ -211,27 +214,50 @@ pub struct ConfigurationInput {
     /// Joint positions by name (rad or m).
     #[serde(default)]
     pub joints: BTreeMap<String, f64>,
-    /// Optional joint velocities (and base velocity as free_flyer_* entries) for derivatives.
+    /// Optional rates for derivatives, by name ([`Evaluator::rate_names`]): joint rates, and a
+    /// free-flyer's as entries: planar `free_flyer_x/z/pitch` (coordinate rates, missing ones 0);
+    /// spatial `JOINT_x/y/z` (the base position's world velocity) and `JOINT_wx/wy/wz` (the base's
+    /// world angular velocity ω, Ṙ = ω̂ R), every one required.
     #[serde(default)]
     pub joint_velocities: Option<BTreeMap<String, f64>>,
-    /// Optional joint accelerations (with the velocities) for second derivatives.
+    /// Optional time derivatives of the same rates (with the velocities) for second derivatives
+    /// (spatial: the base's world linear acceleration and ω̇).
     #[serde(default)]
     pub joint_accelerations: Option<BTreeMap<String, f64>>,
 }
 
-/// The flat output as a world pose, with time derivatives of (x, z, angle) when asked.
+/// A time derivative of the flat output: planar maps d/dt of (x, z, angle); spatial maps (G = SE(3)
+/// or R³) of its world pose, as the world velocity of its origin and its world angular velocity ω
+/// (Ṙ = ω̂ R) — for the acceleration their time derivatives (the same conventions as the lift's
+/// 3-D samples).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FlatOutputRate {
+    /// (x, z, angle) (m, m, rad per s or per s²).
+    Planar([f64; 3]),
+    /// World-frame parts.
+    Spatial {
+        /// d/dt of the position (m/s; m/s² for the acceleration).
+        linear: [f64; 3],
+        /// ω (rad/s), or ω̇ (rad/s²).
+        angular: [f64; 3],
+    },
+}
+
+/// The flat output as a world pose, with its time derivatives when asked.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FlatOutputPose {
     /// [x, y, z] in the world frame (m).
     pub position: [f64; 3],
     /// [qx, qy, qz, qw].
     pub orientation: [f64; 4],
-    /// d/dt of (x, z, angle), when velocities were given.
+    /// The first time derivative, when velocities were given.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub velocity: Option<[f64; 3]>,
-    /// d²/dt² of (x, z, angle), when accelerations were given.
+    pub velocity: Option<FlatOutputRate>,
+    /// The second, when accelerations were given (planar maps: also with velocities alone, the
+    /// accelerations 0).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub acceleration: Option<[f64; 3]>,
+    pub acceleration: Option<FlatOutputRate>,
 }
 
 /// Evaluates a flat-output map.
@@ -450,13 +476,127 @@ impl Evaluator {
             return Ok(FlatOutputPose { position, orientation, velocity: None, acceleration: None });
         }
         if !self.bundle.group.is_planar() {
-            return Err(Error::Unsupported("derivatives of the flat output along a motion are computed for planar robots only".into()));
+            let Some(velocities) = &c.joint_velocities else {
+                return Err(Error::Input("joint_accelerations need joint_velocities (the rates they are the derivatives of)".into()));
+            };
+            let qd = self.named_rates(velocities, "joint_velocities")?;
+            let qdd = c.joint_accelerations.as_ref().map(|a| self.named_rates(a, "joint_accelerations")).transpose()?;
+            let zero = vec![0.0; qd.len()];
+            let (qt, qtt) = self.coordinate_rates(&q, &qd, qdd.as_deref().unwrap_or(&zero));
+            let (y, v, a) = self.world_rates_along(&q, &qt, &qtt);
+            let WorldPose { position, orientation } = self.pose(&y);
+            return Ok(FlatOutputPose { position, orientation, velocity: Some(v), acceleration: qdd.map(|_| a) });
         }
         let qd = self.rates(c.joint_velocities.as_ref().unwrap_or(&BTreeMap::new()))?;
         let qdd = self.rates(c.joint_accelerations.as_ref().unwrap_or(&BTreeMap::new()))?;
         let (y, yd, ydd) = self.along_motion(&q, &qd, &qdd);
         let WorldPose { position, orientation } = WorldPose::planar(y);
-        Ok(FlatOutputPose { position, orientation, velocity: Some(yd), acceleration: Some(ydd) })
+        Ok(FlatOutputPose { position, orientation, velocity: Some(FlatOutputRate::Planar(yd)), acceleration: Some(FlatOutputRate::Planar(ydd)) })
+    }
+
+    /// The names of the rates `eval` takes for a spatial map, in velocity-coordinate order: a
+    /// floating joint's `JOINT_x/y/z` (world linear velocity of the base position) and
+    /// `JOINT_wx/wy/wz` (world angular velocity), a planar joint's coordinate names, every other
+    /// moving joint's name.
+    pub fn rate_names(&self) -> Vec<String> {
+        let m = &self.bundle.model;
+        let mut names = Vec::with_capacity(m.nv());
+        for x in 0..m.nv() {
+            let j = &m.joints[m.dofs[x]];
+            let k = x - j.idx_v;
+            names.push(match j.kind {
+                crate::model::JointKind::Floating => format!("{}_{}", j.name, ["x", "y", "z", "wx", "wy", "wz"][k]),
+                crate::model::JointKind::Planar => m.coord_name(j.idx_q + k).to_string(),
+                _ => j.name.clone(),
+            });
+        }
+        names
+    }
+
+    /// Rates by name ([`Self::rate_names`]; `field` names the input in messages) as a vector in
+    /// velocity-coordinate order; every rate is required, each finite.
+    fn named_rates(&self, given: &BTreeMap<String, f64>, field: &str) -> Result<Vec<f64>> {
+        let names = self.rate_names();
+        let mut v = vec![f64::NAN; names.len()];
+        for (name, x) in given {
+            let Some(i) = names.iter().position(|n| n == name) else {
+                let m = &self.bundle.model;
+                let hint = if m.joints.iter().any(|j| j.kind == crate::model::JointKind::Floating && name.starts_with(&j.name)) {
+                    " (a free-flyer's rates are its world linear velocity JOINT_x/y/z and world angular velocity JOINT_wx/wy/wz, not quaternion rates)"
+                        .to_string()
+                } else {
+                    String::new()
+                };
+                return Err(Error::UnknownName {
+                    kind: "rate",
+                    name: name.clone(),
+                    hint: format!("{}{hint}", crate::error::known_names(names.iter().map(String::as_str))),
+                });
+            };
+            if !x.is_finite() {
+                return Err(Error::Input(format!("{field}: '{name}' = {x} is not finite")));
+            }
+            v[i] = *x;
+        }
+        let missing: Vec<&str> = names.iter().zip(&v).filter(|(_, x)| x.is_nan()).map(|(n, _)| n.as_str()).collect();
+        if !missing.is_empty() {
+            return Err(Error::Input(format!("{field}: missing {} (a spatial map takes every rate)", missing.join(", "))));
+        }
+        Ok(v)
+    }
+
+    /// The coordinates' first and second time derivatives (length nq) from rates in velocity
+    /// order ([`Self::rate_names`]) at q: one-coordinate and planar joints their own; a floating
+    /// joint its position's (the given world velocity and acceleration) and its quaternion's,
+    /// q̇ = ½ ω ⊗ q and q̈ = ½ (ω̇ ⊗ q + ω ⊗ q̇) for the world angular velocity ω.
+    fn coordinate_rates(&self, q: &[f64], v: &[f64], a: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let m = &self.bundle.model;
+        let (mut qd, mut qdd) = (vec![0.0; m.nq()], vec![0.0; m.nq()]);
+        for j in &m.joints {
+            let (iq, iv) = (j.idx_q, j.idx_v);
+            if j.kind == crate::model::JointKind::Floating {
+                qd[iq..iq + 3].copy_from_slice(&v[iv..iv + 3]);
+                qdd[iq..iq + 3].copy_from_slice(&a[iv..iv + 3]);
+                // (vector, scalar) ⊗ (vector, scalar) for a pure ω.
+                let times = |w: &[f64], p: &[f64]| -> [f64; 4] {
+                    let (w, u, s) = (nalgebra::Vector3::new(w[0], w[1], w[2]), nalgebra::Vector3::new(p[0], p[1], p[2]), p[3]);
+                    let x = w * s + w.cross(&u);
+                    [x.x, x.y, x.z, -w.dot(&u)]
+                };
+                let quat = &q[iq + 3..iq + 7];
+                let dq = times(&v[iv + 3..iv + 6], quat).map(|x| 0.5 * x);
+                let (p, r) = (times(&a[iv + 3..iv + 6], quat), times(&v[iv + 3..iv + 6], &dq));
+                qd[iq + 3..iq + 7].copy_from_slice(&dq);
+                for k in 0..4 {
+                    qdd[iq + 3 + k] = 0.5 * (p[k] + r[k]);
+                }
+            } else {
+                qd[iq..iq + j.nv].copy_from_slice(&v[iv..iv + j.nv]);
+                qdd[iq..iq + j.nv].copy_from_slice(&a[iv..iv + j.nv]);
+            }
+        }
+        (qd, qdd)
+    }
+
+    /// y at q and its world velocity and acceleration along q(t) = q + q̇ t + q̈ t²/2 (coordinate
+    /// derivatives) at t = 0: (ṗ, ω) and (p̈, ω̇) of the flat output's pose as
+    /// [`FlatOutputRate::Spatial`], ω̂ = Ṙ Rᵀ and (ω̇)^ = R̈ Rᵀ + Ṙ Ṙᵀ (the skew parts taken).
+    pub fn world_rates_along(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> (Motion<f64>, FlatOutputRate, FlatOutputRate) {
+        let qt: Vec<Dual2_64> = (0..q.len()).map(|i| Dual2_64::new(q[i], qd[i], qdd[i])).collect();
+        let y = self.flat_output(&qt);
+        let part = |k: usize| {
+            let pick = |x: &Dual2_64| [x.re, x.v1, x.v2][k];
+            (y.r.map(|x| pick(&x)), y.t.map(|x| pick(&x)))
+        };
+        let ((r, t), (r1, t1), (r2, t2)) = (part(0), part(1), part(2));
+        let vee = |w: nalgebra::Matrix3<f64>| [0.5 * (w[(2, 1)] - w[(1, 2)]), 0.5 * (w[(0, 2)] - w[(2, 0)]), 0.5 * (w[(1, 0)] - w[(0, 1)])];
+        let omega = vee(r1 * r.transpose());
+        let omega_dot = vee(r2 * r.transpose() + r1 * r1.transpose());
+        (
+            Motion { r, t },
+            FlatOutputRate::Spatial { linear: [t1.x, t1.y, t1.z], angular: omega },
+            FlatOutputRate::Spatial { linear: [t2.x, t2.y, t2.z], angular: omega_dot },
+        )
     }
 }
 

@@ -266,3 +266,76 @@ fn the_command_line_lifts_three_dimensional_lines() {
     let out = String::from_utf8(child.wait_with_output().unwrap().stdout).unwrap();
     assert!(out.contains("angular_snap") && out.contains("\"ok\":false"), "{out}");
 }
+
+/// `geoflat eval`'s rates on a spatial map (the library's `Evaluator::evaluate`): the world rates of
+/// a simulated flight's state (the base's world linear and angular velocity and their derivatives,
+/// the joints' rates) give the flat output's world velocity, angular velocity and their derivatives
+/// as Pinocchio computes them (the COM's, and the arm link's with the pan's); lifting those (with
+/// the simulated jerks and snaps) gives back the joint rates and the base twist the flight had.
+#[test]
+fn eval_rates_of_a_simulated_flight_lift_back_to_its_rates() {
+    use geoflat::map::{ConfigurationInput, FlatOutputRate};
+    let (urdf, path, problem) = robot();
+    let Some(truth) = fly(&path, "1", "25", "11") else { return };
+    let ev = evaluator(&urdf, &problem);
+    let m = &ev.bundle.model;
+    let samples = truth["samples"].as_array().unwrap();
+    let pan_index = m.coord_of_joint("pan_joint").unwrap() - 1;
+    let joints = ["pan_joint", "tilt_joint"].map(|n| (n, m.velocity_index(m.coord_of_joint(n).unwrap())));
+    let v3 = |v: &[f64]| Vector3::new(v[0], v[1], v[2]);
+    let (mut e_eval, mut plan) = (0.0f64, Vec::new());
+    for s in samples {
+        let (q, v, a) = (floats(&s["q"]), floats(&s["v"]), floats(&s["a"]));
+        let r = UnitQuaternion::new_normalize(Quaternion::new(q[6], q[3], q[4], q[5]));
+        // The body twist (v, ω) and its derivative to world rates: ṗ = R v, ω_world = R ω,
+        // p̈ = R (v̇ + ω × v), ω̇_world = R ω̇.
+        let (vb, wb) = (v3(&v[0..3]), v3(&v[3..6]));
+        let world = [r * vb, r * wb, r * (v3(&a[0..3]) + wb.cross(&vb)), r * v3(&a[3..6])];
+        let rates = |lin: &Vector3<f64>, ang: &Vector3<f64>, x: &[f64]| {
+            let mut o = serde_json::json!({"free_flyer_x": lin.x, "free_flyer_y": lin.y, "free_flyer_z": lin.z,
+                "free_flyer_wx": ang.x, "free_flyer_wy": ang.y, "free_flyer_wz": ang.z});
+            for (n, i) in joints {
+                o[n] = serde_json::json!(x[i]);
+            }
+            o
+        };
+        let c: ConfigurationInput = serde_json::from_value(serde_json::json!({
+            "base": {"position": &q[0..3], "orientation": &q[3..7]},
+            "joints": {"pan_joint": q[joints[0].1 + 1], "tilt_joint": q[joints[1].1 + 1]},
+            "joint_velocities": rates(&world[0], &world[1], &v),
+            "joint_accelerations": rates(&world[2], &world[3], &a)}))
+        .unwrap();
+        let p = ev.evaluate(&c).unwrap();
+        let (Some(FlatOutputRate::Spatial { linear: lv, angular: av }), Some(FlatOutputRate::Spatial { linear: la, angular: aa })) =
+            (p.velocity.clone(), p.acceleration.clone())
+        else {
+            panic!("no spatial rates: {p:?}")
+        };
+        // Pinocchio's: the COM's velocity and acceleration, the flat output's ω and ω̇ from the arm
+        // link's and the pan's (`line` of the flat sample gives them as world rates).
+        let want = line(&flat_sample(s, pan_index, Vector3::zeros()));
+        for (got, key) in [(lv, "velocity"), (la, "acceleration"), (av, "angular_velocity"), (aa, "angular_acceleration")] {
+            e_eval = e_eval.max((Vector3::from(got) - vec3(&want[key])).amax());
+        }
+        // The lift's sample from eval's rates, with the flight's jerks and snaps.
+        let pose = &want["pose"];
+        let position = [vec3(&pose["position"]), Vector3::from(lv), Vector3::from(la), vec3(&want["jerk"]), vec3(&want["snap"])];
+        let angular = [Vector3::from(av), Vector3::from(aa), vec3(&want["angular_jerk"]), vec3(&want["angular_snap"])];
+        plan.push(MotionSample::from_world_derivatives(s["t"].as_f64().unwrap(), &position, &rotation(&pose["orientation"]), &angular));
+    }
+    let lifted = Lifter::new(&ev, LiftOptions::default()).unwrap().lift_motions(&plan, None);
+    for l in &lifted {
+        assert!(l.ok(), "t = {}: {}", l.t, l.status);
+    }
+    let e = errors(&lifted, samples, &ev).unwrap();
+    println!(
+        "{} states: eval's rates within {e_eval:.1e} of Pinocchio's; lifted back: shape {:.1e} rad, rate {:.1e} rad/s, acceleration {:.1e} rad/s², base twist {:.1e}",
+        samples.len(),
+        e[0],
+        e[1],
+        e[2],
+        e[3]
+    );
+    assert!(e_eval <= 1e-9, "eval's rates differ from Pinocchio's by {e_eval:e}");
+    assert!(e[0] <= 1e-8 && e[1] <= 1e-6 && e[2] <= 1e-4 && e[3] <= 1e-6, "lifted back: {e:?}");
+}
