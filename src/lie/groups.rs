@@ -457,7 +457,6 @@ impl LieGroup for So3 {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Se3;
 
-/// V(ω) = I + (1 − cos θ)/θ² ω̂ + (θ − sin θ)/θ³ ω̂² (the translation part of SE(3)'s exp).
 /// SE(3)'s exp as a rotation matrix and translation, by Rodrigues: R = cos θ I + a ω̂ + b ω ωᵀ and
 /// t = v + b ω × v + c ω × (ω × v), with (a, b, c) = (sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³)
 /// ([`rotation_coefficients`]; cos θ = 1 − b θ²). The same element as [`Se3`]'s exp, without
@@ -484,6 +483,7 @@ pub(crate) fn se3_exp_matrix<T: Real>(xi: &[T]) -> (Matrix3<T>, Vector3<T>) {
     (r, t)
 }
 
+/// V(ω) = I + (1 − cos θ)/θ² ω̂ + (θ − sin θ)/θ³ ω̂² (the translation part of SE(3)'s exp).
 fn se3_v<T: Real>(w: &Vector3<T>) -> Matrix3<T> {
     let (_, b, c) = rotation_coefficients(w.norm_squared());
     let wh = hat(w);
