@@ -1764,7 +1764,11 @@ impl<'a> Solver<'a> {
         let mut decided = vec![false; runs.len()];
         let mut verified: Vec<Option<CandidateResult>> = (0..runs.len()).map(|_| None).collect();
         let mut chosen = None;
-        if self.options.search == crate::problem::Search::Exhaustive {
+        // Where steps are cheap (below 500 unknowns, e.g. every planar 1-D mesh) and several cores
+        // are used, the candidates run to their ends side by side, as with `exhaustive`: threads
+        // spawned per step would cost more than the steps (measured: planar m = 32, +1 ms).
+        let cheap = threads > 1 && transcriptions.iter().all(|t| t.coefficients() < 500);
+        if self.options.search == crate::problem::Search::Exhaustive || cheap {
             let items: Vec<std::sync::Mutex<(usize, &mut Relinearization)>> = runs.iter_mut().enumerate().map(std::sync::Mutex::new).collect();
             let ended = parallel_map(&items, threads, progress, |item, report| {
                 let mut t = Timings::default();
@@ -2695,6 +2699,10 @@ fn parallel_map<T: Sync, R: Send>(
     progress: &mut dyn FnMut(Progress),
     f: impl Fn(&T, &mut dyn FnMut(Progress)) -> R + Sync,
 ) -> Vec<R> {
+    // One worker: on the calling thread (no spawn, no channel; the search calls this per step).
+    if threads.clamp(1, items.len().max(1)) == 1 {
+        return items.iter().map(|item| f(item, progress)).collect();
+    }
     let next = std::sync::atomic::AtomicUsize::new(0);
     let (tx, rx) = std::sync::mpsc::channel::<Progress>();
     let mut out: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
