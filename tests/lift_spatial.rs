@@ -339,3 +339,80 @@ fn eval_rates_of_a_simulated_flight_lift_back_to_its_rates() {
     assert!(e_eval <= 1e-9, "eval's rates differ from Pinocchio's by {e_eval:e}");
     assert!(e[0] <= 1e-8 && e[1] <= 1e-6 && e[2] <= 1e-4 && e[3] <= 1e-6, "lifted back: {e:?}");
 }
+
+/// The round trip on a solved map: the shipped tilt-limited robot (S = S¹ × [0.2, π − 0.2]) solved
+/// by `geoflat solve`'s solver (verdict `flat`), flown by Pinocchio. The flat output's jets come from
+/// the map's equivariance, y(q_world) = h · y(q_neutral) with h taking the neutral configuration's
+/// arm link and COM to the simulated ones: y = (R_arm ψ(s), COM + R_arm c(s)) with ψ(s) = R_armᵀ
+/// y.r and c(s) = R_armᵀ (y.t − COM) at the neutral base (the map evaluated on the shape's jets),
+/// and R_arm, COM with their derivatives from the simulation. The lift must give back the shape, its
+/// rates, the base twist and the inputs.
+#[test]
+fn a_solved_map_lifts_a_simulated_flight_of_the_shipped_robot() {
+    let urdf_path = "robots/spatial_aerial_manipulator_tilt_limited.urdf";
+    let urdf = std::fs::read_to_string(urdf_path).unwrap();
+    let mut problem = Problem::parse(&std::fs::read_to_string(YAML).unwrap()).unwrap();
+    problem.solver.elements = 4;
+    let bundle = geoflat::map::build_bundle(&urdf, &problem).unwrap();
+    let section = geoflat::section::Solver::new(&bundle, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
+    assert_eq!(section.verdict.verdict, geoflat::section::VerdictKind::Flat, "{}", section.verdict.reason);
+    let map = geoflat::map::FlatOutputMap::new(&bundle, &problem, &urdf, section);
+    let ev = geoflat::map::FlatOutputMap::from_json(&map.to_json()).unwrap().evaluator().unwrap();
+    let Some(truth) = fly(urdf_path, "2", "50", "3") else { return };
+    let m = &ev.bundle.model;
+    let samples = truth["samples"].as_array().unwrap();
+    let arm = m.link_index("arm_link").unwrap();
+    let shape: Vec<(usize, usize)> = ["pan_joint", "tilt_joint"].iter().map(|n| m.coord_of_joint(n).unwrap()).map(|c| (c, m.velocity_index(c))).collect();
+    let neutral = m.neutral();
+    let flat: Vec<MotionSample> = samples
+        .iter()
+        .map(|s| {
+            let com = &s["com"];
+            let position: [Vector3<f64>; 5] = ["position", "velocity", "acceleration", "jerk", "snap"].map(|k| vec3(&com[k]));
+            let a = &s["links"]["arm_link"];
+            let angular: [Vector3<f64>; 4] = ["angular_velocity", "angular_acceleration", "angular_jerk", "angular_snap"].map(|k| vec3(&a[k]));
+            let t = s["t"].as_f64().unwrap();
+            let world = MotionSample::from_world_derivatives(t, &position, &rotation(&a["orientation"]), &angular);
+            let mut qn: Vec<Jet4> = neutral.iter().map(|x| Jet4::constant(*x)).collect();
+            let q = floats(&s["q"]);
+            for &(c, v) in &shape {
+                let d: Vec<f64> = [q[c]].into_iter().chain(["v", "a", "jerk", "snap"].iter().map(|k| floats(&s[*k])[v])).collect();
+                qn[c] = Jet4::from_derivatives(&d);
+            }
+            let yn = ev.flat_output(&qn);
+            let kin = m.kinematics(&qn);
+            let (r_arm, com_n) = (kin.rot[arm], m.com(&kin));
+            let psi = r_arm.transpose() * yn.r;
+            let c = r_arm.transpose() * (yn.t - com_n);
+            MotionSample { t, y: Motion { r: world.y.r * psi, t: world.y.t + world.y.r * c } }
+        })
+        .collect();
+    // The flat output of the simulated state itself agrees with the jets' values.
+    let s0 = &samples[samples.len() / 2];
+    let y0 = ev.flat_output(&floats(&s0["q"]));
+    let f0 = &flat[samples.len() / 2].y;
+    assert!((y0.r - f0.r.map(|x| x.c[0])).amax() < 1e-9 && (y0.t - f0.t.map(|x| x.c[0])).amax() < 1e-9, "y(q) = {y0:?}, jets {f0:?}");
+    // The lift has several roots per flat output (here pan + π with tilt mirrored, the same thrust
+    // axis): seeded with the flight's first shape, as `geoflat lift --seed` is.
+    let lifter = Lifter::new(&ev, LiftOptions::default()).unwrap();
+    let lifted = lifter.lift_motions(&flat, Some(floats(&samples[0]["s"])));
+    for l in &lifted {
+        assert!(l.ok(), "t = {}: {}", l.t, l.status);
+    }
+    let e = errors(&lifted, samples, &ev).unwrap();
+    println!(
+        "solved map: shape {:.1e} rad, rate {:.1e} rad/s, acceleration {:.1e} rad/s², base twist {:.1e}, inputs {:.1e} (relative)",
+        e[0], e[1], e[2], e[3], e[4]
+    );
+    assert!(e[0] <= 1e-8, "shape error {:e} rad", e[0]);
+    assert!(e[1] <= 1e-6 && e[2] <= 1e-4, "shape rate error {:e} rad/s, acceleration {:e} rad/s²", e[1], e[2]);
+    assert!(e[3] <= 1e-6, "base twist error {:e}", e[3]);
+    assert!(e[4] <= 1e-5, "input error {:e} (relative)", e[4]);
+    // The control: the same flat output with its origin 0.05 m off the COM (along its z) is not flat.
+    let off: Vec<MotionSample> =
+        flat.iter().map(|f| MotionSample { t: f.t, y: Motion { r: f.y.r, t: f.y.t + f.y.r * Vector3::new(0.0, 0.0, 0.05).map(Jet::constant) } }).collect();
+    let control = lifter.lift_motions(&off, Some(floats(&samples[0]["s"])));
+    let failed = control.iter().filter(|l| !l.ok()).count();
+    let ec = errors(&control, samples, &ev);
+    assert!(failed > 0 || ec.is_none_or(|e| e[0] > 1e-3 && e[4] > 1e-2), "the control lifted like a flat output: {ec:?}");
+}
