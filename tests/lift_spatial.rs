@@ -33,6 +33,11 @@ fn robot() -> (String, String, Problem) {
 
 /// `spatial_truth.py fly` on the rewritten URDF, or None when skipping is asked for.
 fn fly(urdf_path: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> {
+    fly_with(urdf_path, YAML, seconds, rate, seed)
+}
+
+/// `spatial_truth.py fly` on a URDF and problem file.
+fn fly_with(urdf_path: &str, yaml: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> {
     let Ok(py) = std::env::var("GEOFLAT_PYTHON") else {
         if std::env::var("GEOFLAT_SKIP_PINOCCHIO").as_deref() == Ok("1") {
             eprintln!("skipped: GEOFLAT_SKIP_PINOCCHIO=1 (no Python with `pin`)");
@@ -40,7 +45,7 @@ fn fly(urdf_path: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> 
         }
         panic!("GEOFLAT_PYTHON (a Python with `pin`) is not set: run `bash .ci/setup` and the README's test command");
     };
-    let args = ["tests/spatial_truth.py", "fly", urdf_path, YAML, "--seconds", seconds, "--rate", rate, "--seed", seed];
+    let args = ["tests/spatial_truth.py", "fly", urdf_path, yaml, "--seconds", seconds, "--rate", rate, "--seed", seed];
     let out = Command::new(py).args(args).output().expect("python");
     assert!(out.status.success(), "spatial_truth.py {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     Some(serde_json::from_slice(&out.stdout).expect("JSON"))
@@ -340,25 +345,25 @@ fn eval_rates_of_a_simulated_flight_lift_back_to_its_rates() {
     assert!(e[0] <= 1e-8 && e[1] <= 1e-6 && e[2] <= 1e-4 && e[3] <= 1e-6, "lifted back: {e:?}");
 }
 
-/// The round trip on a solved map: the shipped tilt-limited robot (S = S¹ × [0.2, π − 0.2]) solved
-/// by `geoflat solve`'s solver (verdict `flat`), flown by Pinocchio. The flat output's jets come from
-/// the map's equivariance, y(q_world) = h · y(q_neutral) with h taking the neutral configuration's
-/// arm link and COM to the simulated ones: y = (R_arm ψ(s), COM + R_arm c(s)) with ψ(s) = R_armᵀ
-/// y.r and c(s) = R_armᵀ (y.t − COM) at the neutral base (the map evaluated on the shape's jets),
-/// and R_arm, COM with their derivatives from the simulation. The lift must give back the shape, its
-/// rates, the base twist and the inputs.
-#[test]
-fn a_solved_map_lifts_a_simulated_flight_of_the_shipped_robot() {
-    let urdf_path = "robots/spatial_aerial_manipulator_tilt_limited.urdf";
-    let urdf = std::fs::read_to_string(urdf_path).unwrap();
-    let mut problem = Problem::parse(&std::fs::read_to_string(YAML).unwrap()).unwrap();
-    problem.solver.elements = 4;
+/// The round trip on solved maps: the shipped robots solved by the solver, flown by Pinocchio.
+/// The flat output's jets come from the map's equivariance, y(q_world) = h · y(q_neutral) with h
+/// taking the neutral configuration's arm link and COM to the simulated ones: y = (R_arm ψ(s),
+/// COM + R_arm c(s)) with ψ(s) = R_armᵀ y.r and c(s) = R_armᵀ (y.t − COM) at the neutral base (the
+/// map evaluated on the shape's jets), and R_arm, COM with their derivatives from the simulation.
+/// The lift must give back the shape, its rates, the base twist and the inputs; a flat output off
+/// the COM must fail.
+fn solved_round_trip(name: &str, elements: usize, verdict: geoflat::section::VerdictKind) {
+    let urdf_path = format!("robots/{name}.urdf");
+    let yaml = format!("robots/{name}.yaml");
+    let urdf = std::fs::read_to_string(&urdf_path).unwrap();
+    let mut problem = Problem::parse(&std::fs::read_to_string(&yaml).unwrap()).unwrap();
+    problem.solver.elements = elements;
     let bundle = geoflat::map::build_bundle(&urdf, &problem).unwrap();
     let section = geoflat::section::Solver::new(&bundle, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
-    assert_eq!(section.verdict.verdict, geoflat::section::VerdictKind::Flat, "{}", section.verdict.reason);
+    assert_eq!(section.verdict.verdict, verdict, "{}", section.verdict.reason);
     let map = geoflat::map::FlatOutputMap::new(&bundle, &problem, &urdf, section);
     let ev = geoflat::map::FlatOutputMap::from_json(&map.to_json()).unwrap().evaluator().unwrap();
-    let Some(truth) = fly(urdf_path, "2", "50", "3") else { return };
+    let Some(truth) = fly_with(&urdf_path, &yaml, "2", "50", "3") else { return };
     let m = &ev.bundle.model;
     let samples = truth["samples"].as_array().unwrap();
     let arm = m.link_index("arm_link").unwrap();
@@ -401,7 +406,7 @@ fn a_solved_map_lifts_a_simulated_flight_of_the_shipped_robot() {
     }
     let e = errors(&lifted, samples, &ev).unwrap();
     println!(
-        "solved map: shape {:.1e} rad, rate {:.1e} rad/s, acceleration {:.1e} rad/s², base twist {:.1e}, inputs {:.1e} (relative)",
+        "solved map of {name}: shape {:.1e} rad, rate {:.1e} rad/s, acceleration {:.1e} rad/s², base twist {:.1e}, inputs {:.1e} (relative)",
         e[0], e[1], e[2], e[3], e[4]
     );
     assert!(e[0] <= 1e-8, "shape error {:e} rad", e[0]);
@@ -415,4 +420,17 @@ fn a_solved_map_lifts_a_simulated_flight_of_the_shipped_robot() {
     let failed = control.iter().filter(|l| !l.ok()).count();
     let ec = errors(&control, samples, &ev);
     assert!(failed > 0 || ec.is_none_or(|e| e[0] > 1e-3 && e[4] > 1e-2), "the control lifted like a flat output: {ec:?}");
+}
+
+/// The tilt-limited robot (S = S¹ × [0.2, π − 0.2], verdict `flat`), solved at 4×4.
+#[test]
+fn a_solved_map_lifts_a_simulated_flight_of_the_tilt_limited_robot() {
+    solved_round_trip("spatial_aerial_manipulator_tilt_limited", 4, geoflat::section::VerdictKind::Flat);
+}
+
+/// The T² robot (verdict `flat_except`) solved at 8×8, the flight away from its singular set
+/// (|sin tilt| ≥ 0.88 along it).
+#[test]
+fn a_solved_map_lifts_a_simulated_flight_of_the_torus_robot() {
+    solved_round_trip("spatial_aerial_manipulator", 8, geoflat::section::VerdictKind::FlatExcept);
 }
