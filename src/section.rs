@@ -1769,24 +1769,8 @@ impl<'a> Solver<'a> {
         // spawned per step would cost more than the steps (measured: planar m = 32, +1 ms).
         let cheap = threads > 1 && transcriptions.iter().all(|t| t.coefficients() < 500);
         if self.options.search == crate::problem::Search::Exhaustive || cheap {
-            let items: Vec<std::sync::Mutex<(usize, &mut Relinearization)>> = runs.iter_mut().enumerate().map(std::sync::Mutex::new).collect();
-            let ended = parallel_map(&items, threads, progress, |item, report| {
-                let mut t = Timings::default();
-                let Ok(mut guard) = item.lock() else {
-                    return (Err(Error::Numerical("a candidate's re-linearization was lost".into())), t);
-                };
-                let (i, run) = &mut *guard;
-                let mut r = Ok(());
-                while r.is_ok() && run.end.is_none() {
-                    r = self.advance(&transcriptions[jobs[*i].0], run, 1, &mut t, report);
-                }
-                (r, t)
-            });
-            for (r, t) in ended {
-                timings.assembly += t.assembly;
-                timings.qp += t.qp;
-                r?;
-            }
+            let all: Vec<usize> = (0..runs.len()).collect();
+            self.advance_all(transcriptions, jobs, &mut runs, &all, threads, true, timings, progress)?;
         }
         while chosen.is_none() {
             let mut open: Vec<usize> = (0..runs.len()).filter(|&i| !decided[i]).collect();
@@ -1812,24 +1796,7 @@ impl<'a> Solver<'a> {
             }
             // The head and the next running ones, one step each, side by side.
             let batch: Vec<usize> = open.iter().copied().take_while(|&i| runs[i].end.is_none()).take(threads.max(1)).collect();
-            let items: Vec<std::sync::Mutex<(usize, &mut Relinearization)>> =
-                runs.iter_mut().enumerate().filter(|(i, _)| batch.contains(i)).map(std::sync::Mutex::new).collect();
-            // The cores the batch leaves, for each step's assembly (one candidate left: all).
-            let inner = (threads / items.len().max(1)).max(1);
-            let stepped = parallel_map(&items, threads, progress, |item, report| {
-                let mut t = Timings::default();
-                let Ok(mut guard) = item.lock() else {
-                    return (Err(Error::Numerical("a candidate's re-linearization was lost".into())), t);
-                };
-                let (i, run) = &mut *guard;
-                let r = self.advance(&transcriptions[jobs[*i].0], run, inner, &mut t, report);
-                (r, t)
-            });
-            for (r, t) in stepped {
-                timings.assembly += t.assembly;
-                timings.qp += t.qp;
-                r?;
-            }
+            self.advance_all(transcriptions, jobs, &mut runs, &batch, threads, false, timings, progress)?;
         }
         if chosen.is_none() {
             // Every candidate has ended and no orthogonal one passed: the nearly orthogonal ones
@@ -1875,6 +1842,47 @@ impl<'a> Solver<'a> {
             results.push(result);
         }
         Ok((results, chosen))
+    }
+
+    /// Advances the runs at `batch` (indices into `runs`, of `jobs`) side by side on up to
+    /// `threads` threads: one step each, or with `to_end` each to its end. A step alone on the
+    /// cores uses those the batch leaves for its assembly and factorization.
+    #[allow(clippy::too_many_arguments)]
+    fn advance_all(
+        &self,
+        transcriptions: &[ShapeTranscription],
+        jobs: &[(usize, usize, Winding)],
+        runs: &mut [Relinearization],
+        batch: &[usize],
+        threads: usize,
+        to_end: bool,
+        timings: &mut Timings,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<()> {
+        let items: Vec<std::sync::Mutex<(usize, &mut Relinearization)>> =
+            runs.iter_mut().enumerate().filter(|(i, _)| batch.contains(i)).map(std::sync::Mutex::new).collect();
+        let inner = if to_end { 1 } else { (threads / items.len().max(1)).max(1) };
+        let stepped = parallel_map(&items, threads, progress, |item, report| {
+            let mut t = Timings::default();
+            let Ok(mut guard) = item.lock() else {
+                return (Err(Error::Numerical("a candidate's re-linearization was lost".into())), t);
+            };
+            let (i, run) = &mut *guard;
+            let mut r = Ok(());
+            while r.is_ok() && run.end.is_none() {
+                r = self.advance(&transcriptions[jobs[*i].0], run, inner, &mut t, report);
+                if !to_end {
+                    break;
+                }
+            }
+            (r, t)
+        });
+        for (r, t) in stepped {
+            timings.assembly += t.assembly;
+            timings.qp += t.qp;
+            r?;
+        }
+        Ok(())
     }
 
     /// Checks `r`'s regularity (recording it in `r`): whether it passes the search's rule (a
