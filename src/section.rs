@@ -1093,6 +1093,9 @@ pub struct Solver<'a> {
     pub options: SolverOptions,
     /// The cost that picks among orthogonal sections.
     pub cost: Cost,
+    /// The scan of rank Δ over S (a property of Δ, the same for every mesh and trivialization:
+    /// done once, though the coarse-to-fine search solves on several meshes).
+    rank_scan: std::sync::OnceLock<Vec<ShapePoint>>,
 }
 
 /// The quadrature points of one reference trivialization: the transcription's, and the geometry
@@ -1175,7 +1178,7 @@ impl<'a> Solver<'a> {
                 }
             }
         }
-        Ok(Solver { bundle, options: options.clone(), cost: options.cost.clone() })
+        Ok(Solver { bundle, options: options.clone(), cost: options.cost.clone(), rank_scan: std::sync::OnceLock::new() })
     }
 
     /// `auto`: one link per rigid body carried by G (links welded by fixed joints induce the same
@@ -1784,11 +1787,8 @@ impl<'a> Solver<'a> {
                 if runs[head].residual() > FLAT_C {
                     continue;
                 }
-                let tv = Instant::now();
-                let mut r = runs[head].snapshot();
-                let passed = self.verify(mesh, &mut r, progress);
+                let (r, passed) = self.verify(mesh, &runs[head], timings, progress);
                 verified[head] = Some(r);
-                timings.verification += tv.elapsed().as_secs_f64() * 1e3;
                 if passed {
                     chosen = Some(head);
                 }
@@ -1805,11 +1805,8 @@ impl<'a> Solver<'a> {
                 (0..runs.len()).filter(|&i| verified[i].is_none() && runs[i].residual() > FLAT_C && runs[i].residual() <= APPROX_C).collect();
             near.sort_by(|&a, &b| runs[a].residual().total_cmp(&runs[b].residual()));
             for i in near {
-                let tv = Instant::now();
-                let mut r = runs[i].snapshot();
-                let passed = self.verify(mesh, &mut r, progress);
+                let (r, passed) = self.verify(mesh, &runs[i], timings, progress);
                 verified[i] = Some(r);
-                timings.verification += tv.elapsed().as_secs_f64() * 1e3;
                 if passed {
                     chosen = Some(i);
                     break;
@@ -1885,9 +1882,11 @@ impl<'a> Solver<'a> {
         Ok(())
     }
 
-    /// Checks `r`'s regularity (recording it in `r`): whether it passes the search's rule (a
-    /// regular lift, or an orthogonal section with a thin singular set).
-    fn verify(&self, mesh: &TensorMesh, r: &mut CandidateResult, progress: &mut dyn FnMut(Progress)) -> bool {
+    /// The ended `run`'s result with its regularity checked, and whether it passes the search's
+    /// rule (a regular lift, or an orthogonal section with a thin singular set).
+    fn verify(&self, mesh: &TensorMesh, run: &Relinearization, timings: &mut Timings, progress: &mut dyn FnMut(Progress)) -> (CandidateResult, bool) {
+        let tv = Instant::now();
+        let mut r = run.snapshot();
         let (reg, singular, grid) = self.regularity_and_singular_set(mesh, r.reference, &r.winding, &r.w, true);
         let min = reg.0;
         r.regularity = Some(reg);
@@ -1895,7 +1894,9 @@ impl<'a> Solver<'a> {
         r.grid = grid;
         progress(Progress::Regularity { reference: self.bundle.model.links[r.reference].name.clone(), winding: r.winding.clone(), min_regularity: min });
         let thin = r.residual() <= FLAT_C && r.singular.as_ref().is_some_and(|s| s.fraction <= THIN_SINGULAR);
-        min >= regular_threshold(r.singular.is_some()) || thin
+        let passed = min >= regular_threshold(r.singular.is_some()) || thin;
+        timings.verification += tv.elapsed().as_secs_f64() * 1e3;
+        (r, passed)
     }
 
     /// The answer on `elements` elements per coordinate for one candidate (no search, no
@@ -2125,6 +2126,11 @@ impl<'a> Solver<'a> {
     /// Shapes (on a grid: 64 points on one coordinate, 16 per coordinate on two, 8 on three)
     /// where rank Δ differs from its most common value.
     fn rank_changes(&self, reference: usize) -> Vec<ShapePoint> {
+        self.rank_scan.get_or_init(|| self.scan_rank(reference)).clone()
+    }
+
+    /// [`Self::rank_changes`], computed.
+    fn scan_rank(&self, reference: usize) -> Vec<ShapePoint> {
         let n = [64, 16, 8][self.bundle.shape_dim().clamp(1, 3) - 1];
         let samples: Vec<(Vec<f64>, usize)> = shape_grid(&self.bundle.space, n, 0.0)
             .into_iter()
