@@ -142,7 +142,9 @@ class Dds:
         self.players.append(p)
         return p
 
-    def client(self, service, srv):
+    def client(self, service, srv, depth=None):
+        """depth: accepted for the rclpy transport's signature; this client's reply reader always
+        keeps all (service_qos)."""
         req_t, resp_t = rt.REGISTRY.services[f"geoflat_msgs/{srv}"]
         return Client(self, service, req_t, resp_t)
 

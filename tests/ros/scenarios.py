@@ -772,9 +772,16 @@ def scenario_b(h):
                         f"{kind} batch {rep}: identity orientation for a translation group")
             h.check(all(p.position.y == 0.0 for p in r.flat_outputs), f"{kind} batch {rep}: flat outputs in the x-z plane (y = 0)")
         # Two clients (two participants) calling at once: each gets the answers to its own requests.
+        # Both keep all replies: every client's reply reader receives every client's replies (one
+        # reply topic per service; rmw_fastrtps's servers send them to all readers too), so with
+        # rclpy's default keep-last-10 a client whose executor stalls while the other makes ~10
+        # calls loses its own reply from its history (seen once in CI under load): a property of
+        # ROS 2 clients sharing a reply topic, not of the node (see scenario_mixed).
         other = h.transport.open()
         try:
-            c2 = other.client(node.fqn + "/to_flat_output", "ToFlatOutput")
+            c1 = h.dds.client(node.fqn + "/to_flat_output", "ToFlatOutput", depth=0)
+            c2 = other.client(node.fqn + "/to_flat_output", "ToFlatOutput", depth=0)
+            h.require(c1.wait_matched(15), f"{kind}: a keep-all client matched", c1.describe())
             h.require(c2.wait_matched(15), f"{kind}: a second client matched", c2.describe())
             batches = [random_configs(rng, kind, 10) for _ in range(2)]
             refs = [h.cli_eval(m.map_json, b[2]) for b in batches]
@@ -785,7 +792,7 @@ def scenario_b(h):
                 for _ in range(30):
                     results[i].append(c.call(reqs[i], 10.0))
 
-            ths = [threading.Thread(target=caller, args=(i, c)) for i, c in enumerate((tfo, c2))]
+            ths = [threading.Thread(target=caller, args=(i, c)) for i, c in enumerate((c1, c2))]
             for t in ths:
                 t.start()
             for t in ths:
@@ -795,7 +802,7 @@ def scenario_b(h):
                    if r is None or not r.success or not poses_match(r.flat_outputs, refs[i], 1e-12)]
             h.check(len(results[0]) == len(results[1]) == 30 and not bad, f"{kind}: two clients at once each get their own answers",
                     f"{len(results[0])}/{len(results[1])} answers; wrong: {bad[:5]}")
-            h.info(f"replies each client ignored as the other's: {getattr(tfo, 'foreign', '?')}, {getattr(c2, 'foreign', '?')}")
+            h.info(f"replies each client ignored as the other's: {getattr(c1, 'foreign', '?')}, {getattr(c2, 'foreign', '?')}")
         finally:
             other.close()
         # An empty batch is a valid request with an empty answer.
