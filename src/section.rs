@@ -607,6 +607,8 @@ pub enum Progress {
         step: f64,
         /// C / (d ∫√det 𝔾).
         constraint_residual: f64,
+        /// J after the step.
+        cost: f64,
     },
     /// A candidate solved (its verdict needs the regularity, checked best first).
     Candidate {
@@ -802,6 +804,16 @@ struct Start {
     reference: usize,
     winding: Winding,
     w: Option<Vec<f64>>,
+    /// The candidate's answer on the mesh half as fine, where the start is that answer prolonged
+    /// (coarse to fine, tolerance refinement): the error estimate's half-mesh answer, not solved again.
+    half: Option<HalfAnswer>,
+}
+
+/// A solved answer on a mesh half as fine: its mesh, coefficients and gauge h.
+struct HalfAnswer {
+    mesh: TensorMesh,
+    w: Vec<f64>,
+    gauge: Motion<f64>,
 }
 
 /// Whether a solve's chosen candidate passes the search's rule: regular, or orthogonal with a
@@ -848,6 +860,13 @@ struct Relinearization {
     shape_dim: usize,
     /// Some(converged) once ended.
     end: Option<bool>,
+    /// The last iterates and their Gauss–Newton steps (w_k, g_k − w_k), oldest first, for the
+    /// Anderson extrapolation (see [`anderson`]); empty where it is not used.
+    history: Vec<(Vec<f64>, Vec<f64>)>,
+    /// The last plain Gauss–Newton step's size, and how many plain steps in a row were at most
+    /// half the one before.
+    last_plain: f64,
+    contracting: usize,
 }
 
 impl Relinearization {
@@ -874,6 +893,9 @@ impl Relinearization {
             shape_length: tr.shape_volume(),
             shape_dim: solver.bundle.shape_dim(),
             end: None,
+            history: Vec::new(),
+            last_plain: f64::INFINITY,
+            contracting: 0,
         }
     }
 
@@ -929,6 +951,37 @@ impl Relinearization {
                 (c, j) = (fc, fj);
             }
         }
+        // Anderson extrapolation over the last steps (SE(3): the Gauss–Newton iteration contracts
+        // only linearly, by 0.2–0.3 per step on the T² robot), once the iteration contracts (two
+        // plain steps in a row at most half the one before, C at the flat threshold), and kept only
+        // where the true (C, J) there are lexicographically below the plain step's. Not before:
+        // from a far initial map the plain steps wander (J climbing again), and extrapolating
+        // them leads elsewhere (measured: base_link (+1, +1) on the T² robot to J 0.48 with a
+        // singular set of 37 % of S, where the plain iteration stays above 6.9).
+        let plain = smax;
+        self.contracting = if plain <= 0.5 * self.last_plain { self.contracting + 1 } else { 0 };
+        self.last_plain = plain;
+        let converging = self.contracting >= 2 && c / (self.shape_dim as f64 * self.shape_length) <= FLAT_C;
+        if !converging {
+            self.history.clear();
+        }
+        if converging && !self.group.is_abelian() && !self.group.is_planar() {
+            let f: Vec<f64> = trial.iter().zip(&self.w).map(|(g, w)| g - w).collect();
+            self.history.push((self.w.clone(), f));
+            if self.history.len() > ANDERSON_DEPTH + 1 {
+                self.history.remove(0);
+            }
+            if let Some(x) = anderson(&self.history)
+                && x.iter().all(|v| v.is_finite())
+            {
+                let at = tr.functionals(&x, &self.o0);
+                if lower(at, (c, j), 1e-14 * self.shape_length) {
+                    smax = x.iter().zip(&self.w).fold(0.0f64, |a, (x, w)| a.max((x - w).abs()));
+                    trial = x;
+                    (c, j) = at;
+                }
+            }
+        }
         self.w = trial;
         (self.c, self.j) = (c, j);
         self.costs.push(j);
@@ -941,12 +994,23 @@ impl Relinearization {
             iteration: it + 1,
             step: smax,
             constraint_residual: self.residual(),
+            cost: j,
         });
         let wmax = self.w.iter().fold(0.0f64, |a, b| a.max(b.abs())).max(1.0);
         // A small step that shrank tenfold: the iteration contracts, what remains is far below it.
         let small = smax <= 1e-6 * wmax && smax <= 0.1 * self.last_step;
         // C and J at round-off level of their quadrature sums: nothing left to improve.
         let stalled = it > 0 && (c - c_prev).abs() <= 1e-14 * self.shape_length && (j - j_prev).abs() <= 1e-13 * j_prev.abs();
+        // Settled: C unchanged beyond its round-off, J by less than SETTLED_COST relative, and a
+        // contracting step below SETTLED_STEP of the coefficients. J is stationary at the answer,
+        // so its change is quadratic in the distance left: what remains is ~ρ/(1 − ρ) of a step
+        // of ≤ 1e-4 of the coefficients, far below any mesh's discretization error (the T² robot
+        // at 8×8: 5.6e-2 rad), with J already at its last digits (it ends two to three steps sooner).
+        let settled = it > 0
+            && (c - c_prev).abs() <= 1e-14 * self.shape_length
+            && (j_prev - j).abs() <= SETTLED_COST * j.abs()
+            && smax <= SETTLED_STEP * wmax
+            && smax <= 0.5 * self.last_step;
         // For an estimate: a step that shrank by ρ < 0.9 leaves about ρ/(1 − ρ) of itself (a
         // geometric tail), wanted ≤ 0.1 % of the distance from the start (of the difference the
         // estimate measures).
@@ -956,7 +1020,7 @@ impl Relinearization {
             smax * rho / (1.0 - rho) <= 1e-3 * travelled
         };
         self.last_step = smax;
-        if small || stalled || enough {
+        if small || stalled || settled || enough {
             self.end = Some(true);
         } else if self.costs.len() >= self.max_iterations {
             self.end = Some(false);
@@ -998,6 +1062,53 @@ impl Relinearization {
             grid: None,
         }
     }
+}
+
+/// Relative change of J below which a re-linearization has settled (see `Relinearization::step`).
+const SETTLED_COST: f64 = 1e-11;
+
+/// Step (relative to the coefficients' size) below which a re-linearization whose J has settled ends.
+const SETTLED_STEP: f64 = 1e-4;
+
+/// Steps the Anderson extrapolation of a re-linearization combines, at most.
+const ANDERSON_DEPTH: usize = 3;
+
+/// Anderson extrapolation (type II) of a fixed-point iteration w ↦ g(w) = w + f(w) from its last
+/// iterates `history` = [(w_i, f_i)], oldest first: g_k − Σ γ_i (g_{i+1} − g_i) with γ the least
+/// squares fit of f_k by the differences f_{i+1} − f_i (normal equations, Tikhonov-damped by
+/// 1e-10 of their trace). None before two iterates, or when the fit is degenerate.
+fn anderson(history: &[(Vec<f64>, Vec<f64>)]) -> Option<Vec<f64>> {
+    let k = history.len().checked_sub(1).filter(|&k| k >= 1)?;
+    let (wk, fk) = &history[k];
+    let df: Vec<Vec<f64>> = (0..k).map(|i| history[i + 1].1.iter().zip(&history[i].1).map(|(a, b)| a - b).collect()).collect();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut a = DMatrix::<f64>::zeros(k, k);
+    let mut rhs = nalgebra::DVector::<f64>::zeros(k);
+    for i in 0..k {
+        rhs[i] = dot(&df[i], fk);
+        for l in 0..=i {
+            a[(i, l)] = dot(&df[i], &df[l]);
+            a[(l, i)] = a[(i, l)];
+        }
+    }
+    let trace = a.trace();
+    if !(trace > 0.0 && trace.is_finite()) {
+        return None;
+    }
+    for i in 0..k {
+        a[(i, i)] += 1e-10 * trace;
+    }
+    let gamma = a.cholesky()?.solve(&rhs);
+    // g_k − Σ γ_i ((w_{i+1} + f_{i+1}) − (w_i + f_i)).
+    let mut x: Vec<f64> = wk.iter().zip(fk).map(|(w, f)| w + f).collect();
+    for i in 0..k {
+        let (w1, f1) = &history[i + 1];
+        let (w0, f0) = &history[i];
+        for (n, xv) in x.iter_mut().enumerate() {
+            *xv -= gamma[i] * ((w1[n] + f1[n]) - (w0[n] + f0[n]));
+        }
+    }
+    Some(x)
 }
 
 /// How many of its last decreases of J a re-linearization may still lose, at most, in the
@@ -1540,8 +1651,10 @@ impl<'a> Solver<'a> {
             return Err(Error::Numerical(format!("the chosen reference link '{}' is not in the model", section.reference_link)));
         };
         let fine = SectionMesh::new(&self.bundle.space, elements).tensor();
-        let w = section.mesh.tensor().prolong(&section.coefficients, self.bundle.group.dim(), &fine)?;
-        Ok(Start { reference, winding: section.winding.clone(), w: Some(w) })
+        let coarse = section.mesh.tensor();
+        let w = coarse.prolong(&section.coefficients, self.bundle.group.dim(), &fine)?;
+        let half = (section.mesh.elements * 2 == elements).then(|| HalfAnswer { mesh: coarse, w: section.coefficients.clone(), gauge: section.gauge });
+        Ok(Start { reference, winding: section.winding.clone(), w: Some(w), half })
     }
 
     /// [`Self::solve_on`] with `scope` for work beside the main line.
@@ -1655,7 +1768,7 @@ impl<'a> Solver<'a> {
         let transcriptions =
             points.iter().map(|(_, p)| ShapeTranscription::new(self.bundle.group, &mesh, &p.quads, self.options.null_tolerance)).collect::<Result<Vec<_>>>()?;
         let jobs: Vec<(usize, usize, Winding)> = plan.iter().enumerate().flat_map(|(i, (link, ks))| ks.iter().map(move |k| (i, *link, k.clone()))).collect();
-        let start = only.and_then(|o| o.w);
+        let (start, half) = only.map_or((None, None), |o| (o.w, o.half));
         let (mut results, chosen) = self.search(&mesh, &transcriptions, &jobs, start, threads, &mut timings, progress)?;
         drop(transcriptions);
         let tv = Instant::now();
@@ -1710,7 +1823,8 @@ impl<'a> Solver<'a> {
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
         let te = Instant::now();
         let answer = Answer { mesh: &mesh, winding: &best.winding, w: &best.w, gauge };
-        let error_estimate = match estimate.then(|| self.error_estimate(&answer, best.reference, ref_points)) {
+        let half = half.filter(|h| h.mesh.factors()[0].elements * 2 == mesh.factors()[0].elements);
+        let error_estimate = match estimate.then(|| self.error_estimate(&answer, best.reference, ref_points, half.as_ref())) {
             None => None,
             Some(Ok(e)) => e,
             Some(Err(e)) => {
@@ -1902,37 +2016,29 @@ impl<'a> Solver<'a> {
     /// The answer on `elements` elements per coordinate for one candidate (no search, no
     /// verification), from the answer `fine` on a mesh that nests it (`fine_points` its points).
     ///
-    /// Where the fine mesh subdivides this one, its quadrature points serve as a composite rule
-    /// (the fine elements' Gauss points inside each coarse element: at least as exact as the
-    /// coarse element's own rule, with no new geometry; the gauge's sums run over the same points),
-    /// and the re-linearization starts from the fine answer's nodal values at the shared nodes (its
-    /// restriction), which is within the discretization error of the coarse answer, so few steps
-    /// remain. Otherwise the coarse mesh gets its own quadrature points and starts from the initial
-    /// map.
+    /// Where the fine mesh subdivides this one, the re-linearization starts from the fine answer's
+    /// nodal values at the shared nodes (its restriction), which is within the discretization
+    /// error of the coarse answer, so few steps remain; and where it halves it (2^d fine elements
+    /// per coarse one), the fine quadrature points serve as a composite rule (the fine elements'
+    /// Gauss points inside each coarse element: at least as exact as the coarse element's own
+    /// rule, with no new geometry; the gauge's sums run over the same points). Otherwise the
+    /// coarse mesh gets its own quadrature points (and, not nested, starts from the initial map).
     fn coarse_answer(&self, elements: usize, reference: usize, fine: &Answer, fine_points: &Points) -> Result<(TensorMesh, Vec<f64>, Motion<f64>)> {
         let mesh = SectionMesh::new(&self.bundle.space, elements).tensor();
         let fine_m = fine.mesh.factors()[0].elements;
         let d = mesh.shape_dim();
         let ratio = fine_m / elements;
-        let nested = ratio >= 1 && fine_m.is_multiple_of(elements) && fine_points.quads.len() == fine.mesh.elements() * self.options.quadrature.pow(d as u32);
+        let nested = ratio >= 1 && fine_m.is_multiple_of(elements);
+        // The fine points as the coarse rule where they are at most 2^d per coarse Gauss point;
+        // for a coarser mesh (the quarter of a 16×16 mesh: 16 fine elements per coarse one, 9216
+        // points) its own Gauss points cost less (576 points' geometry against 16× the assembly).
+        let reuse = nested && ratio <= 2 && fine_points.quads.len() == fine.mesh.elements() * self.options.quadrature.pow(d as u32);
         let own: Points;
         let rebased: Vec<ShapeQuadPoint>;
-        let (quads, gauge_points, start): (&[ShapeQuadPoint], &Points, _) = if nested {
-            // The fine points re-based on the coarse elements, in coarse element order.
-            let mut order: Vec<(usize, usize, _)> = fine_points
-                .quads
-                .iter()
-                .enumerate()
-                .map(|(i, q)| {
-                    let basis = mesh.basis_at(&q.s);
-                    (basis.element, i, basis)
-                })
-                .collect();
-            order.sort_by_key(|&(e, i, _)| (e, i));
-            rebased = order.into_iter().map(|(element, i, basis)| ShapeQuadPoint { element, basis, ..fine_points.quads[i].clone() }).collect();
+        // Coarse node j (multi-index) is fine node j·ratio; both carry the same 3^d derivative
+        // dofs per Lie-algebra component.
+        let restriction = || {
             let dim = self.bundle.group.dim();
-            // Coarse node j (multi-index) is fine node j·ratio; both carry the same 3^d derivative
-            // dofs per Lie-algebra component.
             let per_node = mesh.per_node();
             let fine_nodes: Vec<usize> = fine.mesh.factors().iter().map(|f| f.nodes()).collect();
             let mut w = vec![0.0; mesh.scalar_dofs() * dim];
@@ -1947,10 +2053,25 @@ impl<'a> Solver<'a> {
                     w[n * per_node * dim + a] = fine.w[nf * per_node * dim + a];
                 }
             }
-            (&rebased, fine_points, Some(w))
+            w
+        };
+        let (quads, gauge_points, start): (&[ShapeQuadPoint], &Points, _) = if reuse {
+            // The fine points re-based on the coarse elements, in coarse element order.
+            let mut order: Vec<(usize, usize, _)> = fine_points
+                .quads
+                .iter()
+                .enumerate()
+                .map(|(i, q)| {
+                    let basis = mesh.basis_at(&q.s);
+                    (basis.element, i, basis)
+                })
+                .collect();
+            order.sort_by_key(|&(e, i, _)| (e, i));
+            rebased = order.into_iter().map(|(element, i, basis)| ShapeQuadPoint { element, basis, ..fine_points.quads[i].clone() }).collect();
+            (&rebased, fine_points, Some(restriction()))
         } else {
             own = self.points(&mesh, reference)?;
-            (&own.quads, &own, None)
+            (&own.quads, &own, nested.then(restriction))
         };
         let tr = ShapeTranscription::new(self.bundle.group, &mesh, quads, self.options.null_tolerance)?;
         let r = self.solve_candidate(&tr, reference, fine.winding, start, Accuracy::Estimate, &mut Timings::default(), &mut |_| {})?;
@@ -1969,8 +2090,9 @@ impl<'a> Solver<'a> {
         shape_grid(&self.bundle.space, n, 0.5)
     }
 
-    /// See [`ErrorEstimate`]. None when the mesh has a single element.
-    fn error_estimate(&self, fine: &Answer, reference: usize, points: &Points) -> Result<Option<ErrorEstimate>> {
+    /// See [`ErrorEstimate`]. None when the mesh has a single element. `half`: the candidate's
+    /// answer on the mesh half as fine where it is already solved (coarse to fine), used as it is.
+    fn error_estimate(&self, fine: &Answer, reference: usize, points: &Points, half: Option<&HalfAnswer>) -> Result<Option<ErrorEstimate>> {
         let m = fine.mesh.factors()[0].elements;
         if m < 2 {
             return Ok(None);
@@ -1994,7 +2116,9 @@ impl<'a> Solver<'a> {
         let quarter = || (m / 4 >= 2).then(|| self.coarse_answer(m / 4, reference, fine, points));
         // Side by side where threads pay (see `solve_in`): from 16 elements or 500 unknowns.
         let unknowns = fine.mesh.scalar_dofs() * group.dim();
-        let (half, quarter) = if self.options.threads == Some(1) || (m < 16 && unknowns < 500) {
+        let (half, quarter) = if let Some(h) = half {
+            (Ok((h.mesh.clone(), h.w.clone(), h.gauge)), quarter())
+        } else if self.options.threads == Some(1) || (m < 16 && unknowns < 500) {
             (self.coarse_answer(m / 2, reference, fine, points), quarter())
         } else {
             std::thread::scope(|scope| {

@@ -76,8 +76,8 @@ fn solve(
         }
         match p {
             Progress::Geometry { reference, points } => eprintln!("geometry in the trivialization of '{reference}' ({points} quadrature points)"),
-            Progress::Iteration { reference, winding, iteration, step, constraint_residual } => {
-                eprintln!("  {reference} (winding {winding:+}) iteration {iteration}: step {step:.2e}, C/∫√G = {constraint_residual:.3e}")
+            Progress::Iteration { reference, winding, iteration, step, constraint_residual, cost } => {
+                eprintln!("  {reference} (winding {winding:+}) iteration {iteration}: step {step:.2e}, C/∫√G = {constraint_residual:.3e}, J = {cost:.10}")
             }
             Progress::Candidate { reference, winding, orthogonal, constraint_residual, cost } => {
                 let what = if orthogonal { "orthogonal" } else { "not orthogonal" };
