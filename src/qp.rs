@@ -153,6 +153,10 @@ struct Envelope {
 /// The envelope is used while it holds at most this many times the pattern's nonzeros.
 const ENVELOPE_FILL: usize = 4;
 
+/// The envelope factorization's speed per operation relative to the supernodal one's (see
+/// [`StepSolver::new`]).
+const ENVELOPE_SPEED: f64 = 0.4;
+
 /// Envelopes up to this many entries are used without comparing with the supernodal factorization
 /// (the 1-D meshes' banded patterns: no symbolic analysis for them).
 const ENVELOPE_SMALL: usize = 100_000;
@@ -359,11 +363,13 @@ impl StepSolver {
         if envelope.len() <= ENVELOPE_SMALL {
             return StepSolver::with(pattern, tolerance, Some(envelope));
         }
-        // A large envelope within the fill bound (a 2-D mesh in a banded order): whichever
-        // factorization needs fewer operations, the envelope's up-looking one unless the
-        // supernodal one (with its fill-reducing order) saves more than half.
+        // A large envelope within the fill bound (a 2-D mesh in a banded order): the envelope's
+        // up-looking factorization only where it needs less than ENVELOPE_SPEED of the supernodal
+        // one's operations (with its fill-reducing order): its dot products run at under half
+        // the speed of the supernodal BLAS-3 blocks (the T² robot's 4×4 pattern, 858 unknowns:
+        // 8.1e7 against 7.1e7 multiply–adds, 35 against 14 ms per step).
         let symbolic = supernodal_symbolic(&pattern)?;
-        if envelope.flops() <= 2.0 * supernodal_flops(&symbolic) {
+        if envelope.flops() <= ENVELOPE_SPEED * supernodal_flops(&symbolic) {
             StepSolver::with(pattern, tolerance, Some(envelope))
         } else {
             Ok(StepSolver { pattern, factorization: Factorization::Supernodal(Box::new(symbolic)), tolerance, workspace: Default::default() })
