@@ -8,15 +8,20 @@
 //! velocity with 3 derivatives, with the pan's derivatives, give y's jets; the lift returns the
 //! shape, its rates, the base's motion and the inputs, compared with the simulated ones. A control
 //! with the flat output's origin off the COM (0.05 m along its z) must fail.
+//!
+//! Forward: a planned flat-output motion lifted on the shipped robots' solved maps and flown open
+//! loop by Pinocchio (`spatial_truth.py replay`) follows the plan; inputs 1 % off do not.
 //! Needs a Python with `pin` (GEOFLAT_PYTHON); GEOFLAT_SKIP_PINOCCHIO=1 skips.
 use geoflat::jet::Jet;
 use geoflat::lie::Motion;
 use geoflat::lift::{Jet4, LiftOptions, LiftedSample, Lifter, MotionSample};
 use geoflat::map::Evaluator;
 use geoflat::problem::Problem;
+use geoflat::section::VerdictKind;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use serde_json::Value;
 use std::process::{Command, Stdio};
+use std::sync::OnceLock;
 
 #[path = "common/spatial_map.rs"]
 mod spatial_map;
@@ -38,6 +43,12 @@ fn fly(urdf_path: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> 
 
 /// `spatial_truth.py fly` on a URDF and problem file.
 fn fly_with(urdf_path: &str, yaml: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> {
+    truth(&["fly", urdf_path, yaml, "--seconds", seconds, "--rate", rate, "--seed", seed], None)
+}
+
+/// `spatial_truth.py` with the arguments (and a JSON request on stdin), or None when skipping is
+/// asked for.
+fn truth(args: &[&str], request: Option<&Value>) -> Option<Value> {
     let Ok(py) = std::env::var("GEOFLAT_PYTHON") else {
         if std::env::var("GEOFLAT_SKIP_PINOCCHIO").as_deref() == Ok("1") {
             eprintln!("skipped: GEOFLAT_SKIP_PINOCCHIO=1 (no Python with `pin`)");
@@ -45,8 +56,14 @@ fn fly_with(urdf_path: &str, yaml: &str, seconds: &str, rate: &str, seed: &str) 
         }
         panic!("GEOFLAT_PYTHON (a Python with `pin`) is not set: run `bash .ci/setup` and the README's test command");
     };
-    let args = ["tests/spatial_truth.py", "fly", urdf_path, yaml, "--seconds", seconds, "--rate", rate, "--seed", seed];
-    let out = Command::new(py).args(args).output().expect("python");
+    let mut child =
+        Command::new(py).arg("tests/spatial_truth.py").args(args).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("python");
+    let mut stdin = child.stdin.take().unwrap();
+    if let Some(r) = request {
+        stdin.write_all(r.to_string().as_bytes()).unwrap();
+    }
+    drop(stdin);
+    let out = child.wait_with_output().expect("python");
     assert!(out.status.success(), "spatial_truth.py {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     Some(serde_json::from_slice(&out.stdout).expect("JSON"))
 }
@@ -345,6 +362,28 @@ fn eval_rates_of_a_simulated_flight_lift_back_to_its_rates() {
     assert!(e[0] <= 1e-8 && e[1] <= 1e-6 && e[2] <= 1e-4 && e[3] <= 1e-6, "lifted back: {e:?}");
 }
 
+/// The shipped robots' solved maps: (name, elements, verdict), each solved once per test binary
+/// (the round trip and the forward simulation share it).
+static SOLVED: [(&str, usize, VerdictKind, OnceLock<String>); 2] = [
+    ("spatial_aerial_manipulator_tilt_limited", 4, VerdictKind::Flat, OnceLock::new()),
+    ("spatial_aerial_manipulator", 8, VerdictKind::FlatExcept, OnceLock::new()),
+];
+
+/// The solved map of a shipped robot (its verdict checked), through its JSON as a user gets it.
+fn solved(name: &str) -> Evaluator {
+    let (_, elements, verdict, map) = SOLVED.iter().find(|s| s.0 == name).unwrap_or_else(|| panic!("no solved robot {name}"));
+    let json = map.get_or_init(|| {
+        let urdf = std::fs::read_to_string(format!("robots/{name}.urdf")).unwrap();
+        let mut problem = Problem::parse(&std::fs::read_to_string(format!("robots/{name}.yaml")).unwrap()).unwrap();
+        problem.solver.elements = *elements;
+        let bundle = geoflat::map::build_bundle(&urdf, &problem).unwrap();
+        let section = geoflat::section::Solver::new(&bundle, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
+        assert_eq!(section.verdict.verdict, *verdict, "{}", section.verdict.reason);
+        geoflat::map::FlatOutputMap::new(&bundle, &problem, &urdf, section).to_json()
+    });
+    geoflat::map::FlatOutputMap::from_json(json).unwrap().evaluator().unwrap()
+}
+
 /// The round trip on solved maps: the shipped robots solved by the solver, flown by Pinocchio.
 /// The flat output's jets come from the map's equivariance, y(q_world) = h · y(q_neutral) with h
 /// taking the neutral configuration's arm link and COM to the simulated ones: y = (R_arm ψ(s),
@@ -352,17 +391,9 @@ fn eval_rates_of_a_simulated_flight_lift_back_to_its_rates() {
 /// map evaluated on the shape's jets), and R_arm, COM with their derivatives from the simulation.
 /// The lift must give back the shape, its rates, the base twist and the inputs; a flat output off
 /// the COM must fail.
-fn solved_round_trip(name: &str, elements: usize, verdict: geoflat::section::VerdictKind) {
-    let urdf_path = format!("robots/{name}.urdf");
-    let yaml = format!("robots/{name}.yaml");
-    let urdf = std::fs::read_to_string(&urdf_path).unwrap();
-    let mut problem = Problem::parse(&std::fs::read_to_string(&yaml).unwrap()).unwrap();
-    problem.solver.elements = elements;
-    let bundle = geoflat::map::build_bundle(&urdf, &problem).unwrap();
-    let section = geoflat::section::Solver::new(&bundle, &problem.solver).unwrap().solve(&mut |_| {}).unwrap();
-    assert_eq!(section.verdict.verdict, verdict, "{}", section.verdict.reason);
-    let map = geoflat::map::FlatOutputMap::new(&bundle, &problem, &urdf, section);
-    let ev = geoflat::map::FlatOutputMap::from_json(&map.to_json()).unwrap().evaluator().unwrap();
+fn solved_round_trip(name: &str) {
+    let (urdf_path, yaml) = (format!("robots/{name}.urdf"), format!("robots/{name}.yaml"));
+    let ev = solved(name);
     let Some(truth) = fly_with(&urdf_path, &yaml, "2", "50", "3") else { return };
     let m = &ev.bundle.model;
     let samples = truth["samples"].as_array().unwrap();
@@ -425,12 +456,156 @@ fn solved_round_trip(name: &str, elements: usize, verdict: geoflat::section::Ver
 /// The tilt-limited robot (S = S¹ × [0.2, π − 0.2], verdict `flat`), solved at 4×4.
 #[test]
 fn a_solved_map_lifts_a_simulated_flight_of_the_tilt_limited_robot() {
-    solved_round_trip("spatial_aerial_manipulator_tilt_limited", 4, geoflat::section::VerdictKind::Flat);
+    solved_round_trip("spatial_aerial_manipulator_tilt_limited");
 }
 
 /// The T² robot (verdict `flat_except`) solved at 8×8, the flight away from its singular set
 /// (|sin tilt| ≥ 0.88 along it).
 #[test]
 fn a_solved_map_lifts_a_simulated_flight_of_the_torus_robot() {
-    solved_round_trip("spatial_aerial_manipulator", 8, geoflat::section::VerdictKind::FlatExcept);
+    solved_round_trip("spatial_aerial_manipulator");
+}
+
+/// R_x, R_y or R_z (axis 0, 1, 2) of a jet angle.
+fn rot_axis(axis: usize, a: Jet4) -> Matrix3<Jet4> {
+    let (s, c) = a.sin_cos();
+    let (o, z) = (Jet::constant(1.0), Jet::constant(0.0));
+    match axis {
+        0 => Matrix3::new(o, z, z, z, c, -s, z, s, c),
+        1 => Matrix3::new(c, z, s, z, o, z, -s, z, c),
+        _ => rot_z(a),
+    }
+}
+
+/// A planned flat-output motion about y0 with exact jets (sums of sines): position
+/// y0.t + (a_i sin(w_i t + φ_i))_i (m), orientation R_z(θ_z) R_y(θ_y) R_x(θ_x) y0.r with
+/// θ_i = b_i sin(v_i t + ψ_i) (rad; rotations about the world axes).
+fn planned_motion(t: f64, y0: &Motion<f64>) -> MotionSample {
+    let tj = Jet4::variable(t, 1.0);
+    let wave = |(amp, w, ph): (f64, f64, f64)| Jet::constant(amp) * (tj * Jet::constant(w) + Jet::constant(ph)).sin();
+    let position = [(0.45, 2.1, 0.3), (0.3, 1.7, 1.1), (0.24, 2.6, 2.0)];
+    let angle = [(0.45, 1.9, 0.7), (0.36, 2.3, 2.5), (1.2, 1.3, 0.1)];
+    let r = rot_axis(2, wave(angle[2])) * rot_axis(1, wave(angle[1])) * rot_axis(0, wave(angle[0])) * y0.r.map(Jet::constant);
+    MotionSample { t, y: Motion { r, t: y0.t.map(Jet::constant) + Vector3::from_fn(|i, _| wave(position[i])) } }
+}
+
+/// The angle (rad) of Aᵀ B, from both its sine and cosine (accurate at small angles).
+fn rotation_angle(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
+    let e = a.transpose() * b;
+    let sin = Vector3::new(e[(2, 1)] - e[(1, 2)], e[(0, 2)] - e[(2, 0)], e[(1, 0)] - e[(0, 1)]).norm() / 2.0;
+    sin.atan2((e.trace() - 1.0) / 2.0)
+}
+
+/// A lifted plan flown forward by Pinocchio (`spatial_truth.py replay`).
+struct Forward {
+    /// The largest deviation of the simulated flat output from the plan: position (m), orientation (rad).
+    deviation: [f64; 2],
+    /// The replay's Richardson estimate of its integration error (q in the chart, v; the 2 dt run
+    /// takes every other lifted input).
+    integration: f64,
+    /// max |ABA(q, v, F u) − q̈| / max |q̈| over every tenth lifted sample: the lift's q̈ and
+    /// inputs against Pinocchio's dynamics.
+    aba: f64,
+    /// The lifted shapes' range, [lower, upper] per shape coordinate (pan, tilt; rad).
+    shape_range: [[f64; 2]; 2],
+    /// The smallest regularity and |sin tilt| along the lifted plan.
+    min_regularity: f64,
+    min_sin_tilt: f64,
+}
+
+/// Plan a flat-output motion about the hover-like configuration with shape `s0` (the root at
+/// (0, 0, 1), level), lift it at the RK4 stage times (a dt/2 grid), and fly the lifted plan forward
+/// with Pinocchio from the lifted initial state under the lifted feed-forward inputs (times
+/// `input_scale`; each step takes the inputs lifted at its start, midpoint and end: the exact
+/// inputs at RK4's stage times, no interpolation). None when skipping.
+fn fly_lifted_plan(name: &str, ev: &Evaluator, s0: [f64; 2], dt: f64, steps: usize, input_scale: f64) -> Option<Forward> {
+    let m = &ev.bundle.model;
+    let mut q0 = m.neutral();
+    q0[2] = 1.0;
+    for (n, s) in ["pan_joint", "tilt_joint"].iter().zip(s0) {
+        q0[m.coord_of_joint(n).unwrap()] = s;
+    }
+    let y0 = ev.flat_output(&q0);
+    let plan: Vec<MotionSample> = (0..=2 * steps).map(|k| planned_motion(k as f64 * 0.5 * dt, &y0)).collect();
+    let lifted = Lifter::new(ev, LiftOptions::default()).unwrap().lift_motions(&plan, Some(s0.to_vec()));
+    for l in &lifted {
+        assert!(l.ok(), "{name}: t = {}: {}", l.t, l.status);
+    }
+    let states: Vec<&geoflat::lift::LiftedState> = lifted.iter().map(|l| l.state.as_ref().unwrap()).collect();
+    let min_regularity = lifted.iter().filter_map(|l| l.regularity).fold(f64::INFINITY, f64::min);
+    let min_sin_tilt = states.iter().map(|st| st.shape[1][0].sin().abs()).fold(f64::INFINITY, f64::min);
+    let shape_range = [0, 1].map(|r| states.iter().map(|st| st.shape[r][0]).fold([f64::INFINITY, f64::NEG_INFINITY], |[a, b], x| [a.min(x), b.max(x)]));
+    let inputs: Vec<Vec<f64>> = states.iter().map(|st| st.inputs.iter().map(|u| u * input_scale).collect()).collect();
+    let check: Vec<Value> = states.iter().step_by(10).map(|st| serde_json::json!({"q": st.q, "v": st.qd, "a": st.qdd, "u": st.inputs})).collect();
+    let request = serde_json::json!({"q0": states[0].q, "v0": states[0].qd, "dt": dt, "steps": steps, "u": inputs, "check": check});
+    let (urdf_path, yaml) = (format!("robots/{name}.urdf"), format!("robots/{name}.yaml"));
+    let sim = truth(&["replay", &urdf_path, &yaml], Some(&request))?;
+    assert_eq!(floats_names(&sim["coordinates"]), (0..m.nq()).map(|c| m.coord_name(c).to_string()).collect::<Vec<_>>(), "coordinate order");
+    let qs = sim["q"].as_array().unwrap();
+    assert_eq!(qs.len(), steps + 1);
+    let mut deviation = [0.0f64; 2];
+    for (k, q) in qs.iter().enumerate() {
+        let y = ev.flat_output(&floats(q));
+        let p = &plan[2 * k].y;
+        deviation[0] = deviation[0].max((y.t - p.t.map(|x| x.c[0])).norm());
+        deviation[1] = deviation[1].max(rotation_angle(&p.r.map(|x| x.c[0]), &y.r));
+    }
+    let aba = sim["aba_residual"].as_f64().unwrap() / sim["aba_scale"].as_f64().unwrap();
+    Some(Forward { deviation, integration: sim["integration_check"].as_f64().unwrap(), aba, shape_range, min_regularity, min_sin_tilt })
+}
+
+/// Issue 10: a smooth flat-output plan for a shipped robot's solved map, lifted by geoflat and
+/// flown open loop by Pinocchio (ABA + RKMK4 on the URDF and YAML, independent of geoflat's
+/// dynamics) for 1 s at dt = 1 ms, is followed: the simulated flat output stays within 1e-6 m and
+/// 1e-6 rad of the plan (measured 3.0e-7 m, 3.6e-7 rad on the tilt-limited robot, 1.9e-7 m,
+/// 1.6e-7 rad on the T² one; the lifted shape moves by 0.35 rad in pan and 0.7 rad in tilt).
+/// The floor is the lift's accuracy, not RK4's: the deviation stays at 2–8e-7 for dt from 0.5 ms
+/// to 10 ms, and the lift's Newton accepts s̈ within 1e-6 rad/s² (src/lift.rs `solve`; with that
+/// rule tightened to 1e-10 the deviations are 1.6e-10 m, 8.8e-10 rad and 2.3e-9 m, 1.4e-8 rad).
+/// The replay's Richardson estimate (printed) compares with a 2 dt run on every other lifted input,
+/// so it also sees that sample-to-sample error. The lifted q̈ must agree with Pinocchio's ABA under
+/// the lifted inputs (measured 1.4e-11, 3.2e-12 relative). A control with the lifted inputs 1 %
+/// too large must leave the plan (by 4.8e-2 m).
+fn forward_simulation_follows_the_plan(name: &str, s0: [f64; 2]) {
+    let ev = solved(name);
+    let (dt, steps) = (1e-3, 1000);
+    let t0 = std::time::Instant::now();
+    let Some(f) = fly_lifted_plan(name, &ev, s0, dt, steps, 1.0) else { return };
+    let Some(c) = fly_lifted_plan(name, &ev, s0, dt, steps, 1.01) else { return };
+    let [pan, tilt] = f.shape_range;
+    println!(
+        "{name}: the lifted plan flown by Pinocchio over {:.1} s (dt = {dt} s) stays within {:.1e} m and {:.1e} rad of it \
+         (integration error {:.1e}; lifted q̈ within {:.1e} of ABA, relative; pan in [{:.2}, {:.2}], tilt in [{:.2}, {:.2}] rad, \
+         min regularity {:.3}, min |sin tilt| {:.3}); inputs 1 % off: {:.1e} m, {:.1e} rad; {:.1} s",
+        steps as f64 * dt,
+        f.deviation[0],
+        f.deviation[1],
+        f.integration,
+        f.aba,
+        pan[0],
+        pan[1],
+        tilt[0],
+        tilt[1],
+        f.min_regularity,
+        f.min_sin_tilt,
+        c.deviation[0],
+        c.deviation[1],
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(f.aba <= 1e-9, "{name}: the lifted accelerations differ from Pinocchio's ABA under the lifted inputs by {:e} (relative)", f.aba);
+    assert!(f.deviation[0] <= 1e-6 && f.deviation[1] <= 1e-6, "{name}: the flown plan deviates by {:e} m, {:e} rad", f.deviation[0], f.deviation[1]);
+    assert!(c.deviation[0] >= 1e-3, "{name}: the control (inputs 1 % off) stays within {:e} m of the plan", c.deviation[0]);
+}
+
+/// The tilt-limited robot (verdict `flat`, 4×4) about pan 0.5, tilt π/2.
+#[test]
+fn a_lifted_plan_of_the_tilt_limited_robot_flown_by_pinocchio_follows_it() {
+    forward_simulation_follows_the_plan("spatial_aerial_manipulator_tilt_limited", [0.5, std::f64::consts::FRAC_PI_2]);
+}
+
+/// The T² robot (verdict `flat_except`, 8×8) about pan 0.5, tilt π/2 (|sin tilt| ≥ 0.88 along the
+/// plan, away from the singular set).
+#[test]
+fn a_lifted_plan_of_the_torus_robot_flown_by_pinocchio_follows_it() {
+    forward_simulation_follows_the_plan("spatial_aerial_manipulator", [0.5, std::f64::consts::FRAC_PI_2]);
 }

@@ -6,10 +6,11 @@ to stdout; deterministic; a few seconds at most):
     python spatial_truth.py com  URDF [--grid N]
     python spatial_truth.py rank URDF YAML [--grid N]
     python spatial_truth.py fly  URDF YAML [--seconds 2] [--rate R] [--seed K] [--dt 0.001]
+    python spatial_truth.py replay URDF YAML < PLAN.json
 
 Needs pin (Pinocchio) and numpy, and ruamel.yaml (installed with rosbags by .ci/setup) to read the YAML.
 Cost (a loaded 2-core machine): com 0.7 s at N = 48; rank about 20 ms per grid point (5 s at N = 16);
-fly about 2 s plus 10 to 20 ms per sample (4 s at 2 s and 50 Hz).
+fly about 2 s plus 10 to 20 ms per sample (4 s at 2 s and 50 Hz); replay about 1 s per 1000 steps.
 
 Model. The URDF's root link is the body of a spatial free-flyer (Pinocchio: a JointModelFreeFlyer
 root). Conventions are geoflat's (`geoflat mass-matrix --spatial-free-flyer`):
@@ -80,6 +81,15 @@ Subcommands and their outputs:
   `integration_check`: an estimate of the integration error of the samples' q and v (Richardson:
   the largest difference from the same flight at 2 dt, over 15); the samples' (q, v, a, u) are
   consistent exactly anyway (a = ABA(q, v, F u)).
+- `replay`: open-loop simulation under given inputs (a lifted plan's feed-forward). Reads one JSON
+  object from stdin: `q0` (geoflat's q), `v0`, `dt` (s), `steps`, `u` (2 steps + 1 input vectors,
+  YAML order, at t = k dt/2: the RK4 stage times; step i uses u[2i], u[2i+1] for both midpoint
+  stages, u[2i+2]), and optionally `check` (a list of {q, v, a, u}: states whose acceleration a is
+  compared with ABA(q, v, F(q) u)). The same RKMK4 as `fly` (the chart ε -> q ⊕ ε), from t = 0.
+  Output: `q` and `v` at t = i dt, i = 0..steps (continuous joints unwrapped), `integration_check`
+  (Richardson: the largest difference of q (chart) and v from the run at 2 dt (inputs u[4i],
+  u[4i+2], u[4i+4]) at common times, over 15; steps even), and with `check`: `aba_residual`, the
+  largest |ABA(q, v, F u) − a| (v units per s), and `aba_scale`, the largest |a| there.
 """
 import argparse
 import json
@@ -627,6 +637,66 @@ def cmd_fly(args):
             "samples": samples}
 
 
+def rkmk4(r, q, v, dt, u0, um, u1):
+    """One RKMK4 step in the chart ε -> q ⊕ ε under inputs u0 (start), um (both midpoint stages), u1 (end)."""
+    m, d = r.model, r.data
+
+    def f(eps, vv, u):
+        qe = pin.integrate(m, q, eps)
+        J = pin.dIntegrate(m, q, eps, pin.ArgumentPosition.ARG1)
+        return np.linalg.solve(J, vv), pin.aba(m, d, qe, vv, r.input_matrix(qe) @ u).copy()
+
+    k1 = f(np.zeros(m.nv), v, u0)
+    k2 = f(dt / 2 * k1[0], v + dt / 2 * k1[1], um)
+    k3 = f(dt / 2 * k2[0], v + dt / 2 * k2[1], um)
+    k4 = f(dt * k3[0], v + dt * k3[1], u1)
+    eps = dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+    return pin.integrate(m, q, eps), v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+
+
+def cmd_replay(args):
+    r = Robot(args.urdf, read_yaml(args.yaml))
+    m, d = r.model, r.data
+    req = json.load(sys.stdin)
+    dt, steps = float(req["dt"]), int(req["steps"])
+    u = [np.array(x, dtype=float) for x in req["u"]]
+    if len(u) != 2 * steps + 1:
+        raise SystemExit(f"replay: {len(u)} input vectors for {steps} steps (need 2 steps + 1)")
+    if any(len(x) != len(r.inputs) for x in u):
+        raise SystemExit(f"replay: input vectors must have {len(r.inputs)} entries ({r.inputs})")
+    q0, v0 = r.to_pin(req["q0"]), np.array(req["v0"], dtype=float)
+
+    def run(h, stride):
+        q, v = q0.copy(), v0.copy()
+        out = [(q, v)]
+        for i in range(steps // (stride // 2)):
+            k = i * stride
+            q, v = rkmk4(r, q, v, h, u[k], u[k + stride // 2], u[k + stride])
+            out.append((q, v))
+        return out
+
+    fine = run(dt, 2)
+    coarse = run(2 * dt, 4) if steps % 2 == 0 else None
+    int_err = None
+    if coarse is not None:
+        int_err = max(max(np.abs(pin.difference(m, a[0], b[0])).max(), np.abs(a[1] - b[1]).max()) for a, b in zip(fine[::2], coarse)) / 15.0
+    qs, prev = [], list(req["q0"])
+    for q, _ in fine:
+        prev = r.from_pin(q, prev)
+        qs.append(prev)
+    out = {"urdf": args.urdf, "yaml": args.yaml, "coordinates": r.coordinates, "velocities": r.velocities, "inputs": r.inputs, "dt": dt,
+           "steps": steps, "q": qs, "v": [list(v) for _, v in fine], "integration_check": None if int_err is None else float(int_err)}
+    if req.get("check"):
+        res, scale = 0.0, 0.0
+        for c in req["check"]:
+            qp = r.to_pin(c["q"])
+            a = pin.aba(m, d, qp, np.array(c["v"], dtype=float), r.input_matrix(qp) @ np.array(c["u"], dtype=float))
+            res = max(res, float(np.abs(a - np.array(c["a"], dtype=float)).max()))
+            scale = max(scale, float(np.abs(a).max()))
+        out["aba_residual"], out["aba_scale"] = res, scale
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -644,8 +714,11 @@ def main():
     f.add_argument("--rate", type=float, default=100.0)
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--dt", type=float, default=1e-3)
+    p = sub.add_parser("replay")
+    p.add_argument("urdf")
+    p.add_argument("yaml")
     a = ap.parse_args()
-    out = {"com": cmd_com, "rank": cmd_rank, "fly": cmd_fly}[a.cmd](a)
+    out = {"com": cmd_com, "rank": cmd_rank, "fly": cmd_fly, "replay": cmd_replay}[a.cmd](a)
     json.dump(out, sys.stdout, allow_nan=False)
     sys.stdout.write("\n")
 
