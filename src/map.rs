@@ -431,20 +431,6 @@ impl Evaluator {
         Ok(q)
     }
 
-    /// A coordinate-rate vector from names (free-flyer rates as free_flyer_x/z/pitch entries).
-    pub fn rates(&self, r: &BTreeMap<String, f64>) -> Result<Vec<f64>> {
-        let m = &self.bundle.model;
-        let mut v = vec![0.0; m.nq()];
-        for (name, x) in r {
-            let ci = m.coord_of_joint(name).ok_or_else(|| Error::UnknownName { kind: "joint", name: name.clone(), hint: String::new() })?;
-            if !x.is_finite() {
-                return Err(Error::Input(format!("rate of '{name}' = {x} is not finite")));
-            }
-            v[ci] = *x;
-        }
-        Ok(v)
-    }
-
     /// The shape joints' values from joint positions by name (a lift seed); every name must be
     /// known, and every shape joint given.
     pub fn shape_seed(&self, joints: &BTreeMap<String, f64>) -> Result<Vec<f64>> {
@@ -479,16 +465,18 @@ impl Evaluator {
             let Some(velocities) = &c.joint_velocities else {
                 return Err(Error::Input("joint_accelerations need joint_velocities (the rates they are the derivatives of)".into()));
             };
-            let qd = self.named_rates(velocities, "joint_velocities")?;
-            let qdd = c.joint_accelerations.as_ref().map(|a| self.named_rates(a, "joint_accelerations")).transpose()?;
+            let qd = self.named_rates(velocities, "joint_velocities", true)?;
+            let qdd = c.joint_accelerations.as_ref().map(|a| self.named_rates(a, "joint_accelerations", true)).transpose()?;
             let zero = vec![0.0; qd.len()];
             let (qt, qtt) = self.coordinate_rates(&q, &qd, qdd.as_deref().unwrap_or(&zero));
             let (y, v, a) = self.world_rates_along(&q, &qt, &qtt);
             let WorldPose { position, orientation } = self.pose(&y);
             return Ok(FlatOutputPose { position, orientation, velocity: Some(v), acceleration: qdd.map(|_| a) });
         }
-        let qd = self.rates(c.joint_velocities.as_ref().unwrap_or(&BTreeMap::new()))?;
-        let qdd = self.rates(c.joint_accelerations.as_ref().unwrap_or(&BTreeMap::new()))?;
+        // Planar: velocity order is coordinate order (nq = nv), and a rate not given is 0.
+        let none = BTreeMap::new();
+        let qd = self.named_rates(c.joint_velocities.as_ref().unwrap_or(&none), "joint_velocities", false)?;
+        let qdd = self.named_rates(c.joint_accelerations.as_ref().unwrap_or(&none), "joint_accelerations", false)?;
         let (y, yd, ydd) = self.along_motion(&q, &qd, &qdd);
         let WorldPose { position, orientation } = WorldPose::planar(y);
         Ok(FlatOutputPose { position, orientation, velocity: Some(FlatOutputRate::Planar(yd)), acceleration: Some(FlatOutputRate::Planar(ydd)) })
@@ -514,8 +502,9 @@ impl Evaluator {
     }
 
     /// Rates by name ([`Self::rate_names`]; `field` names the input in messages) as a vector in
-    /// velocity-coordinate order; every rate is required, each finite.
-    fn named_rates(&self, given: &BTreeMap<String, f64>, field: &str) -> Result<Vec<f64>> {
+    /// velocity-coordinate order, each finite; with `every`, every rate is required (a spatial
+    /// map), else one not given is 0 (a planar one).
+    fn named_rates(&self, given: &BTreeMap<String, f64>, field: &str, every: bool) -> Result<Vec<f64>> {
         let names = self.rate_names();
         let mut v = vec![f64::NAN; names.len()];
         for (name, x) in given {
@@ -537,6 +526,9 @@ impl Evaluator {
                 return Err(Error::Input(format!("{field}: '{name}' = {x} is not finite")));
             }
             v[i] = *x;
+        }
+        if !every {
+            return Ok(v.into_iter().map(|x| if x.is_nan() { 0.0 } else { x }).collect());
         }
         let missing: Vec<&str> = names.iter().zip(&v).filter(|(_, x)| x.is_nan()).map(|(n, _)| n.as_str()).collect();
         if !missing.is_empty() {

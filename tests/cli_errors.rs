@@ -110,11 +110,11 @@ fn eval_bad_lines_keep_the_stream_going() {
         .stdin
         .take()
         .unwrap()
-        .write_all(b"{\"joints\": {\"base_x\": 1, \"base_z\": 2, \"base_pitch\": 0}}\nnot json\n{\"joints\": {\"base_x\": 1}}\n{\"joints\": {\"base_x\": 1, \"base_z\": 2, \"base_pitch\": 0, \"arm\": 1}}\n{\"joints\": {\"base_x\": 0, \"base_z\": 0, \"base_pitch\": 1.5707963267948966}}\n")
+        .write_all(b"{\"joints\": {\"base_x\": 1, \"base_z\": 2, \"base_pitch\": 0}}\nnot json\n{\"joints\": {\"base_x\": 1}}\n{\"joints\": {\"base_x\": 1, \"base_z\": 2, \"base_pitch\": 0, \"arm\": 1}}\n{\"joints\": {\"base_x\": 0, \"base_z\": 0, \"base_pitch\": 1.5707963267948966}}\n{\"joints\": {\"base_x\": 1, \"base_z\": 2, \"base_pitch\": 0}, \"joint_velocities\": {\"base_pitchh\": 1}}\n")
         .unwrap();
     let out = child.wait_with_output().unwrap();
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(lines.len(), 5);
+    assert_eq!(lines.len(), 6);
     let p = lines[0]["position"].as_array().unwrap();
     assert!((p[0].as_f64().unwrap() - 1.0).abs() < 1e-6 && (p[2].as_f64().unwrap() - 2.1).abs() < 1e-6, "{p:?}");
     assert!(lines[1]["error"].as_str().unwrap().contains("bad configuration"));
@@ -122,4 +122,7 @@ fn eval_bad_lines_keep_the_stream_going() {
     assert!(lines[3]["error"].as_str().unwrap().contains("unknown joint 'arm'"));
     let p = lines[4]["position"].as_array().unwrap();
     assert!((p[0].as_f64().unwrap() - 0.1).abs() < 1e-6 && p[2].as_f64().unwrap().abs() < 1e-6, "{p:?}");
+    // An unknown rate names the known ones (the same parser as a spatial map's, rates not given 0).
+    let e = lines[5]["error"].as_str().unwrap();
+    assert!(e.contains("unknown rate 'base_pitchh'") && e.contains("base_pitch"), "{e}");
 }
