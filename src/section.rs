@@ -2018,8 +2018,8 @@ impl<'a> Solver<'a> {
     ///
     /// Where the fine mesh subdivides this one, the re-linearization starts from the fine answer's
     /// nodal values at the shared nodes (its restriction), which is within the discretization
-    /// error of the coarse answer, so few steps remain; and where it halves it (2^d fine elements
-    /// per coarse one), the fine quadrature points serve as a composite rule (the fine elements'
+    /// error of the coarse answer, so few steps remain; and where that makes at most 4 fine
+    /// elements per coarse one, the fine quadrature points serve as a composite rule (the fine elements'
     /// Gauss points inside each coarse element: at least as exact as the coarse element's own
     /// rule, with no new geometry; the gauge's sums run over the same points). Otherwise the
     /// coarse mesh gets its own quadrature points (and, not nested, starts from the initial map).
@@ -2029,10 +2029,11 @@ impl<'a> Solver<'a> {
         let d = mesh.shape_dim();
         let ratio = fine_m / elements;
         let nested = ratio >= 1 && fine_m.is_multiple_of(elements);
-        // The fine points as the coarse rule where they are at most 2^d per coarse Gauss point;
-        // for a coarser mesh (the quarter of a 16×16 mesh: 16 fine elements per coarse one, 9216
-        // points) its own Gauss points cost less (576 points' geometry against 16× the assembly).
-        let reuse = nested && ratio <= 2 && fine_points.quads.len() == fine.mesh.elements() * self.options.quadrature.pow(d as u32);
+        // The fine points as the coarse rule where they are at most 4 per coarse Gauss point (the
+        // half mesh; the quarter of a 1-D one); for a coarser mesh (the quarter of a 16×16 mesh:
+        // 16 fine elements per coarse one, 9216 points) its own Gauss points cost less (576
+        // points' geometry against 16× the assembly).
+        let reuse = nested && ratio.pow(d as u32) <= 4 && fine_points.quads.len() == fine.mesh.elements() * self.options.quadrature.pow(d as u32);
         let own: Points;
         let rebased: Vec<ShapeQuadPoint>;
         // Coarse node j (multi-index) is fine node j·ratio; both carry the same 3^d derivative
