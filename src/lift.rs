@@ -491,6 +491,12 @@ impl<'a> Lifter<'a> {
             // refresh of the Jacobian).
             let last =
                 step.iter().zip(&s).all(|(st, s)| st[0].abs() <= 1e-10 && st[1].abs() <= 1e-8 * (1.0 + s[1].abs()) && st[2].abs() <= 1e-6 * (1.0 + s[2].abs()));
+            // A step below what any output shows (1e-13 rad, 1e-11 rad/s, 1e-9 rad/s² relative)
+            // needs no new residual.
+            if step.iter().zip(&s).all(|(st, s)| st[0].abs() <= 1e-13 && st[1].abs() <= 1e-11 * (1.0 + s[1].abs()) && st[2].abs() <= 1e-9 * (1.0 + s[2].abs()))
+            {
+                return self.solved(s, &r, jac, true);
+            }
             for (s, st) in s.iter_mut().zip(&step) {
                 *s = [s[0] - st[0].clamp(-0.5, 0.5), s[1] - st[1], s[2] - st[2]];
             }
