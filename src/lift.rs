@@ -279,9 +279,7 @@ struct Solved {
     slope: Slope,
     converged: bool,
     q: Vec<f64>,
-    /// q̇ and q̈ at t = 0 (velocity coordinates).
-    qd: Vec<f64>,
-    qdd: Vec<f64>,
+    v: Vec<Jet4>,
     tau: Vec<f64>,
     f: DMatrix<f64>,
 }
@@ -465,6 +463,7 @@ impl<'a> Lifter<'a> {
         let mut s = guess.to_vec();
         let mut r = self.residual::<5>(&s, y);
         let mut jac = hint.clone().unwrap_or_else(|| vec![Jet::<3>::constant(0.0); d * d]);
+        let mut converged = false;
         for it in 0..self.options.max_iterations {
             if !r.e.iter().all(|e| e.c.iter().all(|x| x.is_finite())) {
                 break;
@@ -484,49 +483,19 @@ impl<'a> Lifter<'a> {
             let e3: Vec<Jet<3>> = r.e.iter().map(|e| Jet::<3>::new([e.c[0], e.c[1], e.c[2]])).collect();
             let Some(step) = jet_solve(&jac, &e3) else { break };
             let step: Vec<[f64; 3]> = step.iter().map(|x| [x.c[0], x.c[1], 2.0 * x.c[2]]).collect();
-            // The step is the remaining error of the current iterate: once it is small, it is the
-            // last one (applied: Newton leaves about its square, where stopping before it would
-            // leave the step itself, up to 1e-6 rad/s² in s̈ — measured as the floor of a lifted
-            // plan flown forward, 3e-7 m over 1 s; one more iteration instead would often cost a
-            // refresh of the Jacobian).
-            let last =
-                step.iter().zip(&s).all(|(st, s)| st[0].abs() <= 1e-10 && st[1].abs() <= 1e-8 * (1.0 + s[1].abs()) && st[2].abs() <= 1e-6 * (1.0 + s[2].abs()));
-            // A step below what any output shows (1e-13 rad, 1e-11 rad/s, 1e-9 rad/s² relative)
-            // needs no new residual.
-            if step.iter().zip(&s).all(|(st, s)| st[0].abs() <= 1e-13 && st[1].abs() <= 1e-11 * (1.0 + s[1].abs()) && st[2].abs() <= 1e-9 * (1.0 + s[2].abs()))
-            {
-                return self.solved(s, &r, jac, true);
+            // The step is the remaining error of the current iterate: accept it when small.
+            if step.iter().zip(&s).all(|(st, s)| st[0].abs() <= 1e-10 && st[1].abs() <= 1e-8 * (1.0 + s[1].abs()) && st[2].abs() <= 1e-6 * (1.0 + s[2].abs())) {
+                converged = true;
+                break;
             }
             for (s, st) in s.iter_mut().zip(&step) {
                 *s = [s[0] - st[0].clamp(-0.5, 0.5), s[1] - st[1], s[2] - st[2]];
             }
-            if last {
-                // The outputs need q, q̇, q̈ and τ at t = 0 only: jets of three coefficients.
-                let r3 = self.residual::<3>(&s, &truncate::<5, 3>(y));
-                let converged = r3.e.iter().all(|e| e.c[0].is_finite());
-                return self.solved(s, &r3, jac, converged);
-            }
             r = self.residual::<5>(&s, y);
         }
-        // Out of iterations, or not finite.
-        self.solved(s, &r, jac, false)
-    }
-
-    /// The Newton iterate `s` with its residual as a [`Solved`].
-    fn solved<const N: usize>(&self, s: Vec<[f64; 3]>, r: &Residual<N>, jac: Slope, converged: bool) -> Solved {
-        let d = s.len();
-        Solved {
-            shape: s,
-            residual: r.e.iter().fold(0.0f64, |a, e| a.max(e.c[0].abs())),
-            regularity: regularity_of(&jac, d),
-            slope: jac,
-            converged,
-            q: r.q.clone(),
-            qd: r.v.iter().map(|x| x.c[0]).collect(),
-            qdd: r.v.iter().map(|x| x.c[1]).collect(),
-            tau: r.tau.clone(),
-            f: r.f.clone(),
-        }
+        let residual = r.e.iter().fold(0.0f64, |a, e| a.max(e.c[0].abs()));
+        let regularity = regularity_of(&jac, d);
+        Solved { shape: s, residual, regularity, slope: jac, converged, q: r.q, v: r.v, tau: r.tau, f: r.f }
     }
 
     /// Roots of the static-shape residual over S (global search), each refined by bisection.
@@ -719,7 +688,8 @@ impl<'a> Lifter<'a> {
     fn finish(&self, t: f64, sol: Solved) -> LiftedSample {
         let b = &self.ev.bundle;
         let q = sol.q;
-        let (qd, qdd) = (sol.qd, sol.qdd);
+        let qd: Vec<f64> = sol.v.iter().map(|x| x.c[0]).collect();
+        let qdd: Vec<f64> = sol.v.iter().map(|x| x.c[1]).collect();
         let f = sol.f;
         let tau = nalgebra::DVector::from_column_slice(&sol.tau);
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
