@@ -250,7 +250,7 @@ pub fn run(settings: NodeSettings) -> ShellResult<()> {
     // The spinner runs on a thread of its own that outlives the node: dropping the node tells it
     // to stop, which must find it still listening (else ros2-client logs an ERROR on exit).
     let spinner = node.spinner().map_err(|e| dds_err("the spinner", e))?;
-    std::thread::Builder::new()
+    let spinner_thread = std::thread::Builder::new()
         .name("geoflat-dds-spinner".into())
         .spawn(move || {
             if let Err(e) = smol::block_on(spinner.spin()) {
@@ -364,6 +364,17 @@ pub fn run(settings: NodeSettings) -> ShellResult<()> {
     }));
     status("shutting down".into());
     drop(executor);
+    // Dropping the node stops the spinner; wait (at most 2 s) for its thread to drop its writers
+    // while the context's event loop still runs: a writer dropped after the context is gone makes
+    // RustDDS log an ERROR ("Cannot remove Writer GUID … Disconnected"; seen once in CI, a race).
+    drop(node);
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(2);
+    while !spinner_thread.is_finished() && std::time::Instant::now() < end {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    if spinner_thread.is_finished() {
+        let _ = spinner_thread.join();
+    }
     Ok(())
 }
 
