@@ -901,7 +901,12 @@ impl Relinearization {
 
     /// C / (d ∫√det 𝔾) at the current coefficients.
     fn residual(&self) -> f64 {
-        self.c / (self.shape_dim as f64 * self.shape_length)
+        self.scaled(self.c)
+    }
+
+    /// C / (d ∫√det 𝔾) for a C of this candidate's transcription.
+    fn scaled(&self, c: f64) -> f64 {
+        c / (self.shape_dim as f64 * self.shape_length)
     }
 
     /// A lower estimate of the cost this re-linearization ends on: its J once ended; while C is
@@ -961,7 +966,7 @@ impl Relinearization {
         let plain = smax;
         self.contracting = if plain <= 0.5 * self.last_plain { self.contracting + 1 } else { 0 };
         self.last_plain = plain;
-        let converging = self.contracting >= 2 && c / (self.shape_dim as f64 * self.shape_length) <= FLAT_C;
+        let converging = self.contracting >= 2 && self.scaled(c) <= FLAT_C;
         if !converging {
             self.history.clear();
         }
@@ -1823,7 +1828,6 @@ impl<'a> Solver<'a> {
         timings.verification += tv.elapsed().as_secs_f64() * 1e3;
         let te = Instant::now();
         let answer = Answer { mesh: &mesh, winding: &best.winding, w: &best.w, gauge };
-        let half = half.filter(|h| h.mesh.factors()[0].elements * 2 == mesh.factors()[0].elements);
         let error_estimate = match estimate.then(|| self.error_estimate(&answer, best.reference, ref_points, half.as_ref())) {
             None => None,
             Some(Ok(e)) => e,

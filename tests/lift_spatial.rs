@@ -41,6 +41,17 @@ fn fly(urdf_path: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> 
     fly_with(urdf_path, YAML, seconds, rate, seed)
 }
 
+/// A Pinocchio flight of the robot (`fly`) with the map's evaluator and the pan joint's velocity
+/// index (its coordinate − 1: the base's quaternion has one coordinate more than its rates), or
+/// None when skipping is asked for.
+fn flight(seconds: &str, rate: &str, seed: &str) -> Option<(Value, Evaluator, usize)> {
+    let (urdf, path, problem) = robot();
+    let truth = fly(&path, seconds, rate, seed)?;
+    let ev = evaluator(&urdf, &problem);
+    let pan_index = ev.bundle.model.coord_of_joint("pan_joint").unwrap() - 1;
+    Some((truth, ev, pan_index))
+}
+
 /// `spatial_truth.py fly` on a URDF and problem file.
 fn fly_with(urdf_path: &str, yaml: &str, seconds: &str, rate: &str, seed: &str) -> Option<Value> {
     truth(&["fly", urdf_path, yaml, "--seconds", seconds, "--rate", rate, "--seed", seed], None)
@@ -134,14 +145,11 @@ fn errors(lifted: &[LiftedSample], samples: &[Value], ev: &Evaluator) -> Option<
 
 #[test]
 fn the_spatial_lift_recovers_a_simulated_flight() {
-    let (urdf, path, problem) = robot();
-    let Some(truth) = fly(&path, "2", "50", "3") else { return };
-    let ev = evaluator(&urdf, &problem);
+    let Some((truth, ev, pan_index)) = flight("2", "50", "3") else { return };
     let m = &ev.bundle.model;
     let names: Vec<String> = floats_names(&truth["coordinates"]);
     assert_eq!(names, (0..m.nq()).map(|c| m.coord_name(c).to_string()).collect::<Vec<_>>(), "coordinate order");
     let samples = truth["samples"].as_array().unwrap();
-    let pan_index = m.coord_of_joint("pan_joint").unwrap() - 1;
 
     // The map is the one described: y(q) = (R_arm R_z(−pan), COM) at a simulated state.
     let s0 = &samples[samples.len() / 2];
@@ -297,12 +305,9 @@ fn the_command_line_lifts_three_dimensional_lines() {
 #[test]
 fn eval_rates_of_a_simulated_flight_lift_back_to_its_rates() {
     use geoflat::map::{ConfigurationInput, FlatOutputRate};
-    let (urdf, path, problem) = robot();
-    let Some(truth) = fly(&path, "1", "25", "11") else { return };
-    let ev = evaluator(&urdf, &problem);
+    let Some((truth, ev, pan_index)) = flight("1", "25", "11") else { return };
     let m = &ev.bundle.model;
     let samples = truth["samples"].as_array().unwrap();
-    let pan_index = m.coord_of_joint("pan_joint").unwrap() - 1;
     let joints = ["pan_joint", "tilt_joint"].map(|n| (n, m.velocity_index(m.coord_of_joint(n).unwrap())));
     let v3 = |v: &[f64]| Vector3::new(v[0], v[1], v[2]);
     let (mut e_eval, mut plan) = (0.0f64, Vec::new());
