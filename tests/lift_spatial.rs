@@ -100,20 +100,24 @@ fn rot_z(a: Jet4) -> Matrix3<Jet4> {
     Matrix3::new(c, -s, z, s, c, z, z, z, o)
 }
 
-/// The flat output's sample at one simulated state: y = (R_arm R_z(−pan), COM + R_y · offset),
-/// from the world-frame derivatives of the arm link and the COM and the pan's derivatives.
-fn flat_sample(s: &Value, pan_index: usize, offset: Vector3<f64>) -> MotionSample {
+/// The motion (R_arm, COM) of a simulated state with its world-frame derivatives up to snap.
+fn arm_and_com(s: &Value) -> MotionSample {
     let com = &s["com"];
     let position: [Vector3<f64>; 5] = ["position", "velocity", "acceleration", "jerk", "snap"].map(|k| vec3(&com[k]));
     let arm = &s["links"]["arm_link"];
     let angular: [Vector3<f64>; 4] = ["angular_velocity", "angular_acceleration", "angular_jerk", "angular_snap"].map(|k| vec3(&arm[k]));
-    let t = s["t"].as_f64().unwrap();
-    let arm = MotionSample::from_world_derivatives(t, &position, &rotation(&arm["orientation"]), &angular);
+    MotionSample::from_world_derivatives(s["t"].as_f64().unwrap(), &position, &rotation(&arm["orientation"]), &angular)
+}
+
+/// The flat output's sample at one simulated state: y = (R_arm R_z(−pan), COM + R_y · offset),
+/// from the world-frame derivatives of the arm link and the COM and the pan's derivatives.
+fn flat_sample(s: &Value, pan_index: usize, offset: Vector3<f64>) -> MotionSample {
+    let arm = arm_and_com(s);
     let d: Vec<f64> = ["q", "v", "a", "jerk", "snap"].iter().map(|k| floats(&s[*k])[if *k == "q" { pan_index + 1 } else { pan_index }]).collect();
     let pan = Jet4::from_derivatives(&d);
     let r = arm.y.r * rot_z(-pan);
     let t_jet = arm.y.t + r * offset.map(Jet::constant);
-    MotionSample { t, y: Motion { r, t: t_jet } }
+    MotionSample { t: arm.t, y: Motion { r, t: t_jet } }
 }
 
 /// Errors of a lifted flight against the simulation: (shape, shape rate, shape acceleration (rad,
@@ -408,12 +412,7 @@ fn solved_round_trip(name: &str) {
     let flat: Vec<MotionSample> = samples
         .iter()
         .map(|s| {
-            let com = &s["com"];
-            let position: [Vector3<f64>; 5] = ["position", "velocity", "acceleration", "jerk", "snap"].map(|k| vec3(&com[k]));
-            let a = &s["links"]["arm_link"];
-            let angular: [Vector3<f64>; 4] = ["angular_velocity", "angular_acceleration", "angular_jerk", "angular_snap"].map(|k| vec3(&a[k]));
-            let t = s["t"].as_f64().unwrap();
-            let world = MotionSample::from_world_derivatives(t, &position, &rotation(&a["orientation"]), &angular);
+            let world = arm_and_com(s);
             let mut qn: Vec<Jet4> = neutral.iter().map(|x| Jet4::constant(*x)).collect();
             let q = floats(&s["q"]);
             for &(c, v) in &shape {
@@ -425,7 +424,7 @@ fn solved_round_trip(name: &str) {
             let (r_arm, com_n) = (kin.rot[arm], m.com(&kin));
             let psi = r_arm.transpose() * yn.r;
             let c = r_arm.transpose() * (yn.t - com_n);
-            MotionSample { t, y: Motion { r: world.y.r * psi, t: world.y.t + world.y.r * c } }
+            MotionSample { t: world.t, y: Motion { r: world.y.r * psi, t: world.y.t + world.y.r * c } }
         })
         .collect();
     // The flat output of the simulated state itself agrees with the jets' values.
